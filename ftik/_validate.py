@@ -1,0 +1,52 @@
+"""Input checks shared by the public API: shapes and finiteness, with messages a user can act on."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .exceptions import InvalidInput
+
+
+def as_vector(value: ArrayLike, size: int | None, name: str) -> NDArray[np.float64]:
+    """Return ``value`` as a finite float64 vector of length ``size`` (any length if ``None``).
+
+    Raises:
+        InvalidInput: if it is not numeric, not 1-D of that length, or has NaN/inf.
+    """
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInput(f"{name} must be a numeric array, got {type(value).__name__}") from exc
+    if arr.ndim != 1 or (size is not None and arr.shape[0] != size):
+        want = f"({size},)" if size is not None else "a 1-D array"
+        raise InvalidInput(f"{name} must have shape {want}, got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        bad = np.flatnonzero(~np.isfinite(arr)).tolist()
+        raise InvalidInput(f"{name} has non-finite entries (NaN or inf) at indices {bad}")
+    return arr
+
+
+def as_matrix(value: ArrayLike, shape: tuple[int | None, int | None], name: str) -> NDArray[np.float64]:
+    """Return ``value`` as a finite float64 2-D array; ``None`` in ``shape`` accepts any size."""
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInput(f"{name} must be a numeric array, got {type(value).__name__}") from exc
+    if arr.ndim != 2 or any(w is not None and w != s for w, s in zip(shape, arr.shape)):
+        want = "(" + ", ".join("m" if w is None else str(w) for w in shape) + ")"
+        raise InvalidInput(f"{name} must have shape {want}, got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise InvalidInput(f"{name} has non-finite entries (NaN or inf)")
+    return arr
+
+
+def positive(value: float, name: str) -> float:
+    """Return ``value`` as a float after checking it is finite and > 0."""
+    try:
+        x = float(value)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInput(f"{name} must be a number, got {value!r}") from exc
+    if not np.isfinite(x) or x <= 0.0:
+        raise InvalidInput(f"{name} must be finite and > 0, got {value!r}")
+    return x

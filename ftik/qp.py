@@ -1,0 +1,204 @@
+r"""The fault-set QP (6) of Li et al. 2020 and its box :math:`\Omega`.
+
+.. math::
+
+    \min_u \|u\|^2 \quad \text{s.t.} \quad J u = v_d, \quad u_{lo} \le u \le u_{hi}
+
+``u`` is the joint velocity [rad/s], ``J`` the (m, n) task Jacobian (m = 3 for position),
+``v_d`` the desired task velocity [m/s]. The box combines locked joints
+(``u_lo = u_hi = 0``), velocity limits and joint position limits turned into velocity bounds
+with a gain ``beta`` (SPEC §2).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Iterable
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ._validate import as_matrix, as_vector, positive
+from .exceptions import InvalidInput
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class FaultSetQP:
+    """One control tick's QP (6), validated on construction.
+
+    Attributes:
+        jacobian: Task Jacobian ``J``, shape (m, n) [m/rad].
+        target_velocity: Desired task velocity ``v_d``, shape (m,) [m/s].
+        lower: Lower joint-velocity bounds ``u_lo``, shape (n,) [rad/s].
+        upper: Upper joint-velocity bounds ``u_hi``, shape (n,) [rad/s].
+
+    Raises:
+        InvalidInput: wrong shapes, NaN/inf, or ``lower > upper`` anywhere.
+    """
+
+    jacobian: Array
+    target_velocity: Array
+    lower: Array
+    upper: Array
+
+    def __post_init__(self) -> None:
+        jac = as_matrix(self.jacobian, (None, None), "jacobian")
+        m, n = jac.shape
+        if m == 0 or n == 0:
+            raise InvalidInput(f"jacobian must be non-empty, got shape {jac.shape}")
+        v = as_vector(self.target_velocity, m, "target_velocity")
+        lo = as_vector(self.lower, n, "lower")
+        hi = as_vector(self.upper, n, "upper")
+        bad = np.flatnonzero(lo > hi)
+        if bad.size:
+            raise InvalidInput(
+                f"lower > upper at joint indices {bad.tolist()}: "
+                f"lower={lo[bad].tolist()}, upper={hi[bad].tolist()}"
+            )
+        for name, arr in (("jacobian", jac), ("target_velocity", v), ("lower", lo), ("upper", hi)):
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+
+    @property
+    def n(self) -> int:
+        """Number of joints (decision variables)."""
+        return int(self.jacobian.shape[1])
+
+    @property
+    def m(self) -> int:
+        """Number of task rows (equality constraints)."""
+        return int(self.jacobian.shape[0])
+
+    @property
+    def locked(self) -> NDArray[np.bool_]:
+        """Mask of joints whose box is a single point (``lower == upper``), shape (n,)."""
+        return np.asarray(self.lower == self.upper)
+
+    def equality_residual(self, u: Array) -> float:
+        """``max |J u - v_d|`` [m/s]."""
+        return float(np.max(np.abs(self.jacobian @ u - self.target_velocity)))
+
+    def bound_violation(self, u: Array) -> float:
+        """``max(u_lo - u, u - u_hi, 0)`` [rad/s]."""
+        return float(max(0.0, np.max(self.lower - u), np.max(u - self.upper)))
+
+    def with_target(self, target_velocity: ArrayLike) -> "FaultSetQP":
+        """Same Jacobian and box with another target velocity."""
+        return FaultSetQP(self.jacobian, np.asarray(target_velocity), self.lower, self.upper)
+
+
+@dataclass(frozen=True)
+class Solution:
+    """What a backend returns for a :class:`FaultSetQP`.
+
+    Attributes:
+        x: Joint velocity ``u`` [rad/s], shape (n,). Always inside the box up to the
+            backend's tolerance; on an infeasible problem, the least-squares-feasible motion.
+        found: ``True`` when ``x`` solves the QP (feasible, optimal to the tolerance) or is the
+            fallback of an infeasible problem; ``False`` when the backend failed.
+        solver: Backend name.
+        status: ``"optimal"``, ``"infeasible"`` (fallback used), ``"max_iter"``, ``"failed"``.
+        solve_time_s: Wall time of the solve call [s] (the fallback, when used, included).
+        equality_residual: ``max |J x - v_d|`` [m/s] against the requested ``v_d``.
+        bound_violation: ``max(u_lo - x, x - u_hi, 0)`` [rad/s].
+        feasible: Whether ``J u = v_d`` could be met inside the box.
+        fallback: Whether ``x`` is the least-squares-feasible fallback (SPEC §2).
+        iterations: Iterations used, where the backend reports them.
+        dual: Equality multipliers ``lambda`` (m,), where the backend gives them.
+        info: Backend-specific extras (tolerances used, raw status...).
+    """
+
+    x: Array
+    found: bool
+    solver: str
+    status: str
+    solve_time_s: float
+    equality_residual: float
+    bound_violation: float
+    feasible: bool = True
+    fallback: bool = False
+    iterations: int | None = None
+    dual: Array | None = None
+    info: dict[str, Any] = field(default_factory=dict)
+
+
+def velocity_bounds(
+    q: ArrayLike,
+    q_min: ArrayLike,
+    q_max: ArrayLike,
+    qd_max: ArrayLike,
+    locked: Iterable[int] = (),
+    beta: float = 2.0,
+    scale: ArrayLike | None = None,
+) -> tuple[Array, Array]:
+    r"""The box :math:`\Omega` of SPEC §2 as ``(lower, upper)`` joint-velocity bounds [rad/s].
+
+    .. math::
+
+        u_{lo} = \max(-\dot q_{max}, \beta(q_{min} - q)), \quad
+        u_{hi} = \min(\dot q_{max}, \beta(q_{max} - q)),
+
+    both clipped into ``[-qd_max, qd_max]`` (so ``lower <= upper`` even when ``q`` is outside
+    its limits: the box then pushes the joint back at most at full speed), and
+    ``lower = upper = 0`` for each locked joint.
+
+    Args:
+        q: Joint positions [rad], shape (n,).
+        q_min, q_max: Joint position limits [rad], shape (n,).
+        qd_max: Joint velocity limits [rad/s], shape (n,), > 0.
+        locked: 0-based indices of locked joints.
+        beta: Position-limit gain [1/s], > 0.
+        scale: Optional per-joint factor in [0, 1] on the velocity limits (e.g. the known
+            effectiveness of a weakened joint), shape (n,).
+
+    Raises:
+        InvalidInput: wrong shapes, NaN/inf, ``q_min > q_max``, bad ``beta`` or index.
+    """
+    qv = as_vector(q, None, "q")
+    n = qv.shape[0]
+    lo_q = as_vector(q_min, n, "q_min")
+    hi_q = as_vector(q_max, n, "q_max")
+    vmax = as_vector(qd_max, n, "qd_max")
+    b = positive(beta, "beta")
+    if np.any(lo_q > hi_q):
+        raise InvalidInput(f"q_min > q_max at indices {np.flatnonzero(lo_q > hi_q).tolist()}")
+    if np.any(vmax <= 0):
+        raise InvalidInput(f"qd_max must be > 0, got {vmax.tolist()}")
+    if scale is not None:
+        s = as_vector(scale, n, "scale")
+        if np.any((s < 0) | (s > 1)):
+            raise InvalidInput(f"scale must lie in [0, 1], got {s.tolist()}")
+        vmax = vmax * s
+    lower = np.clip(b * (lo_q - qv), -vmax, vmax)
+    upper = np.clip(b * (hi_q - qv), -vmax, vmax)
+    for j in locked:
+        if not isinstance(j, (int, np.integer)) or not 0 <= int(j) < n:
+            raise InvalidInput(f"locked joint index {j!r} out of range 0..{n - 1}")
+        lower[j] = upper[j] = 0.0
+    return lower, upper
+
+
+def build_qp(
+    robot: Any,
+    q: ArrayLike,
+    target_velocity: ArrayLike,
+    locked: Iterable[int | str] = (),
+    beta: float = 2.0,
+    jacobian: ArrayLike | None = None,
+) -> FaultSetQP:
+    """Build the tick's :class:`FaultSetQP` for ``robot`` at configuration ``q``.
+
+    Args:
+        robot: A :class:`ftik.Robot`.
+        q: Joint positions [rad], shape (nq,).
+        target_velocity: Desired EE velocity [m/s], shape (3,) (feedback already added).
+        locked: Locked joints by name or 0-based index.
+        beta: Position-limit gain [1/s].
+        jacobian: Precomputed (3, nq) Jacobian at ``q``; computed if ``None``.
+    """
+    idx = robot.joint_indices(list(locked))
+    jac = robot.jacobian(q) if jacobian is None else jacobian
+    lo, hi = velocity_bounds(q, robot.q_min, robot.q_max, robot.qd_max, idx, beta)
+    return FaultSetQP(np.asarray(jac), np.asarray(target_velocity), lo, hi)

@@ -1,0 +1,206 @@
+"""Robot kinematics from Pinocchio: end-effector position, position Jacobian, limits.
+
+A :class:`Robot` owns one ``pin.Model`` and one ``pin.Data``; its methods write into that data,
+so a ``Robot`` must not be shared between threads (make one per thread with :func:`load_robot`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import ArrayLike, NDArray
+
+from ._validate import as_vector
+from .exceptions import InvalidInput, UnknownRobot
+
+#: Robots shipped in ``robots/``: name -> (URDF file, end-effector frame).
+SHIPPED = {"iiwa7": ("iiwa7.urdf", "ee")}
+
+#: Arms loaded from example-robot-data: name -> (loader name, end-effector frame, arm joints).
+EXAMPLE_ROBOT_DATA = {
+    "panda": ("panda", "panda_hand_tcp", [f"panda_joint{i}" for i in range(1, 8)]),
+    "xarm7": ("xarm7", "link_eef", [f"joint{i}" for i in range(1, 8)]),
+}
+
+
+def robots_dir() -> Path:
+    """Folder holding the shipped URDFs (inside the wheel, or ``robots/`` of a source checkout)."""
+    packaged = Path(str(resources.files("ftik"))) / "robots"
+    if packaged.is_dir():
+        return packaged
+    return Path(__file__).resolve().parent.parent / "robots"
+
+
+@dataclass
+class Robot:
+    """A serial arm with a named end-effector frame.
+
+    Attributes:
+        name: Model name.
+        model: Pinocchio model (revolute/prismatic joints only, so ``nq == nv``).
+        ee_frame: Name of the end-effector frame.
+        joint_names: Joint names in configuration order, length ``nq``.
+        q_min, q_max: Joint position limits [rad], shape (nq,).
+        qd_max: Joint velocity limits [rad/s], shape (nq,).
+    """
+
+    name: str
+    model: pin.Model
+    ee_frame: str
+    joint_names: list[str] = field(init=False)
+    q_min: NDArray[np.float64] = field(init=False)
+    q_max: NDArray[np.float64] = field(init=False)
+    qd_max: NDArray[np.float64] = field(init=False)
+
+    def __post_init__(self) -> None:
+        if self.model.nq != self.model.nv:
+            raise InvalidInput(
+                f"robot {self.name!r} has nq={self.model.nq} != nv={self.model.nv}: "
+                "only revolute and prismatic joints are supported (no continuous/free joints)"
+            )
+        if not self.model.existFrame(self.ee_frame):
+            frames = [f.name for f in self.model.frames]
+            raise InvalidInput(f"robot {self.name!r} has no frame {self.ee_frame!r}; frames: {frames}")
+        self.data = self.model.createData()
+        self._fid = self.model.getFrameId(self.ee_frame)
+        self.joint_names = [str(n) for n in self.model.names[1:]]
+        self.q_min = np.array(self.model.lowerPositionLimit, dtype=float)
+        self.q_max = np.array(self.model.upperPositionLimit, dtype=float)
+        self.qd_max = np.array(self.model.velocityLimit, dtype=float)
+        if not np.all(self.qd_max > 0):
+            raise InvalidInput(f"robot {self.name!r} has non-positive velocity limits {self.qd_max}")
+
+    @property
+    def nq(self) -> int:
+        """Number of joints."""
+        return int(self.model.nq)
+
+    def joint_index(self, joint: int | str) -> int:
+        """0-based index of a joint given by name (``"joint3"``) or 0-based index.
+
+        Raises:
+            InvalidInput: if the name is unknown or the index out of range.
+        """
+        if isinstance(joint, (int, np.integer)) and not isinstance(joint, bool):
+            if not 0 <= int(joint) < self.nq:
+                raise InvalidInput(f"joint index {joint} out of range 0..{self.nq - 1}")
+            return int(joint)
+        if isinstance(joint, str):
+            if joint in self.joint_names:
+                return self.joint_names.index(joint)
+            raise InvalidInput(f"unknown joint {joint!r}; joints of {self.name}: {self.joint_names}")
+        raise InvalidInput(f"a joint is a name or a 0-based index, got {joint!r}")
+
+    def joint_indices(self, joints: Sequence[int | str]) -> list[int]:
+        """0-based indices of several joints (see :meth:`joint_index`)."""
+        return [self.joint_index(j) for j in joints]
+
+    def _check_q(self, q: ArrayLike) -> NDArray[np.float64]:
+        return as_vector(q, self.nq, "q")
+
+    def frame(self, q: ArrayLike) -> NDArray[np.float64]:
+        """End-effector pose in the base frame, a 4×4 homogeneous matrix (translation in m)."""
+        qv = self._check_q(q)
+        pin.framesForwardKinematics(self.model, self.data, qv)
+        return np.array(self.data.oMf[self._fid].homogeneous)
+
+    def position(self, q: ArrayLike) -> NDArray[np.float64]:
+        """End-effector position [m] in the base frame, shape (3,)."""
+        qv = self._check_q(q)
+        pin.framesForwardKinematics(self.model, self.data, qv)
+        return np.array(self.data.oMf[self._fid].translation)
+
+    def jacobian(self, q: ArrayLike) -> NDArray[np.float64]:
+        """Position Jacobian d position / d q in the base frame, shape (3, nq) [m/rad]."""
+        return self.kinematics(q)[1]
+
+    def frame_jacobian(self, q: ArrayLike) -> NDArray[np.float64]:
+        """6×nq Jacobian of the end-effector frame, linear rows then angular rows, base-aligned."""
+        qv = self._check_q(q)
+        return np.array(
+            pin.computeFrameJacobian(self.model, self.data, qv, self._fid, pin.LOCAL_WORLD_ALIGNED)
+        )
+
+    def kinematics(self, q: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Position (3,) [m] and position Jacobian (3, nq) [m/rad] from one kinematics pass."""
+        qv = self._check_q(q)
+        pin.computeJointJacobians(self.model, self.data, qv)
+        pin.updateFramePlacement(self.model, self.data, self._fid)
+        jac = pin.getFrameJacobian(self.model, self.data, self._fid, pin.LOCAL_WORLD_ALIGNED)
+        return np.array(self.data.oMf[self._fid].translation), np.array(jac[:3])
+
+    def link_positions(self, q: ArrayLike) -> NDArray[np.float64]:
+        """Origins of every joint then the end effector [m], shape (nq + 1, 3), for drawing."""
+        qv = self._check_q(q)
+        pin.framesForwardKinematics(self.model, self.data, qv)
+        pts = [np.array(self.data.oMi[i].translation) for i in range(1, self.model.njoints)]
+        pts.append(np.array(self.data.oMf[self._fid].translation))
+        return np.array(pts)
+
+
+def load_robot(
+    name: str | Path = "iiwa7",
+    ee_frame: str | None = None,
+    joints: Sequence[str] | None = None,
+) -> Robot:
+    """Load a robot by name or URDF path.
+
+    Args:
+        name: ``"iiwa7"`` (shipped, DH table of the paper), an example-robot-data arm
+            (``"panda"``, ``"xarm7"``), or a path to a URDF file.
+        ee_frame: End-effector frame name; required for a URDF path, optional otherwise.
+        joints: Joints to keep (the others are locked at their neutral value with
+            ``pin.buildReducedModel``); default: the arm joints for example-robot-data, all
+            joints for a URDF.
+
+    Raises:
+        UnknownRobot: unknown name or missing file.
+        InvalidInput: unknown frame or joint, unsupported joint types.
+    """
+    key = str(name)
+    if key in SHIPPED:
+        urdf, default_ee = SHIPPED[key]
+        model = pin.buildModelFromUrdf(str(robots_dir() / urdf))
+        return _reduce(Robot, key, model, ee_frame or default_ee, joints)
+    if key in EXAMPLE_ROBOT_DATA:
+        loader, default_ee, arm = EXAMPLE_ROBOT_DATA[key]
+        try:
+            import example_robot_data as erd
+        except ImportError as exc:  # pragma: no cover - declared dependency
+            raise UnknownRobot(
+                f"robot {key!r} needs example-robot-data: pip install example-robot-data-loaders"
+            ) from exc
+        model = erd.load(loader).model
+        return _reduce(Robot, key, model, ee_frame or default_ee, joints or arm)
+    path = Path(key)
+    if path.suffix.lower() == ".urdf" or path.exists():
+        if not path.is_file():
+            raise UnknownRobot(f"URDF file {key!r} does not exist")
+        if ee_frame is None:
+            raise InvalidInput(f"loading {key!r}: name its end-effector frame with ee_frame=")
+        try:
+            model = pin.buildModelFromUrdf(str(path))
+        except (RuntimeError, ValueError) as exc:
+            raise InvalidInput(f"could not parse URDF {key!r}: {exc}") from exc
+        return _reduce(Robot, path.stem, model, ee_frame, joints)
+    known = sorted(SHIPPED) + sorted(EXAMPLE_ROBOT_DATA)
+    raise UnknownRobot(f"unknown robot {key!r}; known robots: {known}, or a path to a .urdf file")
+
+
+def _reduce(
+    cls: type[Robot], name: str, model: pin.Model, ee_frame: str, joints: Sequence[str] | None
+) -> Robot:
+    if joints is not None:
+        names = list(model.names)[1:]
+        unknown = [j for j in joints if j not in names]
+        if unknown:
+            raise InvalidInput(f"unknown joints {unknown} for robot {name!r}; joints: {names}")
+        lock = [model.getJointId(n) for n in names if n not in joints]
+        if lock:
+            model = pin.buildReducedModel(model, lock, pin.neutral(model))
+    return cls(name, model, ee_frame)

@@ -1,0 +1,69 @@
+"""Backends through `qpsolvers <https://github.com/qpsolvers/qpsolvers>`_: quadprog, OSQP,
+ProxQP, Clarabel, DAQP, each with explicit tolerances.
+
+Tolerances (chosen so every backend lands within 1e-6 of ``exact`` on the iiwa's problems;
+``benchmarks/solvers.py`` measures it):
+
+========= ===============================================================================
+quadprog  none to set: Goldfarb–Idnani dual active set, exact up to rounding
+daqp      ``primal_tol=1e-12``, ``dual_tol=1e-12`` (the default primal_tol 1e-6 lets bounds slip)
+proxqp    ``eps_abs=1e-10``, ``eps_rel=0``, dense backend
+osqp      ``eps_abs=1e-9``, ``eps_rel=1e-9``, polishing on, ``max_iter=100000``
+clarabel  ``tol_gap_abs=tol_gap_rel=tol_feas=1e-10``
+========= ===============================================================================
+"""
+
+from __future__ import annotations
+
+import warnings
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..qp import FaultSetQP
+from .base import RawResult, Reduced
+
+TOLERANCES: dict[str, dict[str, Any]] = {
+    "quadprog": {},
+    "daqp": {"primal_tol": 1e-12, "dual_tol": 1e-12},
+    "proxqp": {"eps_abs": 1e-10, "eps_rel": 0.0, "backend": "dense"},
+    "osqp": {"eps_abs": 1e-9, "eps_rel": 1e-9, "polishing": True, "max_iter": 100000},
+    "clarabel": {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10},
+}
+_SPARSE = {"osqp", "clarabel"}
+
+
+class QpsolversBackend:
+    """Hand the (reduced) QP to ``qpsolvers.solve_problem``. Options override the tolerances."""
+
+    def __init__(self, solver: str, **options: Any) -> None:
+        self.solver = solver
+        self.options = {**TOLERANCES[solver], **options}
+        self.tolerances = {k: float(v) for k, v in self.options.items() if isinstance(v, (int, float)) and not isinstance(v, bool)}
+
+    def run(self, qp: FaultSetQP) -> RawResult:
+        import qpsolvers
+
+        red = Reduced.of(qp)
+        nf = int(red.free.sum())
+        if nf == 0:
+            return RawResult(red.expand(np.zeros(0)), "optimal", 0)
+        eye = np.eye(nf)
+        P: Any = sp.csc_matrix(eye) if self.solver in _SPARSE else eye
+        A: Any = sp.csc_matrix(red.jacobian) if self.solver in _SPARSE else red.jacobian
+        problem = qpsolvers.Problem(P, np.zeros(nf), None, None, A, red.target, red.lower, red.upper)
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                result = qpsolvers.solve_problem(problem, solver=self.solver, **self.options)
+        except Exception as exc:  # noqa: BLE001 - every solver raises its own types
+            return RawResult(None, "failed", info={"error": f"{type(exc).__name__}: {exc}"})
+        if not result.found or result.x is None or not np.all(np.isfinite(result.x)):
+            return RawResult(None, "failed", info={"raw": repr(result.extras)[:200]})
+        x = red.expand(np.asarray(result.x, dtype=float))
+        dual = None if result.y is None else np.asarray(result.y, dtype=float)
+        return RawResult(x, "optimal", dual=dual)
+
+    def reset(self) -> None:
+        pass

@@ -1,0 +1,170 @@
+"""Solver registry, the stateful :class:`Solver` a controller calls every tick, and :func:`solve`.
+
+Backends register with the pip package that provides them; a missing package is reported as
+:class:`ftik.SolverNotFound` naming that package, as qpsolvers does.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import time
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import numpy as np
+
+from ..exceptions import InfeasibleProblem, SolverFailed, SolverNotFound
+from ..qp import FaultSetQP, Solution
+from .base import Backend
+from .fallback import is_feasible, least_squares_motion
+
+
+@dataclass(frozen=True)
+class BackendSpec:
+    """A registered backend.
+
+    Attributes:
+        name: Name passed as ``solver=``.
+        factory: Builds a backend instance from keyword options.
+        modules: Python modules it imports (probed for availability).
+        package: pip package(s) to install when a module is missing.
+        description: One line for listings.
+    """
+
+    name: str
+    factory: Callable[..., Backend]
+    modules: tuple[str, ...]
+    package: str | None
+    description: str
+
+    @property
+    def available(self) -> bool:
+        return all(importlib.util.find_spec(m) is not None for m in self.modules)
+
+
+_REGISTRY: dict[str, BackendSpec] = {}
+
+
+def register(spec: BackendSpec) -> None:
+    """Add (or replace) a backend in the registry."""
+    _REGISTRY[spec.name] = spec
+
+
+def registered_solvers() -> list[str]:
+    """Every registered backend name, installed or not."""
+    return list(_REGISTRY)
+
+
+def available_solvers() -> list[str]:
+    """Backend names whose packages are installed, in registration order."""
+    return [name for name, spec in _REGISTRY.items() if spec.available]
+
+
+def backend_spec(name: str) -> BackendSpec:
+    """Look up a backend; raise :class:`SolverNotFound` for an unknown or missing one."""
+    spec = _REGISTRY.get(name)
+    if spec is None:
+        raise SolverNotFound(f"unknown solver {name!r}; registered solvers: {registered_solvers()}", name)
+    if not spec.available:
+        raise SolverNotFound(
+            f"solver {name!r} needs the package {spec.package!r}: pip install {spec.package}",
+            name,
+            spec.package,
+        )
+    return spec
+
+
+class Solver:
+    """A backend instance plus what ftik adds: timing, residuals, the infeasibility fallback.
+
+    Keeps the backend's warm-start state between calls, so a controller gets warm starts by
+    calling :meth:`solve` every tick on the same object.
+
+    Args:
+        name: Backend name (see :func:`available_solvers`).
+        strict: Raise :class:`InfeasibleProblem` / :class:`SolverFailed` instead of returning a
+            fallback or a ``found=False`` solution.
+        **options: Backend options (tolerances, iteration caps, ...).
+    """
+
+    def __init__(self, name: str = "exact", strict: bool = False, **options: Any) -> None:
+        self.spec = backend_spec(name)
+        self.name = name
+        self.strict = strict
+        self.backend = self.spec.factory(**options)
+
+    @property
+    def tolerances(self) -> dict[str, float]:
+        """Tolerances the backend runs with."""
+        return dict(self.backend.tolerances)
+
+    def reset(self) -> None:
+        """Forget warm-start state."""
+        self.backend.reset()
+
+    def solve(self, qp: FaultSetQP) -> Solution:
+        """Solve one QP. See :func:`ftik.solve` for what the result holds."""
+        if not isinstance(qp, FaultSetQP):
+            from ..exceptions import InvalidInput
+
+            raise InvalidInput(f"solve expects a FaultSetQP, got {type(qp).__name__}")
+        t0 = time.perf_counter()
+        raw = self.backend.run(qp)
+        backend_s = time.perf_counter() - t0
+        info = {**raw.info, "backend_time_s": backend_s, "raw_status": raw.status}
+        if raw.status == "optimal" and raw.x is not None:
+            x, status, found, feasible, fallback = raw.x, "optimal", True, True, False
+        else:
+            u_ls, shortfall = least_squares_motion(qp)
+            if not is_feasible(shortfall, qp):
+                x, status, found, feasible, fallback = u_ls, "infeasible", True, False, True
+                info["shortfall"] = shortfall
+            else:
+                x = np.clip(raw.x if raw.x is not None else np.zeros(qp.n), qp.lower, qp.upper)
+                status, found, feasible, fallback = raw.status if raw.status != "infeasible" else "failed", False, True, False
+        elapsed = time.perf_counter() - t0
+        sol = Solution(
+            x=x,
+            found=found,
+            solver=self.name,
+            status=status,
+            solve_time_s=elapsed,
+            equality_residual=qp.equality_residual(x),
+            bound_violation=qp.bound_violation(x),
+            feasible=feasible,
+            fallback=fallback,
+            iterations=raw.iterations,
+            dual=raw.dual,
+            info={**info, "tolerances": self.tolerances},
+        )
+        if self.strict and fallback:
+            raise InfeasibleProblem(
+                f"J u = v_d cannot be met inside the box: best reachable is {sol.equality_residual:.3g} m/s "
+                "away (least-squares fallback attached as .fallback)",
+                qp,
+                sol,
+            )
+        if self.strict and not found:
+            raise SolverFailed(f"solver {self.name!r} failed on a feasible problem: {status} {raw.info}", self.name, qp)
+        return sol
+
+
+def solve(qp: FaultSetQP, solver: str = "exact", *, strict: bool = False, **options: Any) -> Solution:
+    """Solve the fault-set QP (6) with one backend.
+
+    Args:
+        qp: The problem.
+        solver: Backend name, one of :func:`available_solvers`.
+        strict: If ``True``, raise :class:`ftik.InfeasibleProblem` when ``J u = v_d`` cannot be
+            met in the box, and :class:`ftik.SolverFailed` when the backend fails.
+        **options: Backend options (e.g. tolerances).
+
+    Returns:
+        A :class:`ftik.Solution`. On an infeasible problem (non-strict), ``x`` is the
+        least-squares-feasible motion and ``fallback`` / ``status == "infeasible"`` say so.
+
+    Raises:
+        SolverNotFound: unknown solver, or its package is missing (names the pip package).
+        InvalidInput: ``qp`` is not a :class:`ftik.FaultSetQP`.
+    """
+    return Solver(solver, strict=strict, **options).solve(qp)
