@@ -74,3 +74,9 @@ class Reduced:
         x = self.fixed_value.copy()
         x[self.free] = x_free
         return x
+
+    def trivial(self) -> RawResult:
+        """Result when no joint is free: optimal if the fixed joints already meet the target."""
+        x = self.fixed_value.copy()
+        ok = float(np.max(np.abs(self.target))) <= 1e-12 * (1.0 + float(np.max(np.abs(self.target))))
+        return RawResult(x if ok else None, "optimal" if ok else "infeasible", 0)

@@ -34,7 +34,7 @@ class DaqpNative:
         red = Reduced.of(qp)
         nf, m = int(red.free.sum()), qp.m
         if nf == 0:
-            return RawResult(red.expand(np.zeros(0)), "optimal", 0)
+            return red.trivial()
         key = red.free.tobytes()
         sense = np.zeros(nf + m, dtype=np.int32)
         if self.warm_start and key in self._sense:
@@ -42,9 +42,13 @@ class DaqpNative:
         sense[nf:] = _EQUALITY
         upper = np.concatenate([red.upper, red.target])
         lower = np.concatenate([red.lower, red.target])
-        x, _, flag, info = daqp.solve(
-            np.eye(nf), np.zeros(nf), red.jacobian, upper, lower, sense, **self.options
-        )
+        try:
+            x, _, flag, info = daqp.solve(
+                np.eye(nf), np.zeros(nf), red.jacobian, upper, lower, sense, **self.options
+            )
+        except (ValueError, RuntimeError) as exc:
+            self._sense = {}
+            return RawResult(None, "failed", info={"error": str(exc)[:300]})
         if flag < 1 or not np.all(np.isfinite(x)):
             self._sense.pop(key, None)
             return RawResult(None, "infeasible" if flag == -1 else "failed", info={"exitflag": int(flag)})
@@ -65,7 +69,7 @@ class ProxqpNative:
         self.options = {**PROXQP_TOLERANCES, **options}
         self.tolerances = {k: float(v) for k, v in self.options.items()}
         self.warm_start = warm_start
-        self._prev: tuple[bytes, Array, Array, Array] | None = None
+        self._prev: tuple[bytes, Array, Array] | None = None
 
     def run(self, qp: FaultSetQP) -> RawResult:
         from proxsuite import proxqp
@@ -73,21 +77,24 @@ class ProxqpNative:
         red = Reduced.of(qp)
         nf = int(red.free.sum())
         if nf == 0:
-            return RawResult(red.expand(np.zeros(0)), "optimal", 0)
+            return red.trivial()
         key = red.free.tobytes()
         warm: dict[str, Any] = {}
         if self.warm_start and self._prev is not None and self._prev[0] == key:
-            warm = {"x": self._prev[1], "y": self._prev[2], "z": self._prev[3],
-                    "initial_guess": proxqp.InitialGuess.WARM_START}
-        res = proxqp.dense.solve(
-            np.eye(nf), np.zeros(nf), red.jacobian, red.target, None, None, None,
-            l_box=red.lower, u_box=red.upper, **self.options, **warm,
-        )
+            warm = {"x": self._prev[1], "y": self._prev[2], "initial_guess": proxqp.InitialGuess.WARM_START}
+        try:
+            res = proxqp.dense.solve(
+                np.eye(nf), np.zeros(nf), red.jacobian, red.target, None, None, None,
+                l_box=red.lower, u_box=red.upper, **self.options, **warm,
+            )
+        except (ValueError, RuntimeError) as exc:
+            self._prev = None
+            return RawResult(None, "failed", info={"error": str(exc)[:300]})
         status = res.info.status
         if status != proxqp.QPSolverOutput.PROXQP_SOLVED or not np.all(np.isfinite(res.x)):
             self._prev = None
             return RawResult(None, "failed", int(res.info.iter), info={"raw": str(status)})
-        self._prev = (key, np.array(res.x), np.array(res.y), np.array(res.z))
+        self._prev = (key, np.array(res.x), np.array(res.y))
         return RawResult(red.expand(np.array(res.x)), "optimal", int(res.info.iter), np.array(res.y))
 
     def reset(self) -> None:

@@ -48,7 +48,7 @@ class QpsolversBackend:
         red = Reduced.of(qp)
         nf = int(red.free.sum())
         if nf == 0:
-            return RawResult(red.expand(np.zeros(0)), "optimal", 0)
+            return red.trivial()
         eye = np.eye(nf)
         P: Any = sp.csc_matrix(eye) if self.solver in _SPARSE else eye
         A: Any = sp.csc_matrix(red.jacobian) if self.solver in _SPARSE else red.jacobian

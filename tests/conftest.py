@@ -1,0 +1,31 @@
+"""Shared fixtures: the iiwa model and random fault-set QPs with active bounds and locks."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import ftik
+
+THETA0 = 1.5 * np.array([np.pi / 8, np.pi / 6, 0.0, -np.pi / 3, 0.0, -np.pi / 8, np.pi / 6])
+
+
+@pytest.fixture(scope="session")
+def iiwa() -> ftik.Robot:
+    return ftik.load_robot("iiwa7")
+
+
+def random_feasible_qps(count: int, seed: int = 0, n: int = 7) -> list[ftik.FaultSetQP]:
+    """Random feasible problems: random J (3, n), 0–3 locked joints, tight boxes so that bounds are
+    often active, v = J u0 for some u0 inside the box (feasible by construction)."""
+    rng = np.random.default_rng(seed)
+    out = []
+    while len(out) < count:
+        jac = rng.normal(size=(3, n)) * rng.uniform(0.1, 1.0)
+        lo = -rng.uniform(0.02, 1.0, n)
+        hi = rng.uniform(0.02, 1.0, n)
+        locked = rng.choice(n, size=rng.integers(0, 4), replace=False)
+        lo[locked] = hi[locked] = 0.0
+        u0 = lo + (hi - lo) * rng.uniform(0.0, 1.0, n)
+        out.append(ftik.FaultSetQP(jac, jac @ u0, lo, hi))
+    return out

@@ -1,0 +1,135 @@
+"""Every backend against the exact reference on the same problems; infeasibility; errors."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import ftik
+from ftik.solvers import BackendSpec, register
+from ftik.solvers.exact_backend import ExactBackend
+from tests.conftest import THETA0, random_feasible_qps
+
+PROBLEMS = random_feasible_qps(300, seed=10)
+# pdnn has its own, longer test file
+BACKENDS = [s for s in ftik.available_solvers() if s not in ("exact", "pdnn")]
+
+
+def test_problem_set_exercises_active_bounds_and_locks() -> None:
+    active = 0
+    for qp in PROBLEMS:
+        x = ftik.solve(qp, "exact").x
+        at_bound = (np.abs(x - qp.lower) < 1e-12) | (np.abs(x - qp.upper) < 1e-12)
+        active += bool(np.any(at_bound & ~qp.locked))
+    assert active > 100, f"only {active} of {len(PROBLEMS)} problems have an active bound"
+    assert sum(bool(qp.locked.any()) for qp in PROBLEMS) > 100
+
+
+def kkt_violation(qp: ftik.FaultSetQP, u: np.ndarray) -> float:
+    """Optimality check independent of any solver: u = P(-J^T lam) for the least-squares lam
+    fitted on the free components (the projection equation (8) with k = 1)."""
+    free = (u > qp.lower + 1e-9) & (u < qp.upper - 1e-9)
+    lam = np.linalg.lstsq(qp.jacobian[:, free].T, -u[free], rcond=None)[0] if free.any() else np.zeros(qp.m)
+    return float(np.max(np.abs(u - np.clip(-qp.jacobian.T @ lam, qp.lower, qp.upper))))
+
+
+def test_exact_is_optimal_and_agrees_with_quadprog() -> None:
+    for qp in PROBLEMS:
+        ex = ftik.solve(qp, "exact")
+        qpr = ftik.solve(qp, "quadprog")
+        assert ex.status == "optimal" and ex.found and not ex.fallback
+        assert ex.equality_residual < 1e-12
+        assert ex.bound_violation == 0.0
+        assert kkt_violation(qp, ex.x) < 1e-9
+        np.testing.assert_allclose(ex.x, qpr.x, atol=1e-10, rtol=0)
+
+
+@pytest.mark.parametrize("name", BACKENDS)
+def test_backend_agrees_with_exact(name: str) -> None:
+    solver = ftik.Solver(name)  # one instance: exercises warm starts across problems
+    worst = 0.0
+    for qp in PROBLEMS:
+        sol = solver.solve(qp)
+        assert sol.status == "optimal" and sol.found, (name, sol.info)
+        worst = max(worst, float(np.max(np.abs(sol.x - ftik.solve(qp, "exact").x))))
+        assert sol.bound_violation <= 1e-9, name
+        assert sol.equality_residual <= 1e-8, name
+        np.testing.assert_array_equal(sol.x[qp.locked], 0.0)
+        assert sol.solver == name and sol.solve_time_s > 0
+        assert sol.info["tolerances"] == solver.tolerances
+    assert worst <= 1e-6, f"{name} deviates {worst:.3g} from exact"
+
+
+def test_exact_locks_are_exactly_zero() -> None:
+    for qp in PROBLEMS:
+        np.testing.assert_array_equal(ftik.solve(qp, "exact").x[qp.locked], 0.0)
+
+
+def test_iiwa_circle_tick_all_backends(iiwa: ftik.Robot) -> None:
+    qp = ftik.build_qp(iiwa, THETA0, [0.0, 0.0419, 0.0], locked=["joint7"])
+    ref = ftik.solve(qp, "exact").x
+    assert ref[6] == 0.0
+    for name in BACKENDS:
+        np.testing.assert_allclose(ftik.solve(qp, name).x, ref, atol=1e-6, rtol=0, err_msg=name)
+
+
+def infeasible_qp(iiwa: ftik.Robot) -> ftik.FaultSetQP:
+    # joints 1-4 locked: the wrist alone cannot move the EE at 1 m/s along x
+    return ftik.build_qp(iiwa, THETA0, [1.0, 0.0, 0.0], locked=[0, 1, 2, 3])
+
+
+@pytest.mark.parametrize("name", ["exact", *BACKENDS])
+def test_infeasible_gives_least_squares_fallback(iiwa: ftik.Robot, name: str) -> None:
+    qp = infeasible_qp(iiwa)
+    sol = ftik.solve(qp, name)
+    assert sol.status == "infeasible" and sol.fallback and not sol.feasible and sol.found
+    assert sol.bound_violation == 0.0
+    np.testing.assert_array_equal(sol.x[:4], 0.0)
+    # no point in the box does better, on a random sample
+    rng = np.random.default_rng(0)
+    best = np.linalg.norm(qp.jacobian @ sol.x - qp.target_velocity)
+    for u in rng.uniform(qp.lower, qp.upper, size=(2000, 7)):
+        assert np.linalg.norm(qp.jacobian @ u - qp.target_velocity) >= best - 1e-12
+    with pytest.raises(ftik.InfeasibleProblem, match="cannot be met") as err:
+        ftik.solve(qp, name, strict=True)
+    assert err.value.fallback is not None and err.value.fallback.fallback
+
+
+def test_fallback_is_min_norm_among_least_squares() -> None:
+    # J has a zero column: joint 2 never helps, so the min-norm fallback leaves it at 0
+    jac = np.array([[1.0, 0.0, 1.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    qp = ftik.FaultSetQP(jac, [5.0, 1.0, 0.0], [-1, -1, -1], [1, 1, 1])
+    sol = ftik.solve(qp, "exact")
+    assert sol.fallback
+    np.testing.assert_allclose(sol.x, [1.0, 0.0, 1.0], atol=1e-12)
+
+
+def test_all_joints_locked_is_infeasible_not_a_crash() -> None:
+    qp = ftik.FaultSetQP(np.ones((3, 7)), [0.1, 0, 0], np.zeros(7), np.zeros(7))
+    for name in ["exact", *BACKENDS]:
+        sol = ftik.solve(qp, name)
+        assert sol.fallback and np.all(sol.x == 0.0)
+    zero_target = ftik.FaultSetQP(np.ones((3, 7)), [0, 0, 0], np.zeros(7), np.zeros(7))
+    assert ftik.solve(zero_target, "exact").status == "optimal"
+
+
+def test_unknown_and_missing_solver() -> None:
+    qp = PROBLEMS[0]
+    with pytest.raises(ftik.SolverNotFound, match="unknown solver 'gurobi'"):
+        ftik.solve(qp, "gurobi")
+    register(BackendSpec("fake", ExactBackend, ("no_such_module_ftik",), "fake-solver-pkg", "test"))
+    assert "fake" not in ftik.available_solvers()
+    with pytest.raises(ftik.SolverNotFound, match="pip install fake-solver-pkg") as err:
+        ftik.solve(qp, "fake")
+    assert err.value.package == "fake-solver-pkg"
+
+
+def test_solve_rejects_non_qp() -> None:
+    with pytest.raises(ftik.InvalidInput, match="FaultSetQP"):
+        ftik.solve("not a qp", "exact")  # type: ignore[arg-type]
+
+
+def test_errors_form_one_tree() -> None:
+    for exc in (ftik.InvalidInput, ftik.InfeasibleProblem, ftik.SolverNotFound, ftik.SolverFailed, ftik.UnknownRobot):
+        assert issubclass(exc, ftik.FtikError)
+    assert issubclass(ftik.InvalidInput, ValueError)
