@@ -61,6 +61,17 @@ class FaultSetQP:
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
 
+    @classmethod
+    def trusted(cls, jacobian: Array, target_velocity: Array, lower: Array, upper: Array) -> "FaultSetQP":
+        """Build without validation, for hot loops whose inputs are valid by construction
+        (ftik's own controller). Public callers use the normal constructor."""
+        qp = object.__new__(cls)
+        object.__setattr__(qp, "jacobian", jacobian)
+        object.__setattr__(qp, "target_velocity", target_velocity)
+        object.__setattr__(qp, "lower", lower)
+        object.__setattr__(qp, "upper", upper)
+        return qp
+
     @property
     def n(self) -> int:
         """Number of joints (decision variables)."""

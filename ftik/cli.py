@@ -1,0 +1,146 @@
+"""The ``ftik`` command line: ``ftik run``, ``ftik scenarios``, ``ftik solvers``."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Sequence
+
+from rich.console import Console
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+from rich.table import Table
+
+from .exceptions import FtikError
+
+console = Console()
+
+
+def prepare_out_dir(out: Path, force: bool) -> Path:
+    """Create ``out``; refuse to overwrite earlier results unless ``force``.
+
+    Raises:
+        FtikError: ``out`` holds results and ``force`` is off, or cannot be created/written.
+    """
+    if out.exists() and not out.is_dir():
+        raise FtikError(f"output path {out} exists and is not a directory")
+    if out.is_dir() and any(out.iterdir()) and not force:
+        raise FtikError(f"output directory {out} already holds results; pass --force to overwrite, or --out elsewhere")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".ftik-write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise FtikError(f"cannot write to output directory {out}: {exc.strerror or exc}") from exc
+    return out
+
+
+def progress_bar() -> Progress:
+    return Progress(TextColumn("[bold]{task.description}"), BarColumn(), TextColumn("{task.percentage:>5.1f}%"),
+                    TimeElapsedColumn(), TimeRemainingColumn(), console=console, transient=False)
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from . import plots
+    from .robot import load_robot
+    from .scenarios import get_scenario, run_scenario
+
+    sc = get_scenario(args.scenario)
+    out = prepare_out_dir(Path(args.out or f"ftik-out/{sc.name}"), args.force)
+    robot = load_robot("iiwa7")
+    with progress_bar() as bar:
+        task = bar.add_task(f"{sc.name} [{args.solver}]", total=1)
+
+        def report(done: int, total: int) -> None:
+            bar.update(task, completed=done, total=total)
+
+        traj = run_scenario(sc.name, solver=args.solver, dt=args.dt, robot=robot, progress=report,
+                            aware=False if args.unaware else None)
+    traj.to_csv(out / "trajectory.csv")
+    traj.write_summary(out / "summary.json")
+    files = [out / "trajectory.csv", out / "summary.json",
+             plots.plot_joints(traj, out / "joints.png"), plots.plot_path(traj, robot, out / "path.png")]
+    obs = plots.plot_observer(traj, out / "observer.png")
+    if obs is not None:
+        files.append(obs)
+    s = traj.summary()
+    table = Table(title=f"ftik run {sc.name}", show_header=False)
+    table.add_row("scenario", sc.description)
+    table.add_row("solver / dt", f"{s['solver']} / {s['dt']} s, controller {'knows' if s['controller_knows_faults'] else 'does not know'} the faults")
+    table.add_row("faults", ", ".join(f"{f['joint']} {f['kind']} @ {f['time_s']:g} s" for f in s["faults"]))
+    table.add_row("max EE error", f"{s['max_position_error_m']:.3e} m   (paper: {sc.paper_result})")
+    table.add_row("rms EE error", f"{s['rms_position_error_m']:.3e} m")
+    table.add_row("infeasible ticks", f"{s['fallback_ticks']} of {s['ticks']} (least-squares fallback)")
+    table.add_row("solve time", f"median {s['median_solve_us']:.1f} µs, p99 {s['p99_solve_us']:.1f} µs")
+    table.add_row("wall time", f"{s['wall_time_s']:.2f} s")
+    if "joint_status" in s:
+        table.add_row("joint status", ", ".join(f"{k}: {v}" for k, v in s["joint_status"].items()))
+    table.add_row("files", "\n".join(str(f) for f in files))
+    console.print(table)
+    if s["fallback_ticks"]:
+        console.print(f"[yellow]warning:[/] {s['fallback_ticks']} ticks could not meet the path (task infeasible "
+                      "with these faults); the least-squares-feasible motion was used there.")
+    return 0
+
+
+def cmd_scenarios(args: argparse.Namespace) -> int:
+    from .scenarios import SCENARIOS
+
+    table = Table("scenario", "dt [s]", "description", "paper")
+    for s in SCENARIOS.values():
+        table.add_row(s.name, f"{s.dt:g}", s.description, s.paper_result)
+    console.print(table)
+    return 0
+
+
+def cmd_solvers(args: argparse.Namespace) -> int:
+    from .solvers import Solver, available_solvers, backend_spec, registered_solvers
+
+    table = Table("solver", "installed", "tolerances", "description")
+    avail = set(available_solvers())
+    for name in registered_solvers():
+        spec = backend_spec(name) if name in avail else None
+        tol = str(Solver(name).tolerances) if spec else f"pip install {_pkg(name)}"
+        table.add_row(name, "yes" if spec else "no", tol, spec.description if spec else "")
+    console.print(table)
+    return 0
+
+
+def _pkg(name: str) -> str:
+    from .solvers.registry import _REGISTRY
+
+    return str(_REGISTRY[name].package)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="ftik", description="Fault-tolerant inverse kinematics of redundant arms")
+    sub = p.add_subparsers(dest="command", required=True)
+    r = sub.add_parser("run", help="run a scenario, print its result, write CSV/JSON/PNG")
+    r.add_argument("scenario", help="scenario name (see `ftik scenarios`)")
+    r.add_argument("--solver", default="exact", help="QP backend (see `ftik solvers`) or pdnn-ode")
+    r.add_argument("--dt", type=float, default=None, help="control period [s] (default: the scenario's)")
+    r.add_argument("--out", default=None, help="output directory (default ./ftik-out/SCENARIO)")
+    r.add_argument("--force", action="store_true", help="overwrite an output directory that holds results")
+    r.add_argument("--unaware", action="store_true", help="hide the faults from the controller (baseline)")
+    r.set_defaults(func=cmd_run)
+    sub.add_parser("scenarios", help="list scenarios").set_defaults(func=cmd_scenarios)
+    sub.add_parser("solvers", help="list QP backends and their tolerances").set_defaults(func=cmd_solvers)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``ftik`` console script."""
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args))
+    except FtikError as exc:
+        console.print(f"[red]ftik: error:[/] {exc}")
+        return 2
+    except KeyboardInterrupt:
+        console.print("[red]interrupted[/]")
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

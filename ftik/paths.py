@@ -1,0 +1,190 @@
+"""Desired end-effector paths ``r_d(t)`` [m] and ``v_d(t)`` [m/s] in the base frame.
+
+Every path is built from its start point (the robot's initial EE position, so there is no
+initial error) and lasts ``duration`` seconds; after that it holds its final point.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable, Protocol, runtime_checkable
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ._validate import as_matrix, as_vector, positive
+from .exceptions import InvalidInput
+
+Array = NDArray[np.float64]
+
+#: Plane name -> (first in-plane axis, second in-plane axis); the circle turns from the first
+#: towards the second (counter-clockwise seen from the plane normal, first × second).
+PLANES = {
+    "xy": (np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])),
+    "yz": (np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, 1.0])),
+    "zx": (np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0])),
+}
+
+
+@runtime_checkable
+class Path(Protocol):
+    """A desired EE path. ``start`` (3,) [m], ``duration`` [s]."""
+
+    start: Array
+    duration: float
+
+    def position(self, t: float) -> Array:
+        """Desired position ``r_d(t)`` [m], shape (3,)."""
+        ...
+
+    def velocity(self, t: float) -> Array:
+        """Desired velocity ``v_d(t)`` [m/s], shape (3,)."""
+        ...
+
+
+def _plane(plane: str) -> tuple[Array, Array]:
+    if plane not in PLANES:
+        raise InvalidInput(f"unknown plane {plane!r}; planes: {sorted(PLANES)}")
+    return PLANES[plane]
+
+
+@dataclass(frozen=True)
+class Circle:
+    """One turn of a circle at constant speed, starting (and ending) at ``start``.
+
+    The centre is ``start - radius * e1`` where ``(e1, e2)`` are the plane's axes, so the paper's
+    circle (plane ``"xy"``) has centre ``r(0) - (radius, 0, 0)``. ``ccw=True`` turns from ``e1``
+    towards ``e2``.
+
+    Args:
+        start: Start point [m], shape (3,).
+        radius: Radius [m], > 0.
+        duration: Time for one turn [s], > 0.
+        plane: ``"xy"``, ``"yz"`` or ``"zx"``.
+        ccw: Counter-clockwise about the plane normal.
+    """
+
+    start: Array
+    radius: float = 0.2
+    duration: float = 30.0
+    plane: str = "xy"
+    ccw: bool = True
+    centre: Array = field(init=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "start", as_vector(self.start, 3, "start"))
+        object.__setattr__(self, "radius", positive(self.radius, "radius"))
+        object.__setattr__(self, "duration", positive(self.duration, "duration"))
+        e1, _ = _plane(self.plane)
+        object.__setattr__(self, "centre", self.start - self.radius * e1)
+
+    def _phase(self, t: float) -> tuple[float, float]:
+        w = 2.0 * np.pi / self.duration * (1.0 if self.ccw else -1.0)
+        return w * min(max(t, 0.0), self.duration), (w if 0.0 <= t < self.duration else 0.0)
+
+    def position(self, t: float) -> Array:
+        e1, e2 = _plane(self.plane)
+        phi, _ = self._phase(t)
+        return self.centre + self.radius * (np.cos(phi) * e1 + np.sin(phi) * e2)
+
+    def velocity(self, t: float) -> Array:
+        e1, e2 = _plane(self.plane)
+        phi, w = self._phase(t)
+        return self.radius * w * (-np.sin(phi) * e1 + np.cos(phi) * e2)
+
+
+@dataclass(frozen=True)
+class Polyline:
+    """Straight segments through ``vertices`` at one constant speed over ``duration``.
+
+    Args:
+        vertices: Points [m], shape (k, 3), k >= 2; the first is the start.
+        duration: Total time [s], > 0.
+    """
+
+    vertices: Array
+    duration: float
+    start: Array = field(init=False)
+    _cum: Array = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        pts = as_matrix(self.vertices, (None, 3), "vertices")
+        if pts.shape[0] < 2:
+            raise InvalidInput(f"a polyline needs at least 2 vertices, got {pts.shape[0]}")
+        seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+        if np.any(seg <= 0.0):
+            raise InvalidInput("polyline has repeated consecutive vertices (zero-length segment)")
+        object.__setattr__(self, "vertices", pts)
+        object.__setattr__(self, "duration", positive(self.duration, "duration"))
+        object.__setattr__(self, "start", pts[0].copy())
+        object.__setattr__(self, "_cum", np.concatenate([[0.0], np.cumsum(seg)]))
+
+    @property
+    def speed(self) -> float:
+        """Constant speed along the path [m/s]."""
+        return float(self._cum[-1] / self.duration)
+
+    def _locate(self, t: float) -> tuple[int, float]:
+        s = self.speed * min(max(t, 0.0), self.duration)
+        i = int(min(np.searchsorted(self._cum, s, side="right") - 1, len(self._cum) - 2))
+        return i, s - self._cum[i]
+
+    def position(self, t: float) -> Array:
+        i, ds = self._locate(t)
+        d = self.vertices[i + 1] - self.vertices[i]
+        return self.vertices[i] + d * (ds / np.linalg.norm(d))
+
+    def velocity(self, t: float) -> Array:
+        if not 0.0 <= t < self.duration:
+            return np.zeros(3)
+        i, _ = self._locate(t)
+        d = self.vertices[i + 1] - self.vertices[i]
+        return d / np.linalg.norm(d) * self.speed
+
+
+def square(
+    start: ArrayLike,
+    side: float = 0.2,
+    duration: float = 30.0,
+    directions: tuple[str, str, str, str] = ("-x", "-y", "+x", "+y"),
+) -> Polyline:
+    """A square with ``start`` as a corner, edges along ``directions`` (SPEC §6: -x, -y, +x, +y,
+    which stays inside the iiwa's workspace from the paper's start), constant speed."""
+    axes = {"x": 0, "y": 1, "z": 2}
+    p = [as_vector(start, 3, "start")]
+    side = positive(side, "side")
+    for d in directions:
+        if len(d) != 2 or d[0] not in "+-" or d[1] not in axes:
+            raise InvalidInput(f"square edge direction must look like '+x' or '-y', got {d!r}")
+        step = np.zeros(3)
+        step[axes[d[1]]] = side if d[0] == "+" else -side
+        p.append(p[-1] + step)
+    return Polyline(np.array(p), duration)
+
+
+@dataclass(frozen=True)
+class CallablePath:
+    """A user path from a function ``t -> r_d(t)``; ``v_d`` by central differences unless given.
+
+    Raises ``InvalidInput`` at construction if ``position(0)`` is not a finite (3,) vector.
+    """
+
+    func: Callable[[float], ArrayLike]
+    duration: float
+    dfunc: Callable[[float], ArrayLike] | None = None
+    start: Array = field(init=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "duration", positive(self.duration, "duration"))
+        object.__setattr__(self, "start", as_vector(self.func(0.0), 3, "path position at t=0"))
+
+    def position(self, t: float) -> Array:
+        return as_vector(self.func(min(max(t, 0.0), self.duration)), 3, f"path position at t={t}")
+
+    def velocity(self, t: float) -> Array:
+        if not 0.0 <= t < self.duration:
+            return np.zeros(3)
+        if self.dfunc is not None:
+            return as_vector(self.dfunc(t), 3, f"path velocity at t={t}")
+        h = 1e-6
+        return (self.position(t + h) - self.position(max(t - h, 0.0))) / (t + h - max(t - h, 0.0))

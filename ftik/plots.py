@@ -1,0 +1,84 @@
+"""Figures of a run, saved as PNG files (matplotlib, Agg backend): the paper's Figs 1–4."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .robot import Robot  # noqa: E402
+from .trajectory import Trajectory  # noqa: E402
+
+
+def _fault_lines(ax: plt.Axes, traj: Trajectory) -> None:
+    for f in traj.meta.get("faults", []):
+        ax.axvline(float(f["time_s"]), color="0.5", ls="--", lw=0.8)
+
+
+def plot_joints(traj: Trajectory, path: str | Path) -> Path:
+    """Joint angles over time with fault onsets marked (paper Figs 1, 2)."""
+    fig, ax = plt.subplots(figsize=(8, 4.5), constrained_layout=True)
+    for i, name in enumerate(traj.joint_names):
+        ax.plot(traj.t, traj.q[:, i], label=name)
+    _fault_lines(ax, traj)
+    for f in traj.meta.get("faults", []):
+        ax.annotate(f"{f['joint']} {f['kind']}", (float(f["time_s"]), ax.get_ylim()[1]), fontsize=7,
+                    rotation=90, va="top", ha="right", color="0.3")
+    ax.set(xlabel="t [s]", ylabel="joint angle [rad]", title=f"{traj.meta.get('scenario') or 'run'}: joint angles")
+    ax.legend(ncol=4, fontsize=8)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return Path(path)
+
+
+def plot_path(traj: Trajectory, robot: Robot, path: str | Path, snapshots: int = 8) -> Path:
+    """Top view of desired and actual EE paths with the arm's projection, and the error over
+    time (paper Fig 3)."""
+    fig, (ax, ax_e) = plt.subplots(1, 2, figsize=(11, 4.8), constrained_layout=True)
+    for k in np.linspace(0, traj.t.size - 1, snapshots).astype(int):
+        pts = robot.link_positions(traj.q[k])
+        ax.plot(pts[:, 0], pts[:, 1], "-o", color="tab:blue", alpha=0.35, ms=2, lw=1)
+    ax.plot(traj.xd[:, 0], traj.xd[:, 1], "k--", lw=1, label="desired")
+    ax.plot(traj.x[:, 0], traj.x[:, 1], color="tab:red", lw=1.2, label="actual")
+    fb = traj.fallback
+    if fb.any():
+        ax.plot(traj.x[fb, 0], traj.x[fb, 1], ".", color="tab:orange", ms=2, label="infeasible ticks")
+    ax.set(xlabel="x [m]", ylabel="y [m]", title="end-effector path (top view), arm projection in blue")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.legend(fontsize=8)
+    err = traj.position_error
+    ax_e.semilogy(traj.t, np.maximum(err, 1e-12), color="tab:red")
+    _fault_lines(ax_e, traj)
+    ax_e.set(xlabel="t [s]", ylabel="|r - r_d| [m]", title=f"EE position error (max {err.max():.2e} m)")
+    ax_e.grid(True, which="both", alpha=0.3)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return Path(path)
+
+
+def plot_observer(traj: Trajectory, path: str | Path) -> Path | None:
+    """Effectiveness estimates ``sigma_i`` and velocity-estimate errors over time (paper Fig 4);
+    ``None`` if the run had no observer."""
+    sig = [c for c in traj.columns if c.startswith("sigma")]
+    if not sig:
+        return None
+    werr = [c for c in traj.columns if c.startswith("west_err")]
+    fig, axes = plt.subplots(1, 2 if werr else 1, figsize=(11 if werr else 6, 4.5), constrained_layout=True)
+    axes = np.atleast_1d(axes)
+    for c in sig:
+        axes[0].plot(traj.t, traj.columns[c], label=c)
+    _fault_lines(axes[0], traj)
+    axes[0].set(xlabel="t [s]", ylabel="sigma", title="estimated effectiveness")
+    axes[0].legend(ncol=4, fontsize=8)
+    if werr:
+        for c in werr:
+            axes[1].plot(traj.t, traj.columns[c], label=c)
+        axes[1].set(xlabel="t [s]", ylabel="rad/s", title="velocity estimate error (qd - w)")
+        axes[1].legend(ncol=4, fontsize=8)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return Path(path)

@@ -1,0 +1,113 @@
+"""The paper's scenarios (SPEC §6) with its parameters as defaults."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .exceptions import InvalidInput
+from .faults import JointFault, JointLock
+from .paths import Circle, Path, square
+from .robot import Robot, load_robot
+from .simulate import simulate
+from .trajectory import Trajectory
+
+Array = NDArray[np.float64]
+
+#: The paper's initial configuration [rad] (Section IV).
+THETA0 = 1.5 * np.array([np.pi / 8, np.pi / 6, 0.0, -np.pi / 3, 0.0, -np.pi / 8, np.pi / 6])
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A named run: path, faults and timing.
+
+    Attributes:
+        name: CLI name.
+        description: One line.
+        make_path: Builds the path from the start point ``r(0)`` [m].
+        faults: Joint faults (joint names of the iiwa).
+        duration: [s]. dt: default control period [s].
+        q0: Initial joint angles [rad]; default :data:`THETA0`.
+        aware: Whether the controller knows the faults.
+        observer: Whether the scenario runs the fault observer.
+        paper_result: What the paper reports, for the result table.
+    """
+
+    name: str
+    description: str
+    make_path: Callable[[Array], Path]
+    faults: tuple[JointFault, ...]
+    duration: float = 30.0
+    dt: float = 1e-3
+    q0: Array = field(default_factory=lambda: THETA0.copy())
+    aware: bool = True
+    observer: bool = False
+    paper_result: str = ""
+
+
+SCENARIOS: dict[str, Scenario] = {
+    s.name: s
+    for s in (
+        Scenario(
+            "paper-circle",
+            "circle r=0.2 m in the X-Y plane, one CCW turn in 30 s; joint3 locks at 5 s, joint5 at 10 s, joint7 at 0 s",
+            lambda r0: Circle(r0, 0.2, 30.0, "xy"),
+            (JointLock("joint3", 5.0), JointLock("joint5", 10.0), JointLock("joint7", 0.0)),
+            paper_result="EE error < 2e-4 m",
+        ),
+        Scenario(
+            "paper-square",
+            "square of side 0.2 m from r(0) along -x,-y,+x,+y, 7.5 s per edge; joint3 locks at 10 s, joint6 at 15 s, joint7 at 0 s",
+            lambda r0: square(r0, 0.2, 30.0),
+            (JointLock("joint3", 10.0), JointLock("joint6", 15.0), JointLock("joint7", 0.0)),
+            paper_result="EE error < 2e-4 m",
+        ),
+        Scenario(
+            "paper-experiment",
+            "circle r=0.2 m at 10 Hz, 300 samples; joint7 locks at sample 30, joint3 at 60, joint6 at 100",
+            lambda r0: Circle(r0, 0.2, 30.0, "xy"),
+            (JointLock("joint7", 3.0), JointLock("joint3", 6.0), JointLock("joint6", 10.0)),
+            dt=0.1,
+            paper_result="real robot: per-axis error about 6e-3 m",
+        ),
+    )
+}
+
+
+def get_scenario(name: str) -> Scenario:
+    """Look up a scenario by name."""
+    if name not in SCENARIOS:
+        raise InvalidInput(f"unknown scenario {name!r}; scenarios: {sorted(SCENARIOS)}")
+    return SCENARIOS[name]
+
+
+def run_scenario(
+    name: str,
+    solver: str = "exact",
+    dt: float | None = None,
+    robot: Robot | None = None,
+    aware: bool | None = None,
+    **kwargs: Any,
+) -> Trajectory:
+    """Run a named scenario and return its :class:`Trajectory`.
+
+    Args:
+        name: See :data:`SCENARIOS`.
+        solver: Backend name, or ``"pdnn-ode"``.
+        dt: Control period [s]; default the scenario's.
+        robot: Defaults to the iiwa7.
+        aware: Override whether the controller knows the faults.
+        **kwargs: Passed to :func:`ftik.simulate` (``progress``, solver options, ...).
+    """
+    sc = get_scenario(name)
+    robot = robot or load_robot("iiwa7")
+    path = sc.make_path(robot.position(sc.q0))
+    return simulate(
+        robot, path, list(sc.faults), solver=solver, dt=sc.dt if dt is None else dt, duration=sc.duration,
+        q0=sc.q0, aware=sc.aware if aware is None else aware,
+        meta={"scenario": sc.name, "paper_result": sc.paper_result}, **kwargs,
+    )

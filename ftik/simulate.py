@@ -1,0 +1,206 @@
+"""Closed-loop simulation: controller (fault-aware or not), plant with joint faults, optional
+fault observer feeding its verdicts back into the QP box.
+
+Plant model: velocity-controlled joints with a zero-order hold, ``q(t+dt) = q(t) + dt * qd``,
+where ``qd`` is what the faults make of the command (:class:`ftik.FaultSchedule`). A locked joint
+therefore keeps its angle exactly (``q + 0.0 == q``).
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any, Callable, Protocol, Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ._validate import as_vector, positive
+from .controller import Controller
+from .exceptions import InvalidInput
+from .faults import FaultSchedule, JointFault
+from .paths import Path
+from .qp import FaultSetQP
+from .robot import Robot
+from .solvers import Solver
+from .trajectory import Trajectory
+
+Array = NDArray[np.float64]
+
+#: Largest number of ticks a run may have (10 min at 1 kHz is 6e5).
+MAX_TICKS = 10_000_000
+
+
+class Observer(Protocol):
+    """What :func:`simulate` needs from a fault observer (see :mod:`ftik.observer`)."""
+
+    def reset(self, robot: Robot, dt: float) -> None:
+        """Start a run."""
+        ...
+
+    def update(self, t: float, qp: FaultSetQP, command: Array, measured: Array, error: Array) -> None:
+        """One tick: the QP solved, the command sent, the measured joint velocity [rad/s]
+        and the EE error ``r - r_d`` [m]."""
+        ...
+
+    def faulty_joints(self) -> list[int]:
+        """Joints judged faulty so far (locked in the QP box from the next tick on)."""
+        ...
+
+    def probe(self, t: float, qp: FaultSetQP, command: Array) -> Array:
+        """Command with any probing motion added (return ``command`` unchanged for none)."""
+        ...
+
+    def columns(self) -> dict[str, float]:
+        """Per-tick values to record (e.g. ``sigma1``)."""
+        ...
+
+    def report(self, robot: Robot) -> dict[str, Any]:
+        """End-of-run verdicts, merged into the trajectory's ``meta``."""
+        ...
+
+
+def simulate(
+    robot: Robot,
+    path: Path,
+    faults: FaultSchedule | Sequence[JointFault] | None = None,
+    *,
+    solver: str | Solver = "exact",
+    dt: float = 1e-3,
+    duration: float | None = None,
+    q0: Array | None = None,
+    aware: bool = True,
+    observer: Observer | None = None,
+    beta: float = 2.0,
+    kp: float | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    meta: dict[str, Any] | None = None,
+    **solver_options: Any,
+) -> Trajectory:
+    """Run the fault-tolerant controller on ``robot`` along ``path`` with ``faults``.
+
+    Args:
+        robot: The arm.
+        path: Desired EE path; should start at ``robot.position(q0)``.
+        faults: Joint faults applied by the plant.
+        solver: Any backend of :func:`ftik.solve`, or ``"pdnn-ode"`` for the closed-loop PDNN
+            (10) integrated as a stiff ODE (:mod:`ftik.pdnn_ode`).
+        dt: Control period [s], > 0.
+        duration: Simulated time [s]; default the path's duration.
+        q0: Initial joint angles [rad], (n,); default the middle of the joint range.
+        aware: Whether the controller knows the faults (the paper's fault-tolerant planning
+            case). If ``False`` it plans as if every joint were healthy, unless an observer
+            reports them.
+        observer: Fault observer run alongside; its ``faulty`` verdicts lock joints in the box.
+        beta: Joint-position-limit gain [1/s].
+        kp: Feedback gain [1/s] (see :mod:`ftik.controller`); ``None`` = aim at next target.
+        progress: Called as ``progress(done_ticks, total_ticks)`` about 100 times per run.
+        meta: Extra fields stored in ``Trajectory.meta`` (e.g. the scenario name).
+        **solver_options: Backend options.
+
+    Raises:
+        InvalidInput: bad ``dt``/``duration``/``q0``, a path not starting at the EE, too many ticks.
+        SolverNotFound: unknown solver.
+    """
+    dt = positive(dt, "dt")
+    duration = positive(path.duration if duration is None else duration, "duration")
+    n_ticks = int(round(duration / dt))
+    if n_ticks < 1:
+        raise InvalidInput(f"duration {duration} s is shorter than one tick of dt={dt} s")
+    if n_ticks > MAX_TICKS:
+        raise InvalidInput(f"{n_ticks} ticks (duration {duration} s / dt {dt} s) exceeds {MAX_TICKS}")
+    if beta * dt >= 1.0:
+        raise InvalidInput(f"beta * dt = {beta * dt:.3g} must be < 1 to keep the joints inside their limits")
+    q = (0.5 * (robot.q_min + robot.q_max)) if q0 is None else as_vector(q0, robot.nq, "q0").copy()
+    if np.any(q < robot.q_min) or np.any(q > robot.q_max):
+        raise InvalidInput(f"q0 is outside the joint limits at joints {np.flatnonzero((q < robot.q_min) | (q > robot.q_max)).tolist()}")
+    gap = float(np.linalg.norm(path.position(0.0) - robot.position(q)))
+    if gap > 1e-9:
+        raise InvalidInput(f"path starts {gap:.3g} m away from the end effector at q0; build it from robot.position(q0)")
+    schedule = FaultSchedule.of(faults, robot)
+    n = robot.nq
+    ode = solver == "pdnn-ode"
+    ctrl = Controller(robot, "exact" if ode else solver, dt=dt, beta=beta, kp=kp, **({} if ode else solver_options))
+    network = None
+    if ode:
+        from .pdnn_ode import ClosedLoopPDNN
+
+        network = ClosedLoopPDNN(robot, **solver_options)
+    if observer is not None:
+        observer.reset(robot, dt)
+
+    T = n_ticks + 1
+    t_arr = np.arange(T) * dt
+    qs, qd, qd_cmd = np.zeros((T, n)), np.zeros((T, n)), np.zeros((T, n))
+    xs, xds = np.zeros((T, 3)), np.zeros((T, 3))
+    status = np.empty(T, dtype=object)
+    solve_t, fallback, iters = np.zeros(T), np.zeros(T, dtype=bool), np.full(T, -1, dtype=np.int64)
+    cols: dict[str, list[float]] = {}
+    u_state = np.zeros(n)  # pdnn-ode's network state (commanded velocity)
+    every = max(1, T // 100)
+    wall0 = time.perf_counter()
+    for k in range(T):
+        t = float(t_arr[k])
+        known_locked: set[int] = set(schedule.locked(t)) if aware else set()
+        eff_known = schedule.effectiveness(t, n) if aware else None
+        if observer is not None:
+            known_locked |= set(observer.faulty_joints())
+        if ode:
+            assert network is not None
+            pos, jac = robot.kinematics(q)
+            lower, upper = ctrl.box(q, sorted(known_locked), None)
+            qp = FaultSetQP.trusted(jac, path.velocity(t), lower, upper)
+            s_plant = schedule.effectiveness(t, n)
+            t0 = time.perf_counter()
+            q_next, u_next, info = network.advance(q, u_state, t, t + dt, path.position, lower, upper, s_plant)
+            solve_t[k] = time.perf_counter() - t0
+            command = u_state
+            status[k] = "optimal" if info.get("success", True) else "failed"
+            iters[k] = int(info.get("substeps", -1))
+        else:
+            res = ctrl.tick(q, t, path, sorted(known_locked), eff_known)
+            pos, qp, command = res.position, res.qp, res.command
+            sol = res.solution
+            status[k], solve_t[k], fallback[k] = sol.status, sol.solve_time_s, sol.fallback
+            iters[k] = -1 if sol.iterations is None else sol.iterations
+        if observer is not None and not ode:
+            command = observer.probe(t, qp, command)
+        actual = schedule.actual_velocity(t, command)
+        if ode:
+            actual = np.where(schedule.effectiveness(t, n) == 0.0, 0.0, (q_next - q) / dt)
+        qs[k], qd[k], qd_cmd[k], xs[k], xds[k] = q, actual, command, pos, path.position(t)
+        if observer is not None:
+            observer.update(t, qp, command, actual, pos - xds[k])
+            for name, value in observer.columns().items():
+                cols.setdefault(name, []).append(value)
+        if k < T - 1:
+            if ode:
+                frozen = schedule.effectiveness(t, n) == 0.0
+                q = np.where(frozen, q, q_next)
+                u_state = u_next
+            else:
+                q = q + dt * actual
+        if progress is not None and (k % every == 0 or k == T - 1):
+            progress(k + 1, T)
+    wall = time.perf_counter() - wall0
+    over = np.maximum(qs - robot.q_max, robot.q_min - qs).max(initial=0.0)
+    vel_over = (np.abs(qd) - robot.qd_max).max(initial=0.0)
+    info_meta: dict[str, Any] = {
+        "robot": robot.name,
+        "solver": "pdnn-ode" if ode else ctrl.solver.name,
+        "tolerances": network.tolerances if (ode and network is not None) else ctrl.solver.tolerances,
+        "dt": dt,
+        "aware": aware,
+        "beta": beta,
+        "kp": kp,
+        "faults": schedule.to_list(),
+        "wall_time_s": wall,
+        "limit_violation": {"position_rad": max(0.0, float(over)), "velocity_rad_s": max(0.0, float(vel_over))},
+        **(meta or {}),
+    }
+    if observer is not None:
+        info_meta.update(observer.report(robot))
+    return Trajectory(
+        t=t_arr, q=qs, qd=qd, qd_cmd=qd_cmd, x=xs, xd=xds, status=status.astype(str), solve_time_s=solve_t,
+        fallback=fallback, iterations=iters, joint_names=list(robot.joint_names),
+        columns={k: np.asarray(v) for k, v in cols.items()}, meta=info_meta,
+    )

@@ -1,0 +1,105 @@
+"""A simulated run: per-tick arrays, its summary, CSV/JSON output."""
+
+from __future__ import annotations
+
+import csv
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+Array = NDArray[np.float64]
+
+
+@dataclass
+class Trajectory:
+    """One closed-loop run, one row per control tick ``k = 0..N`` (t = 0 included).
+
+    Attributes:
+        t: Tick times [s], shape (N+1,).
+        q: Joint angles at each tick [rad], (N+1, n).
+        qd: Actual joint velocity applied from each tick to the next [rad/s], (N+1, n)
+            (the last row is the command computed at the final tick, not applied).
+        qd_cmd: Commanded joint velocity [rad/s], (N+1, n).
+        x: Actual end-effector position [m], (N+1, 3), base frame.
+        xd: Desired end-effector position [m], (N+1, 3).
+        status: Solver status per tick, (N+1,) of str.
+        solve_time_s: Solve time per tick [s], (N+1,).
+        fallback: Whether the least-squares fallback was used, (N+1,) bool.
+        iterations: Solver iterations per tick (-1 when not reported), (N+1,).
+        joint_names: Names of the n joints.
+        columns: Extra per-tick columns (e.g. ``sigma1``), each (N+1,).
+        meta: Run description (robot, solver, dt, faults, ...), JSON-serialisable.
+    """
+
+    t: Array
+    q: Array
+    qd: Array
+    qd_cmd: Array
+    x: Array
+    xd: Array
+    status: NDArray[np.str_]
+    solve_time_s: Array
+    fallback: NDArray[np.bool_]
+    iterations: NDArray[np.int64]
+    joint_names: list[str]
+    columns: dict[str, Array] = field(default_factory=dict)
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def position_error(self) -> Array:
+        """``|x - xd|`` per tick [m], (N+1,)."""
+        return np.linalg.norm(self.x - self.xd, axis=1)
+
+    def summary(self) -> dict[str, Any]:
+        """Headline figures of the run (SPEC §7), JSON-serialisable."""
+        err = self.position_error
+        st = self.solve_time_s * 1e6
+        out: dict[str, Any] = {
+            "scenario": self.meta.get("scenario"),
+            "robot": self.meta.get("robot"),
+            "solver": self.meta.get("solver"),
+            "dt": self.meta.get("dt"),
+            "duration_s": float(self.t[-1] - self.t[0]),
+            "ticks": int(self.t.size),
+            "max_position_error_m": float(err.max()),
+            "rms_position_error_m": float(np.sqrt(np.mean(err**2))),
+            "final_position_error_m": float(err[-1]),
+            "faults": self.meta.get("faults", []),
+            "controller_knows_faults": self.meta.get("aware"),
+            "fallback_ticks": int(self.fallback.sum()),
+            "failed_ticks": int(np.sum((self.status != "optimal") & ~self.fallback)),
+            "median_solve_us": float(np.median(st)),
+            "p99_solve_us": float(np.percentile(st, 99)),
+            "wall_time_s": self.meta.get("wall_time_s"),
+        }
+        for key in ("tolerances", "joint_status", "detection_time_s", "sigma_final", "limit_violation"):
+            if key in self.meta:
+                out[key] = self.meta[key]
+        return out
+
+    def header(self) -> list[str]:
+        """CSV header: ``t,q1..qn,qd1..qdn,x,y,z,xd,yd,zd`` then extra columns."""
+        n = self.q.shape[1]
+        return (["t"] + [f"q{i}" for i in range(1, n + 1)] + [f"qd{i}" for i in range(1, n + 1)]
+                + ["x", "y", "z", "xd", "yd", "zd"] + list(self.columns))
+
+    def to_csv(self, path: str | Path) -> Path:
+        """Write one row per tick (SI units: s, rad, rad/s, m; base frame)."""
+        path = Path(path)
+        cols = [self.t[:, None], self.q, self.qd, self.x, self.xd] + [c[:, None] for c in self.columns.values()]
+        data = np.hstack(cols)
+        with path.open("w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(self.header())
+            w.writerows([repr(float(v)) for v in row] for row in data)
+        return path
+
+    def write_summary(self, path: str | Path) -> Path:
+        """Write :meth:`summary` as JSON."""
+        path = Path(path)
+        path.write_text(json.dumps(self.summary(), indent=2) + "\n")
+        return path
