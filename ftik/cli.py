@@ -56,7 +56,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             bar.update(task, completed=done, total=total)
 
         traj = run_scenario(sc.name, solver=args.solver, dt=args.dt, robot=robot, progress=report,
-                            aware=False if args.unaware else None)
+                            aware=False if args.unaware else None, probe=args.probe)
     traj.to_csv(out / "trajectory.csv")
     traj.write_summary(out / "summary.json")
     files = [out / "trajectory.csv", out / "summary.json",
@@ -82,6 +82,12 @@ def cmd_run(args: argparse.Namespace) -> int:
         console.print(f"[yellow]warning:[/] {s['fallback_ticks']} ticks could not meet the path (task infeasible "
                       "with these faults); the least-squares-feasible motion was used there.")
     return 0
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from .bench import run_bench_cli
+
+    return run_bench_cli(args, console, progress_bar, prepare_out_dir)
 
 
 def cmd_scenarios(args: argparse.Namespace) -> int:
@@ -123,7 +129,17 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--out", default=None, help="output directory (default ./ftik-out/SCENARIO)")
     r.add_argument("--force", action="store_true", help="overwrite an output directory that holds results")
     r.add_argument("--unaware", action="store_true", help="hide the faults from the controller (baseline)")
+    r.add_argument("--probe", action="store_true",
+                   help="run the fault observer and probe unexcited joints with null-space motion")
     r.set_defaults(func=cmd_run)
+    b = sub.add_parser("bench", help="PDNN against the QP solvers: accuracy and timing on identical problems")
+    b.add_argument("--scenario", default="paper-circle", help="scenario whose QPs are recorded")
+    b.add_argument("--solvers", default=None, help="comma-separated solver names (default: all installed)")
+    b.add_argument("--repeat", type=int, default=3, help="timing repetitions over the recorded QPs")
+    b.add_argument("--duration", type=float, default=None, help="simulate only this long [s] (short runs)")
+    b.add_argument("--out", default=None, help="output directory (default ./ftik-out/bench-SCENARIO)")
+    b.add_argument("--force", action="store_true", help="overwrite an output directory that holds results")
+    b.set_defaults(func=cmd_bench)
     sub.add_parser("scenarios", help="list scenarios").set_defaults(func=cmd_scenarios)
     sub.add_parser("solvers", help="list QP backends and their tolerances").set_defaults(func=cmd_solvers)
     return p

@@ -67,6 +67,15 @@ SCENARIOS: dict[str, Scenario] = {
             paper_result="EE error < 2e-4 m",
         ),
         Scenario(
+            "paper-detection",
+            "circle r=0.2 m; joints 3 and 7 locked from t=0, controller unaware, fault observer on (k=1, k1=10, k2=10)",
+            lambda r0: Circle(r0, 0.2, 30.0, "xy"),
+            (JointLock("joint3", 0.0), JointLock("joint7", 0.0)),
+            aware=False,
+            observer=True,
+            paper_result="EE error < 3e-4 m; sigma3 and sigma7 do not converge",
+        ),
+        Scenario(
             "paper-experiment",
             "circle r=0.2 m at 10 Hz, 300 samples; joint7 locks at sample 30, joint3 at 60, joint6 at 100",
             lambda r0: Circle(r0, 0.2, 30.0, "xy"),
@@ -90,7 +99,10 @@ def run_scenario(
     solver: str = "exact",
     dt: float | None = None,
     robot: Robot | None = None,
+    duration: float | None = None,
     aware: bool | None = None,
+    observer: Any = None,
+    probe: bool = False,
     **kwargs: Any,
 ) -> Trajectory:
     """Run a named scenario and return its :class:`Trajectory`.
@@ -100,14 +112,22 @@ def run_scenario(
         solver: Backend name, or ``"pdnn-ode"``.
         dt: Control period [s]; default the scenario's.
         robot: Defaults to the iiwa7.
+        duration: Simulate only this long [s]; default the scenario's (the path is unchanged).
         aware: Override whether the controller knows the faults.
+        observer: A fault observer to run (see :class:`ftik.simulate.Observer`); scenarios with
+            ``observer=True`` get a default :class:`ftik.observer.FaultObserver`.
+        probe: Let that default observer probe unexcited joints (null-space motion).
         **kwargs: Passed to :func:`ftik.simulate` (``progress``, solver options, ...).
     """
     sc = get_scenario(name)
     robot = robot or load_robot("iiwa7")
     path = sc.make_path(robot.position(sc.q0))
+    if observer is None and (sc.observer or probe):
+        from .observer import FaultObserver
+
+        observer = FaultObserver(probe=probe)
     return simulate(
-        robot, path, list(sc.faults), solver=solver, dt=sc.dt if dt is None else dt, duration=sc.duration,
-        q0=sc.q0, aware=sc.aware if aware is None else aware,
-        meta={"scenario": sc.name, "paper_result": sc.paper_result}, **kwargs,
+        robot, path, list(sc.faults), solver=solver, dt=sc.dt if dt is None else dt, duration=sc.duration if duration is None else duration,
+        q0=sc.q0, aware=sc.aware if aware is None else aware, observer=observer,
+        meta={"scenario": sc.name, "paper_result": sc.paper_result, "probe": probe}, **kwargs,
     )
