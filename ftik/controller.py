@@ -69,8 +69,8 @@ class Controller:
         """Joint-velocity box at ``q`` (SPEC §2), ``scale`` (n,) shrinking weakened joints."""
         r = self.robot
         vmax = r.qd_max if scale is None else r.qd_max * scale
-        lower = np.clip(self.beta * (r.q_min - q), -vmax, vmax)
-        upper = np.clip(self.beta * (r.q_max - q), -vmax, vmax)
+        lower = np.maximum(np.minimum(self.beta * (r.q_min - q), vmax), -vmax)
+        upper = np.maximum(np.minimum(self.beta * (r.q_max - q), vmax), -vmax)
         lower[locked] = 0.0
         upper[locked] = 0.0
         return lower, upper
@@ -99,7 +99,7 @@ class Controller:
         position, jac = self.robot.kinematics(q)
         locked = [] if locked is None else list(locked)
         scale = None
-        if effectiveness is not None and np.any(effectiveness < 1.0):
+        if effectiveness is not None and (effectiveness < 1.0).any():
             scale = np.where(effectiveness > 0.0, effectiveness, 0.0)
             locked = sorted(set(locked) | set(np.flatnonzero(effectiveness <= 0.0).tolist()))
         lower, upper = self.box(q, locked, scale)

@@ -89,11 +89,11 @@ class FaultSetQP:
 
     def equality_residual(self, u: Array) -> float:
         """``max |J u - v_d|`` [m/s]."""
-        return float(np.max(np.abs(self.jacobian @ u - self.target_velocity)))
+        return float(np.abs(self.jacobian @ u - self.target_velocity).max())
 
     def bound_violation(self, u: Array) -> float:
         """``max(u_lo - u, u - u_hi, 0)`` [rad/s]."""
-        return float(max(0.0, np.max(self.lower - u), np.max(u - self.upper)))
+        return max(0.0, float((self.lower - u).max()), float((u - self.upper).max()))
 
     def with_target(self, target_velocity: ArrayLike) -> "FaultSetQP":
         """Same Jacobian and box with another target velocity."""

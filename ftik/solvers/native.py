@@ -17,6 +17,17 @@ from .base import Array, RawResult, Reduced
 DAQP_TOLERANCES = {"primal_tol": 1e-12, "dual_tol": 1e-12}
 PROXQP_TOLERANCES = {"eps_abs": 1e-10, "eps_rel": 0.0}
 _EQUALITY = 5  # DAQP sense flag: active + immutable
+_EYES: dict[int, tuple[Array, Array]] = {}
+
+
+def _eye(n: int) -> tuple[Array, Array]:
+    """Cached read-only identity Hessian and zero gradient of size n."""
+    if n not in _EYES:
+        eye, zero = np.eye(n), np.zeros(n)
+        eye.setflags(write=False)
+        zero.setflags(write=False)
+        _EYES[n] = (eye, zero)
+    return _EYES[n]
 
 
 class DaqpNative:
@@ -42,14 +53,12 @@ class DaqpNative:
         sense[nf:] = _EQUALITY
         upper = np.concatenate([red.upper, red.target])
         lower = np.concatenate([red.lower, red.target])
-        try:
-            x, _, flag, info = daqp.solve(
-                np.eye(nf), np.zeros(nf), red.jacobian, upper, lower, sense, **self.options
-            )
+        try:  # fresh H and f: DAQP wants writable buffers
+            x, _, flag, info = daqp.solve(np.eye(nf), np.zeros(nf), red.jacobian, upper, lower, sense, **self.options)
         except (ValueError, RuntimeError) as exc:
             self._sense = {}
             return RawResult(None, "failed", info={"error": str(exc)[:300]})
-        if flag < 1 or not np.all(np.isfinite(x)):
+        if flag < 1 or not np.isfinite(x).all():
             self._sense.pop(key, None)
             return RawResult(None, "infeasible" if flag == -1 else "failed", info={"exitflag": int(flag)})
         lam = np.asarray(info["lam"], dtype=float)
@@ -82,9 +91,10 @@ class ProxqpNative:
         warm: dict[str, Any] = {}
         if self.warm_start and self._prev is not None and self._prev[0] == key:
             warm = {"x": self._prev[1], "y": self._prev[2], "initial_guess": proxqp.InitialGuess.WARM_START}
+        eye, zero = _eye(nf)
         try:
             res = proxqp.dense.solve(
-                np.eye(nf), np.zeros(nf), red.jacobian, red.target, None, None, None,
+                eye, zero, red.jacobian, red.target, None, None, None,
                 l_box=red.lower, u_box=red.upper, **self.options, **warm,
             )
         except (ValueError, RuntimeError) as exc:

@@ -92,11 +92,12 @@ class Solver:
         self.name = name
         self.strict = strict
         self.backend = self.spec.factory(**options)
+        self._tolerances = dict(self.backend.tolerances)
 
     @property
     def tolerances(self) -> dict[str, float]:
         """Tolerances the backend runs with."""
-        return dict(self.backend.tolerances)
+        return dict(self._tolerances)
 
     def reset(self) -> None:
         """Forget warm-start state."""
@@ -135,7 +136,7 @@ class Solver:
             fallback=fallback,
             iterations=raw.iterations,
             dual=raw.dual,
-            info={**info, "tolerances": self.tolerances},
+            info={**info, "tolerances": self._tolerances},
         )
         if self.strict and fallback:
             raise InfeasibleProblem(

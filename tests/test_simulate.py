@@ -1,0 +1,127 @@
+"""Closed-loop runs: the paper's scenarios meet the accuracy targets; locks freeze joints
+exactly; limits hold; the fault-unaware baseline is clearly worse; results are written."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+import ftik
+from ftik.cli import main
+from ftik.faults import JointLock, LossOfEffectiveness
+from ftik.paths import Circle
+from ftik.scenarios import THETA0, get_scenario, run_scenario
+
+ACCURACY_M = 2e-5  # issue target: 10x better than the paper's 2e-4 m
+
+
+def check_run(traj: ftik.Trajectory, robot: ftik.Robot, scenario: str) -> None:
+    sc = get_scenario(scenario)
+    s = traj.summary()
+    assert s["max_position_error_m"] <= ACCURACY_M, s
+    assert s["fallback_ticks"] == 0 and s["failed_ticks"] == 0
+    for f in sc.faults:  # locked joints constant from their lock time on
+        j = robot.joint_index(f.joint)
+        after = traj.t >= f.time_s - 1e-9
+        assert np.max(np.abs(traj.q[after, j] - traj.q[after, j][0])) <= 1e-12, f
+        assert np.all(traj.qd[after, j] == 0.0)
+    assert np.all(traj.q >= robot.q_min) and np.all(traj.q <= robot.q_max)
+    assert np.all(np.abs(traj.qd) <= robot.qd_max + 1e-12)
+    # the desired path is exactly the paper's, in a plane of constant z, starting at r(0)
+    np.testing.assert_allclose(traj.xd[0], robot.position(THETA0), atol=1e-15)
+    np.testing.assert_array_equal(traj.xd[:, 2], traj.xd[0, 2])
+
+
+@pytest.mark.parametrize("scenario", ["paper-circle", "paper-square"])
+def test_paper_scenarios_exact(iiwa: ftik.Robot, scenario: str) -> None:
+    traj = run_scenario(scenario, solver="exact", robot=iiwa)
+    check_run(traj, iiwa, scenario)
+    if scenario == "paper-circle":
+        np.testing.assert_allclose(np.linalg.norm(traj.xd - (traj.xd[0] - [0.2, 0, 0]), axis=1), 0.2, atol=1e-15)
+    else:
+        span = traj.xd.max(axis=0) - traj.xd.min(axis=0)
+        np.testing.assert_allclose(span[:2], 0.2, atol=1e-15)
+
+
+def test_fault_unaware_baseline_is_clearly_worse(iiwa: ftik.Robot) -> None:
+    aware = run_scenario("paper-circle", robot=iiwa, duration=12.0)
+    unaware = run_scenario("paper-circle", robot=iiwa, duration=12.0, aware=False)
+    e_a, e_u = aware.summary()["max_position_error_m"], unaware.summary()["max_position_error_m"]
+    assert e_u > 100 * e_a and e_u > 1e-5, (e_a, e_u)
+
+
+def test_loss_of_effectiveness_known_to_controller(iiwa: ftik.Robot) -> None:
+    path = Circle(iiwa.position(THETA0), 0.2, 30.0)
+    traj = ftik.simulate(iiwa, path, [LossOfEffectiveness("joint2", 1.0, factor=0.5)], q0=THETA0, duration=3.0)
+    assert traj.summary()["max_position_error_m"] < ACCURACY_M
+    after = traj.t >= 1.0
+    np.testing.assert_allclose(traj.qd[after, 1], 0.5 * traj.qd_cmd[after, 1], rtol=0, atol=1e-15)
+
+
+def test_infeasible_path_gives_fallback_ticks_not_a_crash(iiwa: ftik.Robot) -> None:
+    # joint 4 locked at 0 s leaves the circle unreachable (SPEC §5: ~0.15 m off)
+    path = Circle(iiwa.position(THETA0), 0.2, 30.0)
+    traj = ftik.simulate(iiwa, path, [JointLock("joint4", 0.0)], q0=THETA0, duration=10.0, dt=1e-2)
+    s = traj.summary()
+    assert s["fallback_ticks"] > 0 and np.all(np.isfinite(traj.q))
+    assert s["max_position_error_m"] > 1e-3
+
+
+def test_bad_simulation_input(iiwa: ftik.Robot) -> None:
+    path = Circle(iiwa.position(THETA0), 0.2, 30.0)
+    with pytest.raises(ftik.InvalidInput, match="dt"):
+        ftik.simulate(iiwa, path, q0=THETA0, dt=-1.0)
+    with pytest.raises(ftik.InvalidInput, match="shorter than one tick"):
+        ftik.simulate(iiwa, path, q0=THETA0, dt=1.0, duration=0.1)
+    with pytest.raises(ftik.InvalidInput, match="exceeds"):
+        ftik.simulate(iiwa, path, q0=THETA0, dt=1e-9, duration=1e3)
+    with pytest.raises(ftik.InvalidInput, match="path starts"):
+        ftik.simulate(iiwa, Circle(np.zeros(3)), q0=THETA0)
+    with pytest.raises(ftik.InvalidInput, match="q0"):
+        ftik.simulate(iiwa, path, q0=np.full(7, np.nan))
+    with pytest.raises(ftik.InvalidInput, match="unknown joint"):
+        ftik.simulate(iiwa, path, [JointLock("wrist", 1.0)], q0=THETA0)
+    with pytest.raises(ftik.SolverNotFound):
+        ftik.simulate(iiwa, path, q0=THETA0, solver="nope")
+    with pytest.raises(ftik.InvalidInput, match="unknown scenario"):
+        run_scenario("paper-triangle")
+
+
+def test_cli_run_writes_results(tmp_path, capsys) -> None:
+    out = tmp_path / "exp"
+    assert main(["run", "paper-experiment", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "max EE error" in printed and "infeasible" in printed
+    with open(out / "trajectory.csv") as f:
+        rows = list(csv.reader(f))
+    header = ["t"] + [f"q{i}" for i in range(1, 8)] + [f"qd{i}" for i in range(1, 8)] + ["x", "y", "z", "xd", "yd", "zd"]
+    assert rows[0] == header
+    assert len(rows) == 1 + 301 and float(rows[1][0]) == 0.0
+    summary = json.loads((out / "summary.json").read_text())
+    for key in ("scenario", "solver", "dt", "duration_s", "max_position_error_m", "rms_position_error_m",
+                "faults", "fallback_ticks", "wall_time_s"):
+        assert key in summary
+    assert summary["faults"][0] == {"joint": "joint7", "kind": "lock", "time_s": 3.0}
+    data = np.array(rows[1:], dtype=float)
+    err = np.linalg.norm(data[:, 15:18] - data[:, 18:21], axis=1)
+    assert err.max() == pytest.approx(summary["max_position_error_m"], rel=1e-12)
+    for png in ("joints.png", "path.png"):
+        assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # earlier results are never silently overwritten
+    assert main(["run", "paper-experiment", "--out", str(out)]) == 2
+    assert "--force" in capsys.readouterr().out
+    assert main(["run", "paper-experiment", "--out", str(out), "--force"]) == 0
+
+
+def test_cli_errors_are_clear(tmp_path, capsys) -> None:
+    assert main(["run", "nope", "--out", str(tmp_path / "a")]) == 2
+    assert "unknown scenario 'nope'" in capsys.readouterr().out
+    assert main(["run", "paper-experiment", "--solver", "gurobi", "--out", str(tmp_path / "b")]) == 2
+    assert "unknown solver 'gurobi'" in capsys.readouterr().out
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    assert main(["run", "paper-experiment", "--out", str(blocker / "sub")]) == 2
+    assert "cannot write" in capsys.readouterr().out
