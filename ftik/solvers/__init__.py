@@ -6,6 +6,7 @@ from functools import partial
 
 from .exact_backend import ExactBackend
 from .native import DaqpNative, ProxqpNative
+from .pdnn import PdnnBackend
 from .qpsolvers_backend import QpsolversBackend
 from .registry import (
     BackendSpec,
@@ -27,6 +28,8 @@ for _name, _pkg, _mod in (
 ):
     register(BackendSpec(_name, partial(QpsolversBackend, _name), ("qpsolvers", _mod), f"qpsolvers {_pkg}", f"{_name} via qpsolvers"))
 register(BackendSpec("daqp-native", DaqpNative, ("daqp",), "daqp", "DAQP called directly, warm active set"))
+register(BackendSpec("pdnn", PdnnBackend, ("numba",), "numba",
+                     "primal-dual neural network (7), numba fast-time Euler"))
 register(BackendSpec("proxqp-native", ProxqpNative, ("proxsuite",), "proxsuite", "ProxQP dense called directly, warm-started"))
 
 __all__ = [

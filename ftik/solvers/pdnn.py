@@ -1,0 +1,300 @@
+r"""The primal–dual neural network (7) of Li et al. 2020 as a QP backend (``"pdnn"``).
+
+The network
+
+.. math::
+
+    \epsilon \dot u = -u + P_\Omega(u - k u - J^T\lambda), \qquad
+    \epsilon \dot\lambda = J u - v_d                                        \tag{7}
+
+has as equilibria exactly the KKT points (8) of the fault-set QP (6): ``P_Omega(u - k u -
+J^T lambda) = u`` and ``J u = v_d``. For any ``k > 0`` the fixed point ``u`` is the optimum of
+(6) and ``lambda / k`` its multiplier in the convention of :mod:`ftik.solvers.exact`
+(``u = clip(-J^T lambda_exact, u_lo, u_hi)``).
+
+Integration (a deliberate choice, SPEC §3)
+------------------------------------------
+As a solver the network runs in its own *fast time* ``tau = t / eps``, where (7) reads
+``du/dtau = -u + P(...)``, ``dlambda/dtau = J u - v_d``: ``eps`` drops out of the trajectory's
+shape and of its fixed point and only sets the real-time constant (the analog network would
+need ``eps * tau`` seconds; reported as ``info["network_time_s"]``). The fast-time system is
+integrated by **explicit Euler** with step ``h``:
+
+.. math::
+
+    w_k = P_\Omega((1-k)u_k - J^T\lambda_k), \quad
+    u_{k+1} = u_k + h (w_k - u_k), \quad \lambda_{k+1} = \lambda_k + h (J u_k - v_d).
+
+This is the trajectory of (7) itself (no preconditioning, no acceleration): each step is a real
+time step ``eps * h`` of the network. Linearised on a fixed free set, a singular value ``sigma``
+of ``J_F`` gives the eigenvalues ``mu`` of ``mu^2 + k mu + sigma^2 = 0``; explicit Euler is
+stable for ``h < min(2, 2/k, k / sigma_max^2)``. The step is
+``h = step * min(k / lambda_max(J_U J_U^T), 2 / max(1, k))`` with ``J_U`` the columns of the
+joints that are not locked (locked joints are always clipped, so they never enter the feedback
+loop) and ``step = 0.88`` by default: the fastest-converging fraction on the iiwa (SPEC §3 measured
+0.88, the largest stable step converges more slowly because its complex modes barely contract).
+For ``m = 3`` (position tasks) ``lambda_max`` comes from the closed-form eigenvalues of the 3×3
+Gram matrix, otherwise from LAPACK.
+
+Stopping rule (the KKT residual of (8))
+---------------------------------------
+Stop at the first iterate with ``max(max|u - w|, max|J u - v_d|) <= tol`` (both absolute, in
+rad/s and m/s), where ``w = P_Omega((1-k)u - J^T lambda)``. The backend returns ``w``, the
+*projected* point: it lies in the box exactly, so locked joints (``lower == upper``) are exactly
+their bound value (0), and ``max|J w - v_d| <= tol (1 + ||J||_inf)``. With ``k = 1`` the
+projection equation holds exactly at ``(w, lambda)``. The default ``tol = 1e-10`` keeps ``w``
+within 1e-6 of the exact optimum on the iiwa's problems and on random well-posed ones (the error
+is about ``tol / sigma_min^2`` of the free Jacobian).
+
+Statuses: ``"optimal"`` (residual below ``tol``), ``"max_iter"`` (the cap was hit — this is what
+an *infeasible* problem gives: ``lambda`` grows without bound and the residual ``|J u - v_d|``
+stays at the shortfall; the registry then computes the least-squares fallback), ``"diverged"``
+(a non-finite state). A non-converged state is not kept for warm starting.
+
+The loop is compiled by numba with ``cache=True``; the first call compiles it (or loads it from
+the cache). Call :func:`warmup` to pay that cost up front and measure it.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numba as nb
+import numpy as np
+
+from .._validate import positive
+from ..exceptions import InvalidInput
+from ..qp import FaultSetQP
+from .base import Array, RawResult
+
+#: Default KKT residual tolerance [rad/s, m/s].
+TOLERANCE = 1e-10
+#: Default iteration cap (fast-time Euler steps). A cold start on the iiwa needs ~10^2–10^3.
+MAX_ITER = 100_000
+#: Default step as a fraction of the explicit-Euler stability bound.
+STEP = 0.88
+
+_OPTIMAL, _MAX_ITER, _DIVERGED = 0, 1, 2
+_STATUS = {_OPTIMAL: "optimal", _MAX_ITER: "max_iter", _DIVERGED: "diverged"}
+
+
+@nb.njit(cache=True)
+def _lambda_max_gram(jac: Array, lo: Array, hi: Array) -> float:  # pragma: no cover - compiled
+    """Largest eigenvalue of ``J_U J_U^T`` (U: joints with ``lo < hi``)."""
+    m, n = jac.shape
+    g = np.zeros((m, m))
+    for j in range(n):
+        if lo[j] < hi[j]:
+            for a in range(m):
+                for b in range(a, m):
+                    g[a, b] += jac[a, j] * jac[b, j]
+    for a in range(m):
+        for b in range(a):
+            g[a, b] = g[b, a]
+    if m == 1:
+        return g[0, 0]
+    if m == 2:
+        tr = g[0, 0] + g[1, 1]
+        d = 0.5 * (g[0, 0] - g[1, 1])
+        return 0.5 * tr + math.sqrt(d * d + g[0, 1] * g[0, 1])
+    if m == 3:
+        # closed-form eigenvalues of a symmetric 3x3 matrix (trigonometric method)
+        p1 = g[0, 1] ** 2 + g[0, 2] ** 2 + g[1, 2] ** 2
+        q = (g[0, 0] + g[1, 1] + g[2, 2]) / 3.0
+        p2 = (g[0, 0] - q) ** 2 + (g[1, 1] - q) ** 2 + (g[2, 2] - q) ** 2 + 2.0 * p1
+        if p2 <= 1e-300:
+            return q
+        p = math.sqrt(p2 / 6.0)
+        b00, b11, b22 = (g[0, 0] - q) / p, (g[1, 1] - q) / p, (g[2, 2] - q) / p
+        b01, b02, b12 = g[0, 1] / p, g[0, 2] / p, g[1, 2] / p
+        det = b00 * (b11 * b22 - b12 * b12) - b01 * (b01 * b22 - b12 * b02) + b02 * (b01 * b12 - b11 * b02)
+        r = min(1.0, max(-1.0, 0.5 * det))
+        # 1e-12 relative margin: the bound must not fall below the true value by rounding
+        return (q + 2.0 * p * math.cos(math.acos(r) / 3.0)) * (1.0 + 1e-12)
+    return np.linalg.eigvalsh(g)[-1] * (1.0 + 1e-12)
+
+
+@nb.njit(cache=True)
+def pdnn_kernel(
+    jac: Array,
+    v: Array,
+    lo: Array,
+    hi: Array,
+    u0: Array,
+    lam0: Array,
+    k: float,
+    step: float,
+    tol: float,
+    max_iter: int,
+) -> tuple[Array, Array, Array, int, float, float, int, float]:  # pragma: no cover - compiled
+    """Explicit Euler of (7) in fast time until the KKT residual of (8) is below ``tol``.
+
+    Args:
+        jac: ``J`` (m, n) [m/rad]. v: ``v_d`` (m,) [m/s]. lo, hi: box (n,) [rad/s].
+        u0, lam0: initial state (n,), (m,).
+        k: the network's ``k`` (> 0). step: fraction of the stability bound for ``h``.
+        tol: KKT residual tolerance. max_iter: cap on Euler steps.
+
+    Returns:
+        ``(u, w, lam, iterations, res_projection, res_equality, status_code, h)`` where ``u`` is
+        the final state, ``w = P((1-k)u - J^T lam)`` the projected point, the residuals
+        ``max|u - w|`` and ``max|J u - v|`` at the final state.
+    """
+    m, n = jac.shape
+    u = u0.copy()
+    lam = lam0.copy()
+    w = np.empty(n)
+    g = np.empty(m)
+    lmax = _lambda_max_gram(jac, lo, hi)
+    hcap = 2.0 / max(1.0, k)
+    h = step * (min(k / lmax, hcap) if lmax > 0.0 else hcap)
+    one_k = 1.0 - k
+    it = 0
+    rp = 0.0
+    re = 0.0
+    status = _MAX_ITER
+    while True:
+        rp = 0.0
+        for j in range(n):
+            z = one_k * u[j]
+            for i in range(m):
+                z -= jac[i, j] * lam[i]
+            if z < lo[j]:
+                z = lo[j]
+            elif z > hi[j]:
+                z = hi[j]
+            w[j] = z
+            d = abs(u[j] - z)
+            if d > rp:
+                rp = d
+        re = 0.0
+        for i in range(m):
+            s = -v[i]
+            for j in range(n):
+                s += jac[i, j] * u[j]
+            g[i] = s
+            if abs(s) > re:
+                re = abs(s)
+        if rp <= tol and re <= tol:
+            status = _OPTIMAL
+            break
+        if it >= max_iter:
+            break
+        if (it & 255) == 255 and not (math.isfinite(rp + re) and np.all(np.isfinite(lam))):
+            status = _DIVERGED
+            break
+        for j in range(n):
+            u[j] += h * (w[j] - u[j])
+        for i in range(m):
+            lam[i] += h * g[i]
+        it += 1
+    if not (np.all(np.isfinite(w)) and np.all(np.isfinite(lam)) and np.all(np.isfinite(u))):
+        status = _DIVERGED
+    return u, w, lam, it, rp, re, status, h
+
+
+def _readonly_c(a: Array) -> Array:
+    """The array as read-only C-contiguous float64 (one numba specialisation for all calls)."""
+    if a.flags.c_contiguous and not a.flags.writeable and a.dtype == np.float64:
+        return a
+    out = np.ascontiguousarray(a, dtype=np.float64).copy()
+    out.setflags(write=False)
+    return out
+
+
+def warmup() -> float:
+    """Compile (or load from numba's cache) the PDNN loop; return the seconds it took.
+
+    The first :meth:`PdnnBackend.run` does this implicitly; call it beforehand to keep compile
+    time out of timings.
+    """
+    t0 = time.perf_counter()
+    qp = FaultSetQP(np.eye(3, 7), np.full(3, 0.1), -np.ones(7), np.ones(7))
+    PdnnBackend(warm_start=False).run(qp)
+    return time.perf_counter() - t0
+
+
+class PdnnBackend:
+    """The PDNN (7) run in fast time to its fixed point, warm-started tick to tick.
+
+    Args:
+        eps: The network's time constant ``epsilon`` [s] (> 0). It does not change the fixed
+            point or the fast-time trajectory; it converts iterations into the analog
+            network's settling time ``info["network_time_s"] = eps * h * iterations``.
+        k: The network's gain ``k`` (> 0).
+        tol: KKT residual tolerance of (8), absolute [rad/s and m/s] (> 0).
+        max_iter: Cap on fast-time Euler steps (>= 1).
+        warm_start: Start each call from the previous converged ``(u, lambda)`` (the state is
+            dropped after a non-converged call or when the problem's shape changes, and the warm
+            ``u`` is clipped into the new box).
+        step: Euler step as a fraction of the stability bound, in (0, 1).
+
+    Raises:
+        InvalidInput: a non-positive ``eps``, ``k``, ``tol``, a ``max_iter < 1`` or ``step``
+            outside (0, 1).
+    """
+
+    def __init__(
+        self,
+        eps: float = 1e-4,
+        k: float = 1.0,
+        tol: float = TOLERANCE,
+        max_iter: int = MAX_ITER,
+        warm_start: bool = True,
+        step: float = STEP,
+    ) -> None:
+        self.eps = positive(eps, "eps")
+        self.k = positive(k, "k")
+        tol_f = positive(tol, "tol")
+        if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 1:
+            raise InvalidInput(f"max_iter must be an integer >= 1, got {max_iter!r}")
+        self.max_iter = int(max_iter)
+        self.step = positive(step, "step")
+        if self.step >= 1.0:
+            raise InvalidInput(f"step is a fraction of the stability bound and must be < 1, got {step!r}")
+        self.warm_start = bool(warm_start)
+        self.tolerances = {"kkt_tol": tol_f, "max_iter": float(self.max_iter)}
+        self._u: Array | None = None
+        self._lam: Array | None = None
+
+    def run(self, qp: FaultSetQP) -> RawResult:
+        """Run (7) to its fixed point; ``x`` is the projected point ``w`` (in the box exactly)."""
+        jac = _readonly_c(qp.jacobian)
+        lo = _readonly_c(qp.lower)
+        hi = _readonly_c(qp.upper)
+        v = _readonly_c(qp.target_velocity)
+        m, n = jac.shape
+        prev_u, prev_lam = self._u, self._lam
+        warm = (
+            self.warm_start and prev_u is not None and prev_lam is not None
+            and prev_u.shape == (n,) and prev_lam.shape == (m,)
+        )
+        if warm and prev_u is not None and prev_lam is not None:
+            u0, lam0 = np.clip(prev_u, lo, hi), prev_lam
+        else:
+            warm = False
+            u0, lam0 = np.zeros(n), np.zeros(m)
+        u, w, lam, it, rp, re, code, h = pdnn_kernel(
+            jac, v, lo, hi, u0, lam0, self.k, self.step, self.tolerances["kkt_tol"], self.max_iter
+        )
+        status = _STATUS[int(code)]
+        if status == "optimal" and self.warm_start:
+            self._u, self._lam = u, lam
+        else:
+            self._u = self._lam = None
+        info = {
+            "iterations": int(it),
+            "residual_projection": float(rp),
+            "residual_equality": float(re),
+            "step": float(h),
+            "network_time_s": float(self.eps * h * it),
+            "warm_started": warm,
+            "lambda_raw": lam,
+        }
+        x = w if status != "diverged" else None
+        return RawResult(x, status, int(it), lam / self.k, info)
+
+    def reset(self) -> None:
+        """Forget the warm-start state."""
+        self._u = self._lam = None
