@@ -938,6 +938,14 @@ def write_json(result: dict[str, Any], path: FsPath) -> FsPath:
     return path
 
 
+def _mpl_at_least(version: str, major: int, minor: int) -> bool:
+    parts = version.split(".")
+    try:
+        return (int(parts[0]), int(parts[1])) >= (major, minor)
+    except (ValueError, IndexError):
+        return True
+
+
 def plot_bench(result: dict[str, Any], path: FsPath) -> FsPath:
     """Two panels: accuracy (deviation from exact, closed-loop error) and per-call time."""
     import matplotlib
@@ -974,7 +982,11 @@ def plot_bench(result: dict[str, Any], path: FsPath) -> FsPath:
             tick_med.append(r["median_tick_us"])
             tick_pos.append(i)
     if data:
-        ax2.boxplot(data, positions=pos, vert=False, whis=(1, 99), showfliers=False, widths=0.6)
+        # matplotlib >= 3.10 spells vert=False as orientation="horizontal"
+        horizontal: dict[str, Any] = (
+            {"orientation": "horizontal"} if _mpl_at_least(matplotlib.__version__, 3, 10) else {"vert": False}
+        )
+        ax2.boxplot(data, positions=pos, whis=(1, 99), showfliers=False, widths=0.6, **horizontal)
     ax2.scatter(tick_med, tick_pos, marker="D", color="tab:red", zorder=3, label="full tick, median")
     ax2.set(
         xscale="log",

@@ -1,0 +1,189 @@
+"""``ftik bench`` end to end on a short run, and the baselines on their own.
+
+No timing is asserted here (timings belong in ``benchmarks/``): only that the timing fields are
+filled, and the accuracy bounds of SPEC §4/§7.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import ftik
+from ftik import bench
+from ftik.baselines import FaultUnawareBackend, PinkIK, PinvBackend, baseline_solver, pink_available
+from ftik.cli import main
+from ftik.faults import JointLock
+from ftik.paths import Circle
+from ftik.simulate import simulate
+from tests.conftest import THETA0, random_feasible_qps
+
+FIELDS = [
+    "solver", "tolerances", "max_position_error_m", "max_deviation_from_exact", "max_equality_residual",
+    "max_bound_violation", "median_solve_us", "p95_solve_us", "p99_solve_us", "median_tick_us", "p99_tick_us",
+    "wall_s", "ticks", "failures",
+]  # fmt: skip
+QP_BACKENDS = [s for s in ftik.available_solvers()]
+
+
+@pytest.fixture(scope="module")
+def bench_json(tmp_path_factory: pytest.TempPathFactory) -> dict:
+    out = tmp_path_factory.mktemp("bench") / "out"
+    solvers = ",".join(QP_BACKENDS + ["pinv", "unaware-qp"])
+    rc = main(["bench", "--scenario", "paper-circle", "--duration", "0.3", "--repeat", "1",
+               "--solvers", solvers, "--out", str(out)])  # fmt: skip
+    assert rc == 0
+    assert (out / "bench.png").stat().st_size > 1000
+    return json.loads((out / "bench.json").read_text())
+
+
+def test_bench_json_has_every_field(bench_json: dict) -> None:
+    for key in ("command", "machine", "records", "timing", "ratios", "problems", "qp_build_in_solve_time"):
+        assert key in bench_json, key
+    assert bench_json["qp_build_in_solve_time"] is False and bench_json["qp_build_in_tick_time"] is True
+    for key in ("platform", "cpu", "python", "numpy"):
+        assert bench_json["machine"][key], key
+    assert bench_json["command"].startswith("ftik bench --scenario paper-circle --repeat 1")
+    names = [r["solver"] for r in bench_json["records"]]
+    assert names == QP_BACKENDS + ["pinv", "unaware-qp"]
+    for r in bench_json["records"]:
+        assert r["error"] is None, (r["solver"], r["error"])
+        for key in FIELDS:
+            assert r[key] is not None, (r["solver"], key)
+        assert r["ticks"] == bench_json["problems"] == 301
+        assert r["median_solve_us"] > 0 and r["p99_solve_us"] >= r["median_solve_us"]
+    assert bench_json["ratios"]["fastest_tick"]["solver"] in QP_BACKENDS
+
+
+def test_bench_accuracy_bounds(bench_json: dict) -> None:
+    recs = {r["solver"]: r for r in bench_json["records"]}
+    for name in ["exact"] + (["pdnn"] if "pdnn" in recs else []):
+        assert recs[name]["max_deviation_from_exact"] <= 1e-6, name
+        assert recs[name]["max_position_error_m"] <= 2e-5, name
+    for name in QP_BACKENDS:
+        r = recs[name]
+        assert r["max_deviation_from_exact"] <= 1e-6 and r["within_bound"], (name, r["max_deviation_from_exact"])
+        assert r["max_bound_violation"] <= 1e-9 and r["failures"] == 0, name
+        assert r["max_locked_velocity"] == 0.0, name  # joint 7 is locked from t = 0
+    assert recs["exact"]["max_deviation_from_exact"] <= 1e-12
+    assert recs["pinv"]["kind"] == "baseline" and recs["pinv"]["max_locked_velocity"] == 0.0
+
+
+def test_bench_refuses_to_clobber_and_rejects_unknown_solver(tmp_path: Path) -> None:
+    out = tmp_path / "b"
+    out.mkdir()
+    (out / "bench.json").write_text("{}")
+    assert main(["bench", "--duration", "0.01", "--repeat", "1", "--solvers", "exact", "--out", str(out)]) == 2
+    assert (out / "bench.json").read_text() == "{}"
+    other = tmp_path / "c"
+    assert main(["bench", "--duration", "0.01", "--solvers", "exact,nosuch", "--out", str(other)]) == 2
+
+
+def test_pink_row_or_skip_message(tmp_path: Path) -> None:
+    result = bench.run_bench("paper-circle", ["exact", "pink"], repeat=1, duration=0.05)
+    names = [r["solver"] for r in result["records"]]
+    if pink_available():
+        pink = result["records"][names.index("pink")]
+        assert pink["error"] is None and pink["failures"] == 0
+        assert pink["max_locked_velocity"] < 1e-12  # the box limit freezes joint 7
+        assert pink["max_deviation_from_exact"] < 1e-4  # soft task: close to, not at, the optimum
+        assert "pink_solve_ik_over_fastest_tick" in result["ratios"]
+    else:
+        assert "pink" not in names
+        assert any("pip install pin-pink" in s["reason"] for s in result["skipped"])
+    md = bench.markdown_table(result)
+    assert md.startswith("| solver |") and "Machine:" in md and "Command:" in md
+
+
+# ---------------------------------------------------------------------------------------------
+# Baselines on their own
+
+
+def test_pinv_leaves_locked_joint_at_zero_and_meets_task_when_no_bound_active() -> None:
+    rng = np.random.default_rng(3)
+    checked = 0
+    for _ in range(200):
+        jac = rng.normal(size=(3, 7))
+        locked = rng.choice(7, size=rng.integers(1, 4), replace=False)
+        lo, hi = -np.full(7, 10.0), np.full(7, 10.0)  # wide box: no bound active
+        lo[locked] = hi[locked] = 0.0
+        qp = ftik.FaultSetQP(jac, rng.normal(size=3), lo, hi)
+        u = PinvBackend().run(qp).x
+        assert u is not None
+        np.testing.assert_array_equal(u[locked], 0.0)
+        assert qp.equality_residual(u) < 1e-12
+        if qp.bound_violation(u) == 0.0:  # then it is the optimum of (6)
+            np.testing.assert_allclose(u, ftik.solve(qp, "exact").x, atol=1e-10)
+            checked += 1
+    assert checked > 150
+
+
+def test_pinv_reports_bound_violations_instead_of_hiding_them() -> None:
+    violated = 0
+    solver = baseline_solver("pinv", ftik.load_robot("iiwa7"))
+    for qp in random_feasible_qps(100, seed=4):
+        sol = solver.solve(qp)
+        np.testing.assert_array_equal(sol.x[qp.locked], 0.0)
+        assert sol.bound_violation == qp.bound_violation(sol.x)
+        violated += sol.bound_violation > 1e-6
+    assert violated > 10  # tight boxes: the pseudoinverse leaves them, and the record says so
+
+
+def test_fault_unaware_backend_is_exact_without_locks_and_wrong_with_them() -> None:
+    qd_max = np.ones(7)
+    for qp in random_feasible_qps(50, seed=5):
+        free_box = ftik.FaultSetQP(qp.jacobian, qp.target_velocity, -qd_max, qd_max)
+        raw = FaultUnawareBackend(qd_max).run(free_box)
+        assert raw.x is not None
+        np.testing.assert_allclose(raw.x, ftik.solve(free_box, "exact").x, atol=1e-12)
+    qp = ftik.FaultSetQP(np.eye(3, 7) + 0.1, np.array([0.3, -0.2, 0.1]), -qd_max, qd_max)
+    locked = ftik.FaultSetQP(qp.jacobian, qp.target_velocity, np.r_[0.0, -qd_max[1:]], np.r_[0.0, qd_max[1:]])
+    raw = FaultUnawareBackend(qd_max).run(locked)
+    assert raw.x is not None and raw.x[0] == 0.0 and raw.info["commanded"][0] != 0.0
+    assert locked.equality_residual(raw.x) > 1e-3  # the plant's lock spoils J u = v
+
+
+def test_fault_unaware_closed_loop_is_clearly_worse(iiwa: ftik.Robot) -> None:
+    path = Circle(iiwa.position(THETA0), 0.2, 30.0, "xy")
+    faults = [JointLock("joint3", 0.1), JointLock("joint7", 0.0)]
+    aware = simulate(iiwa, path, faults, duration=0.6, q0=THETA0, aware=True)
+    unaware = simulate(iiwa, path, faults, duration=0.6, q0=THETA0, aware=False)
+    pinv = simulate(iiwa, path, faults, solver=baseline_solver("pinv", iiwa), duration=0.6, q0=THETA0)
+    e_aware, e_unaware = aware.position_error.max(), unaware.position_error.max()
+    assert e_aware < 2e-5
+    assert e_unaware > 1000 * e_aware and e_unaware > 5e-6  # every tick loses joint 3's share
+    np.testing.assert_array_equal(pinv.q[200:, 2], pinv.q[200, 2])  # locked joint frozen
+    assert pinv.position_error.max() < 2e-5  # no bound active on this short stretch
+
+
+@pytest.mark.skipif(not pink_available(), reason="pink not installed (pip install pin-pink)")
+def test_pink_freezes_locked_joints_and_tracks(iiwa: ftik.Robot) -> None:
+    ik = PinkIK(iiwa, dt=1e-3)
+    q = THETA0.copy()
+    target = iiwa.position(q) + np.array([1e-5, -2e-5, 1e-5])
+    lo, hi = -iiwa.qd_max.copy(), iiwa.qd_max.copy()
+    lo[[2, 6]] = hi[[2, 6]] = 0.0
+    ik.update(q, target, lo, hi)
+    u = ik.solve()
+    assert np.max(np.abs(u[[2, 6]])) < 1e-12
+    jac = iiwa.jacobian(q)
+    np.testing.assert_allclose(jac @ u, (target - iiwa.position(q)) / 1e-3, atol=1e-5)
+
+
+def test_pink_missing_names_the_package(monkeypatch: pytest.MonkeyPatch, iiwa: ftik.Robot) -> None:
+    import builtins
+
+    real_import = builtins.__import__
+
+    def no_pink(name: str, *args: object, **kwargs: object) -> object:
+        if name == "pink" or name.startswith("pink."):
+            raise ImportError("no pink")
+        return real_import(name, *args, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(builtins, "__import__", no_pink)
+    with pytest.raises(ftik.SolverNotFound, match="pip install pin-pink"):
+        PinkIK(iiwa)
+    assert not pink_available()
