@@ -857,7 +857,7 @@ def table_rows(result: dict[str, Any]) -> tuple[list[str], list[list[str]]]:
 def markdown_table(result: dict[str, Any]) -> str:
     """The result table in Markdown, followed by the machine line, the command and the notes."""
     header, rows = table_rows(result)
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines = ["| " + " | ".join(h.replace("|", "\\|") for h in header) + " |", "|" + "---|" * len(header)]
     lines += ["| " + " | ".join(c.replace("|", "\\|") for c in row) + " |" for row in rows]
     lines.append("")
     lines += footnotes(result)

@@ -26,7 +26,7 @@ FIELDS = [
     "max_bound_violation", "median_solve_us", "p95_solve_us", "p99_solve_us", "median_tick_us", "p99_tick_us",
     "wall_s", "ticks", "failures",
 ]  # fmt: skip
-QP_BACKENDS = [s for s in ftik.available_solvers()]
+QP_BACKENDS = list(ftik.available_solvers())
 
 
 @pytest.fixture(scope="module")
@@ -65,7 +65,8 @@ def test_bench_accuracy_bounds(bench_json: dict) -> None:
         assert recs[name]["max_position_error_m"] <= 2e-5, name
     for name in QP_BACKENDS:
         r = recs[name]
-        assert r["max_deviation_from_exact"] <= 1e-6 and r["within_bound"], (name, r["max_deviation_from_exact"])
+        dev = r["max_deviation_from_exact"]
+        assert dev <= 1e-6 and r["within_bound"], (name, dev)
         assert r["max_bound_violation"] <= 1e-9 and r["failures"] == 0, name
         assert r["max_locked_velocity"] == 0.0, name  # joint 7 is locked from t = 0
     assert recs["exact"]["max_deviation_from_exact"] <= 1e-12
@@ -76,7 +77,8 @@ def test_bench_refuses_to_clobber_and_rejects_unknown_solver(tmp_path: Path) -> 
     out = tmp_path / "b"
     out.mkdir()
     (out / "bench.json").write_text("{}")
-    assert main(["bench", "--duration", "0.01", "--repeat", "1", "--solvers", "exact", "--out", str(out)]) == 2
+    args = ["bench", "--duration", "0.01", "--repeat", "1", "--solvers", "exact", "--out", str(out)]
+    assert main(args) == 2
     assert (out / "bench.json").read_text() == "{}"
     other = tmp_path / "c"
     assert main(["bench", "--duration", "0.01", "--solvers", "exact,nosuch", "--out", str(other)]) == 2

@@ -1,0 +1,110 @@
+"""Where the time of one controller tick goes: cProfile and a per-stage breakdown.
+
+Records the identical problems of a short ``paper-circle`` run with ``exact`` (as ``ftik bench``
+does), then replays :meth:`ftik.controller.Controller.tick` at the recorded states with one
+backend, (1) timing each stage of the tick on its own with ``time.perf_counter_ns`` (medians over
+the ticks) and (2) under ``cProfile`` (top functions by own time).
+
+    python benchmarks/profile_tick.py --solver daqp-native --duration 5 --top 25
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import pstats
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+import ftik
+from ftik.bench import machine_info, machine_line, record_problems
+from ftik.controller import Controller
+from ftik.qp import FaultSetQP
+
+
+def median_ns(fn: Callable[[int], object], n: int, passes: int = 3) -> float:
+    """Median [ns] of ``fn(k)`` for k in range(n), over ``passes`` passes (the first untimed)."""
+    clock = time.perf_counter_ns
+    out = np.zeros((passes, n))
+    for p in range(passes + 1):
+        for k in range(n):
+            t0 = clock()
+            fn(k)
+            t1 = clock()
+            if p:
+                out[p - 1, k] = t1 - t0
+    return float(np.median(out))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--solver", default="daqp-native")
+    ap.add_argument("--scenario", default="paper-circle")
+    ap.add_argument("--duration", type=float, default=5.0)
+    ap.add_argument("--top", type=int, default=25)
+    args = ap.parse_args()
+
+    robot = ftik.load_robot("iiwa7")
+    rec = record_problems(args.scenario, args.duration, robot)
+    ctrl = Controller(robot, ftik.Solver(args.solver), dt=rec.dt)
+    n = len(rec)
+    print(f"machine: {machine_line(machine_info())}")
+    print(
+        f"command: python benchmarks/profile_tick.py --solver {args.solver} --scenario {args.scenario} "
+        f"--duration {args.duration:g} --top {args.top}"
+    )
+    print(f"{n} ticks of {args.scenario}, solver {args.solver}\n")
+
+    def tick(k: int) -> object:
+        return ctrl.tick(rec.q[k], float(rec.t[k]), rec.path, rec.locked[k], rec.effectiveness[k])
+
+    def kin(k: int) -> object:
+        return robot.kinematics(rec.q[k])
+
+    def box(k: int) -> object:
+        return ctrl.box(rec.q[k], rec.locked[k], None)
+
+    def target(k: int) -> object:
+        return ctrl.task_velocity(rec.path, float(rec.t[k]), rec.reference[k][:3])
+
+    def build(k: int) -> object:
+        qp = rec.qps[k]
+        return FaultSetQP.trusted(qp.jacobian, qp.target_velocity, qp.lower, qp.upper)
+
+    solver = ftik.Solver(args.solver)
+
+    def solve(k: int) -> object:
+        return solver.solve(rec.qps[k])
+
+    backend = ftik.Solver(args.solver).backend
+
+    def run(k: int) -> object:
+        return backend.run(rec.qps[k])
+
+    stages = [
+        ("Controller.tick (total)", tick),
+        ("  robot.kinematics (Pinocchio FK + Jacobian + copies)", kin),
+        ("  Controller.box", box),
+        ("  Controller.task_velocity (path.position + arithmetic)", target),
+        ("  FaultSetQP.trusted", build),
+        ("  Solver.solve (backend + ftik bookkeeping)", solve),
+        ("    backend.run alone", run),
+    ]
+    print(f"{'stage':58s} median [µs]")
+    for name, fn in stages:
+        print(f"{name:58s} {median_ns(fn, n) / 1e3:8.2f}")
+
+    prof = cProfile.Profile()
+    prof.enable()
+    for _ in range(3):
+        for k in range(n):
+            tick(k)
+    prof.disable()
+    print(f"\ncProfile of 3 x {n} ticks (top {args.top} by own time; cProfile inflates small calls):")
+    pstats.Stats(prof).sort_stats("tottime").print_stats(args.top)
+
+
+if __name__ == "__main__":
+    main()
