@@ -1,0 +1,183 @@
+"""Fault campaign (issue 7): the grid, one run, the Dask map (local cluster and a scheduler
+address, the same code path), the table/summary/plot it writes, and the CLI subcommand.
+
+Runs here are short (2–4 s of path at 20 ms) so the file stays well under a minute; the full
+grid is `ftik campaign` (see README)."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import ftik
+from ftik import campaign
+from ftik.campaign import RunSpec, build_grid, lock_sets, reduced_sigma_min, run_one
+from ftik.cli import main
+
+distributed = pytest.importorskip("distributed")
+needs_observer = pytest.mark.skipif(campaign.observer_available() is not None,
+                                    reason="ftik.observer not importable")
+
+
+def test_lock_sets_cover_every_combination() -> None:
+    sets = lock_sets(7, 3)
+    assert len(sets) == 7 + 21 + 35 == 63
+    assert len(set(sets)) == 63 and all(list(s) == sorted(s) for s in sets)
+    assert len(lock_sets(7, 7)) == 2**7 - 1
+
+
+def test_grid_simultaneous_and_staggered(iiwa: ftik.Robot) -> None:
+    grid = build_grid(max_locked=3, lock_times=(0, 10, 20), robot=iiwa)
+    assert len(grid) == 63 * 3 * 2 * 2  # sets x times x paths x arms
+    assert len(set(grid)) == len(grid)
+    for spec in grid:
+        assert len(set(spec.lock_times_s)) == 1 and len(spec.lock_times_s) == len(spec.locked)
+    assert {s.observer for s in grid} == {False, True}
+    stag = build_grid(("circle",), 3, (20, 0, 10), "staggered", observer="off", robot=iiwa)
+    assert len(stag) == 63
+    three = [s for s in stag if len(s.locked) == 3]
+    assert all(s.lock_times_s == (0.0, 10.0, 20.0) for s in three)
+    assert RunSpec("circle", ("joint2", "joint4"), (0.0, 0.0), False).label == "2+4"
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"paths": ("triangle",)}, "unknown paths"),
+        ({"paths": ()}, "no paths"),
+        ({"max_locked": 0}, "max_locked"),
+        ({"max_locked": 8}, "max_locked"),
+        ({"max_locked": 2.5}, "integer"),
+        ({"lock_times": (0.0, 40.0)}, "lock times"),
+        ({"lock_times": (float("nan"),)}, "lock times"),
+        ({"lock_times": ()}, "no lock times"),
+        ({"lock_times": (5.0, 5.0)}, "repeated"),
+        ({"dt": 0.0}, "dt"),
+        ({"dt": float("inf")}, "dt"),
+        ({"dt": 0.7}, "too coarse"),
+        ({"dt": 1e-9}, "exceeds"),
+        ({"lock_mode": "random"}, "lock mode"),
+        ({"lock_mode": "staggered", "lock_times": (0.0,)}, "staggered"),
+        ({"observer": "maybe"}, "observer"),
+        ({"observer_method": "magic"}, "observer method"),
+    ],
+)
+def test_grid_rejects_bad_input(iiwa: ftik.Robot, kwargs: dict, match: str) -> None:
+    with pytest.raises(ftik.InvalidInput, match=match):
+        build_grid(robot=iiwa, **kwargs)
+
+
+def test_reduced_sigma_min_matches_numpy(iiwa: ftik.Robot) -> None:
+    rng = np.random.default_rng(3)
+    q = rng.uniform(iiwa.q_min, iiwa.q_max, size=(5, 7))
+    q[0] = 0.0  # stretched straight up: the position Jacobian loses rank
+    locked = np.zeros((5, 7), dtype=bool)
+    locked[2:, 3] = True
+    locked[4, [0, 1, 2, 4]] = True  # 3 free columns left (joints 4's column removed too)
+    got = reduced_sigma_min(iiwa, q, locked)
+    for k in range(5):
+        jac = iiwa.jacobian(q[k])[:, ~locked[k]]
+        assert got[k] == pytest.approx(np.linalg.svd(jac, compute_uv=False)[-1], abs=1e-12)
+    assert got[0] < 1e-12
+    locked[4, 5] = True  # only 1 free column besides joint 7: rank < 3
+    assert reduced_sigma_min(iiwa, q[4:], locked[4:])[0] == 0.0
+
+
+def test_run_one_feasible_and_infeasible() -> None:
+    ok = run_one(RunSpec("circle", ("joint1",), (1.0,), False, dt=2e-2, duration_s=4.0))
+    bad = run_one(RunSpec("circle", ("joint4",), (0.0,), False, dt=2e-2, duration_s=4.0))
+    assert ok["error"] is None and bad["error"] is None
+    assert ok["feasible"] and ok["fallback_ticks"] == 0 and ok["max_error_m"] < 1e-4
+    assert not bad["feasible"] and bad["fallback_ticks"] > 0 and bad["first_fallback_s"] is not None
+    assert bad["max_error_m"] > 1e-3 and bad["finite"]
+    assert ok["min_sigma_reduced"] > 0.0 and ok["ticks"] == 201
+    json.dumps(ok)  # a row is JSON-ready
+
+
+def test_run_one_records_errors_instead_of_raising() -> None:
+    row = run_one(RunSpec("circle", ("joint9",), (0.0,), False, dt=2e-2, duration_s=1.0))
+    assert row["feasible"] is None and "joint9" in row["error"]
+
+
+@needs_observer
+def test_run_one_with_observer_reports_verdicts() -> None:
+    row = run_one(RunSpec("circle", ("joint1", "joint7"), (1.0, 1.0), True, dt=1e-2, duration_s=3.0))
+    assert row["error"] is None and row["aware"] is False
+    assert row["status_joint1"] == "faulty" and row["delay_joint1_s"] > 0.0
+    assert row["status_joint7"] == "unexcited"  # SPEC §1: zero Jacobian column, never commanded
+    assert row["delay_joint7_s"] is None
+    assert row["n_detected"] == 1 and row["n_unexcited_locked"] == 1 and row["n_false_alarms"] == 0
+
+
+@pytest.fixture(scope="module")
+def scheduler() -> Iterator[str]:
+    """A small cluster started by the test, reached by address like a remote one."""
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
+                                  dashboard_address=":0") as cluster:
+        yield cluster.scheduler_address
+
+
+def test_campaign_on_scheduler_address_writes_table_summary_plot(scheduler: str, tmp_path: Path) -> None:
+    seen: list[int] = []
+    res = campaign.run_campaign(("circle", "square"), max_locked=1, lock_times=(0.0,), dt=2e-2, duration=2.0,
+                                observer="off", scheduler=scheduler, progress=lambda d, n, r: seen.append(d))
+    assert len(res.rows) == 14 and seen == list(range(1, 15))
+    assert [(r["path"], r["lock_set"]) for r in res.rows] == [(p, str(j)) for p in ("circle", "square")
+                                                              for j in range(1, 8)]
+    assert all(r["error"] is None for r in res.rows)
+    s = res.summary()
+    assert s["scheduler"] == scheduler and s["runs"] == 14
+    circle = s["feasibility"]["circle"]
+    assert "4" in circle["infeasible"] and "1" in circle["tolerated"]  # SPEC §5: joint 4 at 0 s
+    assert circle["n_tolerated"] + circle["n_infeasible"] == 7
+    files = res.write(tmp_path)
+    assert [f.name for f in files] == ["runs.parquet", "summary.json", "max_error.png"]
+    back = campaign.read_table(files[0])
+    assert len(back) == 14 and back[3]["locked"] == ["joint4"] and back[3]["feasible"] is False
+    assert json.loads(files[1].read_text())["feasibility"]["circle"]["infeasible"]["4"] == ["0"]
+    assert files[2].stat().st_size > 1000
+
+
+def test_csv_table_without_pyarrow(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    import builtins
+
+    real = builtins.__import__
+
+    def no_arrow(name: str, *a: object, **k: object) -> object:
+        if name.startswith("pyarrow"):
+            raise ImportError("no pyarrow")
+        return real(name, *a, **k)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(builtins, "__import__", no_arrow)
+    rows = [{"path": "circle", "locked": ["joint1", "joint2"], "max_error_m": 1e-6, "status_joint1": None}]
+    target = campaign.write_table(rows, tmp_path / "runs")
+    assert target.suffix == ".csv"
+    back = campaign.read_table(target)
+    assert back[0]["locked"] == "joint1 joint2" and back[0]["max_error_m"] == "1e-06"
+
+
+def test_unreachable_scheduler_is_a_clear_error() -> None:
+    specs = build_grid(("circle",), 1, (0.0,), dt=0.1, duration=1.0, observer="off")[:1]
+    with pytest.raises(ftik.FtikError, match="cannot connect"):
+        campaign.run_campaign(specs=specs, scheduler="tcp://127.0.0.1:9", connect_timeout_s=1.0)
+
+
+def test_cli_campaign_local_cluster_and_no_clobber(tmp_path: Path, capsys: pytest.CaptureFixture[str]
+                                                   ) -> None:
+    out = tmp_path / "camp"
+    argv = ["campaign", "--paths", "circle", "--max-locked", "1", "--lock-times", "0", "--dt", "0.05",
+            "--duration", "1", "--observer", "off", "--workers", "1", "--out", str(out)]
+    assert main(argv) == 0
+    assert {p.name for p in out.iterdir()} == {"runs.parquet", "summary.json", "max_error.png"}
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["runs"] == 7 and summary["scheduler"].startswith("LocalCluster(1 workers")
+    before = (out / "summary.json").read_bytes()
+    assert main(argv) == 2  # refuses to overwrite earlier results
+    assert "--force" in capsys.readouterr().out
+    assert (out / "summary.json").read_bytes() == before
+    assert main(argv[:-2] + ["--lock-times", "zero", "--out", str(tmp_path / "x")]) == 2
+    assert not (tmp_path / "x").exists()  # bad input is refused before anything is created
