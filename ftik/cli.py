@@ -90,6 +90,43 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return run_bench_cli(args, console, progress_bar, prepare_out_dir)
 
 
+def cmd_campaign(args: argparse.Namespace) -> int:
+    """``ftik campaign``: every lock set on the paper's paths on Dask (see :mod:`ftik.campaign`)."""
+    from . import campaign
+    from .exceptions import InvalidInput
+
+    try:
+        times = [float(t) for t in args.lock_times.split(",") if t.strip()]
+    except ValueError as exc:
+        raise InvalidInput(f"--lock-times must be comma-separated seconds, got {args.lock_times!r}") from exc
+    paths = [p.strip() for p in args.paths.split(",") if p.strip()]
+    campaign.build_grid(paths, args.max_locked, times, args.lock_mode, args.dt, args.duration, args.observer)
+    out = prepare_out_dir(Path(args.out or "ftik-out/campaign"), args.force)
+    with progress_bar() as bar:
+        task = bar.add_task("campaign", total=1)
+        res = campaign.run_campaign(paths, args.max_locked, times, args.lock_mode, args.dt, args.duration,
+                                    args.observer, scheduler=args.scheduler, n_workers=args.workers,
+                                    progress=lambda done, total, _row: bar.update(task, completed=done,
+                                                                                  total=total))
+    files = res.write(out)
+    s = res.summary()
+    table = Table(title=f"ftik campaign: {s['runs']} runs on {s['scheduler']}", show_header=False)
+    for path, f in s["feasibility"].items():
+        table.add_row(f"{path}: tolerated", f"{f['n_tolerated']} sets: " + " ".join(f["tolerated"]))
+        table.add_row(f"{path}: infeasible",
+                      f"{f['n_infeasible']} sets, minimal: " + " ".join(f["minimal_infeasible"]))
+    for path, o in s["observer"].items():
+        table.add_row(f"{path}: observer", f"{o['detected']} of {o['locked_joints']} locks detected, "
+                      f"{o['unexcited_locked']} unexcited, {o['false_alarms']} false alarms")
+    table.add_row("observer arm", s["observer_arm"])
+    table.add_row("wall time", f"{s['wall_time_s']:.1f} s (sum of runs {s['run_time_sum_s']:.1f} s)")
+    table.add_row("files", "\n".join(str(f) for f in files))
+    console.print(table)
+    if s["errors"]:
+        console.print(f"[yellow]warning:[/] {len(s['errors'])} runs failed; see summary.json")
+    return 1 if s["errors"] else 0
+
+
 def cmd_scenarios(args: argparse.Namespace) -> int:
     from .scenarios import SCENARIOS
 
@@ -140,6 +177,22 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--out", default=None, help="output directory (default ./ftik-out/bench-SCENARIO)")
     b.add_argument("--force", action="store_true", help="overwrite an output directory that holds results")
     b.set_defaults(func=cmd_bench)
+    c = sub.add_parser("campaign", help="every set of locked joints on the paper's paths, on Dask")
+    c.add_argument("--paths", default="circle,square", help="comma-separated: circle, square")
+    c.add_argument("--max-locked", type=int, default=3, help="largest number of locked joints per run")
+    c.add_argument("--lock-times", default="0,10,20", help="comma-separated lock times [s]")
+    c.add_argument("--lock-mode", choices=["simultaneous", "staggered"], default="simultaneous",
+                   help="simultaneous: a set's joints all lock at each lock time in turn; "
+                   "staggered: they lock one after another at the lock times")
+    c.add_argument("--dt", type=float, default=1e-2, help="control period [s] (default 0.01)")
+    c.add_argument("--duration", type=float, default=30.0, help="simulated time per run [s]")
+    c.add_argument("--observer", choices=["both", "on", "off"], default="both",
+                   help="arms: aware controller (off), unaware + fault observer (on), or both")
+    c.add_argument("--scheduler", default=None, help="Dask scheduler address (default: a local cluster)")
+    c.add_argument("--workers", type=int, default=2, help="workers of the local cluster")
+    c.add_argument("--out", default=None, help="output directory (default ./ftik-out/campaign)")
+    c.add_argument("--force", action="store_true", help="overwrite an output directory that holds results")
+    c.set_defaults(func=cmd_campaign)
     sub.add_parser("scenarios", help="list scenarios").set_defaults(func=cmd_scenarios)
     sub.add_parser("solvers", help="list QP backends and their tolerances").set_defaults(func=cmd_solvers)
     return p
