@@ -156,6 +156,23 @@ def _pkg(name: str) -> str:
     return str(_REGISTRY[name].package)
 
 
+def cmd_view(args: argparse.Namespace) -> int:
+    """``ftik view DIR``: replay a run in a browser 3-D view until Ctrl-C (see :mod:`ftik.viewer`)."""
+    import webbrowser
+
+    from .viewer import replay
+
+    handle = replay(args.dir, port=args.port, speed=args.speed)
+    console.print(f"replaying [bold]{args.dir}[/] at {handle.url}  (Ctrl-C to stop)")
+    if not args.no_browser:
+        webbrowser.open(handle.url)
+    try:
+        handle.serve_forever()
+    except KeyboardInterrupt:
+        console.print("viewer stopped")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="ftik", description="Fault-tolerant inverse kinematics of redundant arms")
     sub = p.add_subparsers(dest="command", required=True)
@@ -195,6 +212,12 @@ def build_parser() -> argparse.ArgumentParser:
     c.set_defaults(func=cmd_campaign)
     sub.add_parser("scenarios", help="list scenarios").set_defaults(func=cmd_scenarios)
     sub.add_parser("solvers", help="list QP backends and their tolerances").set_defaults(func=cmd_solvers)
+    v = sub.add_parser("view", help="replay a run (trajectory.csv + summary.json) in a browser 3-D view")
+    v.add_argument("dir", help="run folder, e.g. ftik-out/paper-circle")
+    v.add_argument("--port", type=int, default=8080, help="port on 127.0.0.1 (next free one if taken)")
+    v.add_argument("--speed", type=float, default=1.0, help="playback speed, 1 = real time")
+    v.add_argument("--no-browser", action="store_true", help="print the address only, do not open a browser")
+    v.set_defaults(func=cmd_view)
     return p
 
 
