@@ -1,0 +1,146 @@
+"""Per-tick solve time of the PDNN backend beside the QP backends, on one sequence of QPs (6).
+
+The sequence comes from a closed-loop run of the paper circle (SPEC §6: iiwa, theta0, radius
+0.2 m, one CCW turn in 30 s; joint 7 locked at 0 s, joint 3 at 5 s, joint 5 at 10 s) with the
+exact solver, 1 kHz, ``v = dr_d/dt + Kp (r_d - r)`` (Kp = 20 s^-1) and the box of
+:func:`ftik.velocity_bounds` (beta = 2 s^-1). Every backend then solves the same QPs in order with
+one :class:`ftik.Solver` (so warm starts are what a controller gets), each call timed with
+``time.perf_counter_ns`` around exactly ``solver.solve(qp)``. The bare numba kernel of the PDNN is
+timed the same way around ``pdnn_kernel(...)`` (warm state carried by hand).
+
+numba compile time is reported apart: a fresh interpreter with an empty ``NUMBA_CACHE_DIR``
+(true compile) and the in-process first call (a cache load when the cache is warm).
+
+Run: ``python benchmarks/pdnn_tick.py [--ticks 30000] [--solvers exact,daqp,...]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+import ftik
+from ftik.solvers.pdnn import PdnnBackend, pdnn_kernel, warmup
+
+THETA0 = 1.5 * np.array([np.pi / 8, np.pi / 6, 0.0, -np.pi / 3, 0.0, -np.pi / 8, np.pi / 6])
+FAULTS = {2: 5.0, 4: 10.0, 6: 0.0}
+SOLVERS = ["exact", "pdnn", "daqp", "daqp-native", "quadprog", "osqp"]
+
+
+def circle_sequence(ticks: int, dt: float = 1e-3, kp: float = 20.0) -> list[ftik.FaultSetQP]:
+    """QPs of a closed-loop circle run solved with ``exact`` (first ``ticks`` ticks)."""
+    robot = ftik.load_robot("iiwa7")
+    r0 = robot.position(THETA0)
+    centre = r0 - np.array([0.2, 0.0, 0.0])
+    w = 2.0 * math.pi / 30.0
+    solver = ftik.Solver("exact")
+    q = THETA0.copy()
+    out = []
+    for i in range(ticks):
+        t = i * dt
+        rd = centre + 0.2 * np.array([math.cos(w * t), math.sin(w * t), 0.0])
+        vd = 0.2 * w * np.array([-math.sin(w * t), math.cos(w * t), 0.0])
+        r, jac = robot.kinematics(q)
+        locked = [j for j, tf in FAULTS.items() if t >= tf - 1e-9]
+        qp = ftik.build_qp(robot, q, vd + kp * (rd - r), locked, beta=2.0, jacobian=jac)
+        out.append(qp)
+        q = q + dt * solver.solve(qp).x
+    return out
+
+
+def time_solver(name: str, qps: list[ftik.FaultSetQP]) -> tuple[np.ndarray, list[np.ndarray], list[str]]:
+    """Per-call times [ns], solutions and statuses of one warm Solver over the sequence."""
+    solver = ftik.Solver(name)
+    solver.solve(qps[0])  # import / first-call costs out of the timings
+    solver.reset()
+    times = np.empty(len(qps), dtype=np.int64)
+    xs, statuses = [], []
+    for i, qp in enumerate(qps):
+        t0 = time.perf_counter_ns()
+        sol = solver.solve(qp)
+        times[i] = time.perf_counter_ns() - t0
+        xs.append(sol.x)
+        statuses.append(sol.status)
+    return times, xs, statuses
+
+
+def time_kernel(qps: list[ftik.FaultSetQP]) -> tuple[np.ndarray, np.ndarray]:
+    """Per-call times [ns] and iteration counts of the bare PDNN kernel, warm-started by hand."""
+    be = PdnnBackend()
+    tol, k, step, cap = be.tolerances["kkt_tol"], be.k, be.step, be.max_iter
+    m, n = qps[0].m, qps[0].n
+    u, lam = np.zeros(n), np.zeros(m)
+    times = np.empty(len(qps), dtype=np.int64)
+    iters = np.empty(len(qps), dtype=np.int64)
+    for i, qp in enumerate(qps):
+        u0 = np.clip(u, qp.lower, qp.upper)
+        t0 = time.perf_counter_ns()
+        u_s, _, lam_s, it, _, _, code, _ = pdnn_kernel(
+            qp.jacobian, qp.target_velocity, qp.lower, qp.upper, u0, lam, k, step, tol, cap
+        )
+        times[i] = time.perf_counter_ns() - t0
+        iters[i] = it
+        if code == 0:
+            u, lam = u_s, lam_s
+        else:
+            u, lam = np.zeros(n), np.zeros(m)
+    return times, iters
+
+
+def cold_compile_seconds() -> float:
+    """Compile time of the PDNN kernel in a fresh interpreter with an empty numba cache."""
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+        code = "from ftik.solvers.pdnn import warmup; print(warmup())"
+        cmd = [sys.executable, "-c", code]
+        out = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
+        return float(out.stdout.strip().splitlines()[-1])
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--ticks", type=int, default=30000, help="QPs in the sequence (1 kHz ticks)")
+    ap.add_argument("--solvers", default=",".join(SOLVERS))
+    args = ap.parse_args()
+
+    cold = cold_compile_seconds()
+    t = time.perf_counter()
+    first = warmup()
+    print(f"pdnn numba compile, empty cache (fresh process): {cold:.2f} s; "
+          f"first call in this process (cache load): {first:.3f} s ({time.perf_counter() - t:.3f} s)")
+    t = time.perf_counter()
+    qps = circle_sequence(args.ticks)
+    print(f"sequence: {len(qps)} QPs from the closed-loop paper circle ({time.perf_counter() - t:.1f} s)")
+
+    names = args.solvers.split(",")
+    results = {name: time_solver(name, qps) for name in names}
+    ktimes, kiters = time_kernel(qps)
+    ref = results["exact"][1] if "exact" in results else time_solver("exact", qps)[1]
+
+    rows = []
+    for name, (times, xs, statuses) in results.items():
+        dev = max(float(np.max(np.abs(x - r))) for x, r in zip(xs, ref, strict=True))
+        bad = sum(s != "optimal" for s in statuses)
+        rows.append((name, np.median(times) / 1e3, np.percentile(times, 99) / 1e3, dev, bad))
+    rows.append(("pdnn kernel", np.median(ktimes) / 1e3, np.percentile(ktimes, 99) / 1e3, float("nan"), 0))
+    fastest_qp = min(r[1] for r in rows if r[0] not in ("pdnn", "pdnn kernel"))
+    print(f"\n{'solver':12s} {'median µs':>10s} {'p99 µs':>9s} {'x fastest':>9s} "
+          f"{'max |x - exact|':>16s} {'not optimal':>11s}")
+    for name, med, p99, dev, bad in rows:
+        dev_s = "—" if math.isnan(dev) else f"{dev:.2e}"
+        print(f"{name:12s} {med:10.1f} {p99:9.1f} {med / fastest_qp:9.2f} {dev_s:>16s} {bad:11d}")
+    print(f"\npdnn kernel iterations per tick (warm): median {np.median(kiters):.0f}, "
+          f"p99 {np.percentile(kiters, 99):.0f}, max {kiters.max()}; "
+          f"ns per iteration {np.median(ktimes / np.maximum(kiters, 1)):.1f}")
+    print(f"fastest QP backend median: {fastest_qp:.1f} µs")
+
+
+if __name__ == "__main__":
+    main()
