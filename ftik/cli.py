@@ -48,7 +48,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     sc = get_scenario(args.scenario)
     out = prepare_out_dir(Path(args.out or f"ftik-out/{sc.name}"), args.force)
-    robot = load_robot("iiwa7")
+    robot = load_robot(args.robot, ee_frame=args.ee_frame)
     with progress_bar() as bar:
         task = bar.add_task(f"{sc.name} [{args.solver}]", total=1)
 
@@ -183,6 +183,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--out", default=None, help="output directory (default ./ftik-out/SCENARIO)")
     r.add_argument("--force", action="store_true", help="overwrite an output directory that holds results")
     r.add_argument("--unaware", action="store_true", help="hide the faults from the controller (baseline)")
+    r.add_argument("--robot", default="iiwa7", help="iiwa7 (default), panda, xarm7, or a URDF path with --ee-frame")
+    r.add_argument("--ee-frame", default=None, help="end-effector frame name (needed for a URDF path)")
     r.add_argument("--probe", action="store_true",
                    help="run the fault observer and probe unexcited joints with null-space motion")
     r.set_defaults(func=cmd_run)

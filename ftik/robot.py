@@ -134,6 +134,16 @@ class Robot:
         jac = pin.getFrameJacobian(self.model, self.data, self._fid, pin.LOCAL_WORLD_ALIGNED)
         return np.array(self.data.oMf[self._fid].translation), np.array(jac[:3])
 
+    def pose_kinematics(self, q: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """Position (3,) [m], rotation (3, 3) and 6×nq frame Jacobian (linear rows [m/rad] then
+        angular rows [rad/rad], base-aligned) from one kinematics pass."""
+        qv = self._check_q(q)
+        pin.computeJointJacobians(self.model, self.data, qv)
+        pin.updateFramePlacement(self.model, self.data, self._fid)
+        jac = pin.getFrameJacobian(self.model, self.data, self._fid, pin.LOCAL_WORLD_ALIGNED)
+        placement = self.data.oMf[self._fid]
+        return np.array(placement.translation), np.array(placement.rotation), np.array(jac)
+
     def link_positions(self, q: ArrayLike) -> NDArray[np.float64]:
         """Origins of every joint then the end effector [m], shape (nq + 1, 3), for drawing."""
         qv = self._check_q(q)

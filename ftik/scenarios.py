@@ -20,6 +20,22 @@ Array = NDArray[np.float64]
 #: The paper's initial configuration [rad] (Section IV).
 THETA0 = 1.5 * np.array([np.pi / 8, np.pi / 6, 0.0, -np.pi / 3, 0.0, -np.pi / 8, np.pi / 6])
 
+#: Initial configurations [rad] of the other arms for the position scenarios: bent elbow, EE in
+#: front of the base, so the paper's 0.2 m circle and square stay inside the workspace with
+#: margin (checked by tests/test_arms.py).
+HOME = {
+    "iiwa7": THETA0,
+    "panda": np.array([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.785]),
+    "xarm7": np.array([0.0, 0.2, 0.0, 1.2, 0.0, 1.0, 0.0]),
+}
+
+#: circle-6d start on the iiwa [rad]: EE at (0.6, 0.1, 0.6) m, tool axis pointing straight down,
+#: found by damped least squares with a null-space pull towards q = 0. From the paper's r(0) no
+#: fixed tool orientation keeps the wrist centre inside the reachable shell all around the
+#: circle (best margin 6 mm), so the 6-D circle starts higher up, where it is reachable.
+Q0_CIRCLE_6D = np.array([0.1426098846598724, 0.5557590879992321, 0.0437765549589546, -0.8996775751717451,
+                         -0.023246277240012693, 1.6865544801072472, 2.360946347199952e-10])
+
 
 @dataclass(frozen=True)
 class Scenario:
@@ -29,11 +45,12 @@ class Scenario:
         name: CLI name.
         description: One line.
         make_path: Builds the path from the start point ``r(0)`` [m].
-        faults: Joint faults (joint names of the iiwa).
+        faults: Joint faults (0-based joint indices, so a scenario runs on any 7-joint arm).
         duration: [s]. dt: default control period [s].
         q0: Initial joint angles [rad]; default :data:`THETA0`.
         aware: Whether the controller knows the faults.
         observer: Whether the scenario runs the fault observer.
+        task: ``"position"`` (paper) or ``"pose"`` (6-D, tool orientation held at its start).
         paper_result: What the paper reports, for the result table.
     """
 
@@ -47,6 +64,7 @@ class Scenario:
     aware: bool = True
     observer: bool = False
     paper_result: str = ""
+    task: str = "position"
 
 
 SCENARIOS: dict[str, Scenario] = {
@@ -56,21 +74,21 @@ SCENARIOS: dict[str, Scenario] = {
             "paper-circle",
             "circle r=0.2 m in the X-Y plane, one CCW turn in 30 s; joint3 locks at 5 s, joint5 at 10 s, joint7 at 0 s",
             lambda r0: Circle(r0, 0.2, 30.0, "xy"),
-            (JointLock("joint3", 5.0), JointLock("joint5", 10.0), JointLock("joint7", 0.0)),
+            (JointLock(2, 5.0), JointLock(4, 10.0), JointLock(6, 0.0)),
             paper_result="EE error < 2e-4 m",
         ),
         Scenario(
             "paper-square",
             "square of side 0.2 m from r(0) along -x,-y,+x,+y, 7.5 s per edge; joint3 locks at 10 s, joint6 at 15 s, joint7 at 0 s",
             lambda r0: square(r0, 0.2, 30.0),
-            (JointLock("joint3", 10.0), JointLock("joint6", 15.0), JointLock("joint7", 0.0)),
+            (JointLock(2, 10.0), JointLock(5, 15.0), JointLock(6, 0.0)),
             paper_result="EE error < 2e-4 m",
         ),
         Scenario(
             "paper-detection",
             "circle r=0.2 m; joints 3 and 7 locked from t=0, controller unaware, fault observer on (k=1, k1=10, k2=10)",
             lambda r0: Circle(r0, 0.2, 30.0, "xy"),
-            (JointLock("joint3", 0.0), JointLock("joint7", 0.0)),
+            (JointLock(2, 0.0), JointLock(6, 0.0)),
             aware=False,
             observer=True,
             paper_result="EE error < 3e-4 m; sigma3 and sigma7 do not converge",
@@ -79,9 +97,18 @@ SCENARIOS: dict[str, Scenario] = {
             "paper-experiment",
             "circle r=0.2 m at 10 Hz, 300 samples; joint7 locks at sample 30, joint3 at 60, joint6 at 100",
             lambda r0: Circle(r0, 0.2, 30.0, "xy"),
-            (JointLock("joint7", 3.0), JointLock("joint3", 6.0), JointLock("joint6", 10.0)),
+            (JointLock(6, 3.0), JointLock(2, 6.0), JointLock(5, 10.0)),
             dt=0.1,
             paper_result="real robot: per-axis error about 6e-3 m",
+        ),
+        Scenario(
+            "circle-6d",
+            "6-D pose: circle r=0.2 m in a horizontal plane, tool pointing down held fixed; joint3 locks at 10 s",
+            lambda r0: Circle(r0, 0.2, 30.0, "xy"),
+            (JointLock(2, 10.0),),
+            q0=Q0_CIRCLE_6D.copy(),
+            task="pose",
+            paper_result="beyond the paper (orientation tracking is its future work)",
         ),
     )
 }
@@ -103,6 +130,7 @@ def run_scenario(
     aware: bool | None = None,
     observer: Any = None,
     probe: bool = False,
+    q0: Array | None = None,
     **kwargs: Any,
 ) -> Trajectory:
     """Run a named scenario and return its :class:`Trajectory`.
@@ -111,23 +139,31 @@ def run_scenario(
         name: See :data:`SCENARIOS`.
         solver: Backend name, or ``"pdnn-ode"``.
         dt: Control period [s]; default the scenario's.
-        robot: Defaults to the iiwa7.
+        robot: Defaults to the iiwa7; other arms start from :data:`HOME` unless ``q0`` is given.
         duration: Simulate only this long [s]; default the scenario's (the path is unchanged).
         aware: Override whether the controller knows the faults.
         observer: A fault observer to run (see :class:`ftik.simulate.Observer`); scenarios with
             ``observer=True`` get a default :class:`ftik.observer.FaultObserver`.
         probe: Let that default observer probe unexcited joints (null-space motion).
+        q0: Initial joint angles [rad]; default the scenario's (iiwa) or :data:`HOME`.
         **kwargs: Passed to :func:`ftik.simulate` (``progress``, solver options, ...).
     """
     sc = get_scenario(name)
     robot = robot or load_robot("iiwa7")
-    path = sc.make_path(robot.position(sc.q0))
+    if q0 is None:
+        if robot.name == "iiwa7":
+            q0 = sc.q0
+        elif robot.name in HOME:
+            q0 = HOME[robot.name]
+        else:
+            raise InvalidInput(f"no default start configuration for robot {robot.name!r}: pass q0=")
+    path = sc.make_path(robot.position(q0))
     if observer is None and (sc.observer or probe):
         from .observer import FaultObserver
 
         observer = FaultObserver(probe=probe)
     return simulate(
         robot, path, list(sc.faults), solver=solver, dt=sc.dt if dt is None else dt, duration=sc.duration if duration is None else duration,
-        q0=sc.q0, aware=sc.aware if aware is None else aware, observer=observer,
+        q0=q0, aware=sc.aware if aware is None else aware, observer=observer, task=sc.task,
         meta={"scenario": sc.name, "paper_result": sc.paper_result, "probe": probe}, **kwargs,
     )

@@ -72,6 +72,9 @@ def simulate(
     observer: Observer | None = None,
     beta: float = 2.0,
     kp: float | None = None,
+    task: str = "position",
+    orientation: Array | None = None,
+    weights: tuple[float, float] = (1.0, 1.0),
     progress: Callable[[int, int], None] | None = None,
     meta: dict[str, Any] | None = None,
     **solver_options: Any,
@@ -93,6 +96,10 @@ def simulate(
         observer: Fault observer run alongside; its ``faulty`` verdicts lock joints in the box.
         beta: Joint-position-limit gain [1/s].
         kp: Feedback gain [1/s] (see :mod:`ftik.controller`); ``None`` = aim at next target.
+        task: ``"position"`` (paper) or ``"pose"`` (6-D; tool orientation held at ``orientation``,
+            default the orientation at ``q0``); see :mod:`ftik.controller`.
+        orientation: Desired tool orientation (3, 3) for the pose task.
+        weights: ``(w_position, w_orientation)`` of the pose task's rows (fallback trade-off).
         progress: Called as ``progress(done_ticks, total_ticks)`` about 100 times per run.
         meta: Extra fields stored in ``Trajectory.meta`` (e.g. the scenario name).
         **solver_options: Backend options.
@@ -119,7 +126,12 @@ def simulate(
     schedule = FaultSchedule.of(faults, robot)
     n = robot.nq
     ode = solver == "pdnn-ode"
-    ctrl = Controller(robot, "exact" if ode else solver, dt=dt, beta=beta, kp=kp, **({} if ode else solver_options))
+    if ode and task != "position":
+        raise InvalidInput("pdnn-ode tracks position only (the paper's (10)); use a QP backend for task='pose'")
+    if task == "pose" and orientation is None:
+        orientation = robot.frame(q)[:3, :3]
+    ctrl = Controller(robot, "exact" if ode else solver, dt=dt, beta=beta, kp=kp, task=task,
+                      orientation=orientation, weights=weights, **({} if ode else solver_options))
     network = None
     if ode:
         from .pdnn_ode import ClosedLoopPDNN
@@ -159,6 +171,9 @@ def simulate(
         else:
             res = ctrl.tick(q, t, path, sorted(known_locked), eff_known)
             pos, qp, command = res.position, res.qp, res.command
+            if res.orientation_error is not None:
+                for axis, value in zip(("erx", "ery", "erz"), res.orientation_error):
+                    cols.setdefault(axis, []).append(float(value))
             sol = res.solution
             status[k], solve_t[k], fallback[k] = sol.status, sol.solve_time_s, sol.fallback
             iters[k] = -1 if sol.iterations is None else sol.iterations
@@ -192,6 +207,7 @@ def simulate(
         "aware": aware,
         "beta": beta,
         "kp": kp,
+        "task": task,
         "faults": schedule.to_list(),
         "wall_time_s": wall,
         "limit_violation": {"position_rad": max(0.0, float(over)), "velocity_rad_s": max(0.0, float(vel_over))},

@@ -76,7 +76,13 @@ class Trajectory:
             "p99_solve_us": float(np.percentile(st, 99)),
             "wall_time_s": self.meta.get("wall_time_s"),
         }
-        for key in ("tolerances", "joint_status", "detection_time_s", "sigma_final", "limit_violation"):
+        if "erx" in self.columns:  # pose task: orientation error (base frame, log3) [rad]
+            rot = np.column_stack([self.columns[c] for c in ("erx", "ery", "erz")])
+            out["max_orientation_error_rad"] = float(np.linalg.norm(rot, axis=1).max())
+            axes = np.abs(np.hstack([self.x - self.xd, rot])).max(axis=0)
+            out["max_abs_error_per_axis"] = dict(zip(("x_m", "y_m", "z_m", "rx_rad", "ry_rad", "rz_rad"),
+                                                     map(float, axes)))
+        for key in ("task", "tolerances", "joint_status", "detection_time_s", "sigma_final", "limit_violation"):
             if key in self.meta:
                 out[key] = self.meta[key]
         return out
