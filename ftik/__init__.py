@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from .controller import Controller
 from .exceptions import (
     FtikError,
     InfeasibleProblem,
@@ -10,15 +11,14 @@ from .exceptions import (
     SolverNotFound,
     UnknownRobot,
 )
-from .controller import Controller
 from .faults import FaultSchedule, JointFault, JointLock, LossOfEffectiveness
 from .paths import CallablePath, Circle, Path, Polyline, square
 from .qp import FaultSetQP, Solution, build_qp, velocity_bounds
 from .robot import Robot, load_robot
+from .scenarios import SCENARIOS, run_scenario  # noqa: E402
+from .simulate import simulate  # noqa: E402  (the function shadows its module's name)
 from .solvers import Solver, available_solvers, registered_solvers, solve
 from .trajectory import Trajectory
-from .simulate import simulate  # noqa: E402  (the function shadows its module's name)
-from .scenarios import SCENARIOS, run_scenario  # noqa: E402
 
 __version__ = "0.1.0"
 

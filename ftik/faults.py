@@ -13,8 +13,8 @@ A new kind (a joint that runs away, say) subclasses :class:`JointFault` and impl
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
-from typing import Iterable, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -121,7 +121,7 @@ class FaultSchedule:
     def __len__(self) -> int:
         return len(self.faults)
 
-    def __iter__(self):  # type: ignore[no-untyped-def]
+    def __iter__(self) -> Iterator[JointFault]:
         return iter(self.faults)
 
     def _active(self, t: float, tol: float) -> dict[int, JointFault]:
@@ -154,7 +154,7 @@ class FaultSchedule:
         return [f.to_dict(self.robot) for f in self.faults]
 
     @classmethod
-    def of(cls, faults: "FaultSchedule | Sequence[JointFault] | None", robot: object) -> "FaultSchedule":
+    def of(cls, faults: FaultSchedule | Sequence[JointFault] | None, robot: object) -> FaultSchedule:
         """Accept a schedule, a list of faults or ``None``."""
         if isinstance(faults, FaultSchedule):
             return cls(faults.faults, robot)

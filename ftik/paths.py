@@ -6,8 +6,9 @@ initial error) and lasts ``duration`` seconds; after that it holds its final poi
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable, Protocol, runtime_checkable
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -30,8 +31,15 @@ PLANES = {
 class Path(Protocol):
     """A desired EE path. ``start`` (3,) [m], ``duration`` [s]."""
 
-    start: Array
-    duration: float
+    @property
+    def start(self) -> Array:
+        """Start point [m], shape (3,)."""
+        ...
+
+    @property
+    def duration(self) -> float:
+        """Duration [s]; the path holds its last point afterwards."""
+        ...
 
     def position(self, t: float) -> Array:
         """Desired position ``r_d(t)`` [m], shape (3,)."""
@@ -126,7 +134,7 @@ class Polyline:
 
     def _locate(self, t: float) -> tuple[int, float]:
         s = self.speed * min(max(t, 0.0), self.duration)
-        i = int(min(np.searchsorted(self._cum, s, side="right") - 1, len(self._cum) - 2))
+        i = min(int(np.searchsorted(self._cum, s, side="right")) - 1, len(self._cum) - 2)
         return i, s - self._cum[i]
 
     def position(self, t: float) -> Array:

@@ -26,8 +26,15 @@ def plot_joints(traj: Trajectory, path: str | Path) -> Path:
         ax.plot(traj.t, traj.q[:, i], label=name)
     _fault_lines(ax, traj)
     for f in traj.meta.get("faults", []):
-        ax.annotate(f"{f['joint']} {f['kind']}", (float(f["time_s"]), ax.get_ylim()[1]), fontsize=7,
-                    rotation=90, va="top", ha="right", color="0.3")
+        ax.annotate(
+            f"{f['joint']} {f['kind']}",
+            (float(f["time_s"]), ax.get_ylim()[1]),
+            fontsize=7,
+            rotation=90,
+            va="top",
+            ha="right",
+            color="0.3",
+        )
     ax.set(xlabel="t [s]", ylabel="joint angle [rad]", title=f"{traj.meta.get('scenario') or 'run'}: joint angles")
     ax.legend(ncol=4, fontsize=8)
     fig.savefig(path, dpi=120)

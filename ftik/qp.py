@@ -12,8 +12,9 @@ with a gain ``beta`` (SPEC §2).
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass, field
-from typing import Any, Iterable
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -54,15 +55,14 @@ class FaultSetQP:
         bad = np.flatnonzero(lo > hi)
         if bad.size:
             raise InvalidInput(
-                f"lower > upper at joint indices {bad.tolist()}: "
-                f"lower={lo[bad].tolist()}, upper={hi[bad].tolist()}"
+                f"lower > upper at joint indices {bad.tolist()}: lower={lo[bad].tolist()}, upper={hi[bad].tolist()}"
             )
         for name, arr in (("jacobian", jac), ("target_velocity", v), ("lower", lo), ("upper", hi)):
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
 
     @classmethod
-    def trusted(cls, jacobian: Array, target_velocity: Array, lower: Array, upper: Array) -> "FaultSetQP":
+    def trusted(cls, jacobian: Array, target_velocity: Array, lower: Array, upper: Array) -> FaultSetQP:
         """Build without validation, for hot loops whose inputs are valid by construction
         (ftik's own controller). Public callers use the normal constructor."""
         qp = object.__new__(cls)
@@ -95,7 +95,7 @@ class FaultSetQP:
         """``max(u_lo - u, u - u_hi, 0)`` [rad/s]."""
         return max(0.0, float((self.lower - u).max()), float((u - self.upper).max()))
 
-    def with_target(self, target_velocity: ArrayLike) -> "FaultSetQP":
+    def with_target(self, target_velocity: ArrayLike) -> FaultSetQP:
         """Same Jacobian and box with another target velocity."""
         return FaultSetQP(self.jacobian, np.asarray(target_velocity), self.lower, self.upper)
 

@@ -6,10 +6,10 @@ so a ``Robot`` must not be shared between threads (make one per thread with :fun
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -122,9 +122,7 @@ class Robot:
     def frame_jacobian(self, q: ArrayLike) -> NDArray[np.float64]:
         """6×nq Jacobian of the end-effector frame, linear rows then angular rows, base-aligned."""
         qv = self._check_q(q)
-        return np.array(
-            pin.computeFrameJacobian(self.model, self.data, qv, self._fid, pin.LOCAL_WORLD_ALIGNED)
-        )
+        return np.array(pin.computeFrameJacobian(self.model, self.data, qv, self._fid, pin.LOCAL_WORLD_ALIGNED))
 
     def kinematics(self, q: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Position (3,) [m] and position Jacobian (3, nq) [m/rad] from one kinematics pass."""
@@ -202,9 +200,7 @@ def load_robot(
     raise UnknownRobot(f"unknown robot {key!r}; known robots: {known}, or a path to a .urdf file")
 
 
-def _reduce(
-    cls: type[Robot], name: str, model: pin.Model, ee_frame: str, joints: Sequence[str] | None
-) -> Robot:
+def _reduce(cls: type[Robot], name: str, model: pin.Model, ee_frame: str, joints: Sequence[str] | None) -> Robot:
     if joints is not None:
         names = list(model.names)[1:]
         unknown = [j for j in joints if j not in names]

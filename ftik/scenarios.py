@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -33,8 +34,17 @@ HOME = {
 #: found by damped least squares with a null-space pull towards q = 0. From the paper's r(0) no
 #: fixed tool orientation keeps the wrist centre inside the reachable shell all around the
 #: circle (best margin 6 mm), so the 6-D circle starts higher up, where it is reachable.
-Q0_CIRCLE_6D = np.array([0.1426098846598724, 0.5557590879992321, 0.0437765549589546, -0.8996775751717451,
-                         -0.023246277240012693, 1.6865544801072472, 2.360946347199952e-10])
+Q0_CIRCLE_6D = np.array(
+    [
+        0.1426098846598724,
+        0.5557590879992321,
+        0.0437765549589546,
+        -0.8996775751717451,
+        -0.023246277240012693,
+        1.6865544801072472,
+        2.360946347199952e-10,
+    ]
+)
 
 
 @dataclass(frozen=True)
@@ -79,7 +89,8 @@ SCENARIOS: dict[str, Scenario] = {
         ),
         Scenario(
             "paper-square",
-            "square of side 0.2 m from r(0) along -x,-y,+x,+y, 7.5 s per edge; joint3 locks at 10 s, joint6 at 15 s, joint7 at 0 s",
+            "square of side 0.2 m from r(0) along -x,-y,+x,+y, 7.5 s per edge; "
+            "joint3 locks at 10 s, joint6 at 15 s, joint7 at 0 s",
             lambda r0: square(r0, 0.2, 30.0),
             (JointLock(2, 10.0), JointLock(5, 15.0), JointLock(6, 0.0)),
             paper_result="EE error < 2e-4 m",
@@ -163,7 +174,16 @@ def run_scenario(
 
         observer = FaultObserver(probe=probe)
     return simulate(
-        robot, path, list(sc.faults), solver=solver, dt=sc.dt if dt is None else dt, duration=sc.duration if duration is None else duration,
-        q0=q0, aware=sc.aware if aware is None else aware, observer=observer, task=sc.task,
-        meta={"scenario": sc.name, "paper_result": sc.paper_result, "probe": probe}, **kwargs,
+        robot,
+        path,
+        list(sc.faults),
+        solver=solver,
+        dt=sc.dt if dt is None else dt,
+        duration=sc.duration if duration is None else duration,
+        q0=q0,
+        aware=sc.aware if aware is None else aware,
+        observer=observer,
+        task=sc.task,
+        meta={"scenario": sc.name, "paper_result": sc.paper_result, "probe": probe},
+        **kwargs,
     )

@@ -9,7 +9,8 @@ therefore keeps its angle exactly (``q + 0.0 == q``).
 from __future__ import annotations
 
 import time
-from typing import Any, Callable, Protocol, Sequence
+from collections.abc import Callable, Sequence
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -119,10 +120,14 @@ def simulate(
         raise InvalidInput(f"beta * dt = {beta * dt:.3g} must be < 1 to keep the joints inside their limits")
     q = (0.5 * (robot.q_min + robot.q_max)) if q0 is None else as_vector(q0, robot.nq, "q0").copy()
     if np.any(q < robot.q_min) or np.any(q > robot.q_max):
-        raise InvalidInput(f"q0 is outside the joint limits at joints {np.flatnonzero((q < robot.q_min) | (q > robot.q_max)).tolist()}")
+        raise InvalidInput(
+            f"q0 is outside the joint limits at joints {np.flatnonzero((q < robot.q_min) | (q > robot.q_max)).tolist()}"
+        )
     gap = float(np.linalg.norm(path.position(0.0) - robot.position(q)))
     if gap > 1e-9:
-        raise InvalidInput(f"path starts {gap:.3g} m away from the end effector at q0; build it from robot.position(q0)")
+        raise InvalidInput(
+            f"path starts {gap:.3g} m away from the end effector at q0; build it from robot.position(q0)"
+        )
     schedule = FaultSchedule.of(faults, robot)
     n = robot.nq
     ode = solver == "pdnn-ode"
@@ -130,8 +135,17 @@ def simulate(
         raise InvalidInput("pdnn-ode tracks position only (the paper's (10)); use a QP backend for task='pose'")
     if task == "pose" and orientation is None:
         orientation = robot.frame(q)[:3, :3]
-    ctrl = Controller(robot, "exact" if ode else solver, dt=dt, beta=beta, kp=kp, task=task,
-                      orientation=orientation, weights=weights, **({} if ode else solver_options))
+    ctrl = Controller(
+        robot,
+        "exact" if ode else solver,
+        dt=dt,
+        beta=beta,
+        kp=kp,
+        task=task,
+        orientation=orientation,
+        weights=weights,
+        **({} if ode else solver_options),
+    )
     network = None
     if ode:
         from .pdnn_ode import ClosedLoopPDNN
@@ -141,7 +155,7 @@ def simulate(
         observer.reset(robot, dt)
 
     T = n_ticks + 1
-    t_arr = np.arange(T) * dt
+    t_arr: Array = np.arange(T, dtype=np.float64) * dt
     qs, qd, qd_cmd = np.zeros((T, n)), np.zeros((T, n)), np.zeros((T, n))
     xs, xds = np.zeros((T, 3)), np.zeros((T, 3))
     status = np.empty(T, dtype=object)
@@ -202,7 +216,11 @@ def simulate(
     info_meta: dict[str, Any] = {
         "robot": robot.name,
         "solver": "pdnn-ode" if ode else ctrl.solver.name,
-        "tolerances": network.tolerances if (ode and network is not None) else ctrl.solver.tolerances,
+        "tolerances": (
+            {"eps": network.eps, "k": network.k, "gain": network.gain}
+            if network is not None
+            else ctrl.solver.tolerances
+        ),
         "dt": dt,
         "aware": aware,
         "beta": beta,
@@ -216,7 +234,17 @@ def simulate(
     if observer is not None:
         info_meta.update(observer.report(robot))
     return Trajectory(
-        t=t_arr, q=qs, qd=qd, qd_cmd=qd_cmd, x=xs, xd=xds, status=status.astype(str), solve_time_s=solve_t,
-        fallback=fallback, iterations=iters, joint_names=list(robot.joint_names),
-        columns={k: np.asarray(v) for k, v in cols.items()}, meta=info_meta,
+        t=t_arr,
+        q=qs,
+        qd=qd,
+        qd_cmd=qd_cmd,
+        x=xs,
+        xd=xds,
+        status=status.astype(str),
+        solve_time_s=solve_t,
+        fallback=fallback,
+        iterations=iters,
+        joint_names=list(robot.joint_names),
+        columns={k: np.asarray(v) for k, v in cols.items()},
+        meta=info_meta,
     )

@@ -80,8 +80,9 @@ class Trajectory:
             rot = np.column_stack([self.columns[c] for c in ("erx", "ery", "erz")])
             out["max_orientation_error_rad"] = float(np.linalg.norm(rot, axis=1).max())
             axes = np.abs(np.hstack([self.x - self.xd, rot])).max(axis=0)
-            out["max_abs_error_per_axis"] = dict(zip(("x_m", "y_m", "z_m", "rx_rad", "ry_rad", "rz_rad"),
-                                                     map(float, axes)))
+            out["max_abs_error_per_axis"] = dict(
+                zip(("x_m", "y_m", "z_m", "rx_rad", "ry_rad", "rz_rad"), map(float, axes))
+            )
         for key in ("task", "tolerances", "joint_status", "detection_time_s", "sigma_final", "limit_violation"):
             if key in self.meta:
                 out[key] = self.meta[key]
@@ -90,8 +91,13 @@ class Trajectory:
     def header(self) -> list[str]:
         """CSV header: ``t,q1..qn,qd1..qdn,x,y,z,xd,yd,zd`` then extra columns."""
         n = self.q.shape[1]
-        return (["t"] + [f"q{i}" for i in range(1, n + 1)] + [f"qd{i}" for i in range(1, n + 1)]
-                + ["x", "y", "z", "xd", "yd", "zd"] + list(self.columns))
+        return (
+            ["t"]
+            + [f"q{i}" for i in range(1, n + 1)]
+            + [f"qd{i}" for i in range(1, n + 1)]
+            + ["x", "y", "z", "xd", "yd", "zd"]
+            + list(self.columns)
+        )
 
     def to_csv(self, path: str | Path) -> Path:
         """Write one row per tick (SI units: s, rad, rad/s, m; base frame)."""

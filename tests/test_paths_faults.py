@@ -24,8 +24,11 @@ def test_circle_is_one_ccw_turn_in_the_plane() -> None:
     assert c.position(7.5)[1] > R0[1] + 0.19  # quarter turn: counter-clockwise, +y side
     for t in (0.0, 3.3, 17.1):  # velocity is the derivative of position
         h = 1e-6
-        np.testing.assert_allclose(c.velocity(t), (c.position(t + h) - c.position(t - h)) / (2 * h) if t else
-                                   (c.position(h) - c.position(0)) / h, atol=1e-7)
+        np.testing.assert_allclose(
+            c.velocity(t),
+            (c.position(t + h) - c.position(t - h)) / (2 * h) if t else (c.position(h) - c.position(0)) / h,
+            atol=1e-7,
+        )
     np.testing.assert_array_equal(c.velocity(31.0), 0.0)
     np.testing.assert_allclose(c.position(40.0), R0, atol=1e-14)
 
@@ -59,8 +62,9 @@ def test_polyline_and_callable_paths() -> None:
 
 
 def test_fault_schedule(iiwa: ftik.Robot) -> None:
-    sched = FaultSchedule([JointLock("joint3", 5.0), LossOfEffectiveness("joint2", 2.0, factor=0.5),
-                           JointLock(6, 0.0)], iiwa)
+    sched = FaultSchedule(
+        [JointLock("joint3", 5.0), LossOfEffectiveness("joint2", 2.0, factor=0.5), JointLock(6, 0.0)], iiwa
+    )
     assert sched.locked(0.0) == [6]
     assert sched.locked(5.0) == [2, 6]
     np.testing.assert_array_equal(sched.effectiveness(3.0, 7), [1, 0.5, 1, 1, 1, 1, 0])

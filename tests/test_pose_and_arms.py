@@ -60,8 +60,15 @@ def test_two_locks_make_6d_infeasible_and_the_fallback_is_the_best_pose(iiwa: ft
     rng = np.random.default_rng(0)
     for u in rng.uniform(qp.lower, qp.upper, size=(3000, 7)):
         assert np.linalg.norm(qp.jacobian @ u - qp.target_velocity) >= best - 1e-12
-    traj = ftik.simulate(iiwa, path, [ftik.JointLock(2, 0.0), ftik.JointLock(4, 0.0)], q0=Q0_CIRCLE_6D,
-                         task="pose", duration=2.0, dt=1e-2)
+    traj = ftik.simulate(
+        iiwa,
+        path,
+        [ftik.JointLock(2, 0.0), ftik.JointLock(4, 0.0)],
+        q0=Q0_CIRCLE_6D,
+        task="pose",
+        duration=2.0,
+        dt=1e-2,
+    )
     s = traj.summary()
     assert s["fallback_ticks"] > 0
     assert set(s["max_abs_error_per_axis"]) == {"x_m", "y_m", "z_m", "rx_rad", "ry_rad", "rz_rad"}

@@ -9,8 +9,15 @@ import ftik
 from tests.conftest import THETA0
 
 # Table I of Li et al. 2020: a [m], alpha [rad], d [m]
-DH = [(0, -np.pi / 2, 0.340), (0, np.pi / 2, 0), (0, np.pi / 2, 0.400), (0, -np.pi / 2, 0),
-      (0, -np.pi / 2, 0.400), (0, np.pi / 2, 0), (0, 0, 0.126)]
+DH = [
+    (0, -np.pi / 2, 0.340),
+    (0, np.pi / 2, 0),
+    (0, np.pi / 2, 0.400),
+    (0, -np.pi / 2, 0),
+    (0, -np.pi / 2, 0.400),
+    (0, np.pi / 2, 0),
+    (0, 0, 0.126),
+]
 
 
 def dh_fk(theta: np.ndarray) -> np.ndarray:
@@ -18,8 +25,9 @@ def dh_fk(theta: np.ndarray) -> np.ndarray:
     t = np.eye(4)
     for (a, al, d), th in zip(DH, theta):
         ct, st, ca, sa = np.cos(th), np.sin(th), np.cos(al), np.sin(al)
-        t = t @ np.array([[ct, -st * ca, st * sa, a * ct], [st, ct * ca, -ct * sa, a * st],
-                          [0, sa, ca, d], [0, 0, 0, 1]])
+        t = t @ np.array(
+            [[ct, -st * ca, st * sa, a * ct], [st, ct * ca, -ct * sa, a * st], [0, sa, ca, d], [0, 0, 0, 1]]
+        )
     return t
 
 
@@ -84,8 +92,7 @@ def test_example_robot_data_arms(name: str) -> None:
         for j, jn in enumerate(robot.joint_names):
             qfull[full.joints[full.getJointId(jn)].idx_q] = q[j]
         pin.framesForwardKinematics(full, data, qfull)
-        np.testing.assert_allclose(robot.position(q), data.oMf[full.getFrameId(robot.ee_frame)].translation,
-                                   atol=1e-12)
+        np.testing.assert_allclose(robot.position(q), data.oMf[full.getFrameId(robot.ee_frame)].translation, atol=1e-12)
 
 
 def test_urdf_path_needs_ee_frame_and_loads(tmp_path) -> None:
@@ -116,8 +123,12 @@ def test_unknown_robot_and_joint(iiwa: ftik.Robot) -> None:
 
 @pytest.mark.parametrize(
     ("q", "match"),
-    [(np.zeros(6), r"shape \(7,\)"), (np.full(7, np.nan), "non-finite"), (np.zeros((7, 1)), "shape"),
-     ("abc", "numeric")],
+    [
+        (np.zeros(6), r"shape \(7,\)"),
+        (np.full(7, np.nan), "non-finite"),
+        (np.zeros((7, 1)), "shape"),
+        ("abc", "numeric"),
+    ],
 )
 def test_bad_configuration(iiwa: ftik.Robot, q: object, match: str) -> None:
     for method in (iiwa.position, iiwa.jacobian, iiwa.frame, iiwa.kinematics):

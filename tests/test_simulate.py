@@ -97,12 +97,23 @@ def test_cli_run_writes_results(tmp_path, capsys) -> None:
     assert "max EE error" in printed and "infeasible" in printed
     with open(out / "trajectory.csv") as f:
         rows = list(csv.reader(f))
-    header = ["t"] + [f"q{i}" for i in range(1, 8)] + [f"qd{i}" for i in range(1, 8)] + ["x", "y", "z", "xd", "yd", "zd"]
+    header = (
+        ["t"] + [f"q{i}" for i in range(1, 8)] + [f"qd{i}" for i in range(1, 8)] + ["x", "y", "z", "xd", "yd", "zd"]
+    )
     assert rows[0] == header
     assert len(rows) == 1 + 301 and float(rows[1][0]) == 0.0
     summary = json.loads((out / "summary.json").read_text())
-    for key in ("scenario", "solver", "dt", "duration_s", "max_position_error_m", "rms_position_error_m",
-                "faults", "fallback_ticks", "wall_time_s"):
+    for key in (
+        "scenario",
+        "solver",
+        "dt",
+        "duration_s",
+        "max_position_error_m",
+        "rms_position_error_m",
+        "faults",
+        "fallback_ticks",
+        "wall_time_s",
+    ):
         assert key in summary
     assert summary["faults"][0] == {"joint": "joint7", "kind": "lock", "time_s": 3.0}
     data = np.array(rows[1:], dtype=float)

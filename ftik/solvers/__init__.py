@@ -26,11 +26,18 @@ for _name, _pkg, _mod in (
     ("clarabel", "clarabel", "clarabel"),
     ("daqp", "daqp", "daqp"),
 ):
-    register(BackendSpec(_name, partial(QpsolversBackend, _name), ("qpsolvers", _mod), f"qpsolvers {_pkg}", f"{_name} via qpsolvers"))
+    register(
+        BackendSpec(
+            _name, partial(QpsolversBackend, _name), ("qpsolvers", _mod), f"qpsolvers {_pkg}", f"{_name} via qpsolvers"
+        )
+    )
 register(BackendSpec("daqp-native", DaqpNative, ("daqp",), "daqp", "DAQP called directly, warm active set"))
-register(BackendSpec("pdnn", PdnnBackend, ("numba",), "numba",
-                     "primal-dual neural network (7), numba fast-time Euler"))
-register(BackendSpec("proxqp-native", ProxqpNative, ("proxsuite",), "proxsuite", "ProxQP dense called directly, warm-started"))
+register(BackendSpec("pdnn", PdnnBackend, ("numba",), "numba", "primal-dual neural network (7), numba fast-time Euler"))
+register(
+    BackendSpec(
+        "proxqp-native", ProxqpNative, ("proxsuite",), "proxsuite", "ProxQP dense called directly, warm-started"
+    )
+)
 
 __all__ = [
     "BackendSpec",

@@ -63,7 +63,7 @@ class Reduced:
     fixed_value: Array
 
     @classmethod
-    def of(cls, qp: FaultSetQP) -> "Reduced":
+    def of(cls, qp: FaultSetQP) -> Reduced:
         free = qp.lower < qp.upper
         jf = np.ascontiguousarray(qp.jacobian[:, free])
         target = qp.target_velocity - qp.jacobian[:, ~free] @ qp.lower[~free]

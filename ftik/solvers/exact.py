@@ -73,9 +73,7 @@ def dual_newton(
     return u, lam, status, max_iter
 
 
-def _exact_line_search(
-    jac: Array, v: Array, lo: Array, hi: Array, z0: Array, s: Array, step: Array
-) -> float | None:
+def _exact_line_search(jac: Array, v: Array, lo: Array, hi: Array, z0: Array, s: Array, step: Array) -> float | None:
     """Maximiser ``t > 0`` of ``d(lam + t step)``; ``None`` when ``d`` grows without bound.
 
     ``phi'(t) = step . (J clip(z0 + t s) - v)`` is piecewise linear and non-increasing, with

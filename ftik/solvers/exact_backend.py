@@ -24,7 +24,13 @@ class ExactBackend:
         )
         if status != "optimal" and lam0 is not None:  # a stale warm start must not cost a tick
             u, lam, status, it2 = dual_newton(
-                qp.jacobian, qp.target_velocity, qp.lower, qp.upper, None, self.tolerances["equality_tol"], self.max_iter
+                qp.jacobian,
+                qp.target_velocity,
+                qp.lower,
+                qp.upper,
+                None,
+                self.tolerances["equality_tol"],
+                self.max_iter,
             )
             it += it2
         self._lam = lam if status == "optimal" else None

@@ -40,9 +40,7 @@ def least_squares_motion(qp: FaultSetQP) -> tuple[Array, float]:
     pinned = np.abs(grad) > scale
     rest = ~pinned
     if np.any(rest):
-        u2, _, status, _ = dual_newton(
-            jf[:, rest], w - jf[:, pinned] @ uf[pinned], lo[free][rest], hi[free][rest]
-        )
+        u2, _, status, _ = dual_newton(jf[:, rest], w - jf[:, pinned] @ uf[pinned], lo[free][rest], hi[free][rest])
         cand = uf.copy()
         cand[rest] = u2
         # keep the min-norm candidate only if it reaches the same task velocity

@@ -94,8 +94,17 @@ class ProxqpNative:
         eye, zero = _eye(nf)
         try:
             res = proxqp.dense.solve(
-                eye, zero, red.jacobian, red.target, None, None, None,
-                l_box=red.lower, u_box=red.upper, **self.options, **warm,
+                eye,
+                zero,
+                red.jacobian,
+                red.target,
+                None,
+                None,
+                None,
+                l_box=red.lower,
+                u_box=red.upper,
+                **self.options,
+                **warm,
             )
         except (ValueError, RuntimeError) as exc:
             self._prev = None

@@ -40,7 +40,9 @@ class QpsolversBackend:
     def __init__(self, solver: str, **options: Any) -> None:
         self.solver = solver
         self.options = {**TOLERANCES[solver], **options}
-        self.tolerances = {k: float(v) for k, v in self.options.items() if isinstance(v, (int, float)) and not isinstance(v, bool)}
+        self.tolerances = {
+            k: float(v) for k, v in self.options.items() if isinstance(v, (int, float)) and not isinstance(v, bool)
+        }
 
     def run(self, qp: FaultSetQP) -> RawResult:
         import qpsolvers

@@ -8,8 +8,9 @@ from __future__ import annotations
 
 import importlib.util
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -122,7 +123,12 @@ class Solver:
                 info["shortfall"] = shortfall
             else:
                 x = np.clip(raw.x if raw.x is not None else np.zeros(qp.n), qp.lower, qp.upper)
-                status, found, feasible, fallback = raw.status if raw.status != "infeasible" else "failed", False, True, False
+                status, found, feasible, fallback = (
+                    raw.status if raw.status != "infeasible" else "failed",
+                    False,
+                    True,
+                    False,
+                )
         elapsed = time.perf_counter() - t0
         sol = Solution(
             x=x,
