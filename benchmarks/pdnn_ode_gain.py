@@ -69,12 +69,15 @@ class Run:
     success: bool
     max_lin_residual: float
     max_locked_drift: float
+    t_max_error: float
 
 
 def run(path: str, gain: float, dt: float = 1e-3, eps: float = 1e-4, duration: float = DURATION,
-        rho: float = 1.0, robot: ftik.Robot | None = None) -> Run:
+        rho: float = 1.0, robot: ftik.Robot | None = None, position_limits: bool = True) -> Run:
     """One closed-loop run of (10); returns its metrics."""
     robot = robot or ftik.load_robot("iiwa7")
+    far = np.full(robot.nq, 1e3)  # [rad]: position limits that never bind
+    q_min, q_max = (robot.q_min, robot.q_max) if position_limits else (-far, far)
     r0 = robot.position(THETA0)
     r_d = circle_path(r0) if path == "circle" else square_path(r0)
     faults = FAULTS[path]
@@ -91,7 +94,7 @@ def run(path: str, gain: float, dt: float = 1e-3, eps: float = 1e-4, duration: f
     for i in range(nticks):
         t0, t1 = i * dt, (i + 1) * dt
         locked = [j for j, tf in faults.items() if t0 >= tf - 1e-9]
-        lo, hi = ftik.velocity_bounds(q, robot.q_min, robot.q_max, robot.qd_max, locked, beta=2.0)
+        lo, hi = ftik.velocity_bounds(q, q_min, q_max, robot.qd_max, locked, beta=2.0)
         s = np.ones(robot.nq)
         s[locked] = 0.0
         for j in locked:
@@ -106,7 +109,8 @@ def run(path: str, gain: float, dt: float = 1e-3, eps: float = 1e-4, duration: f
     wall = time.perf_counter() - t_start
     after = errs[int(round(1.0 / dt)):]
     return Run(path, gain, float(errs.max()), float(np.sqrt(np.mean(errs**2))),
-               float(after.max()) if after.size else float("nan"), subs / nticks, wall, ok, lin, drift)
+               float(after.max()) if after.size else float("nan"), subs / nticks, wall, ok, lin, drift,
+               (int(np.argmax(errs)) + 1) * dt)
 
 
 def main() -> None:
@@ -117,18 +121,21 @@ def main() -> None:
     ap.add_argument("--paths", default="circle,square")
     ap.add_argument("--rho", type=float, default=1.0, help="SDIRK2 step as a fraction of 1/omega")
     ap.add_argument("--duration", type=float, default=DURATION)
+    ap.add_argument("--no-position-limits", action="store_true",
+                    help="context only: drop the position-limit bounds (the paper's Omega has none)")
     args = ap.parse_args()
     t = time.perf_counter()
     warmup()
     print(f"numba compile/cache load: {time.perf_counter() - t:.2f} s")
     robot = ftik.load_robot("iiwa7")
     print(f"{'path':7s} {'c':>9s} {'max err [m]':>12s} {'rms [m]':>10s} {'max>1s [m]':>11s} "
-          f"{'sub/tick':>8s} {'wall [s]':>8s} {'lin res [m]':>11s} {'lock drift':>10s} ok")
+          f"{'at [s]':>7s} {'sub/tick':>8s} {'wall [s]':>8s} {'lin res [m]':>11s} {'lock drift':>10s} ok")
     for path in args.paths.split(","):
         for g in (float(x) for x in args.gains.split(",")):
-            res = run(path, g, args.dt, args.eps, args.duration, args.rho, robot)
+            res = run(path, g, args.dt, args.eps, args.duration, args.rho, robot, not args.no_position_limits)
             print(f"{res.path:7s} {res.gain:9.3g} {res.max_error:12.3e} {res.rms_error:10.3e} "
-                  f"{res.max_error_after_1s:11.3e} {res.substeps_per_tick:8.1f} {res.wall_s:8.2f} "
+                  f"{res.max_error_after_1s:11.3e} {res.t_max_error:7.3f} {res.substeps_per_tick:8.1f} "
+                  f"{res.wall_s:8.2f} "
                   f"{res.max_lin_residual:11.2e} {res.max_locked_drift:10.1e} {res.success}")
 
 

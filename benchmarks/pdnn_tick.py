@@ -79,11 +79,14 @@ def time_kernel(qps: list[ftik.FaultSetQP]) -> tuple[np.ndarray, np.ndarray]:
     u, lam = np.zeros(n), np.zeros(m)
     times = np.empty(len(qps), dtype=np.int64)
     iters = np.empty(len(qps), dtype=np.int64)
+    certify = be.detect_infeasible
+    qp = qps[0]  # compile / load this exact signature before timing
+    pdnn_kernel(qp.jacobian, qp.target_velocity, qp.lower, qp.upper, u, lam, k, step, tol, cap, certify)
     for i, qp in enumerate(qps):
         u0 = np.clip(u, qp.lower, qp.upper)
         t0 = time.perf_counter_ns()
         u_s, _, lam_s, it, _, _, code, _ = pdnn_kernel(
-            qp.jacobian, qp.target_velocity, qp.lower, qp.upper, u0, lam, k, step, tol, cap
+            qp.jacobian, qp.target_velocity, qp.lower, qp.upper, u0, lam, k, step, tol, cap, certify
         )
         times[i] = time.perf_counter_ns() - t0
         iters[i] = it

@@ -66,7 +66,6 @@ from numpy.typing import ArrayLike, NDArray
 
 from ._validate import as_vector, positive
 from .exceptions import InvalidInput
-from .solvers.pdnn import _lambda_max_gram
 
 Array = NDArray[np.float64]
 
@@ -300,14 +299,16 @@ def sdirk2_segment(
 
 @nb.njit(cache=True)
 def _lambda_max_weighted(jac: Array, s: Array) -> float:  # pragma: no cover - compiled
-    """Largest eigenvalue of ``J diag(s) J^T`` (an upper bound within 1e-12, relative)."""
-    lo = np.zeros(s.shape[0])
-    hi = np.ones(s.shape[0])
-    scaled = np.empty_like(jac)
-    for i in range(jac.shape[0]):
-        for j in range(jac.shape[1]):
-            scaled[i, j] = jac[i, j] * math.sqrt(s[j])
-    return _lambda_max_gram(scaled, lo, hi)
+    """Largest eigenvalue of ``J diag(s) J^T`` (LAPACK ``syevd`` on the m×m Gram matrix)."""
+    m, n = jac.shape
+    g = np.zeros((m, m))
+    for a in range(m):
+        for b in range(m):
+            acc = 0.0
+            for j in range(n):
+                acc += jac[a, j] * s[j] * jac[b, j]
+            g[a, b] = acc
+    return np.linalg.eigvalsh(g)[-1]
 
 
 def _vector(value: ArrayLike, n: int, name: str) -> Array:
@@ -346,8 +347,9 @@ class ClosedLoopPDNN:
         robot: A :class:`ftik.Robot` (Pinocchio kinematics, ``robot.kinematics(q)``).
         eps: Network time constant ``epsilon`` [s] (> 0).
         k: Network gain ``k`` (> 0).
-        gain: ``c`` in (10) [1/(m·s)·rad... the command is ``u = P(-c J^T e)`` at rest, so
-            ``c`` is in rad/s per (m · m/rad) = 1/(m² s) · rad²]; ``None`` -> ``1/eps``.
+        gain: ``c`` in (10) [rad²/(m²·s)], so that ``c J^T (r - r_d)`` is a joint velocity;
+            ``None`` -> ``1/eps`` (SPEC §3). The steady error scales as ``1/c``, the stiffness
+            (and the substeps) as ``sqrt(c)``.
         max_substep: SDIRK2 step cap [s]; ``None`` -> ``rho / omega`` (see the module doc).
         rho: The step as a fraction of the inverse fastest modal rate when ``max_substep`` is
             ``None`` (> 0; 1 by default, results change < 1e-4 relative between 0.5 and 2).

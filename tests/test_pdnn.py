@@ -170,13 +170,29 @@ def test_infeasible_problem_is_never_reported_optimal() -> None:
     sol = ftik.solve(qp, "pdnn")
     assert sol.status != "optimal"
     assert sol.status == "infeasible" and sol.fallback and not sol.feasible
-    assert sol.info["raw_status"] == "max_iter"
-    assert sol.iterations == PdnnBackend().max_iter
+    # the Farkas certificate stops the run long before the cap ...
+    assert sol.info["raw_status"] == "infeasible" and sol.iterations < 1000
+    # ... and without it the network runs to the cap, still not "optimal"
+    plain = ftik.solve(qp, "pdnn", detect_infeasible=False, max_iter=5000)
+    assert plain.info["raw_status"] == "max_iter" and plain.iterations == 5000
+    assert plain.status == "infeasible" and plain.fallback
+    assert plain.info["residual_equality"] > 1e-3  # |J u - v_d| stays at the shortfall
+    np.testing.assert_allclose(plain.x, sol.x, atol=0)
     ref = ftik.solve(qp, "exact")  # same least-squares fallback
     np.testing.assert_allclose(sol.x, ref.x, atol=1e-12)
     assert sol.bound_violation == 0.0
     with pytest.raises(ftik.InfeasibleProblem):
         ftik.solve(qp, "pdnn", strict=True, max_iter=2000)
+
+
+def test_certificate_never_fires_on_feasible_problems() -> None:
+    for qp in PROBLEMS[:150]:
+        assert PdnnBackend().run(qp).status != "infeasible"
+    for f in (1.05, 2.0, 10.0):  # and fires on scaled-up, infeasible targets
+        for qp in PROBLEMS[:40]:
+            big = qp.with_target(5 * f * qp.target_velocity)
+            if ftik.solve(big, "exact").status == "infeasible":
+                assert ftik.solve(big, "pdnn").info["raw_status"] == "infeasible"
 
 
 def test_non_converged_state_is_not_reused() -> None:

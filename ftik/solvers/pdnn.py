@@ -46,10 +46,16 @@ projection equation holds exactly at ``(w, lambda)``. The default ``tol = 1e-10`
 within 1e-6 of the exact optimum on the iiwa's problems and on random well-posed ones (the error
 is about ``tol / sigma_min^2`` of the free Jacobian).
 
-Statuses: ``"optimal"`` (residual below ``tol``), ``"max_iter"`` (the cap was hit — this is what
-an *infeasible* problem gives: ``lambda`` grows without bound and the residual ``|J u - v_d|``
-stays at the shortfall; the registry then computes the least-squares fallback), ``"diverged"``
-(a non-finite state). A non-converged state is not kept for warm starting.
+Statuses: ``"optimal"`` (residual below ``tol``), ``"max_iter"`` (the cap was hit),
+``"infeasible"``, ``"diverged"`` (a non-finite state). On an infeasible problem (7) never
+converges: ``lambda`` grows without bound while ``u`` settles at ``argmin_box g^T J u`` with
+``g = J u - v_d`` the shortfall. Rather than spend the whole cap, the loop tests a Farkas
+certificate every 32 steps (``detect_infeasible``, on by default): if
+``sum_j min(c_j lo_j, c_j hi_j) > g^T v_d`` for ``c = J^T g`` (by a relative margin 1e-9), no point
+of the box meets ``J u = v_d``, and the run stops with ``"infeasible"``. This is a stopping test
+only — it does not alter the trajectory — and it can never fire on a feasible problem. Either way
+the status is not ``"optimal"`` and the registry substitutes the least-squares fallback. A
+non-converged state is not kept for warm starting.
 
 The loop is compiled by numba with ``cache=True``; the first call compiles it (or loads it from
 the cache). Call :func:`warmup` to pay that cost up front and measure it.
@@ -75,8 +81,12 @@ MAX_ITER = 100_000
 #: Default step as a fraction of the explicit-Euler stability bound.
 STEP = 0.88
 
-_OPTIMAL, _MAX_ITER, _DIVERGED = 0, 1, 2
-_STATUS = {_OPTIMAL: "optimal", _MAX_ITER: "max_iter", _DIVERGED: "diverged"}
+_OPTIMAL, _MAX_ITER, _DIVERGED, _INFEASIBLE = 0, 1, 2, 3
+_STATUS = {_OPTIMAL: "optimal", _MAX_ITER: "max_iter", _DIVERGED: "diverged", _INFEASIBLE: "infeasible"}
+#: Iterations between two evaluations of the infeasibility certificate.
+CERTIFICATE_EVERY = 32
+#: Relative margin the certificate must clear (rounding can never fake it).
+CERTIFICATE_MARGIN = 1e-9
 
 
 @nb.njit(cache=True)
@@ -127,6 +137,7 @@ def pdnn_kernel(
     step: float,
     tol: float,
     max_iter: int,
+    certify: bool = True,
 ) -> tuple[Array, Array, Array, int, float, float, int, float]:  # pragma: no cover - compiled
     """Explicit Euler of (7) in fast time until the KKT residual of (8) is below ``tol``.
 
@@ -135,6 +146,8 @@ def pdnn_kernel(
         u0, lam0: initial state (n,), (m,).
         k: the network's ``k`` (> 0). step: fraction of the stability bound for ``h``.
         tol: KKT residual tolerance. max_iter: cap on Euler steps.
+        certify: every ``CERTIFICATE_EVERY`` steps, test the Farkas certificate of
+            infeasibility with ``y = -(J u - v)`` and stop with status 3 if it holds.
 
     Returns:
         ``(u, w, lam, iterations, res_projection, res_equality, status_code, h)`` where ``u`` is
@@ -184,6 +197,10 @@ def pdnn_kernel(
         if (it & 255) == 255 and not (math.isfinite(rp + re) and np.all(np.isfinite(lam))):
             status = _DIVERGED
             break
+        if certify and it % CERTIFICATE_EVERY == CERTIFICATE_EVERY - 1:
+            if _certifies_infeasible(jac, v, lo, hi, g):
+                status = _INFEASIBLE
+                break
         for j in range(n):
             u[j] += h * (w[j] - u[j])
         for i in range(m):
@@ -192,6 +209,30 @@ def pdnn_kernel(
     if not (np.all(np.isfinite(w)) and np.all(np.isfinite(lam)) and np.all(np.isfinite(u))):
         status = _DIVERGED
     return u, w, lam, it, rp, re, status, h
+
+
+@nb.njit(cache=True)
+def _certifies_infeasible(jac: Array, v: Array, lo: Array, hi: Array, g: Array) -> bool:  # pragma: no cover
+    r"""Farkas: no ``u`` in the box has ``J u = v`` if, for ``c = J^T g``,
+    :math:`\sum_j \min(c_j lo_j, c_j hi_j) > g^T v` (every box point has ``g^T J u = c^T u`` at least
+    the left side). On an infeasible problem (7) drives ``u`` to ``argmin_box g^T J u`` with
+    ``g = J u - v`` the limiting shortfall, where the inequality holds by ``|g|^2``; on a feasible one
+    it can never hold. Required with a relative margin ``CERTIFICATE_MARGIN``."""
+    m, n = jac.shape
+    lhs = 0.0
+    scale = 0.0
+    for j in range(n):
+        c = 0.0
+        for i in range(m):
+            c += jac[i, j] * g[i]
+        a, b = c * lo[j], c * hi[j]
+        lhs += min(a, b)
+        scale += max(abs(a), abs(b))
+    gv = 0.0
+    for i in range(m):
+        gv += g[i] * v[i]
+    scale += abs(gv)
+    return lhs - gv > CERTIFICATE_MARGIN * scale and scale > 0.0
 
 
 def _readonly_c(a: Array) -> Array:
@@ -229,6 +270,8 @@ class PdnnBackend:
             dropped after a non-converged call or when the problem's shape changes, and the warm
             ``u`` is clipped into the new box).
         step: Euler step as a fraction of the stability bound, in (0, 1).
+        detect_infeasible: Stop early with status ``"infeasible"`` when the Farkas certificate
+            (module doc) proves that ``J u = v_d`` is out of the box's reach.
 
     Raises:
         InvalidInput: a non-positive ``eps``, ``k``, ``tol``, a ``max_iter < 1`` or ``step``
@@ -243,6 +286,7 @@ class PdnnBackend:
         max_iter: int = MAX_ITER,
         warm_start: bool = True,
         step: float = STEP,
+        detect_infeasible: bool = True,
     ) -> None:
         self.eps = positive(eps, "eps")
         self.k = positive(k, "k")
@@ -254,6 +298,7 @@ class PdnnBackend:
         if self.step >= 1.0:
             raise InvalidInput(f"step is a fraction of the stability bound and must be < 1, got {step!r}")
         self.warm_start = bool(warm_start)
+        self.detect_infeasible = bool(detect_infeasible)
         self.tolerances = {"kkt_tol": tol_f, "max_iter": float(self.max_iter)}
         self._u: Array | None = None
         self._lam: Array | None = None
@@ -276,7 +321,8 @@ class PdnnBackend:
             warm = False
             u0, lam0 = np.zeros(n), np.zeros(m)
         u, w, lam, it, rp, re, code, h = pdnn_kernel(
-            jac, v, lo, hi, u0, lam0, self.k, self.step, self.tolerances["kkt_tol"], self.max_iter
+            jac, v, lo, hi, u0, lam0, self.k, self.step, self.tolerances["kkt_tol"], self.max_iter,
+            self.detect_infeasible,
         )
         status = _STATUS[int(code)]
         if status == "optimal" and self.warm_start:
