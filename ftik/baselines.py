@@ -180,9 +180,7 @@ def baseline_solver(name: str, robot: Robot) -> BaselineSolver:
     if name == "pinv":
         return BaselineSolver(name, PinvBackend(), "column-removed pseudoinverse, no bounds (KDL-style)")
     if name == "unaware-qp":
-        return BaselineSolver(
-            name, FaultUnawareBackend(robot.qd_max), "exact QP without the locks; the plant locks"
-        )
+        return BaselineSolver(name, FaultUnawareBackend(robot.qd_max), "exact QP without the locks; the plant locks")
     raise SolverNotFound(f"unknown baseline {name!r}; baselines: {list(BASELINES)}", name)
 
 
@@ -241,9 +239,7 @@ class PinkIK:
             import pink
             import pinocchio as pin
         except ImportError as exc:
-            raise SolverNotFound(
-                "the pink baseline needs pink: pip install pin-pink", "pink", "pin-pink"
-            ) from exc
+            raise SolverNotFound("the pink baseline needs pink: pip install pin-pink", "pink", "pin-pink") from exc
         self._pink = pink
         self._pin = pin
         self.robot = robot
@@ -264,9 +260,7 @@ class PinkIK:
                 if isinstance(v, (int, float)) and not isinstance(v, bool)
             },
         }
-        self.description = (
-            f"pink {getattr(pink, '__version__', '?')} solve_ik, FrameTask(position) via {qp_solver}"
-        )
+        self.description = f"pink {getattr(pink, '__version__', '?')} solve_ik, FrameTask(position) via {qp_solver}"
 
     def update(self, q: Array, target_position: Array, lower: Array, upper: Array) -> None:
         """Move the configuration to ``q`` [rad] (FK + Jacobians) and set the tick's target

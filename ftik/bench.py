@@ -78,19 +78,14 @@ PDNN_ODE = "pdnn-ode"
 DEVIATION_BOUND = 1e-6
 #: What each timing column covers (stored in ``bench.json``).
 TIMING_NOTES = {
-    "clock": "time.perf_counter_ns around exactly one call; same process; "
-    "all samples kept (p99 includes outliers)",
-    "solve": "Solver.solve(prebuilt FaultSetQP): QP building NOT included; "
-    "ftik's residual/timing bookkeeping included",
+    "clock": "time.perf_counter_ns around exactly one call; same process; all samples kept (p99 includes outliers)",
+    "solve": "Solver.solve(prebuilt FaultSetQP): QP building NOT included; ftik's residual/timing bookkeeping included",
     "tick": "Controller.tick: FK + Jacobian (Pinocchio) + box + QP build + solve",
     "pink": "solve = pink.solve_ik (its build_ik included, Configuration.update not); "
     "tick = Configuration.update + target + solve_ik",
-    "pdnn-ode": "closed loop only: tick = ClosedLoopPDNN.advance per tick as timed by ftik.simulate "
-    "(perf_counter)",
-    "warmup": "one untimed pass over every problem and tick per solver before timing "
-    "(numba compile included there)",
-    "order": "timed passes interleaved across solvers; each pass resets the solver "
-    "(warm starts within a pass)",
+    "pdnn-ode": "closed loop only: tick = ClosedLoopPDNN.advance per tick as timed by ftik.simulate (perf_counter)",
+    "warmup": "one untimed pass over every problem and tick per solver before timing (numba compile included there)",
+    "order": "timed passes interleaved across solvers; each pass resets the solver (warm starts within a pass)",
     "ratios": "median / median of the fastest registered backend, measured in the same run",
 }
 
@@ -414,9 +409,7 @@ class _SolverRunner(_Runner):
                 progress=progress,
                 meta={"scenario": sc.name},
             )
-        return run_scenario(
-            rec.scenario.name, solver=self.name, robot=rec.robot, duration=duration, progress=progress
-        )
+        return run_scenario(rec.scenario.name, solver=self.name, robot=rec.robot, duration=duration, progress=progress)
 
 
 class _PinkRunner(_Runner):
@@ -506,6 +499,15 @@ class _OdeRunner(_Runner):
             "closed loop only: no per-problem answer, deviation from exact N/A; "
             "tick = ClosedLoopPDNN.advance timed by ftik.simulate"
         )
+
+    def warmup(self) -> None:
+        """A short untimed closed loop (numba compiles or loads its cache there)."""
+        t0 = time.perf_counter()
+        try:
+            run_scenario(self.rec.scenario.name, solver=PDNN_ODE, robot=self.rec.robot, duration=0.02)
+        except Exception as exc:  # noqa: BLE001
+            self.fail(exc, "warm-up")
+        self.record.warmup_s = time.perf_counter() - t0
 
     def closed_loop(self, duration: float | None, progress: Callable[[int, int], None] | None) -> Trajectory:
         traj = run_scenario(
@@ -651,7 +653,7 @@ def run_bench(
             except SolverNotFound as exc:
                 skipped.append({"solver": n, "reason": str(exc)})
     timed = [n for n in runnable if n != PDNN_ODE]
-    total = 1 + len(timed) * (1 + repeat) + len(runnable)
+    total = 1 + len(runnable) + len(timed) * repeat + len(runnable)
     done = 0
 
     def step(desc: str) -> None:
@@ -674,7 +676,7 @@ def run_bench(
             r.fail(exc, "setup")
             runners.append(r)
     per_problem = [r for r in runners if r.name != PDNN_ODE]
-    for r in per_problem:
+    for r in runners:
         r.warmup()
         step(f"warm-up {r.name}")
     # The recording and the runners' state live for the whole bench: move them out of the
@@ -758,9 +760,7 @@ def _make_runner(name: str, rec: Recording, repeat: int) -> _Runner:
 
 def _ratios(runners: list[_Runner]) -> dict[str, Any]:
     """Each median over the fastest registered backend's median, and pink against ftik's tick."""
-    backends = [
-        r.record for r in runners if r.record.kind == "backend" and r.record.median_solve_us is not None
-    ]
+    backends = [r.record for r in runners if r.record.kind == "backend" and r.record.median_solve_us is not None]
     out: dict[str, Any] = {}
     if not backends:
         return out
@@ -959,18 +959,16 @@ def plot_bench(result: dict[str, Any], path: FsPath) -> FsPath:
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(13, 0.45 * len(recs) + 2.5), constrained_layout=True)
     floor = 1e-17
     dev = [
-        max(r["max_deviation_from_exact"] or 0.0, floor)
-        if r["max_deviation_from_exact"] is not None
-        else np.nan
+        max(r["max_deviation_from_exact"] or 0.0, floor) if r["max_deviation_from_exact"] is not None else np.nan
         for r in recs
     ]
     err = [r["max_position_error_m"] if r["max_position_error_m"] is not None else np.nan for r in recs]
     ax1.barh(y - 0.2, dev, 0.4, label="max |u - u_exact| [rad/s] (identical problems)", color="tab:blue")
     ax1.barh(y + 0.2, err, 0.4, label="closed-loop max EE error [m]", color="tab:orange")
     ax1.axvline(result["deviation_bound"], color="tab:blue", ls="--", lw=0.8)
-    ax1.set(xscale="log", yticks=y, yticklabels=names, title="accuracy (N/A rows left blank)")
+    ax1.set(xscale="log", yticks=y, yticklabels=names, title="accuracy (0 drawn at 1e-17, N/A left blank)")
     ax1.invert_yaxis()
-    ax1.legend(fontsize=8, loc="lower right")
+    ax1.legend(fontsize=8, loc="upper right")
     samples = result.get("_samples", {})
     data, pos, tick_med, tick_pos = [], [], [], []
     for i, r in enumerate(recs):

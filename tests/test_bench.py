@@ -189,3 +189,16 @@ def test_pink_missing_names_the_package(monkeypatch: pytest.MonkeyPatch, iiwa: f
     with pytest.raises(ftik.SolverNotFound, match="pip install pin-pink"):
         PinkIK(iiwa)
     assert not pink_available()
+
+
+@pytest.mark.skipif(not bench.pdnn_ode_available(), reason="ftik.pdnn_ode not installed")
+def test_pdnn_ode_is_closed_loop_only() -> None:
+    result = bench.run_bench("paper-circle", ["exact", "pdnn-ode"], repeat=1, duration=0.1)
+    ode = {r["solver"]: r for r in result["records"]}["pdnn-ode"]
+    assert ode["error"] is None, ode["error"]
+    assert ode["kind"] == "closed-loop" and ode["problems"] is None
+    for key in ("max_deviation_from_exact", "max_equality_residual", "median_solve_us", "solve_ratio"):
+        assert ode[key] is None, key  # N/A: the network never sees the recorded problems
+    assert ode["ticks"] == 101 and ode["median_tick_us"] > 0 and ode["tolerances"]
+    assert ode["max_position_error_m"] < 2e-4  # the paper's bound on its circle
+    assert "N/A" in bench.markdown_table(result).splitlines()[3]
