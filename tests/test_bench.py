@@ -202,3 +202,11 @@ def test_pdnn_ode_is_closed_loop_only() -> None:
     assert ode["ticks"] == 101 and ode["median_tick_us"] > 0 and ode["tolerances"]
     assert ode["max_position_error_m"] < 2e-4  # the paper's bound on its circle
     assert "N/A" in bench.markdown_table(result).splitlines()[3]
+
+
+def test_bench_skips_pink_with_install_hint_when_missing(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(bench, "pink_available", lambda: False)
+    result = bench.run_bench("paper-circle", ["exact", "pink"], repeat=1, duration=0.02)
+    assert [r["solver"] for r in result["records"]] == ["exact"]
+    assert result["skipped"] == [{"solver": "pink", "reason": "pink is not installed: pip install pin-pink"}]
+    assert "Skipped pink: pink is not installed: pip install pin-pink" in bench.markdown_table(result)
