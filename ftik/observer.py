@@ -25,14 +25,18 @@ that keeps ``|r - r_d|`` at 1e-8 m it carries no information about the command.
 With :math:`e = \dot\theta - w` and :math:`\tilde\sigma = \sigma - \hat\sigma`, and a plant
 obeying the paper's model (12) :math:`\epsilon\ddot\theta = \operatorname{diag}(\sigma) g`, the
 Lyapunov function :math:`V = |e|^2/2 + |\tilde\sigma|^2/(2 k_2)` (proof of Theorem 2) has
-:math:`\epsilon\dot V = -k_1 |e|^2`; the sign of the :math:`\hat\sigma` law above is the one that
-makes the cross terms cancel (the paper's (13) and (16) carry opposite signs).
+:math:`\epsilon\dot V = -k_1 |e|^2`: from (12)–(13) the error obeys
+:math:`\epsilon\dot e = \operatorname{diag}(\tilde\sigma) g - k_1 e`, and the cross term
+:math:`e^T\operatorname{diag}(\tilde\sigma) g` cancels only with the :math:`\hat\sigma` law above.
+The paper's distance system (15) has the opposite sign on its :math:`\tilde\Lambda` term, and
+its :math:`\hat\Lambda` law ((13), (16)) is the one that cancels against that (wrong) (15); with
+the paper's own law :math:`V` grows (tests/test_observer.py shows both).
 
 Integration: :math:`\epsilon = 10^{-4}` s against a 1 ms tick makes forward Euler unstable (step
 factor :math:`1 - \Delta t\, k_1/\epsilon = -99`). :func:`paper_observer_step` takes one
-backward-Euler step per tick, solved per joint by Newton's method on the 2×2 system in
-:math:`(w^+, \hat\sigma^+)` with the measurement held over the tick. Backward Euler keeps the
-Lyapunov decrease exactly in discrete time: for the error system,
+backward-Euler step per tick (or ``substeps`` of them), solved per joint by Newton's method on
+the 2×2 system in :math:`(w^+, \hat\sigma^+)` with the measurement held over the tick.
+Backward Euler keeps the Lyapunov decrease exactly in discrete time: for the error system,
 :math:`V^+ - V = -h k_1 |e^+|^2 - |e^+ - e|^2/2 - |\tilde\sigma^+ - \tilde\sigma|^2/(2k_2) \le 0`
 with :math:`h = \Delta t/\epsilon` (tests/test_observer.py checks this, and that the flipped sign
 breaks it).
@@ -76,6 +80,7 @@ status is known or ``probe_duration`` has passed.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -219,6 +224,9 @@ class FaultObserver:
         k: Gain inside the bracket [-], > 0 (paper: 1).
         k1: Velocity-error gain of (13) [-], > 0 (paper: 10).
         k2: Effectiveness-adaptation gain of (13) [-], > 0 (paper: 10).
+        substeps: Backward-Euler steps of (13) per control tick, >= 1 (1: error in sigma against
+            RK4 about 0.0016 for a locked joint commanded at 25 mrad/s, 0.007 at 50 mrad/s; it
+            scales like 1/substeps).
         bracket: ``"command"`` (``g = -w + P_Omega(u_cmd + (1-k) w)``, = ``u_cmd - w`` for k = 1)
             or ``"error"`` (the literal bracket with ``lambda = (r - r_d)/eps``).
         window: Least-squares window [ticks], >= 2 (SPEC: 20).
@@ -234,6 +242,7 @@ class FaultObserver:
         probe_speed: Probe velocity of the probed joint [rad/s], > 0.
         probe_duration: Longest probe of one joint [s], > 0.
         probe_delay: Probe only joints still unexcited this long into the run [s], >= 0.
+        probe_joints: Joints that may be probed (names or 0-based indices); ``None`` = all.
         measurement_noise: Standard deviation of white Gaussian noise added to the measured
             joint velocity before the observer sees it [rad/s], >= 0 (studies; 0 = exact).
         rng: Seed or generator of that noise.
@@ -250,6 +259,7 @@ class FaultObserver:
         k: float = 1.0,
         k1: float = 10.0,
         k2: float = 10.0,
+        substeps: int = 1,
         bracket: Bracket = "command",
         window: int = 20,
         noise: float = 1e-3,
@@ -262,6 +272,7 @@ class FaultObserver:
         probe_speed: float = 0.05,
         probe_duration: float = 0.2,
         probe_delay: float = 0.1,
+        probe_joints: Sequence[int | str] | None = None,
         measurement_noise: float = 0.0,
         rng: int | np.random.Generator | None = None,
     ) -> None:
@@ -275,6 +286,7 @@ class FaultObserver:
         self.k = _positive(k, "k")
         self.k1 = _positive(k1, "k1")
         self.k2 = _positive(k2, "k2")
+        self.substeps = _count(substeps, "substeps", 1)
         self.window = _count(window, "window", 2)
         self.noise = _positive(noise, "noise")
         self.gate = _positive(gate, "gate")
@@ -291,6 +303,7 @@ class FaultObserver:
         self.probe_speed = _positive(probe_speed, "probe_speed")
         self.probe_duration = _positive(probe_duration, "probe_duration")
         self.probe_delay = _nonneg(probe_delay, "probe_delay")
+        self.probe_joints = None if probe_joints is None else list(probe_joints)
         self.measurement_noise = _nonneg(measurement_noise, "measurement_noise")
         if rng is not None and not isinstance(rng, (int, np.integer, np.random.Generator)):
             raise InvalidInput(f"rng must be a seed, a numpy Generator or None, got {type(rng).__name__}")
@@ -336,6 +349,8 @@ class FaultObserver:
         self.probes: list[_Probe] = []
         self._active: dict[int, _Probe] = {}
         self._tried: set[int] = set()
+        allowed = range(n) if self.probe_joints is None else robot.joint_indices(self.probe_joints)
+        self._probe_allowed = set(allowed)
 
     def update(self, t: float, qp: FaultSetQP, command: Array, measured: Array, error: Array) -> None:
         """One tick: ``command`` (n,) sent [rad/s] (probe included), ``measured`` (n,) joint
@@ -355,9 +370,11 @@ class FaultObserver:
             err = np.asarray(error, dtype=float)
             jac = np.asarray(qp.jacobian)[: err.size]  # position rows (a pose task has 6)
             base = -jac.T @ (err / self.eps)
-        self.w, self.sigma_paper, self.g = paper_observer_step(
-            self.w, self.sigma_paper, y, base, lower, upper, self.h, self.k, self.k1, self.k2
-        )
+        h = self.h / self.substeps
+        for _ in range(self.substeps):
+            self.w, self.sigma_paper, self.g = paper_observer_step(
+                self.w, self.sigma_paper, y, base, lower, upper, h, self.k, self.k1, self.k2
+            )
         self.evidence = self._forget * self.evidence + self._evidence_gain * u * u
         # windowed least squares
         slot = self._tick % self.window
@@ -462,7 +479,8 @@ class FaultObserver:
             "observer": {
                 "method": self.method,
                 "params": {
-                    "eps": self.eps, "k": self.k, "k1": self.k1, "k2": self.k2, "bracket": self.bracket,
+                    "eps": self.eps, "k": self.k, "k1": self.k1, "k2": self.k2, "substeps": self.substeps,
+                    "bracket": self.bracket,
                     "window": self.window, "noise": self.noise, "gate": self.gate,
                     "fault_threshold": self.fault_threshold, "healthy_threshold": self.healthy_threshold,
                     "confirm": self.confirm, "memory_s": self.memory_s, "probe": self.probe_enabled,
@@ -488,15 +506,18 @@ class FaultObserver:
 
     def _start_probes(self, t: float, qp: FaultSetQP) -> None:
         jac = np.asarray(qp.jacobian)
-        free = np.asarray(qp.lower) < np.asarray(qp.upper)
+        lower, upper = np.asarray(qp.lower), np.asarray(qp.upper)
+        free = lower < upper
         scale = max(1.0, float(np.abs(jac).max()))
         busy_nullspace = any(not p.zero_column for p in self._active.values())
         for j in range(self.n):
-            if j in self._active or j in self._tried or self.status[j] != "unexcited" or not free[j]:
+            if j in self._active or j in self._tried or j not in self._probe_allowed:
+                continue
+            if self.status[j] != "unexcited" or not free[j]:
                 continue
             zero = float(np.abs(jac[:, j]).max()) <= 1e-12 * scale
-            if not zero and busy_nullspace:
-                continue
+            if not zero and (busy_nullspace or self._probe_direction(jac, j, lower, upper, False) is None):
+                continue  # one null-space probe at a time, and only where the EE can stay put
             pr = _Probe(j, t, zero)
             self._active[j] = pr
             self._tried.add(j)

@@ -1,0 +1,421 @@
+"""Fault observer (13), detection (Algorithm 1) with statuses, probing, and the closed loop.
+
+Measured on the iiwa circle (1 kHz, exact solver, controller unaware of the faults, default
+``FaultObserver()`` = windowed least squares): paper-detection max EE error 1.85e-5 m with or
+without probing; locks of joints 1-5 at 5 s detected after 12, 12, 14, 12, 15 ms; joint 6 is
+unexcited from 0 s to 12.18 s and detected 12 ms after it is first commanded.
+Tests that simulate more than a few seconds are marked ``slow``.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+import ftik
+from ftik.faults import JointLock, LossOfEffectiveness
+from ftik.observer import FaultObserver, paper_observer_step
+from ftik.paths import Circle
+from ftik.scenarios import THETA0, run_scenario
+from ftik.simulate import simulate
+
+EPS, K1, K2, DT = 1e-4, 10.0, 10.0, 1e-3
+H = DT / EPS
+NAMES = [f"joint{i}" for i in range(1, 8)]
+
+
+@pytest.fixture(scope="module")
+def circle(iiwa: ftik.Robot) -> Circle:
+    return Circle(iiwa.position(THETA0), 0.2, 30.0, "xy")
+
+
+def run(iiwa: ftik.Robot, path: Circle, faults: list, duration: float, observer: FaultObserver | None = None,
+        aware: bool = False) -> ftik.Trajectory:
+    return simulate(iiwa, path, faults, solver="exact", dt=DT, duration=duration, q0=THETA0, aware=aware,
+                    observer=observer)
+
+
+# --------------------------------------------------------------------------- the law and its step
+
+
+def _coupled_run(sigma_true: np.ndarray, sign: float, steps: int = 300) -> np.ndarray:
+    """V along the observer's backward-Euler step, coupled with the paper's plant model (12)
+    ``eps qdd = diag(sigma) g`` discretised the same way (``qd+ = qd + h sigma g(w+)``, g at the
+    observer's state as in SPEC §5). Returns V per step, shape (steps + 1,)."""
+    n = sigma_true.size
+    lo, hi = np.full(n, -10.0), np.full(n, 10.0)
+    w = np.array([0.2, -0.1, 0.3])[:n]
+    s = np.array([0.6, 1.0, 1.0])[:n]
+    qd = np.zeros(n)
+
+    def lyap(qd: np.ndarray, w: np.ndarray, s: np.ndarray) -> float:
+        return float(np.sum((qd - w) ** 2) / 2 + np.sum((sigma_true - s) ** 2) / (2 * K2))
+
+    vs = [lyap(qd, w, s)]
+    for k in range(steps):
+        u = np.array([0.3, -0.2, 0.1])[:n] * (1.0 + 0.5 * np.sin(0.05 * k + np.arange(n)))
+
+        def resid(x: np.ndarray, w: np.ndarray = w, s: np.ndarray = s, u: np.ndarray = u,
+                  qd: np.ndarray = qd) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            w1, s1, g1 = paper_observer_step(w, s, x, u, lo, hi, H, 1.0, K1, K2, sigma_sign=sign)
+            return x - qd - H * sigma_true * g1, w1, s1
+
+        x = qd.copy()
+        for _ in range(60):  # secant-Newton per joint (joints are independent)
+            f, _, _ = resid(x)
+            d = 1e-7 * (1.0 + np.abs(x))
+            f2, _, _ = resid(x + d)
+            x = x - f * d / (f2 - f)
+            if np.max(np.abs(f)) < 1e-15:
+                break
+        f, w, s = resid(x)
+        assert np.max(np.abs(f)) < 1e-12
+        qd = x
+        vs.append(lyap(qd, w, s))
+    return np.asarray(vs)
+
+
+def test_lyapunov_decreases_with_spec_signs_and_grows_with_flipped_sigma_law() -> None:
+    sigma_true = np.array([1.0, 0.5, 0.0])
+    v = _coupled_run(sigma_true, +1.0)
+    dv = np.diff(v)
+    # Backward Euler: V+ - V = -h k1 |e+|^2 - |de|^2/2 - |dsigma|^2/(2 k2) <= 0, every step.
+    assert dv.max() <= 1e-13 * max(1.0, v.max())
+    assert v[-1] < 0.2 * v[0]
+    # The paper's (13)/(16) sign: V increases (so this test would catch a sign error).
+    v_bad = _coupled_run(sigma_true, -1.0)
+    assert np.diff(v_bad).max() > 1e-4
+    assert v_bad.max() > 2 * v_bad[0]
+
+
+def _rk4_sigma(us: np.ndarray, sigma: float) -> np.ndarray:
+    """Reference: (13) integrated by RK4 with 100 substeps per tick (inputs held)."""
+    w, s, hh = 0.0, 1.0, DT / 100
+
+    def rhs(w: float, s: float, u: float, y: float) -> tuple[float, float]:
+        g = u - w
+        return (s * g - K1 * (w - y)) / EPS, (-K2 * g * (w - y)) / EPS
+
+    out = []
+    for u in us:
+        y = sigma * u
+        for _ in range(100):
+            a1 = rhs(w, s, u, y)
+            a2 = rhs(w + hh / 2 * a1[0], s + hh / 2 * a1[1], u, y)
+            a3 = rhs(w + hh / 2 * a2[0], s + hh / 2 * a2[1], u, y)
+            a4 = rhs(w + hh * a3[0], s + hh * a3[1], u, y)
+            w += hh / 6 * (a1[0] + 2 * a2[0] + 2 * a3[0] + a4[0])
+            s += hh / 6 * (a1[1] + 2 * a2[1] + 2 * a3[1] + a4[1])
+        out.append(s)
+    return np.asarray(out)
+
+
+def test_backward_euler_step_is_stable_and_close_to_rk4() -> None:
+    # A locked joint commanded at ~25 mrad/s (joint 3 on the paper's circle), 1 kHz.
+    us = 0.025 * (1.0 + 0.5 * np.sin(0.05 * np.arange(200)))
+    ref = _rk4_sigma(us, 0.0)
+    w, s, be = np.zeros(1), np.ones(1), []
+    box = (np.array([-10.0]), np.array([10.0]))
+    for u in us:
+        w, s, _ = paper_observer_step(w, s, np.zeros(1), np.array([u]), *box, H, 1.0, K1, K2)
+        be.append(s[0])
+    assert np.max(np.abs(np.asarray(be) - ref)) < 0.004  # SPEC §5: within 0.004 of RK4
+    assert ref[-1] < 0.3  # sigma did move a lot (locked: sigma -> 0)
+    # Forward Euler at the same rate diverges (step factor 1 - h k1 = -99).
+    w_fe, s_fe = 0.0, 1.0
+    with np.errstate(over="ignore", invalid="ignore"):
+        for u in us[:10]:
+            g = u - w_fe
+            w_fe, s_fe = w_fe + H * (s_fe * g - K1 * w_fe), s_fe - H * K2 * g * w_fe
+    assert not np.isfinite(s_fe) or abs(s_fe) > 1e6
+
+
+def test_more_substeps_are_closer_to_rk4(iiwa: ftik.Robot) -> None:
+    us = 0.1 * np.ones(60)
+    ref = _rk4_sigma(us, 0.0)
+    errs = []
+    for m in (1, 10):
+        obs = FaultObserver("paper", substeps=m)
+        obs.reset(iiwa, DT)
+        qp = ftik.FaultSetQP(np.zeros((3, 7)), np.zeros(3), -np.ones(7), np.ones(7))
+        got = []
+        for u in us:
+            cmd = np.r_[u, np.zeros(6)]
+            obs.update(0.0, qp, cmd, np.zeros(7), np.zeros(3))
+            got.append(obs.sigma_paper[0])
+        errs.append(np.max(np.abs(np.asarray(got) - ref)))
+    assert errs[1] < 0.3 * errs[0]
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [dict(method="kalman"), dict(eps=0.0), dict(k1=-1.0), dict(k2=float("nan")), dict(window=1),
+     dict(window=2.5), dict(noise=0.0), dict(fault_threshold=0.9, healthy_threshold=0.8),
+     dict(healthy_threshold=1.2), dict(confirm=0), dict(probe_speed=-0.1), dict(probe_delay=-1.0),
+     dict(measurement_noise=-1e-3), dict(rng="seed"), dict(bracket="literal"), dict(substeps=0)],
+)
+def test_bad_parameters_raise_invalid_input(kwargs: dict) -> None:
+    with pytest.raises(ftik.InvalidInput):
+        FaultObserver(**kwargs)
+
+
+# --------------------------------------------------------------------------- probing
+
+
+def _excite(obs: FaultObserver, iiwa: ftik.Robot, joints: list[int], ticks: int = 15) -> None:
+    """Drive healthy motion of ``joints`` through update() until they are judged healthy."""
+    qp = ftik.build_qp(iiwa, THETA0, np.zeros(3))
+    for k in range(ticks):
+        u = np.zeros(7)
+        u[joints] = 0.05
+        obs.update(k * DT, qp, u, u, np.zeros(3))
+
+
+def test_probe_moves_unexcited_joints_without_moving_the_ee(iiwa: ftik.Robot) -> None:
+    obs = FaultObserver(probe=True, probe_delay=0.0)
+    obs.reset(iiwa, DT)
+    _excite(obs, iiwa, [0, 1, 2, 3, 4])
+    assert obs.status[:5] == ["healthy"] * 5 and obs.status[5:] == ["unexcited"] * 2
+    qp = ftik.build_qp(iiwa, THETA0, np.array([0.0, 0.04, 0.0]))
+    u = ftik.solve(qp, solver="exact").x
+    out = obs.probe(0.02, qp, u)
+    delta = out - u
+    jac = qp.jacobian
+    assert np.abs(jac[:, 6]).max() < 1e-12  # iiwa joint 7: zero position-Jacobian column
+    assert abs(abs(delta[6]) - 0.05) < 1e-15  # zero column: just the probe speed
+    assert abs(delta[5]) > 0.01  # joint 6 probed through the null space of the healthy joints
+    assert np.abs(jac @ delta).max() < 1e-12  # the end effector does not move
+    assert np.all(out >= qp.lower - 1e-15) and np.all(out <= qp.upper + 1e-15)
+    assert np.abs(delta).max() <= 4 * 0.05 + 1e-12
+
+
+def test_probe_stays_inside_a_tight_box(iiwa: ftik.Robot) -> None:
+    obs = FaultObserver(probe=True, probe_delay=0.0)
+    obs.reset(iiwa, DT)
+    jac = iiwa.jacobian(THETA0)
+    lower, upper = -np.full(7, 0.5), np.full(7, 0.5)
+    lower[6], upper[6] = -0.02, 0.01  # joint 7 has less room than the probe speed
+    qp = ftik.FaultSetQP(jac, np.zeros(3), lower, upper)
+    out = obs.probe(0.0, qp, np.zeros(7))
+    assert out[6] == pytest.approx(-0.02)  # the side with more room, shortened to fit
+    assert np.all(out >= lower) and np.all(out <= upper)
+    # No probing when disabled, before the delay, or for joints not allowed.
+    for o in (FaultObserver(), FaultObserver(probe=True, probe_delay=1.0),
+              FaultObserver(probe=True, probe_delay=0.0, probe_joints=["joint1"])):
+        o.reset(iiwa, DT)
+        assert np.array_equal(o.probe(0.0, qp, np.zeros(7)), np.zeros(7))
+
+
+@pytest.mark.parametrize("locked", [False, True])
+def test_zero_column_probe_leaves_the_ee_exactly_where_it_was(iiwa: ftik.Robot, circle: Circle,
+                                                              locked: bool) -> None:
+    faults = [JointLock("joint7", 0.0)] if locked else []
+    plain = run(iiwa, circle, faults, 0.5, FaultObserver())
+    probed = run(iiwa, circle, faults, 0.5, FaultObserver(probe=True, probe_joints=["joint7"]))
+    assert np.array_equal(probed.x, plain.x)  # bit for bit: the EE lies on joint 7's axis
+    st = probed.meta["joint_status"]["joint7"]
+    pr = probed.meta["observer"]["probes"]
+    assert [p["joint"] for p in pr] == ["joint7"] and pr[0]["start_s"] == pytest.approx(0.1)
+    if locked:
+        assert st == "faulty"
+        # SPEC: ~30 ms with the paper's observer; the least-squares one needs `confirm` ticks.
+        assert probed.meta["detection_time_s"]["joint7"] - 0.1 <= 0.03
+        assert np.all(probed.q[:, 6] == THETA0[6])
+    else:
+        assert st == "healthy" and probed.meta["detection_time_s"] == {}
+        assert 0.0 < abs(probed.q[-1, 6] - THETA0[6]) <= 0.05 * 0.2 + 1e-12
+
+
+# --------------------------------------------------------------------------- paper-detection
+
+
+@pytest.fixture(scope="module")
+def paper_detection() -> dict[bool, ftik.Trajectory]:
+    return {probe: run_scenario("paper-detection", probe=probe) for probe in (False, True)}
+
+
+@pytest.mark.slow
+def test_paper_detection_statuses_and_error(paper_detection: dict[bool, ftik.Trajectory]) -> None:
+    plain, probed = paper_detection[False], paper_detection[True]
+    expect = {n: "healthy" for n in NAMES}
+    expect["joint3"] = "faulty"
+    expect["joint7"] = "unexcited"  # zero Jacobian column: never commanded, health unknown
+    assert plain.meta["joint_status"] == expect
+    assert probed.meta["joint_status"] == {**expect, "joint7": "faulty"}
+    assert plain.meta["detection_time_s"]["joint3"] <= 0.02  # measured 0.010 s (lock at 0 s)
+    assert probed.meta["detection_time_s"]["joint7"] <= 0.1 + 0.03  # probing starts at 0.1 s
+    for traj in (plain, probed):
+        err = traj.position_error.max()
+        assert err <= 3e-4  # the paper's bound
+        assert err <= 5e-5  # measured 1.85e-5 m with and without probing
+        assert traj.fallback.sum() == 0
+        assert np.all(traj.q[:, 2] == THETA0[2]) and np.all(traj.q[:, 6] == THETA0[6])
+        for i in range(1, 8):
+            assert traj.columns[f"sigma{i}"].shape == traj.t.shape
+            assert traj.columns[f"west_err{i}"].shape == traj.t.shape
+    # Joint 6 is first commanded enough at ~12.2 s without probing, at once with it.
+    assert 11.0 < plain.meta["observer"]["first_excited_s"]["joint6"] < 13.0
+    assert probed.meta["observer"]["first_excited_s"]["joint6"] <= 0.15
+    assert probed.meta["sigma_final"]["joint7"] == 0.0 and plain.meta["sigma_final"]["joint7"] is None
+    json.dumps(plain.meta, allow_nan=False)
+    s = probed.summary()
+    assert s["joint_status"]["joint7"] == "faulty" and "joint7" in s["detection_time_s"]
+
+
+def test_paper_detection_short_with_probe() -> None:
+    traj = run_scenario("paper-detection", duration=0.5, probe=True)
+    st = traj.meta["joint_status"]
+    assert st["joint3"] == "faulty" and st["joint7"] == "faulty"
+    assert st["joint6"] == "healthy"  # resolved by a null-space probe
+    assert all(st[f"joint{i}"] == "healthy" for i in (1, 2, 4, 5))
+    assert traj.position_error.max() <= 5e-5
+
+
+def test_paper_observer_is_slow_on_weakly_commanded_joints(iiwa: ftik.Robot, circle: Circle) -> None:
+    """SPEC §5 comparison: the paper's observer needs ~k1 eps/(k2 u^2) to see a lock, so joint 3
+    (~25 mrad/s) takes tens of ms and joint 5 (~3.5 mrad/s) is still unresolved after 1 s, where
+    the least-squares estimator takes ~15 ms."""
+    paper3 = run(iiwa, circle, [JointLock("joint3", 0.0)], 0.3, FaultObserver("paper"))
+    assert 0.015 < paper3.meta["detection_time_s"]["joint3"] < 0.1
+    paper5 = run(iiwa, circle, [JointLock("joint5", 0.0)], 1.0, FaultObserver("paper"))
+    assert "joint5" not in paper5.meta["detection_time_s"]
+    assert paper5.meta["joint_status"]["joint5"] == "unexcited"
+    assert paper5.meta["observer"]["sigma_final_paper"]["joint5"] > 0.7
+    lsq5 = run(iiwa, circle, [JointLock("joint5", 0.0)], 0.1, FaultObserver("lsq"))
+    assert lsq5.meta["detection_time_s"]["joint5"] <= 0.03
+
+
+# --------------------------------------------------------------------------- no faults
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("noise", [0.0, 1e-3])
+def test_no_faults_no_faulty_verdicts(iiwa: ftik.Robot, circle: Circle, noise: float) -> None:
+    """Whole circle without faults: no `faulty` verdict, noise-free or with 1e-3 rad/s white noise
+    on the measured velocity. The paper's observer runs alongside (``paper_sigma`` columns):
+    noise-free it stays at 1; with noise it drifts down on every joint (SPEC §5: a false alarm
+    after ~71 s), which is why it does not decide by default."""
+    obs = FaultObserver(measurement_noise=noise, rng=7)
+    traj = run(iiwa, circle, [], 30.0, obs)
+    st = traj.meta["joint_status"]
+    assert traj.meta["detection_time_s"] == {}
+    assert "faulty" not in st.values()
+    assert st["joint7"] == "unexcited"
+    assert all(st[f"joint{i}"] == "healthy" for i in range(1, 7))
+    assert traj.position_error.max() < 1e-7
+    paper = np.array([traj.columns[f"paper_sigma{i}"] for i in range(1, 8)])
+    if noise == 0.0:
+        assert np.abs(paper - 1.0).max() < 1e-3
+    else:
+        assert paper[:, -1].max() < 0.85  # measured 0.757 after 30 s on every joint
+        lsq = np.array([traj.meta["sigma_final"][f"joint{i}"] for i in range(1, 7)])
+        assert np.abs(lsq - 1.0).max() < 0.25  # joint 5 (~3.5 mrad/s) is the noisiest
+
+
+# --------------------------------------------------------------------------- single locks at 5 s
+
+
+def _detection(traj: ftik.Trajectory, joint: int) -> float:
+    others = {k: v for k, v in traj.meta["joint_status"].items() if k != f"joint{joint}"}
+    assert "faulty" not in others.values(), others  # no healthy joint flagged
+    assert traj.meta["joint_status"][f"joint{joint}"] == "faulty"
+    return float(traj.meta["detection_time_s"][f"joint{joint}"])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("joint", [1, 2, 3, 5])
+def test_single_lock_detected_promptly(iiwa: ftik.Robot, circle: Circle, joint: int) -> None:
+    traj = run(iiwa, circle, [JointLock(f"joint{joint}", 5.0)], 5.6, FaultObserver())
+    delay = _detection(traj, joint) - 5.0
+    assert 0.0 < delay <= 0.05  # measured 12-15 ms (brief: <= 0.5 s, aim <= 0.2 s)
+    after = traj.t >= 5.0 + delay + 0.01
+    assert traj.position_error[after].max() < 1e-7  # back to the known-fault level
+    assert traj.fallback.sum() == 0
+
+
+@pytest.mark.slow
+def test_joint4_lock_detected_then_task_infeasible_whatever_the_detector(iiwa: ftik.Robot,
+                                                                         circle: Circle) -> None:
+    """Joint 4 locked at 5 s: detected in ~12 ms; from ~12.9 s the circle is out of reach with
+    the elbow locked (SPEC: at best 152 mm away), exactly as for a controller that knew the
+    fault from the start: fallback ticks, not a detection failure."""
+    obs = run(iiwa, circle, [JointLock("joint4", 5.0)], 13.5, FaultObserver())
+    known = run(iiwa, circle, [JointLock("joint4", 5.0)], 13.5, aware=True)
+    assert _detection(obs, 4) - 5.0 <= 0.05
+    late = obs.t >= 6.0
+    assert obs.fallback[late].sum() > 300
+    onset, onset_known = obs.t[late][obs.fallback[late]][0], known.t[late][known.fallback[late]][0]
+    assert 12.5 < onset_known < 13.2 and abs(onset - onset_known) <= 0.005  # measured 12.937 s both
+    assert abs(int(obs.fallback[late].sum()) - int(known.fallback[late].sum())) <= 10
+    # The 2 fallback ticks right after the detection are the controller catching up on the
+    # 0.17 mm error of the 12 undetected ticks with the elbow now locked.
+    early = (obs.t >= 5.0) & (obs.t < 6.0)
+    assert obs.fallback[early].sum() <= 3
+    assert np.abs(obs.position_error[late] - known.position_error[late]).max() < 1e-5  # measured 1.5e-6
+
+
+@pytest.mark.slow
+def test_joint6_is_unexcited_at_5s_then_detected_once_commanded(iiwa: ftik.Robot, circle: Circle) -> None:
+    """Joint 6 is genuinely unexcited when it locks: on this circle its command stays below the
+    gate (sum u^2 over 20 ticks < (12 noise)^2, i.e. rms < 2.7 mrad/s) from 0 s until ~12.2 s,
+    when the arm reconfigures. Its verdict must be `unexcited` (never `healthy`) until then, and
+    `faulty` promptly once it is commanded. The task then becomes infeasible later (SPEC: 77 mm),
+    as for a controller that knew the fault (fallback ticks), which the 15-s run shows begins."""
+    traj = run(iiwa, circle, [JointLock("joint6", 5.0)], 15.2, FaultObserver())
+    first = traj.meta["observer"]["first_excited_s"]["joint6"]
+    assert 11.5 < first < 13.0
+    u6 = traj.qd_cmd[:, 5]
+    energy = np.convolve(u6**2, np.ones(20))[: u6.size]
+    assert energy[(traj.t >= 5.0) & (traj.t < first - 0.002)].max() < (12 * 1e-3) ** 2  # below the gate
+    status6 = traj.columns["status6"]
+    assert np.all(status6[traj.t < first - 1e-9] == 0.0)  # unexcited, never healthy
+    det = _detection(traj, 6)
+    assert det - first <= 0.03  # measured 12 ms after first excitation
+    assert traj.position_error[traj.t < det].max() < 1e-4
+    assert traj.fallback[traj.t > 14.8].sum() > 100  # the lock's infeasibility begins (~14.9 s)
+
+
+# --------------------------------------------------------------------------- loss of effectiveness
+
+
+@pytest.mark.parametrize(("joint", "factor", "noise"), [(1, 0.5, 0.0), (2, 0.3, 0.0), (3, 0.5, 0.0),
+                                                         (1, 0.5, 1e-3), (2, 0.3, 1e-3)])
+def test_loss_of_effectiveness_estimated(iiwa: ftik.Robot, circle: Circle, joint: int, factor: float,
+                                         noise: float) -> None:
+    obs = FaultObserver(measurement_noise=noise, rng=1)
+    traj = run(iiwa, circle, [LossOfEffectiveness(f"joint{joint}", 1.0, factor=factor)], 1.1, obs)
+    assert _detection(traj, joint) - 1.0 <= 0.05
+    est = traj.meta["sigma_final"][f"joint{joint}"]
+    assert abs(est - factor) <= 0.05  # noise-free: exact to 1e-9; at 1e-3 rad/s noise: ~0.01
+    if noise == 0.0:
+        assert abs(est - factor) < 1e-9
+
+
+def test_paper_observer_reads_a_partial_loss_as_a_lock(iiwa: ftik.Robot, circle: Circle) -> None:
+    """SPEC §5: (13) has no equilibrium at sigma = 0.5 with this plant (the velocity, not the
+    acceleration, is scaled): its estimate keeps falling past the true 0.5."""
+    obs = FaultObserver("paper", fault_threshold=0.01, healthy_threshold=0.9)  # never lock it
+    traj = run(iiwa, circle, [LossOfEffectiveness("joint1", 0.0, factor=0.5)], 1.0, obs)
+    assert traj.meta["observer"]["sigma_final_paper"]["joint1"] < 0.3
+    assert traj.meta["observer"]["sigma_final_lsq"]["joint1"] == pytest.approx(0.5, abs=1e-9)
+
+
+# --------------------------------------------------------------------------- loop closed
+
+
+def test_detection_closes_the_loop(iiwa: ftik.Robot, circle: Circle) -> None:
+    """Controller unaware of a joint-3 lock at 1 s: without an observer it keeps commanding the
+    dead joint and the error stays at ~1e-5 m; with the observer the error returns to the
+    known-fault level (~1e-8 m) right after detection."""
+    faults = [JointLock("joint3", 1.0)]
+    known = run(iiwa, circle, faults, 2.0, aware=True)
+    blind = run(iiwa, circle, faults, 2.0)
+    seen = run(iiwa, circle, faults, 2.0, FaultObserver())
+    det = seen.meta["detection_time_s"]["joint3"]
+    after = seen.t >= det + 0.005
+    assert known.position_error.max() < 1e-7
+    assert blind.position_error[after].min() > 1e-6
+    assert seen.position_error[after].max() < 1e-7
+    assert np.all(seen.qd_cmd[after, 2] == 0.0)  # locked in the QP box from detection on
