@@ -83,10 +83,9 @@ def time_kernel(qps: list[ftik.FaultSetQP]) -> tuple[np.ndarray, np.ndarray]:
     qp = qps[0]  # compile / load this exact signature before timing
     pdnn_kernel(qp.jacobian, qp.target_velocity, qp.lower, qp.upper, u, lam, k, step, tol, cap, certify)
     for i, qp in enumerate(qps):
-        u0 = np.clip(u, qp.lower, qp.upper)
         t0 = time.perf_counter_ns()
         u_s, _, lam_s, it, _, _, code, _ = pdnn_kernel(
-            qp.jacobian, qp.target_velocity, qp.lower, qp.upper, u0, lam, k, step, tol, cap, certify
+            qp.jacobian, qp.target_velocity, qp.lower, qp.upper, u, lam, k, step, tol, cap, certify
         )
         times[i] = time.perf_counter_ns() - t0
         iters[i] = it

@@ -12,45 +12,54 @@ angles ``theta`` [rad], both shape (n,). With the plant's per-joint effectivenes
 With ``s = 1`` this is the paper's (10) (``theta' = u``); it is (7) driven in real time with
 ``lambda = c (r - r_d)``. The paper writes ``c = 1``, which drops a factor ``1/eps``: with
 ``lambda = (r - r_d)/eps`` (``c = 1/eps``, the default here) the tracking error the paper reports
-is reachable, with ``c = 1`` it is not (SPEC §3; ``benchmarks/pdnn_ode_gain.py`` measures both).
-No term outside (10) is added: there is no feed-forward of ``dr_d/dt``; the steady tracking error
-on a path of speed ``|v_d|`` is about ``(J_F J_F^T)^{-1} v_d / c``.
+is reachable, with ``c = 1`` it is not (the arm lags the circle by 0.25 m). No term outside (10)
+is added — in particular no feed-forward of ``dr_d/dt`` — so the error settles to the
+quasi-static value ``e = -(J_F J_F^T)^{-1} v_d / c`` (``J_F``: columns of the joints free in the
+box), which ``tests/test_pdnn_ode.py`` checks to 1 %. Its size is set by ``c`` and by how well
+the free joints span the path direction: on paper-circle, joint 4 rides its position limit
+(-120°) from 12.2 s to 18.8 s, leaving joints 1, 2, 6 with ``sigma_min`` down to 0.041, and the
+error peaks at 9.2e-4 m (at 12.6 s) with ``c = 1/eps`` (4.8e-5 m without position limits in the box, as in the
+paper). It scales as ``1/c``: ``c = 50/eps`` gives 1.75e-5 m (circle) and 9.9e-6 m (square);
+``benchmarks/pdnn_ode_gain.py`` has the table.
 
 Integrator (a deliberate choice)
 --------------------------------
-The linearisation is stiff: the command relaxes with rate ``1/eps`` (1e4 s^-1) and, with
-``c = 1/eps``, the error modes have ``|mu| ~ sigma(J)/eps``, while a tick is 1 ms or 100 ms.
-Explicit schemes would need steps ~1e-5 s and a Pinocchio call at each stage (5–10 µs each:
-30 s would cost tens of seconds); scipy's BDF/LSODA pay ~1 ms of Python overhead per call and
-per tick. So:
+The linearisation is stiff: the command relaxes with rate ``k/eps`` (1e4 s^-1); the error modes
+solve ``eps mu^2 + k mu + c sigma^2 = 0``, so with ``c = 1/eps`` they have ``|mu| ~ sigma/eps``
+and for larger ``c`` they become faster and under-damped (damping ratio
+``k / (2 sqrt(c eps sigma^2))``), while a control tick is 1 ms or 100 ms. Explicit schemes
+would need steps of ~1e-5 s and a Pinocchio call (5–10 µs) per stage; scipy's BDF/LSODA/Radau
+cost ~1 ms of Python overhead per call and tens of ms per stiff tick (Radau takes ~70 ms per
+tick here). So:
 
 * **Local linearisation per segment.** Each tick is cut into segments of at most
-  ``relinearize_dt`` (default 1 ms; one segment per tick at 1 kHz, 100 at 10 Hz). At the
-  segment start Pinocchio gives ``r_0 = r(theta_0)`` and ``J_0 = J(theta_0)`` (one call), and in
-  the segment ``r(theta) ~ r_0 + J_0 (theta - theta_0)``, ``J(theta) ~ J_0``. The neglected
-  term is ``O(|dtheta|^2)``; it is measured at the segment end (``r`` is evaluated there anyway
-  for the next segment) and reported as ``info["linearization_residual"]`` [m] — ~1e-9 m at
-  1 kHz on the paper's paths, three orders below the tracking error.
+  ``relinearize_dt`` (default 1 ms: one segment per tick at 1 kHz, 100 at 10 Hz). At the
+  segment start Pinocchio gives ``r_0 = r(theta_0)`` and ``J_0 = J(theta_0)`` (one call, reused
+  from the previous segment's end), and inside the segment ``r(theta) ~ r_0 + J_0 (theta -
+  theta_0)``, ``J(theta) ~ J_0``. The neglected term is ``O(|dtheta|^2)``; it is measured at the
+  segment end and reported as ``info["linearization_residual"]`` [m]: below 1.1e-8 m per 1 ms
+  segment on the paper's paths, against tracking errors of 1e-5–1e-3 m. Against scipy's Radau
+  on the full nonlinear (10) (rtol 1e-10) the end-effector positions agree to ~2e-9 m.
 * **L-stable SDIRK2 (Alexander 1977, gamma = 1 - 1/sqrt(2))** on the linearised,
-  piecewise-linear system, with ``substeps`` steps per segment, compiled by numba. Each stage
-  is a backward-Euler-type equation in ``u`` alone (``theta`` is eliminated:
-  ``theta = theta_b + gamma h s ⊙ u``) solved by semismooth Newton on the projection's active
-  set; on a piecewise-linear map it terminates exactly once the active set is right (1–3
-  iterations). A stage that does not converge makes the segment retry with twice the
-  substeps (up to ``max_refinements`` times); ``info["success"]`` is ``False`` only if that
-  fails too. The desired position ``r_d`` is sampled at the substep nodes and interpolated
-  linearly to the first stage's time.
-* **Step size.** By default the SDIRK2 step is ``h = rho / omega`` with
-  ``omega = max(k, sqrt(c eps lambda_max(J S J^T))) / eps`` the largest modal rate of the
-  linearisation and ``rho = 1`` (so ``h = eps = 1e-4 s``, 10 substeps per 1 ms tick, with
-  ``c = 1/eps``); a larger gain ``c`` makes the error modes faster and under-damped
-  (damping ratio ``1 / (2 sqrt(c eps sigma^2))``) and costs proportionally more substeps —
-  that is the stiffness price of a smaller tracking error.
+  piecewise-linear system, compiled by numba. Each stage is a backward-Euler-type equation in
+  ``u`` alone (``theta`` is eliminated: ``theta = theta_b + gamma h s ⊙ u``) solved by
+  semismooth Newton on the projection's active set; on a piecewise-linear map it lands on the
+  root once the active set is right (one step, usually), and the LU factors are reused while
+  the active set does not change. A stage that does not converge makes the segment retry with
+  twice the substeps (up to ``max_refinements`` times); ``info["success"]`` is ``False`` only if
+  that fails too. ``r_d`` is sampled every ``sample_dt`` (default 0.25 ms) and interpolated
+  linearly to the stage times.
+* **Step size.** By default ``h = rho / omega`` with
+  ``omega = max(k, sqrt(c eps lambda_max(J S J^T))) / eps`` the fastest modal rate and
+  ``rho = 1``: with ``c = 1/eps`` that is ``h = eps`` (10 substeps per 1 ms tick); ``c = 50/eps``
+  needs ~50. The max error over the paper's runs is the same to 4 digits for ``rho`` from 0.25
+  to 2 (``rho = 2`` halves the cost; ``rho = 1`` keeps the agreement with Radau at 2e-9 m
+  instead of 1.3e-8 m).
 
 Locked joints: where ``s_j = 0`` the angle update is ``s_j u_j = 0`` exactly, so the joint's
 angle is returned bit-for-bit unchanged. A joint that is locked only in the box
 (``lower == upper == 0``) but healthy in the plant (``s_j = 1``) coasts on its decaying command
-(time constant ``eps``), as in (10).
+(time constant ``eps``: it travels ``eps u_j`` more), as in (10).
 """
 
 from __future__ import annotations

@@ -143,7 +143,7 @@ def pdnn_kernel(
 
     Args:
         jac: ``J`` (m, n) [m/rad]. v: ``v_d`` (m,) [m/s]. lo, hi: box (n,) [rad/s].
-        u0, lam0: initial state (n,), (m,).
+        u0, lam0: initial state (n,), (m,); ``u0`` is first projected into the box.
         k: the network's ``k`` (> 0). step: fraction of the stability bound for ``h``.
         tol: KKT residual tolerance. max_iter: cap on Euler steps.
         certify: every ``CERTIFICATE_EVERY`` steps, test the Farkas certificate of
@@ -155,7 +155,7 @@ def pdnn_kernel(
         ``max|u - w|`` and ``max|J u - v|`` at the final state.
     """
     m, n = jac.shape
-    u = u0.copy()
+    u = np.minimum(np.maximum(u0, lo), hi)  # the initial command, projected into the box
     lam = lam0.copy()
     w = np.empty(n)
     g = np.empty(m)
@@ -316,7 +316,7 @@ class PdnnBackend:
             and prev_u.shape == (n,) and prev_lam.shape == (m,)
         )
         if warm and prev_u is not None and prev_lam is not None:
-            u0, lam0 = np.clip(prev_u, lo, hi), prev_lam
+            u0, lam0 = prev_u, prev_lam  # the kernel projects u0 into the new box
         else:
             warm = False
             u0, lam0 = np.zeros(n), np.zeros(m)
@@ -339,7 +339,7 @@ class PdnnBackend:
             "lambda_raw": lam,
         }
         x = w if status != "diverged" else None
-        return RawResult(x, status, int(it), lam / self.k, info)
+        return RawResult(x, status, int(it), lam if self.k == 1.0 else lam / self.k, info)
 
     def reset(self) -> None:
         """Forget the warm-start state."""
