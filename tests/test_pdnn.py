@@ -257,3 +257,21 @@ def test_iiwa_ticks_agree_with_exact_and_converge_fast(iiwa: ftik.Robot) -> None
         iters.append(a.iterations)
         q = q + 1e-3 * b.x
     assert np.median(iters[1:]) < 300  # SPEC §3: ~150 warm-started steps per tick
+
+
+@pytest.mark.parametrize("m", [1, 2, 4, 6])
+def test_generic_task_dimension_agrees_with_exact(m: int) -> None:
+    """m != 3 runs the generic loop (m = 3 has its own unrolled one)."""
+    rng = np.random.default_rng(m)
+    for _ in range(20):
+        u_, _ = np.linalg.qr(rng.normal(size=(m, m)))
+        v_, _ = np.linalg.qr(rng.normal(size=(9, m)))
+        jac = u_ @ np.diag(rng.uniform(0.5, 1.2, m)) @ v_.T
+        lo, hi = -rng.uniform(0.1, 1.0, 9), rng.uniform(0.1, 1.0, 9)
+        lo[0] = hi[0] = 0.0
+        qp = ftik.FaultSetQP(jac, jac @ rng.uniform(lo, hi), lo, hi)
+        ref, sol = ftik.solve(qp, "exact"), ftik.solve(qp, "pdnn")
+        assert sol.status == "optimal" and np.max(np.abs(sol.x - ref.x)) <= 1e-6
+        assert sol.x[0] == 0.0
+    big = qp.with_target(10 * np.sum(np.abs(jac), axis=1))
+    assert ftik.solve(big, "pdnn").info["raw_status"] == "infeasible"
