@@ -31,10 +31,19 @@ of ``J_F`` gives the eigenvalues ``mu`` of ``mu^2 + k mu + sigma^2 = 0``; explic
 stable for ``h < min(2, 2/k, k / sigma_max^2)``. The step is
 ``h = step * min(k / lambda_max(J_U J_U^T), 2 / max(1, k))`` with ``J_U`` the columns of the
 joints that are not locked (locked joints are always clipped, so they never enter the feedback
-loop) and ``step = 0.88`` by default: the fastest-converging fraction on the iiwa (SPEC §3 measured
-0.88, the largest stable step converges more slowly because its complex modes barely contract).
-For ``m = 3`` (position tasks) ``lambda_max`` comes from the closed-form eigenvalues of the 3×3
-Gram matrix, otherwise from LAPACK.
+loop) and ``step = 0.88`` by default: the fastest-converging fraction on the iiwa (on the paper
+circle's 30 000 QPs the mean step count is lowest at 0.88, the median at 0.85–0.88; the largest
+stable step converges more slowly because its complex modes barely contract). ``lambda_max``
+comes from closed-form eigenvalues for ``m <= 3``, from LAPACK otherwise. The initial command is
+projected into the box (a choice of initial state, so that a locked joint starts, and stays, at
+exactly 0).
+
+Convergence is linear; the slowest mode contracts by about ``step * sigma_min^2 / sigma_max^2``
+of the free Jacobian per step, so the step count grows like ``kappa(J_F)^2``: ~125 steps per tick
+warm-started on the paper circle (cold ~250), but ~10^5 for a random ``J`` with ``kappa ~ 100``
+and more than 10^7 for a nearly singular free set, where the cap ``max_iter`` ends the run with
+status ``"max_iter"`` (never a silently wrong ``"optimal"``). One step is one fused pass over the
+joints (~18 ns for 3×7 with ``m = 3`` unrolled).
 
 Stopping rule (the KKT residual of (8))
 ---------------------------------------
