@@ -58,12 +58,27 @@ Detection (Algorithm 1, with statuses). Per joint a raw reading each tick: ``fau
 ``healthy_threshold`` *and* the joint is excited, nothing in between (hysteresis). A verdict
 changes once the same reading holds for ``confirm`` consecutive ticks. ``unexcited`` joints
 (command too small to tell) become ``healthy`` or ``faulty``; ``healthy`` joints can become
-``faulty``; ``faulty`` is final (the QP locks the joint, so it is never commanded again). For
-``"lsq"`` a reading needs the gate; for ``"paper"`` a ``healthy`` reading needs the evidence
-:math:`E_i = \frac{k_2}{k_1 \epsilon}\int u_i^2\,dt` (forgetting time ``memory_s``) to exceed
+``faulty``; ``faulty`` is final (the QP locks the joint, so it is never commanded again). A
+``healthy`` joint that later goes quiet keeps its last verdict (``first_excited_s`` and the
+verdict history in the report say when it was seen). Either reading needs excitation: for
+``"lsq"`` the gate; for ``"paper"`` the evidence
+:math:`E_i = \frac{k_2}{k_1 \epsilon}\int u_i^2\,dt` (forgetting time ``memory_s``) above
 ``2 ln(1/fault_threshold)``: :math:`E_i` is the log-decay (13) would have imposed on
-:math:`\hat\sigma_i` by now had the joint been locked (for a locked joint, quasi-steady,
+:math:`\hat\sigma_i` by now had the joint been locked (quasi-steady, for a locked joint
 :math:`\epsilon\dot{\hat\sigma} \approx -k_2 k_1 \hat\sigma u^2/(k_1+\hat\sigma)^2`).
+
+Why ``"lsq"`` decides by default (measured on the paper's circle, benchmarks/observer_study.py):
+both detect a lock of a well-commanded joint in 12–40 ms, but (13) needs time
+:math:`\propto k_1\epsilon/(k_2 u^2)` (joint 5 at 3.7 mrad/s: 3.2 s to cross 0.7, 7.5 s to 0.5,
+against 15 ms), reads a partial loss of effectiveness as a lock, and under measurement noise
+:math:`\nu` its healthy estimates drift down at :math:`\approx k_2\nu^2/(k_1\epsilon)`
+(1e-3 rad/s: 0.0093/s, a false alarm at 0.7 after ~38 s). Detection speed and noise drift both
+scale with :math:`k_2/k_1`, so the gains cannot buy one without the other. The paper's estimate
+is still computed and recorded (``paper_sigma{i}`` columns, ``sigma_final_paper``). One more
+artefact of (13) with this plant: the actual velocity jumps with each new command instead of
+following :math:`\epsilon\ddot\theta = \sigma g`, which raises a healthy joint's
+:math:`\hat\sigma` by about :math:`h k_2 (\Delta u / (1 + h\hat\sigma + h k_1))^2` per jump:
+negligible for smooth commands (1e-4 over a run), large when a fallback makes the command chatter.
 
 A verdict reached in :meth:`FaultObserver.update` at tick time ``t`` uses the measurement of the
 interval ``[t, t + dt]``; its time is recorded as ``t + dt``, the instant it is physically known,
