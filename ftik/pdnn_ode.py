@@ -361,7 +361,8 @@ class ClosedLoopPDNN:
             (and the substeps) as ``sqrt(c)``.
         max_substep: SDIRK2 step cap [s]; ``None`` -> ``rho / omega`` (see the module doc).
         rho: The step as a fraction of the inverse fastest modal rate when ``max_substep`` is
-            ``None`` (> 0; 1 by default, results change < 1e-4 relative between 0.5 and 2).
+            ``None`` (> 0; default 1; the paper runs' max error is the same to 4 digits for
+            ``rho`` in [0.25, 2]).
         relinearize_dt: Longest segment between two Pinocchio evaluations [s].
         sample_dt: Longest spacing of the samples of ``r_d`` in a segment [s]; ``r_d`` is
             interpolated linearly between them (default 2.5e-4 s: < 1e-10 m on the paper's circle;
@@ -519,8 +520,8 @@ class ClosedLoopPDNN:
             rd_end = nodes[-1]
             lin = float(np.abs(r - predicted).max())
             info["linearization_residual"] = max(info["linearization_residual"], lin)
-        info["position"] = r
-        info["jacobian"] = jac
+        info["position"] = r.copy()
+        info["jacobian"] = jac.copy()
         if rd_end is None or not info["success"]:
             rd_end = np.asarray(r_d(t1f), dtype=float)
         info["error"] = r - rd_end
