@@ -4,8 +4,9 @@ The sequence comes from a closed-loop run of the paper circle (SPEC §6: iiwa, t
 0.2 m, one CCW turn in 30 s; joint 7 locked at 0 s, joint 3 at 5 s, joint 5 at 10 s) with the
 exact solver, 1 kHz, ``v = dr_d/dt + Kp (r_d - r)`` (Kp = 20 s^-1) and the box of
 :func:`ftik.velocity_bounds` (beta = 2 s^-1). Every backend then solves the same QPs in order with
-one :class:`ftik.Solver` (so warm starts are what a controller gets), each call timed with
-``time.perf_counter_ns`` around exactly ``solver.solve(qp)``. The bare numba kernel of the PDNN is
+one :class:`ftik.Solver` each (so warm starts are what a controller gets), the backends taking
+turns on every QP, each call timed with ``time.perf_counter_ns`` around exactly
+``solver.solve(qp)``. The bare numba kernel of the PDNN is
 timed the same way around ``pdnn_kernel(...)`` (warm state carried by hand).
 
 numba compile time is reported apart: a fresh interpreter with an empty ``NUMBA_CACHE_DIR``
@@ -55,20 +56,27 @@ def circle_sequence(ticks: int, dt: float = 1e-3, kp: float = 20.0) -> list[ftik
     return out
 
 
-def time_solver(name: str, qps: list[ftik.FaultSetQP]) -> tuple[np.ndarray, list[np.ndarray], list[str]]:
-    """Per-call times [ns], solutions and statuses of one warm Solver over the sequence."""
-    solver = ftik.Solver(name)
-    solver.solve(qps[0])  # import / first-call costs out of the timings
-    solver.reset()
-    times = np.empty(len(qps), dtype=np.int64)
-    xs, statuses = [], []
+def time_solvers(names: list[str], qps: list[ftik.FaultSetQP]) -> dict[str, tuple[np.ndarray, list, list]]:
+    """Per-call times [ns], solutions and statuses of one warm Solver per backend over the sequence.
+
+    The backends take turns on each QP (interleaved), so that a change of machine load during
+    the run hits them alike; each keeps its own warm-start state.
+    """
+    solvers = {name: ftik.Solver(name) for name in names}
+    for solver in solvers.values():
+        solver.solve(qps[0])  # import / first-call costs out of the timings
+        solver.reset()
+    times = {name: np.empty(len(qps), dtype=np.int64) for name in names}
+    xs: dict[str, list[np.ndarray]] = {name: [] for name in names}
+    statuses: dict[str, list[str]] = {name: [] for name in names}
     for i, qp in enumerate(qps):
-        t0 = time.perf_counter_ns()
-        sol = solver.solve(qp)
-        times[i] = time.perf_counter_ns() - t0
-        xs.append(sol.x)
-        statuses.append(sol.status)
-    return times, xs, statuses
+        for name, solver in solvers.items():
+            t0 = time.perf_counter_ns()
+            sol = solver.solve(qp)
+            times[name][i] = time.perf_counter_ns() - t0
+            xs[name].append(sol.x)
+            statuses[name].append(sol.status)
+    return {name: (times[name], xs[name], statuses[name]) for name in names}
 
 
 def time_kernel(qps: list[ftik.FaultSetQP]) -> tuple[np.ndarray, np.ndarray]:
@@ -122,9 +130,11 @@ def main() -> None:
     print(f"sequence: {len(qps)} QPs from the closed-loop paper circle ({time.perf_counter() - t:.1f} s)")
 
     names = args.solvers.split(",")
-    results = {name: time_solver(name, qps) for name in names}
+    if "exact" not in names:
+        names.insert(0, "exact")
+    results = time_solvers(names, qps)
     ktimes, kiters = time_kernel(qps)
-    ref = results["exact"][1] if "exact" in results else time_solver("exact", qps)[1]
+    ref = results["exact"][1]
 
     rows = []
     for name, (times, xs, statuses) in results.items():
