@@ -101,6 +101,8 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         raise InvalidInput(f"--lock-times must be comma-separated seconds, got {args.lock_times!r}") from exc
     paths = [p.strip() for p in args.paths.split(",") if p.strip()]
     campaign.build_grid(paths, args.max_locked, times, args.lock_mode, args.dt, args.duration, args.observer)
+    if args.workers < 1:
+        raise InvalidInput(f"--workers must be >= 1, got {args.workers}")
     out = prepare_out_dir(Path(args.out or "ftik-out/campaign"), args.force)
     with progress_bar() as bar:
         task = bar.add_task("campaign", total=1)
