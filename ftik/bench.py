@@ -820,6 +820,7 @@ def table_rows(result: dict[str, Any]) -> tuple[list[str], list[list[str]]]:
         "tick med/p99 [µs]",
         "tick ×fastest",
         "closed-loop max err [m]",
+        "closed-loop limit overshoot pos [rad] / vel [rad/s]",
         "failures",
     ]
     rows = []
@@ -836,6 +837,8 @@ def table_rows(result: dict[str, Any]) -> tuple[list[str], list[list[str]]]:
         f1, f2 = r["failures"], r["closed_loop_failed_ticks"]
         fails = "N/A" if f1 is None and f2 is None else f"{_fmt(f1)} / {_fmt(f2)}"
         name = r["solver"] + (" (error)" if r["error"] else "")
+        lim = r["limit_violation"]
+        over = "N/A" if lim is None else f"{lim['position_rad']:.2g} / {lim['velocity_rad_s']:.2g}"
         rows.append(
             [
                 name,
@@ -848,6 +851,7 @@ def table_rows(result: dict[str, Any]) -> tuple[list[str], list[list[str]]]:
                 tick,
                 _fmt(r["tick_ratio"], ".2f"),
                 _fmt(r["max_position_error_m"]),
+                over,
                 fails,
             ]
         )
@@ -916,6 +920,7 @@ def rich_table(result: dict[str, Any]) -> Any:
         "tick µs med/p99",
         "×",
         "CL max err [m]",
+        "CL limit over",
         "fail",
     ]
     table = Table(
