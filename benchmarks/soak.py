@@ -1,0 +1,234 @@
+"""Soak run: a long closed-loop run with a random fault schedule, checked for error growth and
+memory growth.
+
+Path: the paper's circle (SPEC §6: iiwa from ``THETA0``, radius 0.2 m in the X–Y plane, centre
+``r(0) - (0.2, 0, 0)``, one CCW turn per 30 s) repeated for the whole run (20 turns in 10 min),
+as a :class:`ftik.CallablePath` with its analytic velocity.
+
+Faults (seeded, :func:`random_schedule`): joint 7 locks at a random time in the first tenth of
+the run, one of joints 1, 3, 5 locks at a random time in the first half, and one of joints 2, 4,
+6 loses effectiveness (factor 0.5–0.9) in the second half. The fault-aware controller
+(default) knows them; ``--observer`` runs the unaware controller with a
+:class:`ftik.observer.FaultObserver` instead. A lock that leaves the circle unreachable shows as
+fallback ticks (reported, not an error).
+
+Figures: per-minute max / RMS EE error [m] and fallback ticks; wall time; RSS [MB] before the
+run, its peak during the run (sampled ~100 times through ``progress``), after the trajectory is
+dropped, and the bytes the trajectory itself holds. A separate leak check repeats a shorter run
+``--leak-runs`` times under ``tracemalloc`` and reports the Python-heap growth from the second
+run to the last (the first run warms caches), which for no leak is ~0.
+
+Run: ``python benchmarks/soak.py [--minutes 10] [--dt 1e-3] [--seed 0] [--observer]
+[--leak-runs 5 --leak-seconds 20] [--out soak.json]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import json
+import os
+import time
+import tracemalloc
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+import ftik
+from ftik.faults import JointFault, JointLock, LossOfEffectiveness
+from ftik.scenarios import THETA0
+
+Array = NDArray[np.float64]
+
+PERIOD_S = 30.0
+RADIUS_M = 0.2
+
+
+def repeated_circle(start: Array, duration: float, radius: float = RADIUS_M, period: float = PERIOD_S
+                    ) -> ftik.CallablePath:
+    """The paper's circle from ``start`` [m], one CCW turn per ``period`` [s], for ``duration`` [s]."""
+    centre = np.asarray(start, dtype=float) - [radius, 0.0, 0.0]
+    w = 2.0 * np.pi / period
+
+    def pos(t: float) -> Array:
+        return centre + radius * np.array([np.cos(w * t), np.sin(w * t), 0.0])
+
+    def vel(t: float) -> Array:
+        return radius * w * np.array([-np.sin(w * t), np.cos(w * t), 0.0])
+
+    return ftik.CallablePath(pos, duration, vel)
+
+
+def random_schedule(seed: int, duration: float) -> list[JointFault]:
+    """Seeded faults over a run of ``duration`` [s] (see the module docstring)."""
+    rng = np.random.default_rng(seed)
+    lock = f"joint{rng.choice([1, 3, 5])}"
+    weak = f"joint{rng.choice([2, 4, 6])}"
+    return [
+        JointLock("joint7", float(rng.uniform(0.0, 0.1 * duration))),
+        JointLock(lock, float(rng.uniform(0.0, 0.5 * duration))),
+        LossOfEffectiveness(weak, float(rng.uniform(0.5 * duration, duration)), factor=float(rng.uniform(0.5, 0.9))),
+    ]
+
+
+def rss_mb() -> float:
+    """Resident set size of this process [MB] (Linux ``/proc/self/statm``)."""
+    with open("/proc/self/statm") as f:
+        pages = int(f.read().split()[1])
+    return pages * os.sysconf("SC_PAGE_SIZE") / 1e6
+
+
+def trajectory_mb(traj: ftik.Trajectory) -> float:
+    """Bytes held by the trajectory's arrays [MB]."""
+    arrays = [traj.t, traj.q, traj.qd, traj.qd_cmd, traj.x, traj.xd, traj.status, traj.solve_time_s,
+              traj.fallback, traj.iterations, *traj.columns.values()]
+    return sum(a.nbytes for a in arrays) / 1e6
+
+
+def per_minute(traj: ftik.Trajectory, window_s: float = 60.0) -> list[dict[str, float]]:
+    """Max / RMS EE error [m] and fallback ticks per ``window_s`` of simulated time."""
+    err = traj.position_error
+    out = []
+    edges = np.arange(0.0, float(traj.t[-1]) + 1e-9, window_s)
+    for k, t0 in enumerate(edges):
+        sel = (traj.t >= t0) & (traj.t < t0 + window_s) if k < len(edges) - 1 else traj.t >= t0
+        if not sel.any() or (k == len(edges) - 1 and sel.sum() < 2 and k > 0):
+            continue
+        out.append({"minute": k, "max_error_m": float(err[sel].max()),
+                    "rms_error_m": float(np.sqrt(np.mean(err[sel] ** 2))),
+                    "fallback_ticks": int(traj.fallback[sel].sum())})
+    return out
+
+
+def joint_drift(traj: ftik.Trajectory, period: float = PERIOD_S) -> dict[str, Any]:
+    """Joint angles [rad] at the start of every turn, and the mean drift per turn [rad/turn] from
+    the end of the first turn (a transient: the start pose is not on the steady cycle) to the last.
+
+    Minimum-norm velocity IK is not cyclic: a closed EE path does not bring the joints back, so
+    the redundant joints walk a little every turn (null-space drift)."""
+    idx = [int(np.argmin(np.abs(traj.t - k * period))) for k in range(int(traj.t[-1] // period) + 1)]
+    q = traj.q[idx]
+    per_turn = (q[-1] - q[1]) / (len(idx) - 2) if len(idx) > 2 else np.zeros(q.shape[1])
+    return {"q_at_turn_start_rad": np.round(q, 6).tolist(), "drift_rad_per_turn": per_turn.tolist()}
+
+
+def error_growth(minutes: list[dict[str, float]]) -> dict[str, float]:
+    """Growth indicators: last-minute max error over the median of the per-minute maxima, and the
+    least-squares slope of log10(max error) per minute (0 = flat)."""
+    mx = np.array([m["max_error_m"] for m in minutes])
+    if mx.size < 2:
+        return {"last_over_median": 1.0, "log10_slope_per_minute": 0.0}
+    slope = float(np.polyfit(np.arange(mx.size), np.log10(np.maximum(mx, 1e-15)), 1)[0])
+    return {"last_over_median": float(mx[-1] / max(float(np.median(mx)), 1e-15)), "log10_slope_per_minute": slope}
+
+
+def _observer() -> Any:
+    from ftik.observer import FaultObserver
+
+    return FaultObserver(probe=False)
+
+
+def soak(minutes: float = 10.0, dt: float = 1e-3, seed: int = 0, observer: bool = False,
+         robot: ftik.Robot | None = None) -> dict[str, Any]:
+    """One long run; returns its figures (JSON-ready)."""
+    robot = robot or ftik.load_robot("iiwa7")
+    duration = 60.0 * minutes
+    path = repeated_circle(robot.position(THETA0), duration)
+    faults = random_schedule(seed, duration)
+    gc.collect()
+    rss0 = rss_mb()
+    peak = [rss0]
+
+    def sample(done: int, total: int) -> None:
+        peak[0] = max(peak[0], rss_mb())
+
+    t0 = time.perf_counter()
+    traj = ftik.simulate(robot, path, faults, dt=dt, q0=THETA0, aware=not observer,
+                         observer=_observer() if observer else None, progress=sample)
+    wall = time.perf_counter() - t0
+    peak[0] = max(peak[0], rss_mb())
+    s = traj.summary()
+    mins = per_minute(traj)
+    finite = bool(all(np.all(np.isfinite(a)) for a in (traj.q, traj.qd, traj.x)))
+    margin = float(np.min(np.minimum(traj.q - robot.q_min, robot.q_max - traj.q)))
+    result: dict[str, Any] = {
+        "minutes": minutes, "dt": dt, "ticks": s["ticks"], "seed": seed, "observer": observer,
+        "faults": s["faults"], "wall_time_s": wall, "us_per_tick": 1e6 * wall / s["ticks"],
+        "max_error_m": s["max_position_error_m"], "rms_error_m": s["rms_position_error_m"],
+        "fallback_ticks": s["fallback_ticks"], "failed_ticks": s["failed_ticks"], "finite": finite,
+        "min_joint_limit_margin_rad": margin, "per_minute": mins, "growth": error_growth(mins),
+        "drift": joint_drift(traj),
+        "joint_status": s.get("joint_status"), "trajectory_mb": trajectory_mb(traj),
+        "rss_before_mb": rss0, "rss_peak_mb": peak[0],
+    }
+    del traj
+    gc.collect()
+    result["rss_after_mb"] = rss_mb()
+    return result
+
+
+def leak_check(runs: int = 5, seconds: float = 20.0, dt: float = 1e-3, seed: int = 0, observer: bool = False,
+               robot: ftik.Robot | None = None) -> dict[str, Any]:
+    """Repeat a ``seconds`` run ``runs`` times under tracemalloc, dropping each trajectory; report
+    the traced Python heap [MB] and RSS [MB] after each run."""
+    robot = robot or ftik.load_robot("iiwa7")
+    path = repeated_circle(robot.position(THETA0), seconds)
+    faults = random_schedule(seed, seconds)
+    heap, rss = [], []
+    tracemalloc.start()
+    try:
+        for _ in range(runs):
+            traj = ftik.simulate(robot, path, faults, dt=dt, q0=THETA0, aware=not observer,
+                                 observer=_observer() if observer else None)
+            del traj
+            gc.collect()
+            heap.append(tracemalloc.get_traced_memory()[0] / 1e6)
+            rss.append(rss_mb())
+    finally:
+        tracemalloc.stop()
+    return {"runs": runs, "seconds": seconds, "dt": dt, "heap_mb": heap, "rss_mb": rss,
+            "heap_growth_mb": heap[-1] - heap[min(1, runs - 1)], "rss_growth_mb": rss[-1] - rss[min(1, runs - 1)]}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--minutes", type=float, default=10.0, help="simulated time [min]")
+    ap.add_argument("--dt", type=float, default=1e-3, help="control period [s]")
+    ap.add_argument("--seed", type=int, default=0, help="fault schedule seed")
+    ap.add_argument("--observer", action="store_true", help="unaware controller + fault observer")
+    ap.add_argument("--leak-runs", type=int, default=5, help="repetitions of the leak check (0: skip)")
+    ap.add_argument("--leak-seconds", type=float, default=20.0, help="simulated time per leak-check run [s]")
+    ap.add_argument("--out", default=None, help="write the figures as JSON here")
+    args = ap.parse_args()
+    res: dict[str, Any] = {"soak": soak(args.minutes, args.dt, args.seed, args.observer)}
+    if args.leak_runs > 0:
+        res["leak"] = leak_check(args.leak_runs, args.leak_seconds, args.dt, args.seed, args.observer)
+    s = res["soak"]
+    print(f"soak: {s['minutes']:g} min at dt={s['dt']:g} s ({s['ticks']} ticks), observer={s['observer']}, "
+          f"seed {s['seed']}: faults {[(f['joint'], f['kind'], round(f['time_s'], 1)) for f in s['faults']]}")
+    print(f"  wall {s['wall_time_s']:.1f} s ({s['us_per_tick']:.0f} us/tick); max error {s['max_error_m']:.3e} m, "
+          f"rms {s['rms_error_m']:.3e} m; fallback ticks {s['fallback_ticks']}, failed {s['failed_ticks']}; "
+          f"finite {s['finite']}; min joint-limit margin {s['min_joint_limit_margin_rad']:.3f} rad")
+    for m in s["per_minute"]:
+        print(f"  minute {m['minute']:3d}: max {m['max_error_m']:.3e} m  rms {m['rms_error_m']:.3e} m  "
+              f"fallback {m['fallback_ticks']}")
+    print(f"  growth: last/median {s['growth']['last_over_median']:.2f}, "
+          f"log10 slope {s['growth']['log10_slope_per_minute']:+.4f} per minute")
+    print("  joint drift per turn [mrad/turn] (turn 1 to last): "
+          + ", ".join(f"{1e3 * d:+.1f}" for d in s["drift"]["drift_rad_per_turn"]))
+    print(f"  RSS before {s['rss_before_mb']:.0f} MB, peak {s['rss_peak_mb']:.0f} MB, after {s['rss_after_mb']:.0f} MB;"
+          f" trajectory arrays {s['trajectory_mb']:.0f} MB")
+    if "leak" in res:
+        lk = res["leak"]
+        print(f"leak check: {lk['runs']} x {lk['seconds']:g} s: traced heap {[round(h, 2) for h in lk['heap_mb']]} MB "
+              f"(growth {lk['heap_growth_mb']:+.3f} MB), RSS {[round(r) for r in lk['rss_mb']]} MB "
+              f"(growth {lk['rss_growth_mb']:+.1f} MB)")
+    if args.out:
+        with open(args.out, "w") as f:
+            json.dump(res, f, indent=2)
+            f.write("\n")
+
+
+if __name__ == "__main__":
+    main()
