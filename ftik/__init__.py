@@ -6,6 +6,7 @@ from .controller import Controller
 from .exceptions import (
     FtikError,
     InfeasibleProblem,
+    InfeasibleTicksWarning,
     InvalidInput,
     SolverFailed,
     SolverNotFound,
@@ -40,6 +41,7 @@ __all__ = [
     "FaultSetQP",
     "FtikError",
     "InfeasibleProblem",
+    "InfeasibleTicksWarning",
     "InvalidInput",
     "Robot",
     "Solution",

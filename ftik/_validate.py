@@ -8,12 +8,18 @@ from numpy.typing import ArrayLike, NDArray
 from .exceptions import InvalidInput
 
 
+def _reject_complex(value: ArrayLike, name: str) -> None:
+    if np.iscomplexobj(value):
+        raise InvalidInput(f"{name} must be real, got a complex array")
+
+
 def as_vector(value: ArrayLike, size: int | None, name: str) -> NDArray[np.float64]:
     """Return ``value`` as a finite float64 vector of length ``size`` (any length if ``None``).
 
     Raises:
-        InvalidInput: if it is not numeric, not 1-D of that length, or has NaN/inf.
+        InvalidInput: if it is not numeric (or complex), not 1-D of that length, or has NaN/inf.
     """
+    _reject_complex(value, name)
     try:
         arr = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError) as exc:
@@ -29,6 +35,7 @@ def as_vector(value: ArrayLike, size: int | None, name: str) -> NDArray[np.float
 
 def as_matrix(value: ArrayLike, shape: tuple[int | None, int | None], name: str) -> NDArray[np.float64]:
     """Return ``value`` as a finite float64 2-D array; ``None`` in ``shape`` accepts any size."""
+    _reject_complex(value, name)
     try:
         arr = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError) as exc:

@@ -4,14 +4,15 @@ from __future__ import annotations
 
 import argparse
 import sys
+import warnings
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from rich.table import Table
 
-from .exceptions import FtikError
+from .exceptions import FtikError, InfeasibleTicksWarning
 
 console = Console()
 
@@ -37,8 +38,15 @@ def prepare_out_dir(out: Path, force: bool) -> Path:
 
 
 def progress_bar() -> Progress:
-    return Progress(TextColumn("[bold]{task.description}"), BarColumn(), TextColumn("{task.percentage:>5.1f}%"),
-                    TimeElapsedColumn(), TimeRemainingColumn(), console=console, transient=False)
+    return Progress(
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        TextColumn("{task.percentage:>5.1f}%"),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+        console=console,
+        transient=False,
+    )
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -55,19 +63,33 @@ def cmd_run(args: argparse.Namespace) -> int:
         def report(done: int, total: int) -> None:
             bar.update(task, completed=done, total=total)
 
-        traj = run_scenario(sc.name, solver=args.solver, dt=args.dt, robot=robot, progress=report,
-                            aware=False if args.unaware else None, probe=args.probe)
+        with warnings.catch_warnings():  # the result table below reports infeasible ticks itself
+            warnings.simplefilter("ignore", InfeasibleTicksWarning)
+            traj = run_scenario(
+                sc.name,
+                solver=args.solver,
+                dt=args.dt,
+                robot=robot,
+                progress=report,
+                aware=False if args.unaware else None,
+                probe=args.probe,
+            )
     traj.to_csv(out / "trajectory.csv")
     traj.write_summary(out / "summary.json")
-    files = [out / "trajectory.csv", out / "summary.json",
-             plots.plot_joints(traj, out / "joints.png"), plots.plot_path(traj, robot, out / "path.png")]
+    files = [
+        out / "trajectory.csv",
+        out / "summary.json",
+        plots.plot_joints(traj, out / "joints.png"),
+        plots.plot_path(traj, robot, out / "path.png"),
+    ]
     obs = plots.plot_observer(traj, out / "observer.png")
     if obs is not None:
         files.append(obs)
     s = traj.summary()
     table = Table(title=f"ftik run {sc.name}", show_header=False)
     table.add_row("scenario", sc.description)
-    table.add_row("solver / dt", f"{s['solver']} / {s['dt']} s, controller {'knows' if s['controller_knows_faults'] else 'does not know'} the faults")
+    knows = "knows" if s["controller_knows_faults"] else "does not know"
+    table.add_row("solver / dt", f"{s['solver']} / {s['dt']} s, controller {knows} the faults")
     table.add_row("faults", ", ".join(f"{f['joint']} {f['kind']} @ {f['time_s']:g} s" for f in s["faults"]))
     table.add_row("max EE error", f"{s['max_position_error_m']:.3e} m   (paper: {sc.paper_result})")
     table.add_row("rms EE error", f"{s['rms_position_error_m']:.3e} m")
@@ -79,8 +101,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     table.add_row("files", "\n".join(str(f) for f in files))
     console.print(table)
     if s["fallback_ticks"]:
-        console.print(f"[yellow]warning:[/] {s['fallback_ticks']} ticks could not meet the path (task infeasible "
-                      "with these faults); the least-squares-feasible motion was used there.")
+        console.print(
+            f"[yellow]warning:[/] {s['fallback_ticks']} ticks could not meet the path (task infeasible "
+            "with these faults); the least-squares-feasible motion was used there."
+        )
     return 0
 
 
@@ -106,20 +130,30 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     out = prepare_out_dir(Path(args.out or "ftik-out/campaign"), args.force)
     with progress_bar() as bar:
         task = bar.add_task("campaign", total=1)
-        res = campaign.run_campaign(paths, args.max_locked, times, args.lock_mode, args.dt, args.duration,
-                                    args.observer, scheduler=args.scheduler, n_workers=args.workers,
-                                    progress=lambda done, total, _row: bar.update(task, completed=done,
-                                                                                  total=total))
+        res = campaign.run_campaign(
+            paths,
+            args.max_locked,
+            times,
+            args.lock_mode,
+            args.dt,
+            args.duration,
+            args.observer,
+            scheduler=args.scheduler,
+            n_workers=args.workers,
+            progress=lambda done, total, _row: bar.update(task, completed=done, total=total),
+        )
     files = res.write(out)
     s = res.summary()
     table = Table(title=f"ftik campaign: {s['runs']} runs on {s['scheduler']}", show_header=False)
     for path, f in s["feasibility"].items():
         table.add_row(f"{path}: tolerated", f"{f['n_tolerated']} sets: " + " ".join(f["tolerated"]))
-        table.add_row(f"{path}: infeasible",
-                      f"{f['n_infeasible']} sets, minimal: " + " ".join(f["minimal_infeasible"]))
+        table.add_row(f"{path}: infeasible", f"{f['n_infeasible']} sets, minimal: " + " ".join(f["minimal_infeasible"]))
     for path, o in s["observer"].items():
-        table.add_row(f"{path}: observer", f"{o['detected']} of {o['locked_joints']} locks detected, "
-                      f"{o['unexcited_locked']} unexcited, {o['false_alarms']} false alarms")
+        table.add_row(
+            f"{path}: observer",
+            f"{o['detected']} of {o['locked_joints']} locks detected, "
+            f"{o['unexcited_locked']} unexcited, {o['false_alarms']} false alarms",
+        )
     table.add_row("observer arm", s["observer_arm"])
     table.add_row("wall time", f"{s['wall_time_s']:.1f} s (sum of runs {s['run_time_sum_s']:.1f} s)")
     table.add_row("files", "\n".join(str(f) for f in files))
@@ -187,8 +221,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--unaware", action="store_true", help="hide the faults from the controller (baseline)")
     r.add_argument("--robot", default="iiwa7", help="iiwa7 (default), panda, xarm7, or a URDF path with --ee-frame")
     r.add_argument("--ee-frame", default=None, help="end-effector frame name (needed for a URDF path)")
-    r.add_argument("--probe", action="store_true",
-                   help="run the fault observer and probe unexcited joints with null-space motion")
+    r.add_argument(
+        "--probe", action="store_true", help="run the fault observer and probe unexcited joints with null-space motion"
+    )
     r.set_defaults(func=cmd_run)
     b = sub.add_parser("bench", help="PDNN against the QP solvers: accuracy and timing on identical problems")
     b.add_argument("--scenario", default="paper-circle", help="scenario whose QPs are recorded")
@@ -202,13 +237,21 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--paths", default="circle,square", help="comma-separated: circle, square")
     c.add_argument("--max-locked", type=int, default=3, help="largest number of locked joints per run")
     c.add_argument("--lock-times", default="0,10,20", help="comma-separated lock times [s]")
-    c.add_argument("--lock-mode", choices=["simultaneous", "staggered"], default="simultaneous",
-                   help="simultaneous: a set's joints all lock at each lock time in turn; "
-                   "staggered: they lock one after another at the lock times")
+    c.add_argument(
+        "--lock-mode",
+        choices=["simultaneous", "staggered"],
+        default="simultaneous",
+        help="simultaneous: a set's joints all lock at each lock time in turn; "
+        "staggered: they lock one after another at the lock times",
+    )
     c.add_argument("--dt", type=float, default=1e-2, help="control period [s] (default 0.01)")
     c.add_argument("--duration", type=float, default=30.0, help="simulated time per run [s]")
-    c.add_argument("--observer", choices=["both", "on", "off"], default="both",
-                   help="arms: aware controller (off), unaware + fault observer (on), or both")
+    c.add_argument(
+        "--observer",
+        choices=["both", "on", "off"],
+        default="both",
+        help="arms: aware controller (off), unaware + fault observer (on), or both",
+    )
     c.add_argument("--scheduler", default=None, help="Dask scheduler address (default: a local cluster)")
     c.add_argument("--workers", type=int, default=2, help="workers of the local cluster")
     c.add_argument("--out", default=None, help="output directory (default ./ftik-out/campaign)")

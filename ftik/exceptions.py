@@ -56,3 +56,7 @@ class SolverFailed(FtikError):
         super().__init__(message)
         self.solver = solver
         self.qp = qp
+
+
+class InfeasibleTicksWarning(UserWarning):
+    """A run had ticks where the path could not be met (least-squares fallback used)."""

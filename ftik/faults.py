@@ -102,10 +102,11 @@ class FaultSchedule:
     """
 
     def __init__(self, faults: Iterable[JointFault] = (), robot: object | None = None) -> None:
-        self.faults: list[JointFault] = sorted(faults, key=lambda f: float(f.time_s))
-        for f in self.faults:
+        items = list(faults)
+        for f in items:
             if not isinstance(f, JointFault):
-                raise InvalidInput(f"not a JointFault: {f!r}")
+                raise InvalidInput(f"faults must be JointFault objects (e.g. JointLock('joint3', 5.0)), got {f!r}")
+        self.faults: list[JointFault] = sorted(items, key=lambda f: float(f.time_s))
         self.robot = robot
         n = robot.nq if robot is not None else None  # type: ignore[attr-defined]
         self.indices: list[int] = []
@@ -158,4 +159,10 @@ class FaultSchedule:
         """Accept a schedule, a list of faults or ``None``."""
         if isinstance(faults, FaultSchedule):
             return cls(faults.faults, robot)
-        return cls(list(faults or []), robot)
+        if isinstance(faults, JointFault):
+            return cls([faults], robot)
+        if faults is None:
+            return cls([], robot)
+        if isinstance(faults, (str, bytes)) or not hasattr(faults, "__iter__"):
+            raise InvalidInput(f"faults must be a list of JointFault objects, got {faults!r}")
+        return cls(list(faults), robot)

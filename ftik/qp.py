@@ -185,7 +185,7 @@ def velocity_bounds(
     lower = np.clip(b * (lo_q - qv), -vmax, vmax)
     upper = np.clip(b * (hi_q - qv), -vmax, vmax)
     for j in locked:
-        if not isinstance(j, (int, np.integer)) or not 0 <= int(j) < n:
+        if isinstance(j, (bool, np.bool_)) or not isinstance(j, (int, np.integer)) or not 0 <= int(j) < n:
             raise InvalidInput(f"locked joint index {j!r} out of range 0..{n - 1}")
         lower[j] = upper[j] = 0.0
     return lower, upper

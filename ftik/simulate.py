@@ -9,6 +9,7 @@ therefore keeps its angle exactly (``q + 0.0 == q``).
 from __future__ import annotations
 
 import time
+import warnings
 from collections.abc import Callable, Sequence
 from typing import Any, Protocol
 
@@ -17,7 +18,7 @@ from numpy.typing import NDArray
 
 from ._validate import as_vector, positive
 from .controller import Controller
-from .exceptions import InvalidInput
+from .exceptions import InfeasibleTicksWarning, InvalidInput
 from .faults import FaultSchedule, JointFault
 from .paths import Path
 from .qp import FaultSetQP
@@ -109,6 +110,16 @@ def simulate(
         InvalidInput: bad ``dt``/``duration``/``q0``, a path not starting at the EE, too many ticks.
         SolverNotFound: unknown solver.
     """
+    if not isinstance(path, Path):
+        raise InvalidInput(f"path must be a Path (Circle, Polyline, square(...), CallablePath), got {path!r}")
+    if observer is not None:
+        missing = [
+            m
+            for m in ("reset", "update", "faulty_joints", "probe", "columns", "report")
+            if not callable(getattr(observer, m, None))
+        ]
+        if missing:
+            raise InvalidInput(f"observer {observer!r} lacks the Observer methods {missing}")
     dt = positive(dt, "dt")
     duration = positive(path.duration if duration is None else duration, "duration")
     n_ticks = int(round(duration / dt))
@@ -233,6 +244,14 @@ def simulate(
     }
     if observer is not None:
         info_meta.update(observer.report(robot))
+    if fallback.any():
+        idx = np.flatnonzero(fallback)
+        warnings.warn(
+            f"{idx.size} of {T} ticks could not meet the path (t = {t_arr[idx[0]]:.3g}..{t_arr[idx[-1]]:.3g} s): "
+            "the faults or the workspace make it unreachable there; the least-squares-feasible motion was used",
+            InfeasibleTicksWarning,
+            stacklevel=2,
+        )
     return Trajectory(
         t=t_arr,
         q=qs,

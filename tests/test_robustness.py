@@ -7,8 +7,10 @@ Covered: NaN/inf in joint angles, paths and Jacobians; wrong shapes and types; u
 ``q = 0``; absurd ``dt``/duration; random fault schedules; random degenerate QPs on every
 backend; unwritable and existing output directories at the CLI.
 
-Tests marked ``xfail(strict=True)`` pin real bugs in other modules (reason says where); each
-starts to XPASS, and so fails, once its bug is fixed — then drop the marker. Hypothesis runs
+The tests for bool joint indices, complex input, non-faults, non-paths, non-observers, the
+infeasibility warning, DAQP's false "optimal", the feasibility tolerance and ProxQP's spin on
+subnormal data were written as strict xfails pinning real bugs; the bugs are fixed and the
+markers dropped, so each now guards its fix. Hypothesis runs
 derandomized so that CI is reproducible; explore further with ``--hypothesis-seed``.
 """
 
@@ -177,15 +179,11 @@ def test_unknown_joints_robots_and_bad_faults(iiwa: ftik.Robot, call: Callable[[
         call(iiwa)
 
 
-@pytest.mark.xfail(strict=True, reason="velocity_bounds accepts a bool as a joint index (True -> joint 1): "
-                   "isinstance(True, int); reject bools as Robot.joint_index does (ftik/qp.py)")
 def test_bool_is_not_a_locked_joint_index(iiwa: ftik.Robot) -> None:
     with pytest.raises(ftik.InvalidInput):
         ftik.velocity_bounds(THETA0, iiwa.q_min, iiwa.q_max, iiwa.qd_max, [True])
 
 
-@pytest.mark.xfail(strict=True, reason="as_vector casts complex to float, dropping the imaginary part with "
-                   "only a numpy ComplexWarning (ftik/_validate.py); reject complex dtypes")
 def test_complex_joint_angles_rejected(iiwa: ftik.Robot) -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -193,22 +191,16 @@ def test_complex_joint_angles_rejected(iiwa: ftik.Robot) -> None:
             iiwa.position(THETA0 + 0.5j)
 
 
-@pytest.mark.xfail(strict=True, reason="FaultSchedule sorts by f.time_s before its isinstance check, so a "
-                   "non-fault raises AttributeError (ftik/faults.py FaultSchedule.__init__)")
 def test_non_fault_in_schedule_is_invalid_input(iiwa: ftik.Robot) -> None:
     with pytest.raises(ftik.InvalidInput):
         ftik.simulate(iiwa, circle_from(iiwa, THETA0), ["joint3"], q0=THETA0, duration=0.1)  # type: ignore[list-item]
 
 
-@pytest.mark.xfail(strict=True, reason="simulate does not check that path is a Path: a string raises "
-                   "AttributeError (ftik/simulate.py; Path is runtime_checkable)")
 def test_non_path_is_invalid_input(iiwa: ftik.Robot) -> None:
     with pytest.raises(ftik.InvalidInput):
         ftik.simulate(iiwa, "circle", q0=THETA0)  # type: ignore[arg-type]
 
 
-@pytest.mark.xfail(strict=True, reason="simulate does not check the observer against the Observer protocol: "
-                   "object() raises AttributeError on .reset (ftik/simulate.py)")
 def test_non_observer_is_invalid_input(iiwa: ftik.Robot) -> None:
     with pytest.raises(ftik.InvalidInput):
         ftik.simulate(iiwa, circle_from(iiwa, THETA0), q0=THETA0, duration=0.1, observer=object())  # type: ignore[arg-type]
@@ -258,9 +250,6 @@ def test_target_out_of_reach_gives_fallback_ticks(iiwa: ftik.Robot) -> None:
     assert np.all(np.abs(traj.qd) <= iiwa.qd_max + 1e-12)
 
 
-@pytest.mark.xfail(strict=True, reason="SPEC §6: a path that leaves the workspace must give recorded fallback "
-                   "ticks *and a clear warning*; simulate records the ticks but warns nowhere (only `ftik run` "
-                   "prints one). Fix: warnings.warn(...) in ftik/simulate.py when fallback.any()")
 def test_target_out_of_reach_warns(iiwa: ftik.Robot) -> None:
     path = circle_from(iiwa, THETA0, radius=1.0, duration=2.0)
     with pytest.warns(UserWarning, match="infeasible|fallback|reach"):
@@ -290,9 +279,6 @@ def test_every_backend_at_the_stretched_pose(iiwa: ftik.Robot, solver: str) -> N
     assert np.all(np.isfinite(a.x)) and np.all(np.isfinite(b.x))
 
 
-@pytest.mark.xfail(strict=True, reason="qpsolvers' DAQP returns success with x = 0 on the infeasible stretched-"
-                   "pose QP (|J x - v| = 0.05 m/s); Solver.solve trusts raw 'optimal'. Fix: in ftik/solvers/"
-                   "registry.py accept 'optimal' only if qp.equality_residual(x) is within tolerance")
 def test_daqp_via_qpsolvers_reports_infeasible_at_the_stretched_pose(iiwa: ftik.Robot) -> None:
     if "daqp" not in ftik.available_solvers():
         pytest.skip("daqp not installed")  # (an xfail that skips does not XPASS)
@@ -342,19 +328,11 @@ def test_backends_on_degenerate_qps(solver: str, qp: ftik.FaultSetQP) -> None:
         assert sol.equality_residual <= least_squares_motion(qp)[1] + 1e-9 * vscale
 
 
-@pytest.mark.xfail(strict=True, reason="Solver.solve reports 'failed' (found=False) when the backend says "
-                   "infeasible but the least-squares motion meets J u = v within FEASIBILITY_TOLERANCE (here "
-                   "2e-13 m/s); the exact reference's own tolerance (1e-12 abs, base.Reduced.trivial) is tighter. "
-                   "Fix: in ftik/solvers/registry.py return the least-squares motion as 'optimal' in that case")
 def test_exact_reference_within_feasibility_tolerance_is_found() -> None:
     qp = ftik.FaultSetQP(np.array([[0.0]]), np.array([2.2e-13]), np.array([0.0]), np.array([0.0]))
     assert ftik.solve(qp, "exact").found
 
 
-@pytest.mark.xfail(strict=True, reason="ProxQP (via qpsolvers and native) spins ~16 s on a 1x1 QP with a "
-                   "Jacobian entry of 6e-261 (subnormal arithmetic, default max_iter 10000). Fix: set max_iter "
-                   "explicitly (e.g. 1000) in ftik/solvers/qpsolvers_backend.py and native.py, or flush "
-                   "|J| < 1e-200 to 0 in FaultSetQP")
 def test_proxqp_does_not_hang_on_subnormal_jacobian() -> None:
     if "proxqp" not in ftik.available_solvers():
         pytest.skip("proxsuite not installed")

@@ -15,7 +15,7 @@ from ..qp import FaultSetQP
 from .base import Array, RawResult, Reduced
 
 DAQP_TOLERANCES = {"primal_tol": 1e-12, "dual_tol": 1e-12}
-PROXQP_TOLERANCES = {"eps_abs": 1e-10, "eps_rel": 0.0}
+PROXQP_TOLERANCES = {"eps_abs": 1e-10, "eps_rel": 0.0, "max_iter": 1000}
 _EQUALITY = 5  # DAQP sense flag: active + immutable
 _EYES: dict[int, tuple[Array, Array]] = {}
 

@@ -7,7 +7,8 @@ Tolerances (chosen so every backend lands within 1e-6 of ``exact`` on the iiwa's
 ========= ===============================================================================
 quadprog  none to set: Goldfarb–Idnani dual active set, exact up to rounding
 daqp      ``primal_tol=1e-12``, ``dual_tol=1e-12`` (the default primal_tol 1e-6 lets bounds slip)
-proxqp    ``eps_abs=1e-10``, ``eps_rel=0``, dense backend
+proxqp    ``eps_abs=1e-10``, ``eps_rel=0``, dense backend, ``max_iter=1000`` (its default 10000 spins on
+          subnormal data)
 osqp      ``eps_abs=1e-9``, ``eps_rel=1e-9``, polishing on, ``max_iter=100000``
 clarabel  ``tol_gap_abs=tol_gap_rel=tol_feas=1e-10``
 ========= ===============================================================================
@@ -27,7 +28,7 @@ from .base import RawResult, Reduced
 TOLERANCES: dict[str, dict[str, Any]] = {
     "quadprog": {},
     "daqp": {"primal_tol": 1e-12, "dual_tol": 1e-12},
-    "proxqp": {"eps_abs": 1e-10, "eps_rel": 0.0, "backend": "dense"},
+    "proxqp": {"eps_abs": 1e-10, "eps_rel": 0.0, "backend": "dense", "max_iter": 1000},
     "osqp": {"eps_abs": 1e-9, "eps_rel": 1e-9, "polishing": True, "max_iter": 100000},
     "clarabel": {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10},
 }

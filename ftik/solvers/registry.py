@@ -45,6 +45,12 @@ class BackendSpec:
 
 _REGISTRY: dict[str, BackendSpec] = {}
 
+#: A backend's "optimal" answer is checked, not trusted: its equality residual [m/s] (relative to
+#: ``1 + max|v_d|``) and bound violation [rad/s] must both be below this, else the tick goes
+#: through the infeasibility check like a failure (qpsolvers' DAQP once returned "success" with
+#: x = 0 on an infeasible QP).
+ACCEPT_TOLERANCE = 1e-6
+
 
 def register(spec: BackendSpec) -> None:
     """Add (or replace) a backend in the registry."""
@@ -104,6 +110,15 @@ class Solver:
         """Forget warm-start state."""
         self.backend.reset()
 
+    @staticmethod
+    def _plausible(qp: FaultSetQP, x: np.ndarray) -> bool:
+        """A backend's "optimal" is accepted only if x is finite, meets ``J x = v_d`` to
+        :data:`ACCEPT_TOLERANCE` (relative to ``1 + max|v_d|``) and the box to the same."""
+        if x.shape != (qp.n,) or not np.isfinite(x).all():
+            return False
+        scale = 1.0 + float(np.abs(qp.target_velocity).max())
+        return qp.equality_residual(x) <= ACCEPT_TOLERANCE * scale and qp.bound_violation(x) <= ACCEPT_TOLERANCE
+
     def solve(self, qp: FaultSetQP) -> Solution:
         """Solve one QP. See :func:`ftik.solve` for what the result holds."""
         if not isinstance(qp, FaultSetQP):
@@ -114,21 +129,25 @@ class Solver:
         raw = self.backend.run(qp)
         backend_s = time.perf_counter() - t0
         info = {**raw.info, "backend_time_s": backend_s, "raw_status": raw.status}
-        if raw.status == "optimal" and raw.x is not None:
+        trusted = raw.status == "optimal" and raw.x is not None and self._plausible(qp, raw.x)
+        if raw.status == "optimal" and not trusted:
+            info["rejected"] = "backend said optimal but its x misses J u = v_d or the box by more than 1e-6"
+        if trusted:
+            assert raw.x is not None
             x, status, found, feasible, fallback = raw.x, "optimal", True, True, False
         else:
             u_ls, shortfall = least_squares_motion(qp)
             if not is_feasible(shortfall, qp):
                 x, status, found, feasible, fallback = u_ls, "infeasible", True, False, True
                 info["shortfall"] = shortfall
+            elif raw.status == "infeasible":
+                # the backend's own tolerance is tighter than ftik's: J u = v_d holds to
+                # FEASIBILITY_TOLERANCE, so the lexicographic least-squares motion is the optimum
+                x, status, found, feasible, fallback = u_ls, "optimal", True, True, False
+                info["via"] = "least_squares_motion"
             else:
                 x = np.clip(raw.x if raw.x is not None else np.zeros(qp.n), qp.lower, qp.upper)
-                status, found, feasible, fallback = (
-                    raw.status if raw.status != "infeasible" else "failed",
-                    False,
-                    True,
-                    False,
-                )
+                status, found, feasible, fallback = "failed", False, True, False
         elapsed = time.perf_counter() - t0
         sol = Solution(
             x=x,
