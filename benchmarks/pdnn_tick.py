@@ -56,8 +56,10 @@ def circle_sequence(ticks: int, dt: float = 1e-3, kp: float = 20.0) -> list[ftik
     return out
 
 
-def time_solvers(names: list[str], qps: list[ftik.FaultSetQP]) -> dict[str, tuple[np.ndarray, list, list]]:
-    """Per-call times [ns], solutions and statuses of one warm Solver per backend over the sequence.
+def time_solvers(
+    names: list[str], qps: list[ftik.FaultSetQP]
+) -> dict[str, tuple[np.ndarray, np.ndarray, list, list]]:
+    """Per-call wall and CPU times [ns], solutions and statuses of one warm Solver per backend.
 
     The backends take turns on each QP (interleaved), so that a change of machine load during
     the run hits them alike; each keeps its own warm-start state.
@@ -67,41 +69,49 @@ def time_solvers(names: list[str], qps: list[ftik.FaultSetQP]) -> dict[str, tupl
         solver.solve(qps[0])  # import / first-call costs out of the timings
         solver.reset()
     times = {name: np.empty(len(qps), dtype=np.int64) for name in names}
+    cpu = {name: np.empty(len(qps), dtype=np.int64) for name in names}
     xs: dict[str, list[np.ndarray]] = {name: [] for name in names}
     statuses: dict[str, list[str]] = {name: [] for name in names}
     for i, qp in enumerate(qps):
         for name, solver in solvers.items():
+            c0 = time.process_time_ns()
             t0 = time.perf_counter_ns()
             sol = solver.solve(qp)
-            times[name][i] = time.perf_counter_ns() - t0
+            t1 = time.perf_counter_ns()
+            cpu[name][i] = time.process_time_ns() - c0
+            times[name][i] = t1 - t0
             xs[name].append(sol.x)
             statuses[name].append(sol.status)
-    return {name: (times[name], xs[name], statuses[name]) for name in names}
+    return {name: (times[name], cpu[name], xs[name], statuses[name]) for name in names}
 
 
-def time_kernel(qps: list[ftik.FaultSetQP]) -> tuple[np.ndarray, np.ndarray]:
+def time_kernel(qps: list[ftik.FaultSetQP]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per-call times [ns] and iteration counts of the bare PDNN kernel, warm-started by hand."""
     be = PdnnBackend()
     tol, k, step, cap = be.tolerances["kkt_tol"], be.k, be.step, be.max_iter
     m, n = qps[0].m, qps[0].n
     u, lam = np.zeros(n), np.zeros(m)
     times = np.empty(len(qps), dtype=np.int64)
+    cpu = np.empty(len(qps), dtype=np.int64)
     iters = np.empty(len(qps), dtype=np.int64)
     certify = be.detect_infeasible
     qp = qps[0]  # compile / load this exact signature before timing
     pdnn_kernel(qp.jacobian, qp.target_velocity, qp.lower, qp.upper, u, lam, k, step, tol, cap, certify)
     for i, qp in enumerate(qps):
+        c0 = time.process_time_ns()
         t0 = time.perf_counter_ns()
         u_s, _, lam_s, it, _, _, code, _ = pdnn_kernel(
             qp.jacobian, qp.target_velocity, qp.lower, qp.upper, u, lam, k, step, tol, cap, certify
         )
-        times[i] = time.perf_counter_ns() - t0
+        t1 = time.perf_counter_ns()
+        cpu[i] = time.process_time_ns() - c0
+        times[i] = t1 - t0
         iters[i] = it
         if code == 0:
             u, lam = u_s, lam_s
         else:
             u, lam = np.zeros(n), np.zeros(m)
-    return times, iters
+    return times, cpu, iters
 
 
 def cold_compile_seconds() -> float:
@@ -133,21 +143,24 @@ def main() -> None:
     if "exact" not in names:
         names.insert(0, "exact")
     results = time_solvers(names, qps)
-    ktimes, kiters = time_kernel(qps)
-    ref = results["exact"][1]
+    ktimes, kcpu, kiters = time_kernel(qps)
+    ref = results["exact"][2]
 
     rows = []
-    for name, (times, xs, statuses) in results.items():
+    for name, (times, cpu, xs, statuses) in results.items():
         dev = max(float(np.max(np.abs(x - r))) for x, r in zip(xs, ref, strict=True))
         bad = sum(s != "optimal" for s in statuses)
-        rows.append((name, np.median(times) / 1e3, np.percentile(times, 99) / 1e3, dev, bad))
-    rows.append(("pdnn kernel", np.median(ktimes) / 1e3, np.percentile(ktimes, 99) / 1e3, float("nan"), 0))
+        rows.append((name, np.median(times) / 1e3, np.percentile(times, 99) / 1e3, np.median(cpu) / 1e3, dev, bad))
+    rows.append(("pdnn kernel", np.median(ktimes) / 1e3, np.percentile(ktimes, 99) / 1e3, np.median(kcpu) / 1e3,
+                 float("nan"), 0))
     fastest_qp = min(r[1] for r in rows if r[0] not in ("pdnn", "pdnn kernel"))
-    print(f"\n{'solver':12s} {'median µs':>10s} {'p99 µs':>9s} {'x fastest':>9s} "
+    print(f"\n{'solver':12s} {'median µs':>10s} {'p99 µs':>9s} {'x fastest':>9s} {'cpu med µs':>10s} "
           f"{'max |x - exact|':>16s} {'not optimal':>11s}")
-    for name, med, p99, dev, bad in rows:
+    for name, med, p99, cpu_med, dev, bad in rows:
         dev_s = "—" if math.isnan(dev) else f"{dev:.2e}"
-        print(f"{name:12s} {med:10.1f} {p99:9.1f} {med / fastest_qp:9.2f} {dev_s:>16s} {bad:11d}")
+        print(f"{name:12s} {med:10.1f} {p99:9.1f} {med / fastest_qp:9.2f} {cpu_med:10.1f} {dev_s:>16s} {bad:11d}")
+    print("(wall time with time.perf_counter_ns; 'cpu' is process_time_ns around the same call, less "
+          "sensitive to other load on the machine)")
     print(f"\npdnn kernel iterations per tick (warm): median {np.median(kiters):.0f}, "
           f"p99 {np.percentile(kiters, 99):.0f}, max {kiters.max()}; "
           f"ns per iteration {np.median(ktimes / np.maximum(kiters, 1)):.1f}")
