@@ -40,6 +40,7 @@ import json
 import math
 import threading
 import time
+import warnings
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -49,7 +50,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._validate import positive
-from .exceptions import FtikError, InvalidInput
+from .exceptions import FtikError, InfeasibleTicksWarning, InvalidInput
 from .faults import FaultSchedule, JointLock
 from .paths import Circle, Polyline, square
 from .paths import Path as EEPath
@@ -311,6 +312,7 @@ def _base_row(spec: RunSpec) -> dict[str, Any]:
         "path": spec.path, "locked": list(spec.locked), "lock_set": spec.label, "n_locked": len(spec.locked),
         "lock_times_s": list(spec.lock_times_s), "observer": spec.observer, "aware": not spec.observer,
         "dt": spec.dt, "duration_s": spec.duration_s, "solver": spec.solver,
+        "observer_method": spec.observer_method if spec.observer else None,
     }
 
 
@@ -341,8 +343,10 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
             from .observer import FaultObserver
 
             obs = FaultObserver(spec.observer_method, probe=False)  # type: ignore[arg-type]
-        traj = simulate(robot, path, spec.faults, solver=spec.solver, dt=spec.dt, duration=spec.duration_s,
-                        q0=THETA0, aware=not spec.observer, observer=obs, beta=BETA)
+        with warnings.catch_warnings():  # infeasible runs are what the campaign looks for
+            warnings.simplefilter("ignore", InfeasibleTicksWarning)
+            traj = simulate(robot, path, spec.faults, solver=spec.solver, dt=spec.dt, duration=spec.duration_s,
+                            q0=THETA0, aware=not spec.observer, observer=obs, beta=BETA)
         err = traj.position_error
         sched = FaultSchedule(spec.faults, robot)
         locked_at = np.stack([sched.effectiveness(float(t), robot.nq) == 0.0 for t in traj.t])

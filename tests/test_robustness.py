@@ -35,6 +35,9 @@ from ftik.faults import JointLock, LossOfEffectiveness
 from ftik.scenarios import THETA0
 from ftik.solvers.fallback import least_squares_motion
 
+# infeasible ticks are the point of several tests here; test_target_out_of_reach_warns checks the warning
+pytestmark = pytest.mark.filterwarnings("ignore::ftik.InfeasibleTicksWarning")
+
 FAST = settings(max_examples=60, deadline=None, derandomize=True, database=None,
                 suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 NONFINITE = st.sampled_from([np.nan, np.inf, -np.inf])
@@ -266,10 +269,10 @@ def test_stretched_pose_is_singular_not_a_crash(iiwa: ftik.Robot) -> None:
     assert traj.summary()["final_position_error_m"] < 1e-3  # it recovers once off the singularity
 
 
-RELIABLE = [s for s in ftik.available_solvers() if s != "daqp"]
+BACKENDS = ftik.available_solvers()
 
 
-@pytest.mark.parametrize("solver", RELIABLE)
+@pytest.mark.parametrize("solver", BACKENDS)
 def test_every_backend_at_the_stretched_pose(iiwa: ftik.Robot, solver: str) -> None:
     feasible = ftik.build_qp(iiwa, STRETCHED, [0.05, 0.0, 0.0])
     infeasible = ftik.build_qp(iiwa, STRETCHED, [0.0, 0.05, 0.0])
@@ -281,7 +284,7 @@ def test_every_backend_at_the_stretched_pose(iiwa: ftik.Robot, solver: str) -> N
 
 def test_daqp_via_qpsolvers_reports_infeasible_at_the_stretched_pose(iiwa: ftik.Robot) -> None:
     if "daqp" not in ftik.available_solvers():
-        pytest.skip("daqp not installed")  # (an xfail that skips does not XPASS)
+        pytest.skip("daqp not installed")
     sol = ftik.solve(ftik.build_qp(iiwa, STRETCHED, [0.0, 0.05, 0.0]), "daqp")
     assert sol.status == "infeasible" and sol.fallback
 
@@ -312,7 +315,7 @@ def degenerate_qps(draw: st.DrawFn) -> ftik.FaultSetQP:
     return ftik.FaultSetQP(jac, np.where(np.abs(v) < 1e-12, 0.0, v), lo, hi)
 
 
-@pytest.mark.parametrize("solver", RELIABLE)
+@pytest.mark.parametrize("solver", BACKENDS)
 @settings(max_examples=60, deadline=None, derandomize=True, database=None)
 @given(qp=degenerate_qps())
 def test_backends_on_degenerate_qps(solver: str, qp: ftik.FaultSetQP) -> None:
