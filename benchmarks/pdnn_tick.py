@@ -4,10 +4,11 @@ The sequence comes from a closed-loop run of the paper circle (SPEC §6: iiwa, t
 0.2 m, one CCW turn in 30 s; joint 7 locked at 0 s, joint 3 at 5 s, joint 5 at 10 s) with the
 exact solver, 1 kHz, ``v = dr_d/dt + Kp (r_d - r)`` (Kp = 20 s^-1) and the box of
 :func:`ftik.velocity_bounds` (beta = 2 s^-1). Every backend then solves the same QPs in order with
-one :class:`ftik.Solver` each (so warm starts are what a controller gets), the backends taking
-turns on every QP, each call timed with ``time.perf_counter_ns`` around exactly
-``solver.solve(qp)``. The bare numba kernel of the PDNN is
-timed the same way around ``pdnn_kernel(...)`` (warm state carried by hand).
+one :class:`ftik.Solver` each (so warm starts are what a controller gets), each backend in its
+own pass (``--interleave``: taking turns on every QP), each call timed with
+``time.perf_counter_ns`` around exactly ``solver.solve(qp)``. ``pdnn .run`` is the backend alone
+(without the registry's per-call residual checks), ``pdnn kernel`` the bare numba loop, timed
+the same way around ``pdnn_kernel(...)`` (warm state carried by hand).
 
 numba compile time is reported apart: a fresh interpreter with an empty ``NUMBA_CACHE_DIR``
 (true compile) and the in-process first call (a cache load when the cache is warm).
@@ -57,12 +58,13 @@ def circle_sequence(ticks: int, dt: float = 1e-3, kp: float = 20.0) -> list[ftik
 
 
 def time_solvers(
-    names: list[str], qps: list[ftik.FaultSetQP]
+    names: list[str], qps: list[ftik.FaultSetQP], interleave: bool = False
 ) -> dict[str, tuple[np.ndarray, np.ndarray, list, list]]:
     """Per-call wall and CPU times [ns], solutions and statuses of one warm Solver per backend.
 
-    The backends take turns on each QP (interleaved), so that a change of machine load during
-    the run hits them alike; each keeps its own warm-start state.
+    By default each backend runs the whole sequence in its own pass (as in a controller that calls
+    one solver: warm caches). With ``interleave`` the backends take turns on each QP, so that a
+    change of machine load during the run hits them alike (caches are then colder for all).
     """
     solvers = {name: ftik.Solver(name) for name in names}
     for solver in solvers.values():
@@ -72,17 +74,32 @@ def time_solvers(
     cpu = {name: np.empty(len(qps), dtype=np.int64) for name in names}
     xs: dict[str, list[np.ndarray]] = {name: [] for name in names}
     statuses: dict[str, list[str]] = {name: [] for name in names}
-    for i, qp in enumerate(qps):
-        for name, solver in solvers.items():
-            c0 = time.process_time_ns()
-            t0 = time.perf_counter_ns()
-            sol = solver.solve(qp)
-            t1 = time.perf_counter_ns()
-            cpu[name][i] = time.process_time_ns() - c0
-            times[name][i] = t1 - t0
-            xs[name].append(sol.x)
-            statuses[name].append(sol.status)
+    order = ([(i, name) for i in range(len(qps)) for name in names] if interleave
+             else [(i, name) for name in names for i in range(len(qps))])
+    for i, name in order:
+        qp, solver = qps[i], solvers[name]
+        c0 = time.process_time_ns()
+        t0 = time.perf_counter_ns()
+        sol = solver.solve(qp)
+        t1 = time.perf_counter_ns()
+        cpu[name][i] = time.process_time_ns() - c0
+        times[name][i] = t1 - t0
+        xs[name].append(sol.x)
+        statuses[name].append(sol.status)
     return {name: (times[name], cpu[name], xs[name], statuses[name]) for name in names}
+
+
+def time_backend_run(qps: list[ftik.FaultSetQP]) -> np.ndarray:
+    """Per-call times [ns] of ``PdnnBackend.run`` alone (no registry: residual checks, fallback)."""
+    be = PdnnBackend()
+    be.run(qps[0])
+    be.reset()
+    times = np.empty(len(qps), dtype=np.int64)
+    for i, qp in enumerate(qps):
+        t0 = time.perf_counter_ns()
+        be.run(qp)
+        times[i] = time.perf_counter_ns() - t0
+    return times
 
 
 def time_kernel(qps: list[ftik.FaultSetQP]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -128,6 +145,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--ticks", type=int, default=30000, help="QPs in the sequence (1 kHz ticks)")
     ap.add_argument("--solvers", default=",".join(SOLVERS))
+    ap.add_argument("--interleave", action="store_true", help="backends take turns on each QP (noisy machines)")
     args = ap.parse_args()
 
     cold = cold_compile_seconds()
@@ -142,8 +160,9 @@ def main() -> None:
     names = args.solvers.split(",")
     if "exact" not in names:
         names.insert(0, "exact")
-    results = time_solvers(names, qps)
+    results = time_solvers(names, qps, args.interleave)
     ktimes, kcpu, kiters = time_kernel(qps)
+    rtimes = time_backend_run(qps)
     ref = results["exact"][2]
 
     rows = []
@@ -151,19 +170,22 @@ def main() -> None:
         dev = max(float(np.max(np.abs(x - r))) for x, r in zip(xs, ref, strict=True))
         bad = sum(s != "optimal" for s in statuses)
         rows.append((name, np.median(times) / 1e3, np.percentile(times, 99) / 1e3, np.median(cpu) / 1e3, dev, bad))
+    rows.append(("pdnn .run", np.median(rtimes) / 1e3, np.percentile(rtimes, 99) / 1e3, float("nan"),
+                 float("nan"), 0))
     rows.append(("pdnn kernel", np.median(ktimes) / 1e3, np.percentile(ktimes, 99) / 1e3, np.median(kcpu) / 1e3,
                  float("nan"), 0))
-    fastest_qp = min(r[1] for r in rows if r[0] not in ("pdnn", "pdnn kernel"))
+    fastest_qp = min(r[1] for r in rows if not r[0].startswith("pdnn"))
     print(f"\n{'solver':12s} {'median µs':>10s} {'p99 µs':>9s} {'x fastest':>9s} {'cpu med µs':>10s} "
           f"{'max |x - exact|':>16s} {'not optimal':>11s}")
     for name, med, p99, cpu_med, dev, bad in rows:
         dev_s = "—" if math.isnan(dev) else f"{dev:.2e}"
-        print(f"{name:12s} {med:10.1f} {p99:9.1f} {med / fastest_qp:9.2f} {cpu_med:10.1f} {dev_s:>16s} {bad:11d}")
+        cpu_s = "—" if math.isnan(cpu_med) else f"{cpu_med:.1f}"
+        print(f"{name:12s} {med:10.1f} {p99:9.1f} {med / fastest_qp:9.2f} {cpu_s:>10s} {dev_s:>16s} {bad:11d}")
     print("(wall time with time.perf_counter_ns; 'cpu' is process_time_ns around the same call, less "
           "sensitive to other load on the machine)")
     print(f"\npdnn kernel iterations per tick (warm): median {np.median(kiters):.0f}, "
           f"p99 {np.percentile(kiters, 99):.0f}, max {kiters.max()}; "
-          f"ns per iteration {np.median(ktimes / np.maximum(kiters, 1)):.1f}")
+          f"ns per iteration (call overhead included) {np.median(ktimes / np.maximum(kiters, 1)):.1f}")
     print(f"fastest QP backend median: {fastest_qp:.1f} µs")
 
 
