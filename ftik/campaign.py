@@ -527,7 +527,16 @@ def run_campaign(
 
 
 def _times_key(row: dict[str, Any]) -> str:
-    return ",".join(f"{t:g}" for t in row["lock_times_s"])
+    """``"10"`` when the set's joints lock together at 10 s, else ``"0,10,20"`` (staggered)."""
+    times = [float(t) for t in row["lock_times_s"]]
+    if len(set(times)) == 1:
+        return f"{times[0]:g}"
+    return ",".join(f"{t:g}" for t in times)
+
+
+def _column_key(row: dict[str, Any]) -> str:
+    times = [float(t) for t in row["lock_times_s"]]
+    return f"{row['path']}@{times[0]:g} s" if len(set(times)) == 1 else f"{row['path']}\nstaggered"
 
 
 def summarize(result: CampaignResult) -> dict[str, Any]:
@@ -564,8 +573,12 @@ def summarize(result: CampaignResult) -> dict[str, Any]:
         minimal = [s for s in infeasible
                    if not any(b < frozenset(s.split("+")) for b in bad_sets)]
         feas_err = [r["max_error_m"] for r in aware if r["feasible"]]
+        always = [s for s, rs in by_set.items() if not any(r["feasible"] for r in rs)]
+        depends = {s: {"infeasible_at_s": infeasible[s], "tolerated_at_s": [_times_key(r) for r in rs if r["feasible"]]}
+                   for s, rs in by_set.items() if s in infeasible and s not in always}
         out["feasibility"][path] = {
             "tolerated": tolerated, "infeasible": infeasible, "minimal_infeasible": minimal,
+            "infeasible_at_every_lock_time": always, "depends_on_lock_time": depends,
             "n_tolerated": len(tolerated), "n_infeasible": len(infeasible),
             "max_error_feasible_runs_m": max(feas_err) if feas_err else None,
             "min_sigma_reduced_tolerated": min((r["min_sigma_reduced"] for r in aware if r["feasible"]),
@@ -579,14 +592,20 @@ def summarize(result: CampaignResult) -> dict[str, Any]:
             agree = [r for r in watched if feas.get((r["lock_set"], _times_key(r))) is not None]
             out["observer"][path] = {
                 "runs": len(watched), "locked_joints": sum(r["n_locked"] for r in watched),
+                "feasible_runs": sum(1 for r in watched if r["feasible"]),
+                "infeasible_only_with_observer": [f"{r['lock_set']}@{_times_key(r)}" for r in agree
+                                                  if feas[(r["lock_set"], _times_key(r))] and not r["feasible"]],
+                "missed_locks": [f"{r['lock_set']}@{_times_key(r)}: {j} judged {r[f'status_{j}']}" for r in watched
+                                 for j in r["locked"] if r.get(f"status_{j}") not in ("faulty", "unexcited")],
                 "detected": sum(r.get("n_detected", 0) for r in watched),
                 "unexcited_locked": sum(r.get("n_unexcited_locked", 0) for r in watched),
                 "missed": sum(r.get("n_missed", 0) for r in watched),
                 "false_alarms": sum(r.get("n_false_alarms", 0) for r in watched),
                 "median_delay_s": float(np.median(delays)) if delays else None,
                 "max_delay_s": float(np.max(delays)) if delays else None,
-                "max_error_feasible_runs_m": max((r["max_error_m"] for r in agree
-                                                  if feas[(r["lock_set"], _times_key(r))]), default=None),
+                "max_error_feasible_runs_m": max((r["max_error_m"] for r in watched if r["feasible"]), default=None),
+                "median_error_feasible_runs_m": (float(np.median([r["max_error_m"] for r in watched if r["feasible"]]))
+                                                 if any(r["feasible"] for r in watched) else None),
             }
     return out
 
@@ -649,12 +668,12 @@ def plot_heatmap(result: CampaignResult, target: str | Path) -> Path:
     for r in ok:
         if r["lock_set"] not in sets:
             sets.append(r["lock_set"])
-        c = f"{r['path']}@{_times_key(r)}"
+        c = _column_key(r)
         if c not in cols:
             cols.append(c)
     arms = sorted({bool(r["observer"]) for r in ok})
-    fig, axes = plt.subplots(1, max(1, len(arms)), figsize=(2.0 + 1.0 * len(cols) * max(1, len(arms)),
-                                                            1.5 + 0.2 * len(sets)),
+    fig, axes = plt.subplots(1, max(1, len(arms)), figsize=(2.5 + 0.8 * len(cols) * max(1, len(arms)),
+                                                            1.5 + 0.16 * len(sets)),
                              squeeze=False, constrained_layout=True)
     im = None
     for ax, arm in zip(axes[0], arms or [False], strict=False):
@@ -663,13 +682,13 @@ def plot_heatmap(result: CampaignResult, target: str | Path) -> Path:
         for r in ok:
             if bool(r["observer"]) != arm:
                 continue
-            i, j = sets.index(r["lock_set"]), cols.index(f"{r['path']}@{_times_key(r)}")
+            i, j = sets.index(r["lock_set"]), cols.index(_column_key(r))
             grid[i, j] = np.log10(max(float(r["max_error_m"]), 1e-12))
             infeasible[i, j] = not r["feasible"]
         im = ax.imshow(grid, aspect="auto", cmap="viridis", vmin=-8, vmax=0, interpolation="nearest")
         yy, xx = np.nonzero(infeasible)
         ax.scatter(xx, yy, marker="x", color="red", s=12, linewidths=0.8)
-        ax.set_xticks(range(len(cols)), [c.replace("@", "\n@") + " s" for c in cols], fontsize=7)
+        ax.set_xticks(range(len(cols)), [c.replace("@", "\nlock @ ") for c in cols], fontsize=7)
         ax.set_yticks(range(len(sets)), sets, fontsize=6)
         ax.set_title("observer, unaware controller" if arm else "controller knows the faults", fontsize=9)
         ax.set_ylabel("locked joints")

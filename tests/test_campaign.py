@@ -181,3 +181,23 @@ def test_cli_campaign_local_cluster_and_no_clobber(tmp_path: Path, capsys: pytes
     assert (out / "summary.json").read_bytes() == before
     assert main(argv[:-2] + ["--lock-times", "zero", "--out", str(tmp_path / "x")]) == 2
     assert not (tmp_path / "x").exists()  # bad input is refused before anything is created
+
+
+def test_summary_classifies_lock_sets() -> None:
+    def row(path: str, lock_set: str, t: float, feasible: bool, observer: bool = False) -> dict:
+        locked = [f"joint{j}" for j in lock_set.split("+")]
+        return {"path": path, "lock_set": lock_set, "locked": locked, "n_locked": len(locked),
+                "lock_times_s": [t] * len(locked), "observer": observer, "feasible": feasible,
+                "max_error_m": 1e-6 if feasible else 0.1, "min_sigma_reduced": 0.1, "wall_time_s": 1.0,
+                "error": None}
+
+    rows = [row("circle", "1", t, True) for t in (0.0, 10.0)]
+    rows += [row("circle", "2", t, False) for t in (0.0, 10.0)]
+    rows += [row("circle", "6", 0.0, False), row("circle", "6", 10.0, True)]
+    rows += [row("circle", "1+2", t, False) for t in (0.0, 10.0)]
+    rows += [row("circle", "1+6", t, False) for t in (0.0, 10.0)]
+    res = campaign.CampaignResult(rows, {"paths": ["circle"]}, 1.0)
+    f = res.summary()["feasibility"]["circle"]
+    assert f["tolerated"] == ["1"] and f["infeasible_at_every_lock_time"] == ["2", "1+2", "1+6"]
+    assert f["depends_on_lock_time"] == {"6": {"infeasible_at_s": ["0"], "tolerated_at_s": ["10"]}}
+    assert f["minimal_infeasible"] == ["2", "6"]  # 1+2 and 1+6 contain an infeasible single
