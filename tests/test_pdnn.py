@@ -65,7 +65,7 @@ def test_agrees_with_exact_on_random_feasible_problems() -> None:
             assert sol.equality_residual <= 1e-9
         else:  # allowed only outside the conditioning class, and then reported as such
             assert free_sigma_min(qp, ref.x) < SIGMA_MIN
-            assert sol.status == "max_iter" and not sol.found
+            assert sol.info["raw_status"] == "max_iter" and not sol.found and sol.status != "optimal"
         if free_sigma_min(qp, ref.x) >= SIGMA_MIN:
             conditioned += 1
             assert sol.status == "optimal", sol.info
@@ -205,7 +205,8 @@ def test_non_converged_state_is_not_reused() -> None:
 
 def test_iteration_cap_on_a_feasible_problem_is_not_optimal() -> None:
     sol = ftik.solve(PROBLEMS[0], "pdnn", max_iter=3)
-    assert sol.status == "max_iter" and not sol.found and sol.iterations == 3
+    assert sol.info["raw_status"] == "max_iter" and sol.iterations == 3
+    assert not sol.found and sol.status != "optimal"
     with pytest.raises(ftik.SolverFailed):
         ftik.solve(PROBLEMS[0], "pdnn", max_iter=3, strict=True)
 
