@@ -133,7 +133,7 @@ class Controller:
             v6 = np.r_[self.task_velocity(path, t, position), rot_err / self.dt]
             jac, target = self.row_weights[:, None] * jac6, self.row_weights * v6
         else:
-            position, jac = self.robot.kinematics(q)
+            position, jac = self.robot.kinematics_unchecked(q)
             target = self.task_velocity(path, t, position)
         scale = None
         if effectiveness is not None and (effectiveness < 1.0).any():

@@ -13,6 +13,7 @@ A new kind (a joint that runs away, say) subclasses :class:`JointFault` and impl
 
 from __future__ import annotations
 
+import bisect
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 
@@ -89,6 +90,33 @@ class LossOfEffectiveness(JointFault):
         return {**super().to_dict(robot), "factor": float(self.factor)}
 
 
+@dataclass(frozen=True)
+class ScheduleState:
+    """The faults active at one time: ``locked`` indices, ``effectiveness`` (n,) (read-only),
+    ``frozen`` mask of joints with zero effectiveness, and whether every active fault is linear
+    (lock or loss of effectiveness, so ``actual = effectiveness * command``)."""
+
+    locked: list[int]
+    effectiveness: Array
+    frozen: NDArray[np.bool_]
+    linear: bool
+    active: dict[int, JointFault]
+
+    @property
+    def weakened(self) -> bool:
+        """Whether some joint is neither healthy nor locked (0 < effectiveness < 1)."""
+        return bool(np.any((self.effectiveness > 0.0) & (self.effectiveness < 1.0)))
+
+    def actual_velocity(self, commanded: Array) -> Array:
+        """What the joints do with ``commanded`` (n,) [rad/s]."""
+        if self.linear:
+            return self.effectiveness * commanded
+        out = np.array(commanded, dtype=float)
+        for j, f in self.active.items():
+            out[j] = f.actual_velocity(float(commanded[j]))
+        return out
+
+
 class FaultSchedule:
     """Several faults, resolved against a robot's joint names.
 
@@ -118,6 +146,8 @@ class FaultSchedule:
             else:
                 raise InvalidInput(f"fault on joint {f.joint!r}: pass robot= to resolve joint names")
         self._n = n
+        self._times = [float(f.time_s) for f in self.faults]
+        self._cache: dict[tuple[int, int], ScheduleState] = {}
 
     def __len__(self) -> int:
         return len(self.faults)
@@ -131,6 +161,22 @@ class FaultSchedule:
             if t >= float(f.time_s) - tol:
                 out[j] = f
         return out
+
+    def state(self, t: float, n: int, tol: float = 1e-9) -> ScheduleState:
+        """Everything a simulation tick needs at time ``t`` (cached: the faults are sorted, so the
+        active set is fixed by how many have started)."""
+        started = bisect.bisect_right(self._times, t + tol)
+        key = (started, n)
+        if key not in self._cache:
+            active = self._active(t, tol)
+            eff = np.ones(n)
+            for j, f in active.items():
+                eff[j] = f.effectiveness
+            locked = sorted(j for j, f in active.items() if isinstance(f, JointLock))
+            linear = all(isinstance(f, (JointLock, LossOfEffectiveness)) for f in active.values())
+            eff.setflags(write=False)
+            self._cache[key] = ScheduleState(locked, eff, eff == 0.0, linear, active)
+        return self._cache[key]
 
     def effectiveness(self, t: float, n: int, tol: float = 1e-9) -> Array:
         """Per-joint effectiveness at time ``t`` [s], shape (n,): 1 healthy, 0 locked."""

@@ -126,7 +126,11 @@ class Robot:
 
     def kinematics(self, q: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Position (3,) [m] and position Jacobian (3, nq) [m/rad] from one kinematics pass."""
-        qv = self._check_q(q)
+        return self.kinematics_unchecked(self._check_q(q))
+
+    def kinematics_unchecked(self, qv: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """:meth:`kinematics` without input validation, for loops whose ``q`` is a finite float64
+        (nq,) array by construction (ftik's own controller)."""
         pin.computeJointJacobians(self.model, self.data, qv)
         pin.updateFramePlacement(self.model, self.data, self._fid)
         jac = pin.getFrameJacobian(self.model, self.data, self._fid, pin.LOCAL_WORLD_ALIGNED)

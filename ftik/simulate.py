@@ -177,24 +177,28 @@ def simulate(
     wall0 = time.perf_counter()
     for k in range(T):
         t = float(t_arr[k])
-        known_locked: set[int] = set(schedule.locked(t)) if aware else set()
-        eff_known = schedule.effectiveness(t, n) if aware else None
+        plant = schedule.state(t, n)
+        known: list[int] = plant.locked if aware else []
+        eff_known = plant.effectiveness if aware and plant.weakened else None
         if observer is not None:
-            known_locked |= set(observer.faulty_joints())
+            known = sorted(set(known) | set(observer.faulty_joints()))
+        r_d = path.position(t)
         if ode:
             assert network is not None
-            pos, jac = robot.kinematics(q)
-            lower, upper = ctrl.box(q, sorted(known_locked), None)
+            pos, jac = robot.kinematics_unchecked(q)
+            lower, upper = ctrl.box(q, known, None)
             qp = FaultSetQP.trusted(jac, path.velocity(t), lower, upper)
-            s_plant = schedule.effectiveness(t, n)
             t0 = time.perf_counter()
-            q_next, u_next, info = network.advance(q, u_state, t, t + dt, path.position, lower, upper, s_plant)
+            q_next, u_next, info = network.advance(
+                q, u_state, t, t + dt, path.position, lower, upper, plant.effectiveness
+            )
             solve_t[k] = time.perf_counter() - t0
             command = u_state
             status[k] = "optimal" if info.get("success", True) else "failed"
             iters[k] = int(info.get("substeps", -1))
+            actual = np.where(plant.frozen, 0.0, (q_next - q) / dt)
         else:
-            res = ctrl.tick(q, t, path, sorted(known_locked), eff_known)
+            res = ctrl.tick(q, t, path, known, eff_known)
             pos, qp, command = res.position, res.qp, res.command
             if res.orientation_error is not None:
                 for axis, value in zip(("erx", "ery", "erz"), res.orientation_error):
@@ -202,20 +206,17 @@ def simulate(
             sol = res.solution
             status[k], solve_t[k], fallback[k] = sol.status, sol.solve_time_s, sol.fallback
             iters[k] = -1 if sol.iterations is None else sol.iterations
-        if observer is not None and not ode:
-            command = observer.probe(t, qp, command)
-        actual = schedule.actual_velocity(t, command)
-        if ode:
-            actual = np.where(schedule.effectiveness(t, n) == 0.0, 0.0, (q_next - q) / dt)
-        qs[k], qd[k], qd_cmd[k], xs[k], xds[k] = q, actual, command, pos, path.position(t)
+            if observer is not None:
+                command = observer.probe(t, qp, command)
+            actual = plant.actual_velocity(command)
+        qs[k], qd[k], qd_cmd[k], xs[k], xds[k] = q, actual, command, pos, r_d
         if observer is not None:
-            observer.update(t, qp, command, actual, pos - xds[k])
+            observer.update(t, qp, command, actual, pos - r_d)
             for name, value in observer.columns().items():
                 cols.setdefault(name, []).append(value)
         if k < T - 1:
             if ode:
-                frozen = schedule.effectiveness(t, n) == 0.0
-                q = np.where(frozen, q, q_next)
+                q = np.where(plant.frozen, q, q_next)
                 u_state = u_next
             else:
                 q = q + dt * actual

@@ -100,6 +100,7 @@ class Solver:
         self.strict = strict
         self.backend = self.spec.factory(**options)
         self._tolerances = dict(self.backend.tolerances)
+        self._checked = (0.0, 0.0)  # residuals of the last plausibility check
 
     @property
     def tolerances(self) -> dict[str, float]:
@@ -110,14 +111,14 @@ class Solver:
         """Forget warm-start state."""
         self.backend.reset()
 
-    @staticmethod
-    def _plausible(qp: FaultSetQP, x: np.ndarray) -> bool:
+    def _plausible(self, qp: FaultSetQP, x: np.ndarray) -> bool:
         """A backend's "optimal" is accepted only if x is finite, meets ``J x = v_d`` to
         :data:`ACCEPT_TOLERANCE` (relative to ``1 + max|v_d|``) and the box to the same."""
         if x.shape != (qp.n,) or not np.isfinite(x).all():
             return False
+        self._checked = (qp.equality_residual(x), qp.bound_violation(x))
         scale = 1.0 + float(np.abs(qp.target_velocity).max())
-        return qp.equality_residual(x) <= ACCEPT_TOLERANCE * scale and qp.bound_violation(x) <= ACCEPT_TOLERANCE
+        return self._checked[0] <= ACCEPT_TOLERANCE * scale and self._checked[1] <= ACCEPT_TOLERANCE
 
     def solve(self, qp: FaultSetQP) -> Solution:
         """Solve one QP. See :func:`ftik.solve` for what the result holds."""
@@ -149,14 +150,15 @@ class Solver:
                 x = np.clip(raw.x if raw.x is not None else np.zeros(qp.n), qp.lower, qp.upper)
                 status, found, feasible, fallback = "failed", False, True, False
         elapsed = time.perf_counter() - t0
+        eq_res, bound_viol = self._checked if trusted else (qp.equality_residual(x), qp.bound_violation(x))
         sol = Solution(
             x=x,
             found=found,
             solver=self.name,
             status=status,
             solve_time_s=elapsed,
-            equality_residual=qp.equality_residual(x),
-            bound_violation=qp.bound_violation(x),
+            equality_residual=eq_res,
+            bound_violation=bound_viol,
             feasible=feasible,
             fallback=fallback,
             iterations=raw.iterations,
