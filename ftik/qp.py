@@ -58,8 +58,9 @@ class FaultSetQP:
                 f"lower > upper at joint indices {bad.tolist()}: lower={lo[bad].tolist()}, upper={hi[bad].tolist()}"
             )
         for name, arr in (("jacobian", jac), ("target_velocity", v), ("lower", lo), ("upper", hi)):
-            arr.setflags(write=False)
-            object.__setattr__(self, name, arr)
+            own = arr.copy()  # never freeze the caller's arrays
+            own.setflags(write=False)
+            object.__setattr__(self, name, own)
 
     @classmethod
     def trusted(cls, jacobian: Array, target_velocity: Array, lower: Array, upper: Array) -> FaultSetQP:

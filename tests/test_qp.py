@@ -57,10 +57,13 @@ def test_faultsetqp_rejects_bad_input(args: tuple, match: str) -> None:
         ftik.FaultSetQP(*args)
 
 
-def test_faultsetqp_is_read_only() -> None:
-    qp = ftik.FaultSetQP(np.ones((3, 2)), np.zeros(3), -np.ones(2), np.ones(2))
+def test_faultsetqp_is_read_only_and_leaves_the_callers_arrays_alone() -> None:
+    lower = -np.ones(2)
+    qp = ftik.FaultSetQP(np.ones((3, 2)), np.zeros(3), lower, np.ones(2))
     with pytest.raises(ValueError):
         qp.lower[0] = 5.0
+    lower[0] = -2.0  # the caller's array stays writable and is not shared
+    assert qp.lower[0] == -1.0
 
 
 def test_velocity_bounds_bad_input(iiwa: ftik.Robot) -> None:

@@ -60,6 +60,28 @@ def test_backend_agrees_with_exact(name: str) -> None:
     assert worst <= 1e-6, f"{name} deviates {worst:.3g} from exact"
 
 
+def test_exact_on_targets_near_the_edge_of_the_box() -> None:
+    """A third of u0's components sit on a bound, so many targets lie close to the edge of what
+    the box can reach and the multipliers grow large (one such case once stalled the exact
+    solver at 2e-11 above its tolerance)."""
+    rng = np.random.default_rng(0)
+    for _ in range(500):
+        jac = rng.normal(size=(3, 7)) * 0.5
+        lo, hi = -rng.uniform(0.05, 1, 7), rng.uniform(0.05, 1, 7)
+        locked = rng.choice(7, size=rng.integers(0, 4), replace=False)
+        lo[locked] = hi[locked] = 0.0
+        u0 = rng.uniform(lo, hi)
+        push = rng.uniform(size=7) < 0.3
+        u0[push] = np.where(rng.uniform(size=push.sum()) < 0.5, lo[push], hi[push])
+        qp = ftik.FaultSetQP(jac, jac @ u0, lo, hi)
+        ex = ftik.solve(qp, "exact")
+        assert ex.status == "optimal" and ex.equality_residual < 1e-9, ex.info
+        ref = ftik.solve(qp, "daqp-native")
+        if ref.status == "optimal":
+            assert np.linalg.norm(ex.x) <= np.linalg.norm(ref.x) + 1e-9
+            np.testing.assert_allclose(ex.x, ref.x, atol=1e-6, rtol=0)
+
+
 def test_exact_locks_are_exactly_zero() -> None:
     for qp in PROBLEMS:
         np.testing.assert_array_equal(ftik.solve(qp, "exact").x[qp.locked], 0.0)

@@ -23,6 +23,8 @@ Array = NDArray[np.float64]
 
 #: Default stopping tolerance on ``max |J u - v_d|`` [m/s].
 TOLERANCE = 1e-13
+#: Relative rounding floor of the residual per unit of ``max|J| max|lambda|``.
+ROUNDING = 1e-15
 #: Relative regularisation of the Newton matrix (keeps rank-deficient free sets solvable).
 MU = 1e-12
 
@@ -41,7 +43,9 @@ def dual_newton(
     Args:
         jac: Jacobian (m, n). v: target (m,). lo, hi: box (n,), ``lo <= hi``.
         lam0: Warm-start multiplier (m,).
-        tol: Stop when ``max |J u - v| <= tol * (1 + max|v|)``.
+        tol: Stop when ``max |J u - v| <= tol * (1 + max|v|) + 1e-15 * max|J| * max|lam|``; the
+            second term is the rounding floor of ``J clip(-J^T lam)`` when the multipliers are
+            large (a target near the edge of what the box can reach).
         max_iter: Newton iteration cap.
 
     Returns:
@@ -56,8 +60,9 @@ def dual_newton(
     z = -jac.T @ lam
     u = np.clip(z, lo, hi)
     g = jac @ u - v
+    jmax = float(np.abs(jac).max())
     for it in range(max_iter):
-        if np.max(np.abs(g)) <= stop:
+        if np.abs(g).max() <= stop + ROUNDING * jmax * np.abs(lam).max():
             return u, lam, "optimal", it
         free = (z > lo) & (z < hi)
         jf = jac[:, free]
@@ -69,7 +74,7 @@ def dual_newton(
         z = -jac.T @ lam
         u = np.clip(z, lo, hi)
         g = jac @ u - v
-    status = "optimal" if np.max(np.abs(g)) <= stop else "max_iter"
+    status = "optimal" if np.abs(g).max() <= stop + ROUNDING * jmax * np.abs(lam).max() else "max_iter"
     return u, lam, status, max_iter
 
 
