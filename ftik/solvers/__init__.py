@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 from functools import partial
+from typing import Any
 
+from .base import Backend
 from .exact_backend import ExactBackend
 from .native import DaqpNative, ProxqpNative
-from .pdnn import PdnnBackend
 from .qpsolvers_backend import QpsolversBackend
 from .registry import (
     BackendSpec,
@@ -32,7 +33,15 @@ for _name, _pkg, _mod in (
         )
     )
 register(BackendSpec("daqp-native", DaqpNative, ("daqp",), "daqp", "DAQP called directly, warm active set"))
-register(BackendSpec("pdnn", PdnnBackend, ("numba",), "numba", "primal-dual neural network (7), numba fast-time Euler"))
+
+
+def _pdnn(**options: Any) -> Backend:
+    from .pdnn import PdnnBackend  # numba kernels load on first use, not on `import ftik`
+
+    return PdnnBackend(**options)
+
+
+register(BackendSpec("pdnn", _pdnn, ("numba",), "numba", "primal-dual neural network (7), numba fast-time Euler"))
 register(
     BackendSpec(
         "proxqp-native", ProxqpNative, ("proxsuite",), "proxsuite", "ProxQP dense called directly, warm-started"

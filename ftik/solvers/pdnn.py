@@ -367,8 +367,11 @@ class PdnnBackend:
         m, n = jac.shape
         prev_u, prev_lam = self._u, self._lam
         warm = (
-            self.warm_start and prev_u is not None and prev_lam is not None
-            and prev_u.shape == (n,) and prev_lam.shape == (m,)
+            self.warm_start
+            and prev_u is not None
+            and prev_lam is not None
+            and prev_u.shape == (n,)
+            and prev_lam.shape == (m,)
         )
         if warm and prev_u is not None and prev_lam is not None:
             u0, lam0 = prev_u, prev_lam  # the kernel projects u0 into the new box
@@ -376,7 +379,16 @@ class PdnnBackend:
             warm = False
             u0, lam0 = np.zeros(n), np.zeros(m)
         u, w, lam, it, rp, re, code, h = pdnn_kernel(
-            jac, v, lo, hi, u0, lam0, self.k, self.step, self.tolerances["kkt_tol"], self.max_iter,
+            jac,
+            v,
+            lo,
+            hi,
+            u0,
+            lam0,
+            self.k,
+            self.step,
+            self.tolerances["kkt_tol"],
+            self.max_iter,
             self.detect_infeasible,
         )
         status = _STATUS[int(code)]

@@ -16,6 +16,7 @@ import numpy as np
 
 from ..exceptions import InfeasibleProblem, SolverFailed, SolverNotFound
 from ..qp import FaultSetQP, Solution
+from ._residuals import residuals
 from .base import Backend
 from .fallback import is_feasible, least_squares_motion
 
@@ -114,11 +115,11 @@ class Solver:
     def _plausible(self, qp: FaultSetQP, x: np.ndarray) -> bool:
         """A backend's "optimal" is accepted only if x is finite, meets ``J x = v_d`` to
         :data:`ACCEPT_TOLERANCE` (relative to ``1 + max|v_d|``) and the box to the same."""
-        if x.shape != (qp.n,) or not np.isfinite(x).all():
+        if x.shape != (qp.n,) or x.dtype != np.float64:
             return False
-        self._checked = (qp.equality_residual(x), qp.bound_violation(x))
-        scale = 1.0 + float(np.abs(qp.target_velocity).max())
-        return self._checked[0] <= ACCEPT_TOLERANCE * scale and self._checked[1] <= ACCEPT_TOLERANCE
+        eq, bound, vmax, finite = residuals(qp.jacobian, qp.target_velocity, qp.lower, qp.upper, x)
+        self._checked = (eq, bound)
+        return finite and eq <= ACCEPT_TOLERANCE * (1.0 + vmax) and bound <= ACCEPT_TOLERANCE
 
     def solve(self, qp: FaultSetQP) -> Solution:
         """Solve one QP. See :func:`ftik.solve` for what the result holds."""
@@ -129,7 +130,9 @@ class Solver:
         t0 = time.perf_counter()
         raw = self.backend.run(qp)
         backend_s = time.perf_counter() - t0
-        info = {**raw.info, "backend_time_s": backend_s, "raw_status": raw.status}
+        info = raw.info
+        info["backend_time_s"] = backend_s
+        info["raw_status"] = raw.status
         trusted = raw.status == "optimal" and raw.x is not None and self._plausible(qp, raw.x)
         if raw.status == "optimal" and not trusted:
             info["rejected"] = "backend said optimal but its x misses J u = v_d or the box by more than 1e-6"
