@@ -28,6 +28,13 @@ from .trajectory import Trajectory
 
 Array = NDArray[np.float64]
 
+#: Default gain of ``pdnn-ode`` runs, times ``1/eps``. The corrected paper gain ``1/eps`` leaves
+#: 9.2e-4 m on paper-circle and 5.1e-4 m on paper-square (joint 4 rides its -120 deg limit, the free
+#: Jacobian's smallest singular value drops to 0.041, and the steady error of (10) is
+#: ``(J_F J_F^T)^{-1} v_d / c``); ``50/eps`` meets the 2e-5 m target at ~5x the ODE substeps.
+#: ``benchmarks/pdnn_ode_gain.py`` measures it; pass ``gain=`` to override.
+PDNN_ODE_GAIN = 50.0
+
 #: Largest number of ticks a run may have (10 min at 1 kHz is 6e5).
 MAX_TICKS = 10_000_000
 
@@ -88,7 +95,8 @@ def simulate(
         path: Desired EE path; should start at ``robot.position(q0)``.
         faults: Joint faults applied by the plant.
         solver: Any backend of :func:`ftik.solve`, or ``"pdnn-ode"`` for the closed-loop PDNN
-            (10) integrated as a stiff ODE (:mod:`ftik.pdnn_ode`).
+            (10) integrated as a stiff ODE (:mod:`ftik.pdnn_ode`; gain ``c`` defaults to
+            :data:`PDNN_ODE_GAIN` ``/ eps``).
         dt: Control period [s], > 0.
         duration: Simulated time [s]; default the path's duration.
         q0: Initial joint angles [rad], (n,); default the middle of the joint range.
@@ -161,7 +169,9 @@ def simulate(
     if ode:
         from .pdnn_ode import ClosedLoopPDNN
 
-        network = ClosedLoopPDNN(robot, **solver_options)
+        opts = dict(solver_options)
+        opts.setdefault("gain", PDNN_ODE_GAIN / float(opts.get("eps", 1e-4)))
+        network = ClosedLoopPDNN(robot, **opts)
     if observer is not None:
         observer.reset(robot, dt)
 

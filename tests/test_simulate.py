@@ -35,9 +35,11 @@ def check_run(traj: ftik.Trajectory, robot: ftik.Robot, scenario: str) -> None:
     np.testing.assert_array_equal(traj.xd[:, 2], traj.xd[0, 2])
 
 
+@pytest.mark.parametrize("solver", ["exact", "pdnn", "pdnn-ode"])
 @pytest.mark.parametrize("scenario", ["paper-circle", "paper-square"])
-def test_paper_scenarios_exact(iiwa: ftik.Robot, scenario: str) -> None:
-    traj = run_scenario(scenario, solver="exact", robot=iiwa)
+def test_paper_scenarios(iiwa: ftik.Robot, scenario: str, solver: str) -> None:
+    traj = run_scenario(scenario, solver=solver, robot=iiwa)
+    assert traj.meta["solver"] == solver
     check_run(traj, iiwa, scenario)
     if scenario == "paper-circle":
         np.testing.assert_allclose(np.linalg.norm(traj.xd - (traj.xd[0] - [0.2, 0, 0]), axis=1), 0.2, atol=1e-15)
