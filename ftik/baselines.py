@@ -53,7 +53,7 @@ from numpy.typing import NDArray
 from .exceptions import InvalidInput, SolverNotFound
 from .faults import FaultSchedule
 from .paths import Path
-from .qp import FaultSetQP
+from .qp import FaultSetQP, Solution
 from .robot import Robot
 from .solvers import Solver
 from .solvers.base import RawResult, Reduced
@@ -155,6 +155,12 @@ class BaselineSolver(Solver):
         :class:`ftik.Solver` has no public constructor from a backend instance, so this one lets
         ``Solver.__init__`` set up its private state with ``exact`` and then swaps the backend
         in, refreshing the private tolerance cache where the registry keeps one.
+
+        :meth:`solve` does **not** apply the registry's plausibility check (which rejects an
+        ``x`` that misses ``J u = v_d`` or the box and replaces it by a clipped or least-squares
+        motion): a baseline's answer is reported as it is, so that its bound violations and
+        equality residuals show. ``status == "optimal"`` here means "the baseline produced its
+        answer", not that it solves (6); ``info["baseline"]`` is ``True``.
     """
 
     def __init__(self, name: str, backend: Any, description: str = "") -> None:
@@ -169,6 +175,36 @@ class BaselineSolver(Solver):
     def tolerances(self) -> dict[str, float]:
         """Tolerances the baseline runs with."""
         return dict(self.backend.tolerances)
+
+    def solve(self, qp: FaultSetQP) -> Solution:
+        """Run the baseline on ``qp``; its ``x`` is returned unchanged, with its residuals.
+
+        A backend that produces nothing (``x is None``) gives a ``found=False`` solution with
+        ``x = 0``.
+        """
+        t0 = time.perf_counter()
+        raw = self.backend.run(qp)
+        elapsed = time.perf_counter() - t0
+        found = raw.x is not None
+        x = raw.x if raw.x is not None else np.zeros(qp.n)
+        return Solution(
+            x=x,
+            found=found,
+            solver=self.name,
+            status=raw.status if found else "failed",
+            solve_time_s=elapsed,
+            equality_residual=qp.equality_residual(x),
+            bound_violation=qp.bound_violation(x),
+            iterations=raw.iterations,
+            dual=raw.dual,
+            info={
+                **raw.info,
+                "backend_time_s": elapsed,
+                "raw_status": raw.status,
+                "baseline": True,
+                "tolerances": dict(self.backend.tolerances),
+            },
+        )
 
 
 def baseline_solver(name: str, robot: Robot) -> BaselineSolver:

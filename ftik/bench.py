@@ -683,11 +683,13 @@ def run_bench(
     # collector's reach so its passes cost what they would in a controller (it stays enabled).
     gc.collect()
     gc.freeze()
-    for rep in range(repeat):
-        for r in per_problem:
-            r.timed_pass(rep)
-            step(f"timing {r.name} ({rep + 1}/{repeat})")
-    gc.unfreeze()
+    try:
+        for rep in range(repeat):
+            for r in per_problem:
+                r.timed_pass(rep)
+                step(f"timing {r.name} ({rep + 1}/{repeat})")
+    finally:
+        gc.unfreeze()
     for r in per_problem:
         r.finish_timing()
     for r in runners:
