@@ -169,6 +169,8 @@ def record_problems(scenario: str, duration: float | None = None, robot: Robot |
     for k, t in enumerate(traj.t):
         lk = schedule.locked(float(t)) if sc.aware else []
         eff = schedule.effectiveness(float(t), robot.nq) if sc.aware else None
+        if eff is not None and not np.any((eff > 0.0) & (eff < 1.0)):
+            eff = None  # locks only (already in lk): as ftik.simulate, pass no effectiveness
         res = ctrl.tick(traj.q[k], float(t), path, lk, eff)
         locked.append(lk)
         effs.append(eff)

@@ -18,6 +18,7 @@ from ftik.baselines import FaultUnawareBackend, PinkIK, PinvBackend, baseline_so
 from ftik.cli import main
 from ftik.faults import JointLock
 from ftik.paths import Circle
+from ftik.scenarios import run_scenario
 from ftik.simulate import simulate
 from tests.conftest import THETA0, random_feasible_qps
 
@@ -210,3 +211,11 @@ def test_bench_skips_pink_with_install_hint_when_missing(monkeypatch: pytest.Mon
     assert [r["solver"] for r in result["records"]] == ["exact"]
     assert result["skipped"] == [{"solver": "pink", "reason": "pink is not installed: pip install pin-pink"}]
     assert "Skipped pink: pink is not installed: pip install pin-pink" in bench.markdown_table(result)
+
+
+def test_recorded_problems_are_the_ones_the_closed_loop_solved(iiwa: ftik.Robot) -> None:
+    rec = bench.record_problems("paper-circle", 0.2, iiwa)
+    traj = run_scenario("paper-circle", solver="exact", duration=0.2, robot=iiwa)
+    np.testing.assert_array_equal(rec.q, traj.q)
+    np.testing.assert_array_equal(rec.reference, traj.qd_cmd)  # same QPs, same exact answers, bit for bit
+    assert all(qp.locked[6] for qp in rec.qps)  # joint 7 locked from t = 0
