@@ -17,7 +17,7 @@ from ftik.scenarios import SCENARIOS
 
 def rows(names: list[str]) -> list[str]:
     out = [
-        "| scenario | solver | controller knows faults | max EE error [m] | RMS [m] | infeasible ticks | sim wall [s] |",
+        "| scenario | solver | knows faults | max EE error [m] | RMS [m] | infeasible ticks | sim wall [s] |",
         "|---|---|---|---|---|---|---|",
     ]
     for name in names:
