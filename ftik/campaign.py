@@ -29,8 +29,11 @@ Timing: the default campaign period is ``dt = 1e-2`` s (:data:`DEFAULT_DT`). The
 at 10 ms is larger than at the paper's 1 ms (second-order remainder of the zero-order hold,
 ~1e-6 m on the healthy circle instead of ~1e-8 m), but the campaign asks *which faults the arm
 tolerates*: a lock set either leaves ``J u = v_d`` reachable inside the box (no fallback tick)
-or it does not, and that does not depend on ``dt``. Infeasible runs are the expensive ones
-(every fallback tick solves a bounded least-squares problem).
+or it does not, and that is a property of the lock set and its lock time, not of ``dt`` (the
+most marginal case of the full grid, the square with joint 6 locked at 0 s, is infeasible for
+the same ~25 ms at the 15 s corner at dt = 10, 5 and 1 ms, 2/5/25 fallback ticks). The full
+grid (756 runs) took 1303 s on the 2-worker local cluster of a shared 2-core machine. Infeasible
+runs are the expensive ones (every fallback tick solves a bounded least-squares problem).
 """
 
 from __future__ import annotations
