@@ -12,6 +12,7 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from rich.table import Table
 
+from ._validate import positive
 from .exceptions import FtikError, InfeasibleTicksWarning
 
 console = Console()
@@ -55,8 +56,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     from .scenarios import get_scenario, run_scenario
 
     sc = get_scenario(args.scenario)
-    out = prepare_out_dir(Path(args.out or f"ftik-out/{sc.name}"), args.force)
+    if args.dt is not None:
+        positive(args.dt, "--dt")  # refuse before creating the output directory
     robot = load_robot(args.robot, ee_frame=args.ee_frame)
+    out = prepare_out_dir(Path(args.out or f"ftik-out/{sc.name}"), args.force)
     with progress_bar() as bar:
         task = bar.add_task(f"{sc.name} [{args.solver}]", total=1)
 

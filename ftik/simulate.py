@@ -181,7 +181,13 @@ def simulate(
     xs, xds = np.zeros((T, 3)), np.zeros((T, 3))
     status = np.empty(T, dtype=object)
     solve_t, fallback, iters = np.zeros(T), np.zeros(T, dtype=bool), np.full(T, -1, dtype=np.int64)
-    cols: dict[str, list[float]] = {}
+    cols: dict[str, Array] = {}  # extra per-tick columns, preallocated on first sight
+
+    def record(name: str, k: int, value: float) -> None:
+        if name not in cols:
+            cols[name] = np.full(T, np.nan)
+        cols[name][k] = value
+
     u_state = np.zeros(n)  # pdnn-ode's network state (commanded velocity)
     every = max(1, T // 100)
     wall0 = time.perf_counter()
@@ -212,7 +218,7 @@ def simulate(
             pos, qp, command = res.position, res.qp, res.command
             if res.orientation_error is not None:
                 for axis, value in zip(("erx", "ery", "erz"), res.orientation_error):
-                    cols.setdefault(axis, []).append(float(value))
+                    record(axis, k, float(value))
             sol = res.solution
             status[k], solve_t[k], fallback[k] = sol.status, sol.solve_time_s, sol.fallback
             iters[k] = -1 if sol.iterations is None else sol.iterations
@@ -223,7 +229,7 @@ def simulate(
         if observer is not None:
             observer.update(t, qp, command, actual, pos - r_d)
             for name, value in observer.columns().items():
-                cols.setdefault(name, []).append(value)
+                record(name, k, value)
         if k < T - 1:
             if ode:
                 q = np.where(plant.frozen, q, q_next)
@@ -275,6 +281,6 @@ def simulate(
         fallback=fallback,
         iterations=iters,
         joint_names=list(robot.joint_names),
-        columns={k: np.asarray(v) for k, v in cols.items()},
+        columns=cols,
         meta=info_meta,
     )
