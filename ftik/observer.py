@@ -59,8 +59,9 @@ Detection (Algorithm 1, with statuses). Per joint a raw reading each tick: ``fau
 changes once the same reading holds for ``confirm`` consecutive ticks. ``unexcited`` joints
 (command too small to tell) become ``healthy`` or ``faulty``; ``healthy`` joints can become
 ``faulty``; ``faulty`` is final (the QP locks the joint, so it is never commanded again). A
-``healthy`` joint that later goes quiet keeps its last verdict (``first_excited_s`` and the
-verdict history in the report say when it was seen). Either reading needs excitation: for
+``healthy`` joint that then goes quiet for ``stale_s`` (5 s) lapses back to ``unexcited``: a
+lock while it is quiet cannot be seen, so "healthy" would be a claim about the past
+(``first_excited_s`` and the verdict history in the report say when it was seen). Either reading needs excitation: for
 ``"lsq"`` the gate; for ``"paper"`` the evidence
 :math:`E_i = \frac{k_2}{k_1 \epsilon}\int u_i^2\,dt` (forgetting time ``memory_s``) above
 ``2 ln(1/fault_threshold)``: :math:`E_i` is the log-decay (13) would have imposed on
@@ -253,6 +254,9 @@ class FaultObserver:
             (fault_threshold, 1).
         confirm: Consecutive ticks a reading must hold before the verdict changes, >= 1.
         memory_s: Forgetting time of the paper method's excitation evidence [s], > 0.
+        stale_s: A ``healthy`` verdict lapses back to ``unexcited`` after the joint has gone this
+            long without excitation [s], > 0 (a joint that locks while quiet must not stay
+            "healthy" on the strength of old evidence); ``None`` keeps it for good.
         probe: Probe unexcited joints with null-space motion.
         probe_speed: Probe velocity of the probed joint [rad/s], > 0.
         probe_duration: Longest probe of one joint [s], > 0.
@@ -283,6 +287,7 @@ class FaultObserver:
         healthy_threshold: float = 0.85,
         confirm: int = 10,
         memory_s: float = 10.0,
+        stale_s: float | None = 5.0,
         probe: bool = False,
         probe_speed: float = 0.05,
         probe_duration: float = 0.2,
@@ -314,6 +319,7 @@ class FaultObserver:
             )
         self.confirm = _count(confirm, "confirm", 1)
         self.memory_s = _positive(memory_s, "memory_s")
+        self.stale_s = None if stale_s is None else _positive(stale_s, "stale_s")
         self.probe_enabled = bool(probe)
         self.probe_speed = _positive(probe_speed, "probe_speed")
         self.probe_duration = _positive(probe_duration, "probe_duration")
@@ -353,6 +359,7 @@ class FaultObserver:
         self.excited = np.zeros(n, dtype=bool)
         # verdicts
         self.status = ["unexcited"] * n
+        self._last_excited: dict[int, float] = {}
         self._cand = [""] * n
         self._cand_count = [0] * n
         self.history: list[list[tuple[float, str]]] = [[(0.0, "unexcited")] for _ in range(n)]
@@ -409,8 +416,14 @@ class FaultObserver:
             self.excited = self.evidence >= self._evidence_min
             sig = self.sigma_paper
         for i in range(self.n):
-            if self.excited[i] and i not in self.first_excited:
-                self.first_excited[i] = t_known
+            if self.excited[i]:
+                self._last_excited[i] = t_known
+                if i not in self.first_excited:
+                    self.first_excited[i] = t_known
+            elif (self.stale_s is not None and self.status[i] == "healthy"
+                  and t_known - self._last_excited.get(i, 0.0) > self.stale_s):
+                self.status[i] = "unexcited"  # old evidence no longer says anything about now
+                self.history[i].append((t_known, "unexcited"))
             s = float(sig[i])
             if not self.excited[i]:
                 reading = ""
@@ -498,7 +511,8 @@ class FaultObserver:
                     "bracket": self.bracket,
                     "window": self.window, "noise": self.noise, "gate": self.gate,
                     "fault_threshold": self.fault_threshold, "healthy_threshold": self.healthy_threshold,
-                    "confirm": self.confirm, "memory_s": self.memory_s, "probe": self.probe_enabled,
+                    "confirm": self.confirm, "memory_s": self.memory_s, "stale_s": self.stale_s,
+                    "probe": self.probe_enabled,
                     "probe_speed": self.probe_speed, "probe_duration": self.probe_duration,
                     "probe_delay": self.probe_delay, "measurement_noise": self.measurement_noise,
                 },

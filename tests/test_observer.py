@@ -419,3 +419,18 @@ def test_detection_closes_the_loop(iiwa: ftik.Robot, circle: Circle) -> None:
     assert blind.position_error[after].min() > 1e-6
     assert seen.position_error[after].max() < 1e-7
     assert np.all(seen.qd_cmd[after, 2] == 0.0)  # locked in the QP box from detection on
+
+
+def test_healthy_verdict_lapses_when_a_quiet_joint_locks(iiwa: ftik.Robot) -> None:
+    """Square, joint 5 locks at 20 s while barely commanded: with the lapse the final verdict is
+    'unexcited' (unknown), never a stale 'healthy'; without it (stale_s=None) it stays 'healthy'."""
+    import warnings
+
+    path = ftik.square(iiwa.position(THETA0))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ftik.InfeasibleTicksWarning)
+        runs = {stale: ftik.simulate(iiwa, path, [ftik.JointLock(4, 20.0)], q0=THETA0, aware=False, dt=1e-2,
+                                     observer=FaultObserver(stale_s=stale)) for stale in (None, 5.0)}
+    assert runs[None].meta["joint_status"]["joint5"] == "healthy"
+    assert runs[5.0].meta["joint_status"]["joint5"] in ("unexcited", "faulty")
+    assert all(v != "faulty" for k, v in runs[5.0].meta["joint_status"].items() if k != "joint5")
