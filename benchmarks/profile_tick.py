@@ -17,6 +17,7 @@ import time
 from collections.abc import Callable
 
 import numpy as np
+import pinocchio as pin
 
 import ftik
 from ftik.bench import machine_info, machine_line, record_problems
@@ -63,6 +64,16 @@ def main() -> None:
     def kin(k: int) -> object:
         return robot.kinematics(rec.q[k])
 
+    unchecked = getattr(robot, "kinematics_unchecked", robot.kinematics)
+
+    def kin_unchecked(k: int) -> object:
+        return unchecked(rec.q[k])
+
+    def pin_only(k: int) -> object:
+        pin.computeJointJacobians(robot.model, robot.data, rec.q[k])
+        pin.updateFramePlacement(robot.model, robot.data, robot.model.getFrameId(robot.ee_frame))
+        return None
+
     def box(k: int) -> object:
         return ctrl.box(rec.q[k], rec.locked[k], None)
 
@@ -85,7 +96,9 @@ def main() -> None:
 
     stages = [
         ("Controller.tick (total)", tick),
-        ("  robot.kinematics (Pinocchio FK + Jacobian + copies)", kin),
+        ("  robot.kinematics (validated q, FK + Jacobian + copies)", kin),
+        ("  robot.kinematics_unchecked (what the controller calls)", kin_unchecked),
+        ("    Pinocchio computeJointJacobians + updateFramePlacement", pin_only),
         ("  Controller.box", box),
         ("  Controller.task_velocity (path.position + arithmetic)", target),
         ("  FaultSetQP.trusted", build),
