@@ -20,6 +20,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+import numba as nb
 import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
@@ -34,7 +35,7 @@ from .solvers import Solver
 Array = NDArray[np.float64]
 
 
-@dataclass
+@dataclass(slots=True)
 class TickResult:
     """What one tick computed. ``command`` (n,) [rad/s] is what is sent to the joints."""
 
@@ -44,6 +45,27 @@ class TickResult:
     position: Array
     jacobian: Array
     orientation_error: Array | None = None
+
+
+@nb.njit(cache=True, nogil=True)
+def _box(
+    q: Array, beta: float, q_min: Array, q_max: Array, vmax: Array, locked: NDArray[np.bool_]
+) -> tuple[Array, Array]:  # pragma: no cover - compiled
+    """``clip(beta (q_min - q), -vmax, vmax)``, ``clip(beta (q_max - q), -vmax, vmax)``, zero
+    where locked (compiled: seven joints, so numpy's per-call overhead would dominate)."""
+    n = q.shape[0]
+    lower = np.empty(n)
+    upper = np.empty(n)
+    for j in range(n):
+        if locked[j]:
+            lower[j] = 0.0
+            upper[j] = 0.0
+            continue
+        lo = beta * (q_min[j] - q[j])
+        hi = beta * (q_max[j] - q[j])
+        lower[j] = min(max(lo, -vmax[j]), vmax[j])
+        upper[j] = min(max(hi, -vmax[j]), vmax[j])
+    return lower, upper
 
 
 class Controller:
@@ -97,11 +119,9 @@ class Controller:
         """Joint-velocity box at ``q`` (SPEC §2), ``scale`` (n,) shrinking weakened joints."""
         r = self.robot
         vmax = r.qd_max if scale is None else r.qd_max * scale
-        lower = np.maximum(np.minimum(self.beta * (r.q_min - q), vmax), -vmax)
-        upper = np.maximum(np.minimum(self.beta * (r.q_max - q), vmax), -vmax)
-        lower[locked] = 0.0
-        upper[locked] = 0.0
-        return lower, upper
+        mask = np.zeros(r.nq, dtype=np.bool_)
+        mask[locked] = True
+        return _box(q, self.beta, r.q_min, r.q_max, vmax, mask)
 
     def task_velocity(self, path: Path, t: float, position: Array) -> Array:
         """Task velocity [m/s] handed to the QP at time ``t``."""

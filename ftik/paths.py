@@ -6,6 +6,7 @@ initial error) and lasts ``duration`` seconds; after that it holds its final poi
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
@@ -91,14 +92,15 @@ class Circle:
         return w * min(max(t, 0.0), self.duration), (w if 0.0 <= t < self.duration else 0.0)
 
     def position(self, t: float) -> Array:
-        e1, e2 = _plane(self.plane)
+        e1, e2 = PLANES[self.plane]
         phi, _ = self._phase(t)
-        return self.centre + self.radius * (np.cos(phi) * e1 + np.sin(phi) * e2)
+        c, s = math.cos(phi), math.sin(phi)
+        return self.centre + (self.radius * c) * e1 + (self.radius * s) * e2
 
     def velocity(self, t: float) -> Array:
-        e1, e2 = _plane(self.plane)
+        e1, e2 = PLANES[self.plane]
         phi, w = self._phase(t)
-        return self.radius * w * (-np.sin(phi) * e1 + np.cos(phi) * e2)
+        return (-self.radius * w * math.sin(phi)) * e1 + (self.radius * w * math.cos(phi)) * e2
 
 
 @dataclass(frozen=True)

@@ -64,9 +64,12 @@ class FaultSetQP:
 
     @classmethod
     def trusted(cls, jacobian: Array, target_velocity: Array, lower: Array, upper: Array) -> FaultSetQP:
-        """Build without validation, for hot loops whose inputs are valid by construction
-        (ftik's own controller). Public callers use the normal constructor."""
+        """Build without validation or copies, for hot loops whose inputs are valid by construction
+        (ftik's own controller): the arrays are taken over and made read-only. Public callers use
+        the normal constructor."""
         qp = object.__new__(cls)
+        for arr in (jacobian, target_velocity, lower, upper):
+            arr.setflags(write=False)  # the caller hands them over (and compiled backends skip a copy)
         object.__setattr__(qp, "jacobian", jacobian)
         object.__setattr__(qp, "target_velocity", target_velocity)
         object.__setattr__(qp, "lower", lower)
@@ -101,7 +104,7 @@ class FaultSetQP:
         return FaultSetQP(self.jacobian, np.asarray(target_velocity), self.lower, self.upper)
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)  # not frozen: a frozen init costs ~3 µs per tick
 class Solution:
     """What a backend returns for a :class:`FaultSetQP`.
 

@@ -134,7 +134,7 @@ class Robot:
         pin.computeJointJacobians(self.model, self.data, qv)
         pin.updateFramePlacement(self.model, self.data, self._fid)
         jac = pin.getFrameJacobian(self.model, self.data, self._fid, pin.LOCAL_WORLD_ALIGNED)
-        return np.array(self.data.oMf[self._fid].translation), np.array(jac[:3])
+        return np.array(self.data.oMf[self._fid].translation), np.ascontiguousarray(jac[:3])
 
     def pose_kinematics(self, q: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         """Position (3,) [m], rotation (3, 3) and 6×nq frame Jacobian (linear rows [m/rad] then

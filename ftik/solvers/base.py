@@ -13,7 +13,7 @@ from ..qp import FaultSetQP
 Array = NDArray[np.float64]
 
 
-@dataclass
+@dataclass(slots=True)
 class RawResult:
     """A backend's answer before ftik adds timing, residuals and the infeasibility fallback.
 
