@@ -57,3 +57,14 @@ def positive(value: float, name: str) -> float:
     if not np.isfinite(x) or x <= 0.0:
         raise InvalidInput(f"{name} must be finite and > 0, got {value!r}")
     return x
+
+
+def non_negative(value: float, name: str) -> float:
+    """Return ``value`` as a float after checking it is finite and >= 0."""
+    try:
+        x = float(value)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInput(f"{name} must be a number, got {value!r}") from exc
+    if not np.isfinite(x) or x < 0.0:
+        raise InvalidInput(f"{name} must be finite and >= 0, got {value!r}")
+    return x

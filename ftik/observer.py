@@ -103,6 +103,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from ._validate import non_negative, positive
 from .exceptions import InvalidInput
 from .qp import FaultSetQP
 from .robot import Robot
@@ -204,24 +205,6 @@ class _Probe:
     outcome: str = "running"
 
 
-def _positive(value: float, name: str) -> float:
-    try:
-        x = float(value)
-    except (TypeError, ValueError) as exc:
-        raise InvalidInput(f"{name} must be a number, got {value!r}") from exc
-    if not np.isfinite(x) or x <= 0.0:
-        raise InvalidInput(f"{name} must be finite and > 0, got {value!r}")
-    return x
-
-
-def _nonneg(value: float, name: str) -> float:
-    try:
-        x = float(value)
-    except (TypeError, ValueError) as exc:
-        raise InvalidInput(f"{name} must be a number, got {value!r}") from exc
-    if not np.isfinite(x) or x < 0.0:
-        raise InvalidInput(f"{name} must be finite and >= 0, got {value!r}")
-    return x
 
 
 def _count(value: int, name: str, least: int) -> int:
@@ -302,30 +285,30 @@ class FaultObserver:
             raise InvalidInput(f"bracket must be 'command' or 'error', got {bracket!r}")
         self.method: Method = method
         self.bracket: Bracket = bracket
-        self.eps = _positive(eps, "eps")
-        self.k = _positive(k, "k")
-        self.k1 = _positive(k1, "k1")
-        self.k2 = _positive(k2, "k2")
+        self.eps = positive(eps, "eps")
+        self.k = positive(k, "k")
+        self.k1 = positive(k1, "k1")
+        self.k2 = positive(k2, "k2")
         self.substeps = _count(substeps, "substeps", 1)
         self.window = _count(window, "window", 2)
-        self.noise = _positive(noise, "noise")
-        self.gate = _positive(gate, "gate")
-        self.fault_threshold = _positive(fault_threshold, "fault_threshold")
-        self.healthy_threshold = _positive(healthy_threshold, "healthy_threshold")
+        self.noise = positive(noise, "noise")
+        self.gate = positive(gate, "gate")
+        self.fault_threshold = positive(fault_threshold, "fault_threshold")
+        self.healthy_threshold = positive(healthy_threshold, "healthy_threshold")
         if not self.fault_threshold < self.healthy_threshold < 1.0:
             raise InvalidInput(
                 "need 0 < fault_threshold < healthy_threshold < 1, "
                 f"got {fault_threshold!r}, {healthy_threshold!r}"
             )
         self.confirm = _count(confirm, "confirm", 1)
-        self.memory_s = _positive(memory_s, "memory_s")
-        self.stale_s = None if stale_s is None else _positive(stale_s, "stale_s")
+        self.memory_s = positive(memory_s, "memory_s")
+        self.stale_s = None if stale_s is None else positive(stale_s, "stale_s")
         self.probe_enabled = bool(probe)
-        self.probe_speed = _positive(probe_speed, "probe_speed")
-        self.probe_duration = _positive(probe_duration, "probe_duration")
-        self.probe_delay = _nonneg(probe_delay, "probe_delay")
+        self.probe_speed = positive(probe_speed, "probe_speed")
+        self.probe_duration = positive(probe_duration, "probe_duration")
+        self.probe_delay = non_negative(probe_delay, "probe_delay")
         self.probe_joints = None if probe_joints is None else list(probe_joints)
-        self.measurement_noise = _nonneg(measurement_noise, "measurement_noise")
+        self.measurement_noise = non_negative(measurement_noise, "measurement_noise")
         if rng is not None and not isinstance(rng, (int, np.integer, np.random.Generator)):
             raise InvalidInput(f"rng must be a seed, a numpy Generator or None, got {type(rng).__name__}")
         self._rng_arg = rng
@@ -335,7 +318,7 @@ class FaultObserver:
 
     def reset(self, robot: Robot, dt: float) -> None:
         """Start a run on ``robot`` with control period ``dt`` [s]."""
-        self.dt = _positive(dt, "dt")
+        self.dt = positive(dt, "dt")
         self.robot = robot
         n = self.n = robot.nq
         self.names = list(robot.joint_names)
