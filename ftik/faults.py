@@ -101,11 +101,8 @@ class ScheduleState:
     frozen: NDArray[np.bool_]
     linear: bool
     active: dict[int, JointFault]
-
-    @property
-    def weakened(self) -> bool:
-        """Whether some joint is neither healthy nor locked (0 < effectiveness < 1)."""
-        return bool(np.any((self.effectiveness > 0.0) & (self.effectiveness < 1.0)))
+    #: Whether some joint is neither healthy nor locked (0 < effectiveness < 1).
+    weakened: bool
 
     def actual_velocity(self, commanded: Array) -> Array:
         """What the joints do with ``commanded`` (n,) [rad/s]."""
@@ -175,7 +172,8 @@ class FaultSchedule:
             locked = sorted(j for j, f in active.items() if isinstance(f, JointLock))
             linear = all(isinstance(f, (JointLock, LossOfEffectiveness)) for f in active.values())
             eff.setflags(write=False)
-            self._cache[key] = ScheduleState(locked, eff, eff == 0.0, linear, active)
+            weakened = bool(np.any((eff > 0.0) & (eff < 1.0)))
+            self._cache[key] = ScheduleState(locked, eff, eff == 0.0, linear, active, weakened)
         return self._cache[key]
 
     def effectiveness(self, t: float, n: int, tol: float = 1e-9) -> Array:
