@@ -103,6 +103,27 @@ class Solver:
         self._tolerances = dict(self.backend.tolerances)
         self._checked = (0.0, 0.0)  # residuals of the last plausibility check
 
+    @classmethod
+    def from_backend(cls, backend: Backend, name: str, *, strict: bool = False, description: str = "") -> Solver:
+        """A :class:`Solver` around a backend instance that is not (or need not be) registered,
+        e.g. a user's own backend or a baseline.
+
+        Args:
+            backend: Implements :class:`ftik.solvers.base.Backend` (``run``, ``reset``,
+                ``tolerances``).
+            name: Name reported in every :class:`ftik.Solution`.
+            strict: As for the constructor.
+            description: One line for listings.
+        """
+        self = cls.__new__(cls)
+        self.spec = BackendSpec(name, lambda **_: backend, (), None, description)
+        self.name = name
+        self.strict = strict
+        self.backend = backend
+        self._tolerances = dict(backend.tolerances)
+        self._checked = (0.0, 0.0)
+        return self
+
     @property
     def tolerances(self) -> dict[str, float]:
         """Tolerances the backend runs with."""
