@@ -197,13 +197,10 @@ class BaselineSolver(Solver):
             bound_violation=qp.bound_violation(x),
             iterations=raw.iterations,
             dual=raw.dual,
-            info={
-                **raw.info,
-                "backend_time_s": elapsed,
-                "raw_status": raw.status,
-                "baseline": True,
-                "tolerances": dict(self.backend.tolerances),
-            },
+            raw_status=raw.status,
+            backend_time_s=elapsed,
+            tolerances=dict(self.backend.tolerances),
+            info={**raw.info, "baseline": True},
         )
 
 

@@ -368,7 +368,7 @@ class _SolverRunner(_Runner):
                 if rep == 0:
                     xs.append(sol.x)
                     found.append(sol.found)
-                    self.backend_s.append(float(sol.info.get("backend_time_s", np.nan)))
+                    self.backend_s.append(sol.backend_time_s)
         if rep == 0:
             self.accuracy(xs, found)
             self.record.median_backend_us = float(np.nanmedian(self.backend_s)) * 1e6

@@ -122,7 +122,12 @@ class Solution:
         fallback: Whether ``x`` is the least-squares-feasible fallback (SPEC §2).
         iterations: Iterations used, where the backend reports them.
         dual: Equality multipliers ``lambda`` (m,), where the backend gives them.
-        info: Backend-specific extras (tolerances used, raw status...).
+        raw_status: What the backend itself reported, before ftik checked its answer
+            (``"optimal"``, ``"infeasible"``, ``"max_iter"``, ``"failed"``).
+        backend_time_s: Wall time of the backend call alone [s] (``solve_time_s`` minus ftik's
+            checks and fallback).
+        tolerances: Tolerances the backend ran with (part of every published result).
+        info: Backend-specific extras only.
     """
 
     x: Array
@@ -136,6 +141,9 @@ class Solution:
     fallback: bool = False
     iterations: int | None = None
     dual: Array | None = None
+    raw_status: str = ""
+    backend_time_s: float = float("nan")
+    tolerances: dict[str, float] = field(default_factory=dict)
     info: dict[str, Any] = field(default_factory=dict)
 
 

@@ -65,7 +65,7 @@ def test_agrees_with_exact_on_random_feasible_problems() -> None:
             assert sol.equality_residual <= 1e-9
         else:  # allowed only outside the conditioning class, and then reported as such
             assert free_sigma_min(qp, ref.x) < SIGMA_MIN
-            assert sol.info["raw_status"] == "max_iter" and not sol.found and sol.status != "optimal"
+            assert sol.raw_status == "max_iter" and not sol.found and sol.status != "optimal"
         if free_sigma_min(qp, ref.x) >= SIGMA_MIN:
             conditioned += 1
             assert sol.status == "optimal", sol.info
@@ -171,10 +171,10 @@ def test_infeasible_problem_is_never_reported_optimal() -> None:
     assert sol.status != "optimal"
     assert sol.status == "infeasible" and sol.fallback and not sol.feasible
     # the Farkas certificate stops the run long before the cap ...
-    assert sol.info["raw_status"] == "infeasible" and sol.iterations < 1000
+    assert sol.raw_status == "infeasible" and sol.iterations < 1000
     # ... and without it the network runs to the cap, still not "optimal"
     plain = ftik.solve(qp, "pdnn", detect_infeasible=False, max_iter=5000)
-    assert plain.info["raw_status"] == "max_iter" and plain.iterations == 5000
+    assert plain.raw_status == "max_iter" and plain.iterations == 5000
     assert plain.status == "infeasible" and plain.fallback
     assert plain.info["residual_equality"] > 1e-3  # |J u - v_d| stays at the shortfall
     np.testing.assert_allclose(plain.x, sol.x, atol=0)
@@ -192,7 +192,7 @@ def test_certificate_never_fires_on_feasible_problems() -> None:
         for qp in PROBLEMS[:40]:
             big = qp.with_target(5 * f * qp.target_velocity)
             if ftik.solve(big, "exact").status == "infeasible":
-                assert ftik.solve(big, "pdnn").info["raw_status"] == "infeasible"
+                assert ftik.solve(big, "pdnn").raw_status == "infeasible"
 
 
 def test_non_converged_state_is_not_reused() -> None:
@@ -205,7 +205,7 @@ def test_non_converged_state_is_not_reused() -> None:
 
 def test_iteration_cap_on_a_feasible_problem_is_not_optimal() -> None:
     sol = ftik.solve(PROBLEMS[0], "pdnn", max_iter=3)
-    assert sol.info["raw_status"] == "max_iter" and sol.iterations == 3
+    assert sol.raw_status == "max_iter" and sol.iterations == 3
     assert not sol.found and sol.status != "optimal"
     with pytest.raises(ftik.SolverFailed):
         ftik.solve(PROBLEMS[0], "pdnn", max_iter=3, strict=True)
@@ -226,7 +226,7 @@ def test_info_and_tolerances() -> None:
     info = sol.info
     assert sol.iterations == info["iterations"] > 0
     assert info["network_time_s"] == pytest.approx(2e-4 * info["step"] * info["iterations"])
-    assert sol.info["tolerances"]["kkt_tol"] == 1e-10
+    assert sol.tolerances["kkt_tol"] == 1e-10
     assert 0 < info["step"] < 2
 
 
@@ -275,4 +275,4 @@ def test_generic_task_dimension_agrees_with_exact(m: int) -> None:
         assert sol.status == "optimal" and np.max(np.abs(sol.x - ref.x)) <= 1e-6
         assert sol.x[0] == 0.0
     big = qp.with_target(10 * np.sum(np.abs(jac), axis=1))
-    assert ftik.solve(big, "pdnn").info["raw_status"] == "infeasible"
+    assert ftik.solve(big, "pdnn").raw_status == "infeasible"

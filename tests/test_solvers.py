@@ -56,7 +56,7 @@ def test_backend_agrees_with_exact(name: str) -> None:
         assert sol.equality_residual <= 1e-8, name
         np.testing.assert_array_equal(sol.x[qp.locked], 0.0)
         assert sol.solver == name and sol.solve_time_s > 0
-        assert sol.info["tolerances"] == solver.tolerances
+        assert sol.tolerances == solver.tolerances
     assert worst <= 1e-6, f"{name} deviates {worst:.3g} from exact"
 
 

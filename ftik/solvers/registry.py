@@ -152,8 +152,6 @@ class Solver:
         raw = self.backend.run(qp)
         backend_s = time.perf_counter() - t0
         info = raw.info
-        info["backend_time_s"] = backend_s
-        info["raw_status"] = raw.status
         trusted = raw.status == "optimal" and raw.x is not None and self._plausible(qp, raw.x)
         if raw.status == "optimal" and not trusted:
             info["rejected"] = "backend said optimal but its x misses J u = v_d or the box by more than 1e-6"
@@ -187,7 +185,10 @@ class Solver:
             fallback=fallback,
             iterations=raw.iterations,
             dual=raw.dual,
-            info={**info, "tolerances": self._tolerances},
+            raw_status=raw.status,
+            backend_time_s=backend_s,
+            tolerances=self._tolerances,
+            info=info,
         )
         if self.strict and fallback:
             raise InfeasibleProblem(
