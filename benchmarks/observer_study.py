@@ -49,7 +49,7 @@ from ftik.faults import JointLock, LossOfEffectiveness
 from ftik.observer import FaultObserver
 from ftik.paths import Circle
 from ftik.scenarios import THETA0
-from ftik.simulate import simulate
+from ftik.simulation import simulate
 
 DT = 1e-3
 LOCK_T = 5.0
@@ -79,7 +79,7 @@ class _Stack:
 
 
 def record(robot: ftik.Robot, path: Circle, faults: list[Any], duration: float) -> Record:
-    tr = simulate(robot, path, faults, solver="exact", dt=DT, duration=duration, q0=THETA0, aware=False)
+    tr = simulate(robot, path, faults, dt=DT, duration=duration, q0=THETA0, aware=False)
     return Record(tr.t, tr.qd_cmd.copy(), tr.qd.copy())
 
 
@@ -152,7 +152,7 @@ def main() -> None:
     rows = []
     res1: dict[str, Any] = {}
     for j in range(1, 7):
-        cl = simulate(robot, path, [JointLock(f"joint{j}", LOCK_T)], solver="exact", dt=DT, duration=RECORD_S[j],
+        cl = simulate(robot, path, [JointLock(f"joint{j}", LOCK_T)], dt=DT, duration=RECORD_S[j],
                       q0=THETA0, aware=False, observer=FaultObserver())
         cl_t = cl.meta["detection_time_s"].get(f"joint{j}")
         d: dict[str, float | None] = {"closed_loop_lsq": None if cl_t is None else cl_t - LOCK_T}
@@ -277,7 +277,7 @@ def main() -> None:
         row = [f"joint{j}", f"{factor:g}"]
         for noise in (0.0, 1e-3):
             for method in ("lsq", "paper"):
-                tr = simulate(robot, path, [LossOfEffectiveness(f"joint{j}", 2.0, factor=factor)], solver="exact",
+                tr = simulate(robot, path, [LossOfEffectiveness(f"joint{j}", 2.0, factor=factor)],
                               dt=DT, duration=2.5, q0=THETA0, aware=False,
                               observer=FaultObserver(method, measurement_noise=noise, rng=1))  # type: ignore[arg-type]
                 est = tr.meta["sigma_final"][f"joint{j}"]
@@ -300,12 +300,12 @@ def main() -> None:
 
     faults = [JointLock("joint3", LOCK_T)]
     runs = {
-        "controller knows the fault": simulate(robot, path, faults, solver="exact", dt=DT, duration=7.0, q0=THETA0),
-        "unaware, no observer": simulate(robot, path, faults, solver="exact", dt=DT, duration=7.0, q0=THETA0,
+        "controller knows the fault": simulate(robot, path, faults, dt=DT, duration=7.0, q0=THETA0),
+        "unaware, no observer": simulate(robot, path, faults, dt=DT, duration=7.0, q0=THETA0,
                                          aware=False),
-        "unaware + observer (lsq)": simulate(robot, path, faults, solver="exact", dt=DT, duration=7.0, q0=THETA0,
+        "unaware + observer (lsq)": simulate(robot, path, faults, dt=DT, duration=7.0, q0=THETA0,
                                              aware=False, observer=FaultObserver()),
-        "unaware + observer (paper)": simulate(robot, path, faults, solver="exact", dt=DT, duration=7.0,
+        "unaware + observer (paper)": simulate(robot, path, faults, dt=DT, duration=7.0,
                                                q0=THETA0, aware=False, observer=FaultObserver("paper")),
     }
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.5), constrained_layout=True)

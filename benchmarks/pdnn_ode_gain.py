@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 import ftik
-from ftik.pdnn_ode import ClosedLoopPDNN, warmup
+from ftik.controllers.pdnn_ode import ClosedLoopPDNN, warmup
 
 THETA0 = 1.5 * np.array([np.pi / 8, np.pi / 6, 0.0, -np.pi / 3, 0.0, -np.pi / 8, np.pi / 6])
 DURATION = 30.0

@@ -21,8 +21,8 @@ import pinocchio as pin
 
 import ftik
 from ftik.bench import machine_info, machine_line, record_problems
-from ftik.controller import Controller
-from ftik.qp import FaultSetQP
+from ftik.controllers import QPController
+from ftik.qp import FaultSetQP, fault_box
 
 
 def median_ns(fn: Callable[[int], object], n: int, passes: int = 3) -> float:
@@ -49,7 +49,8 @@ def main() -> None:
 
     robot = ftik.load_robot("iiwa7")
     rec = record_problems(args.scenario, args.duration, robot)
-    ctrl = Controller(robot, ftik.Solver(args.solver), dt=rec.dt)
+    ctrl = QPController(robot, ftik.Solver(args.solver), dt=rec.dt)
+    ctrl.reset(rec.path, rec.dt, rec.q[0])
     n = len(rec)
     print(f"machine: {machine_line(machine_info())}")
     print(
@@ -59,7 +60,7 @@ def main() -> None:
     print(f"{n} ticks of {args.scenario}, solver {args.solver}\n")
 
     def tick(k: int) -> object:
-        return ctrl.tick(rec.q[k], float(rec.t[k]), rec.path, rec.locked[k], rec.effectiveness[k])
+        return ctrl.step(rec.q[k], float(rec.t[k]), rec.known[k])
 
     def kin(k: int) -> object:
         return robot.kinematics(rec.q[k])
@@ -75,10 +76,10 @@ def main() -> None:
         return None
 
     def box(k: int) -> object:
-        return ctrl.box(rec.q[k], rec.locked[k], None)
+        return fault_box(robot, rec.q[k], rec.known[k], ctrl.beta)
 
     def target(k: int) -> object:
-        return ctrl.task_velocity(rec.path, float(rec.t[k]), rec.reference[k][:3])
+        return ctrl.task_velocity(float(rec.t[k]), rec.reference[k][:3])
 
     def build(k: int) -> object:
         qp = rec.qps[k]
@@ -95,7 +96,7 @@ def main() -> None:
         return backend.run(rec.qps[k])
 
     stages = [
-        ("Controller.tick (total)", tick),
+        ("QPController.step (total)", tick),
         ("  robot.kinematics (validated q, FK + Jacobian + copies)", kin),
         ("  robot.kinematics_unchecked (what the controller calls)", kin_unchecked),
         ("    Pinocchio computeJointJacobians + updateFramePlacement", pin_only),

@@ -28,7 +28,7 @@ def rows(names: list[str]) -> list[str]:
         for solver, aware in runs:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", ftik.InfeasibleTicksWarning)
-                s = ftik.run_scenario(name, solver=solver, aware=aware).summary()
+                s = ftik.run_scenario(name, solver, aware=aware).summary()
             knows = "observer" if sc.observer else ("yes" if s["controller_knows_faults"] else "no")
             out.append(
                 f"| {name} | {solver} | {knows} | {s['max_position_error_m']:.2e} | {s['rms_position_error_m']:.2e} "

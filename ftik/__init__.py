@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from .controller import Controller
+from . import observer, scenarios  # noqa: I001  (so ftik.observer.FaultObserver works after `import ftik`)
+from .controllers import ClosedLoopPDNN, Controller, QPController, Step, make_controller
 from .exceptions import (
     FtikError,
     InfeasibleProblem,
@@ -12,12 +13,14 @@ from .exceptions import (
     SolverNotFound,
     UnknownRobot,
 )
-from .faults import FaultSchedule, JointFault, JointLock, LossOfEffectiveness
+from .faults import FaultSchedule, JointFault, JointLock, KnownFaults, LossOfEffectiveness, known_faults
+from .observer import FaultObserver
 from .paths import CallablePath, Circle, Path, Polyline, square
-from .qp import FaultSetQP, Solution, build_qp, velocity_bounds
+from .plant import Plant
+from .qp import FaultSetQP, Solution, build_qp, fault_box, velocity_bounds
 from .robot import Robot, load_robot
-from .scenarios import SCENARIOS, run_scenario  # noqa: E402
-from .simulate import simulate  # noqa: E402  (the function shadows its module's name)
+from .scenarios import SCENARIOS, run_scenario
+from .simulation import simulate
 from .solvers import Solver, available_solvers, registered_solvers, solve
 from .trajectory import Trajectory
 
@@ -27,7 +30,16 @@ __all__ = [
     "SCENARIOS",
     "CallablePath",
     "Circle",
+    "ClosedLoopPDNN",
     "Controller",
+    "FaultObserver",
+    "KnownFaults",
+    "Plant",
+    "QPController",
+    "Step",
+    "fault_box",
+    "known_faults",
+    "make_controller",
     "FaultSchedule",
     "JointFault",
     "JointLock",
@@ -55,4 +67,6 @@ __all__ = [
     "registered_solvers",
     "solve",
     "velocity_bounds",
+    "observer",
+    "scenarios",
 ]

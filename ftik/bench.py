@@ -58,19 +58,24 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import __version__
-from .baselines import BASELINES, PinkIK, baseline_solver, pink_available, simulate_pink
-from .controller import Controller
+from .controllers import QPController
+from .controllers.baselines import BASELINES as _QP_BASELINES
+from .controllers.baselines import baseline_solver
+from .controllers.pink import PinkIK, pink_available
 from .exceptions import FtikError, SolverNotFound
-from .faults import FaultSchedule
+from .faults import FaultSchedule, KnownFaults
 from .paths import Path
 from .qp import FaultSetQP
 from .robot import Robot, load_robot
 from .scenarios import Scenario, get_scenario, run_scenario
-from .simulate import simulate
+from .simulation import simulate
 from .solvers import Solver, available_solvers, registered_solvers
 from .trajectory import Trajectory
 
 Array = NDArray[np.float64]
+
+#: Baselines the bench runs beside the backends.
+BASELINES = (*_QP_BASELINES, "pink")
 
 #: The closed-loop PDNN (10), available when :mod:`ftik.pdnn_ode` is installed.
 PDNN_ODE = "pdnn-ode"
@@ -107,8 +112,7 @@ class Recording:
         schedule: The plant's faults.
         t: Tick times [s], (T,).
         q: Joint angles at each tick [rad], (T, n).
-        locked: Joints the controller treats as locked at each tick.
-        effectiveness: Known effectiveness passed to the controller at each tick (or ``None``).
+        known: What the controller knew about the faults at each tick.
         targets: ``r_d(t + dt)`` [m], (T, 3), the position each tick aims at.
         qps: The tick's :class:`FaultSetQP`.
         reference: ``exact``'s solution of each [rad/s], (T, n).
@@ -121,8 +125,7 @@ class Recording:
     schedule: FaultSchedule
     t: Array
     q: Array
-    locked: list[list[int]]
-    effectiveness: list[Array | None]
+    known: list[KnownFaults]
     targets: Array
     qps: list[FaultSetQP]
     reference: Array
@@ -141,9 +144,9 @@ def record_problems(scenario: str, duration: float | None = None, robot: Robot |
     """Run ``scenario`` in closed loop with ``exact`` and record every tick's QP.
 
     The run is :func:`ftik.simulate` with the scenario's path, faults and ``aware`` flag but no
-    observer (its verdicts would make the problems depend on the observer); each recorded
-    state is then handed to a fresh :class:`Controller` in order, which rebuilds exactly the
-    QPs that run solved.
+    observer (its verdicts would make the problems depend on the observer); its ``on_tick``
+    hook keeps each tick's QP, what the controller knew and ``exact``'s answer, so they are
+    exactly the problems that run solved.
 
     Args:
         scenario: Scenario name.
@@ -153,44 +156,33 @@ def record_problems(scenario: str, duration: float | None = None, robot: Robot |
     sc = get_scenario(scenario)
     robot = robot or load_robot("iiwa7")
     path = sc.make_path(robot.position(sc.q0))
+    known: list[KnownFaults] = []
+    qps: list[FaultSetQP] = []
+    ref: list[Array] = []
+    feas: list[bool] = []
+
+    def keep(k: int, t: float, q: Array, kn: KnownFaults, step: Any) -> None:
+        assert step.qp is not None and step.solution is not None
+        known.append(kn)
+        qps.append(step.qp)
+        ref.append(step.solution.x)
+        feas.append(step.solution.feasible)
+
     traj = simulate(
         robot,
         path,
         list(sc.faults),
-        solver="exact",
+        QPController(robot, "exact"),
         dt=sc.dt,
         duration=sc.duration if duration is None else duration,
         q0=sc.q0,
         aware=sc.aware,
+        on_tick=keep,
     )
     schedule = FaultSchedule.of(list(sc.faults), robot)
-    ctrl = Controller(robot, "exact", dt=sc.dt)
-    locked, effs, qps, ref, feas = [], [], [], [], []
-    for k, t in enumerate(traj.t):
-        lk = schedule.locked(float(t)) if sc.aware else []
-        eff = schedule.effectiveness(float(t), robot.nq) if sc.aware else None
-        if eff is not None and not np.any((eff > 0.0) & (eff < 1.0)):
-            eff = None  # locks only (already in lk): as ftik.simulate, pass no effectiveness
-        res = ctrl.tick(traj.q[k], float(t), path, lk, eff)
-        locked.append(lk)
-        effs.append(eff)
-        qps.append(res.qp)
-        ref.append(res.solution.x)
-        feas.append(res.solution.feasible)
     targets = np.array([path.position(float(t) + sc.dt) for t in traj.t])
     return Recording(
-        sc,
-        robot,
-        path,
-        schedule,
-        traj.t,
-        traj.q,
-        locked,
-        effs,
-        targets,
-        qps,
-        np.array(ref),
-        np.array(feas, dtype=bool),
+        sc, robot, path, schedule, traj.t, traj.q, known, targets, qps, np.array(ref), np.array(feas, dtype=bool)
     )
 
 
@@ -329,7 +321,8 @@ class _SolverRunner(_Runner):
         super().__init__(name, kind, rec, repeat)
         self.make = make
         self.solver = make()
-        self.controller = Controller(rec.robot, make(), dt=rec.dt)
+        self.controller = QPController(rec.robot, make(), dt=rec.dt)
+        self.controller.reset(rec.path, rec.dt, rec.q[0])
         self.record.tolerances = self.solver.tolerances
         self.record.description = self.solver.spec.description
         self.backend_s: list[float] = []
@@ -377,41 +370,19 @@ class _SolverRunner(_Runner):
         ctrl, rec, out = self.controller, self.rec, self.tick_ns
         ctrl.solver.reset()
         clock = time.perf_counter_ns
-        tick, path = ctrl.tick, rec.path
+        step = ctrl.step
         for k in range(len(rec)):
-            q, t, lk, eff = rec.q[k], float(rec.t[k]), rec.locked[k], rec.effectiveness[k]
+            q, t, known = rec.q[k], float(rec.t[k]), rec.known[k]
             t0 = clock()
-            tick(q, t, path, lk, eff)
+            step(q, t, known)
             t1 = clock()
             if rep is not None:
                 out[rep, k] = t1 - t0
 
     def closed_loop(self, duration: float | None, progress: Callable[[int, int], None] | None) -> Trajectory:
         rec = self.rec
-        if self.name == "unaware-qp":
-            return run_scenario(
-                rec.scenario.name,
-                solver="exact",
-                robot=rec.robot,
-                duration=duration,
-                aware=False,
-                progress=progress,
-            )
-        if self.record.kind == "baseline":
-            sc = rec.scenario
-            return simulate(
-                rec.robot,
-                rec.path,
-                list(sc.faults),
-                solver=self.make(),
-                dt=sc.dt,
-                duration=sc.duration if duration is None else duration,
-                q0=sc.q0,
-                aware=sc.aware,
-                progress=progress,
-                meta={"scenario": sc.name},
-            )
-        return run_scenario(rec.scenario.name, solver=self.name, robot=rec.robot, duration=duration, progress=progress)
+        controller = QPController(rec.robot, self.make())
+        return run_scenario(rec.scenario.name, controller, robot=rec.robot, duration=duration, progress=progress)
 
 
 class _PinkRunner(_Runner):
@@ -474,20 +445,8 @@ class _PinkRunner(_Runner):
             self.accuracy(xs, found)
 
     def closed_loop(self, duration: float | None, progress: Callable[[int, int], None] | None) -> Trajectory:
-        rec, sc = self.rec, self.rec.scenario
-        box = Controller(rec.robot, "exact", dt=sc.dt).box
-        return simulate_pink(
-            rec.robot,
-            rec.path,
-            rec.schedule,
-            box,
-            sc.q0,
-            sc.dt,
-            sc.duration if duration is None else duration,
-            aware=sc.aware,
-            progress=progress,
-            meta={"scenario": sc.name},
-        )
+        rec = self.rec
+        return run_scenario(rec.scenario.name, "pink", robot=rec.robot, duration=duration, progress=progress)
 
 
 class _OdeRunner(_Runner):
@@ -506,7 +465,7 @@ class _OdeRunner(_Runner):
         """A short untimed closed loop (numba compiles or loads its cache there)."""
         t0 = time.perf_counter()
         try:
-            run_scenario(self.rec.scenario.name, solver=PDNN_ODE, robot=self.rec.robot, duration=0.02)
+            run_scenario(self.rec.scenario.name, PDNN_ODE, robot=self.rec.robot, duration=0.02)
         except Exception as exc:  # noqa: BLE001
             self.fail(exc, "warm-up")
         self.record.warmup_s = time.perf_counter() - t0
@@ -514,7 +473,7 @@ class _OdeRunner(_Runner):
     def closed_loop(self, duration: float | None, progress: Callable[[int, int], None] | None) -> Trajectory:
         traj = run_scenario(
             self.rec.scenario.name,
-            solver=PDNN_ODE,
+            PDNN_ODE,
             robot=self.rec.robot,
             duration=duration,
             progress=progress,
@@ -527,14 +486,9 @@ class _OdeRunner(_Runner):
 # The benchmark
 
 
-def pdnn_ode_available() -> bool:
-    """Whether :mod:`ftik.pdnn_ode` (the closed-loop PDNN) is installed."""
-    return importlib.util.find_spec("ftik.pdnn_ode") is not None
-
-
 def default_solvers() -> list[str]:
     """Every installed registered backend, ``pdnn-ode`` when present, and the baselines."""
-    return available_solvers() + ([PDNN_ODE] if pdnn_ode_available() else []) + list(BASELINES)
+    return available_solvers() + [PDNN_ODE] + list(BASELINES)
 
 
 def machine_info() -> dict[str, Any]:
@@ -645,10 +599,7 @@ def run_bench(
                 continue
             runnable.append(n)
         elif n == PDNN_ODE:
-            if pdnn_ode_available():
-                runnable.append(n)
-            else:
-                skipped.append({"solver": n, "reason": "ftik.pdnn_ode is not installed in this checkout"})
+            runnable.append(n)
         else:
             try:
                 Solver(n)

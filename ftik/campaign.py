@@ -53,13 +53,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._validate import positive
+from .controllers import make_controller
 from .exceptions import FtikError, InfeasibleTicksWarning, InvalidInput
 from .faults import FaultSchedule, JointLock
 from .paths import Circle, Polyline, square
 from .paths import Path as EEPath
 from .robot import Robot, load_robot
 from .scenarios import THETA0
-from .simulate import MAX_TICKS, simulate
+from .simulation import MAX_TICKS, simulate
 
 Array = NDArray[np.float64]
 
@@ -348,8 +349,9 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
             obs = FaultObserver(spec.observer_method, probe=False)  # type: ignore[arg-type]
         with warnings.catch_warnings():  # infeasible runs are what the campaign looks for
             warnings.simplefilter("ignore", InfeasibleTicksWarning)
-            traj = simulate(robot, path, spec.faults, solver=spec.solver, dt=spec.dt, duration=spec.duration_s,
-                            q0=THETA0, aware=not spec.observer, observer=obs, beta=BETA)
+            ctrl = make_controller(spec.solver, robot, beta=BETA)
+            traj = simulate(robot, path, spec.faults, ctrl, dt=spec.dt, duration=spec.duration_s,
+                            q0=THETA0, aware=not spec.observer, observer=obs)
         err = traj.position_error
         sched = FaultSchedule(spec.faults, robot)
         locked_at = np.stack([sched.effectiveness(float(t), robot.nq) == 0.0 for t in traj.t])

@@ -70,7 +70,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             warnings.simplefilter("ignore", InfeasibleTicksWarning)
             traj = run_scenario(
                 sc.name,
-                solver=args.solver,
+                args.solver,
                 dt=args.dt,
                 robot=robot,
                 progress=report,

@@ -194,6 +194,10 @@ class FaultSchedule:
             out[j] = f.actual_velocity(float(commanded[j]))
         return out
 
+    def known(self, t: float, n: int, observed: Iterable[int] = ()) -> KnownFaults:
+        """What a fault-aware controller knows at ``t``: these faults plus ``observed`` joints."""
+        return known_faults(self.state(t, n), n, observed)
+
     def to_list(self) -> list[dict[str, object]]:
         """JSON form of every fault."""
         return [f.to_dict(self.robot) for f in self.faults]
@@ -210,3 +214,52 @@ class FaultSchedule:
         if isinstance(faults, (str, bytes)) or not hasattr(faults, "__iter__"):
             raise InvalidInput(f"faults must be a list of JointFault objects, got {faults!r}")
         return cls(list(faults), robot)
+
+
+@dataclass(frozen=True)
+class KnownFaults:
+    """What a controller knows about the faults at one tick (the one place this is derived:
+    :func:`known_faults`).
+
+    Attributes:
+        locked: Sorted 0-based indices of joints to hold still (locks and zero effectiveness).
+        mask: The same as a read-only bool mask, shape (n,).
+        effectiveness: Read-only (n,) effectiveness of weakened joints (``0 < s < 1``; 1 for
+            healthy, 0 for locked), or ``None`` when no known joint is weakened.
+    """
+
+    locked: tuple[int, ...]
+    mask: NDArray[np.bool_]
+    effectiveness: Array | None = None
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return int(self.mask.shape[0])
+
+
+def known_faults(state: ScheduleState | None, n: int, observed: Iterable[int] = ()) -> KnownFaults:
+    """Combine the faults a controller is told about (``state``, ``None`` for an unaware one)
+    with the joints an observer has found faulty (``observed``), for ``n`` joints.
+
+    A joint known to have zero effectiveness is locked; weakened joints keep their factor.
+    """
+    mask = np.zeros(n, dtype=np.bool_)
+    eff = None
+    if state is not None:
+        mask[state.locked] = True
+        mask |= state.frozen
+        if state.weakened:
+            eff = state.effectiveness
+    for j in observed:
+        mask[int(j)] = True
+    if eff is not None:
+        eff = np.where(mask, 0.0, eff)
+        eff.setflags(write=False)
+    mask.setflags(write=False)
+    return KnownFaults(tuple(int(j) for j in np.flatnonzero(mask)), mask, eff)
+
+
+def no_faults(n: int) -> KnownFaults:
+    """Nothing known: every joint healthy."""
+    return known_faults(None, n)

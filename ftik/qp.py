@@ -14,13 +14,18 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
+import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ._validate import as_matrix, as_vector, positive
 from .exceptions import InvalidInput
+
+if TYPE_CHECKING:
+    from .faults import KnownFaults
+    from .robot import Robot
 
 Array = NDArray[np.float64]
 
@@ -147,6 +152,50 @@ class Solution:
     info: dict[str, Any] = field(default_factory=dict)
 
 
+@nb.njit(cache=True, nogil=True)
+def box_kernel(
+    q: Array,
+    beta: float,
+    q_min: Array,
+    q_max: Array,
+    vmax: Array,
+    locked: NDArray[np.bool_],
+    lower: Array,
+    upper: Array,
+) -> None:  # pragma: no cover - compiled
+    """The box of SPEC §2 into ``lower``, ``upper`` (n,): ``clip(beta (q_min - q), -vmax, vmax)``,
+    ``clip(beta (q_max - q), -vmax, vmax)``, 0 where ``locked``. The one implementation of the
+    box (compiled: seven joints, so numpy's per-call overhead would dominate); no validation."""
+    for j in range(q.shape[0]):
+        if locked[j]:
+            lower[j] = 0.0
+            upper[j] = 0.0
+            continue
+        lo = beta * (q_min[j] - q[j])
+        hi = beta * (q_max[j] - q[j])
+        lower[j] = min(max(lo, -vmax[j]), vmax[j])
+        upper[j] = min(max(hi, -vmax[j]), vmax[j])
+
+
+def fault_box(robot: Robot, q: Array, known: KnownFaults, beta: float) -> tuple[Array, Array]:
+    """The box of ``robot`` at ``q`` [rad] given what the controller ``known`` (s): locked joints
+    pinned at 0, weakened joints' velocity limits scaled by their effectiveness (the QP then plans
+    the *actual* velocity; see :func:`command_for`). Unchecked: for ftik's own tick loops."""
+    vmax = robot.qd_max if known.effectiveness is None else robot.qd_max * known.effectiveness
+    lower, upper = np.empty(robot.nq), np.empty(robot.nq)
+    box_kernel(q, beta, robot.q_min, robot.q_max, vmax, known.mask, lower, upper)
+    return lower, upper
+
+
+def command_for(planned: Array, known: KnownFaults) -> Array:
+    """The command [rad/s] that makes weakened joints deliver the ``planned`` actual velocity:
+    ``planned / s`` where ``0 < s < 1``, 0 where locked (unchanged without weakened joints)."""
+    eff = known.effectiveness
+    if eff is None:
+        return planned
+    return np.where(eff > 0.0, planned / np.where(eff > 0.0, eff, 1.0), 0.0)
+
+
 def velocity_bounds(
     q: ArrayLike,
     q_min: ArrayLike,
@@ -194,17 +243,18 @@ def velocity_bounds(
         if np.any((s < 0) | (s > 1)):
             raise InvalidInput(f"scale must lie in [0, 1], got {s.tolist()}")
         vmax = vmax * s
-    lower = np.clip(b * (lo_q - qv), -vmax, vmax)
-    upper = np.clip(b * (hi_q - qv), -vmax, vmax)
+    mask = np.zeros(n, dtype=np.bool_)
     for j in locked:
         if isinstance(j, (bool, np.bool_)) or not isinstance(j, (int, np.integer)) or not 0 <= int(j) < n:
             raise InvalidInput(f"locked joint index {j!r} out of range 0..{n - 1}")
-        lower[j] = upper[j] = 0.0
+        mask[j] = True
+    lower, upper = np.empty(n), np.empty(n)
+    box_kernel(qv, b, lo_q, hi_q, vmax, mask, lower, upper)
     return lower, upper
 
 
 def build_qp(
-    robot: Any,
+    robot: Robot,
     q: ArrayLike,
     target_velocity: ArrayLike,
     locked: Iterable[int | str] = (),

@@ -9,11 +9,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .controllers import CONTROLLERS, Controller, make_controller
 from .exceptions import InvalidInput
 from .faults import JointFault, JointLock
 from .paths import Circle, Path, square
+from .plant import Plant
 from .robot import Robot, load_robot
-from .simulate import simulate
+from .simulation import Observer, TickHook, simulate
 from .trajectory import Trajectory
 
 Array = NDArray[np.float64]
@@ -134,30 +136,40 @@ def get_scenario(name: str) -> Scenario:
 
 def run_scenario(
     name: str,
-    solver: str = "exact",
+    controller: Controller | str = "exact",
     dt: float | None = None,
     robot: Robot | None = None,
     duration: float | None = None,
     aware: bool | None = None,
-    observer: Any = None,
+    observer: Observer | None = None,
     probe: bool = False,
     q0: Array | None = None,
-    **kwargs: Any,
+    *,
+    plant: Plant | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    on_tick: TickHook | None = None,
+    **controller_options: Any,
 ) -> Trajectory:
     """Run a named scenario and return its :class:`Trajectory`.
 
     Args:
         name: See :data:`SCENARIOS`.
-        solver: Backend name, or ``"pdnn-ode"``.
+        controller: A :class:`ftik.Controller`, or a name for
+            :func:`ftik.controllers.make_controller` (a QP backend, ``"pdnn-ode"``, ``"pink"``,
+            ``"pinv"``, ``"unaware-qp"``), built with the scenario's task.
         dt: Control period [s]; default the scenario's.
         robot: Defaults to the iiwa7; other arms start from :data:`HOME` unless ``q0`` is given.
         duration: Simulate only this long [s]; default the scenario's (the path is unchanged).
         aware: Override whether the controller knows the faults.
-        observer: A fault observer to run (see :class:`ftik.simulate.Observer`); scenarios with
+        observer: A fault observer to run (see :class:`ftik.simulation.Observer`); scenarios with
             ``observer=True`` get a default :class:`ftik.observer.FaultObserver`.
         probe: Let that default observer probe unexcited joints (null-space motion).
         q0: Initial joint angles [rad]; default the scenario's (iiwa) or :data:`HOME`.
-        **kwargs: Passed to :func:`ftik.simulate` (``progress``, solver options, ...).
+        plant, progress, on_tick: As for :func:`ftik.simulate`.
+        **controller_options: Options of the named controller (e.g. solver tolerances).
+
+    Raises:
+        InvalidInput: unknown scenario, a pose scenario with a position-only controller.
     """
     sc = get_scenario(name)
     robot = robot or load_robot("iiwa7")
@@ -169,6 +181,16 @@ def run_scenario(
         else:
             raise InvalidInput(f"no default start configuration for robot {robot.name!r}: pass q0=")
     path = sc.make_path(robot.position(q0))
+    if isinstance(controller, str):
+        if sc.task != "position":
+            if controller in CONTROLLERS:
+                raise InvalidInput(
+                    f"scenario {name!r} tracks the 6-D pose; {controller!r} tracks position only: use a QP backend"
+                )
+            controller_options.setdefault("task", sc.task)
+        controller = make_controller(controller, robot, **controller_options)
+    elif controller_options:
+        raise InvalidInput(f"options {sorted(controller_options)} need a controller name, not a controller object")
     if observer is None and (sc.observer or probe):
         from .observer import FaultObserver
 
@@ -177,13 +199,14 @@ def run_scenario(
         robot,
         path,
         list(sc.faults),
-        solver=solver,
+        controller,
         dt=sc.dt if dt is None else dt,
         duration=sc.duration if duration is None else duration,
         q0=q0,
         aware=sc.aware if aware is None else aware,
         observer=observer,
-        task=sc.task,
+        plant=plant,
+        progress=progress,
+        on_tick=on_tick,
         meta={"scenario": sc.name, "paper_result": sc.paper_result, "probe": probe},
-        **kwargs,
     )

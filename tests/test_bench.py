@@ -14,12 +14,14 @@ import pytest
 
 import ftik
 from ftik import bench
-from ftik.baselines import FaultUnawareBackend, PinkIK, PinvBackend, baseline_solver, pink_available
 from ftik.cli import main
+from ftik.controllers import QPController
+from ftik.controllers.baselines import FaultUnawareBackend, PinvBackend, baseline_solver
+from ftik.controllers.pink import PinkIK, pink_available
 from ftik.faults import JointLock
 from ftik.paths import Circle
 from ftik.scenarios import run_scenario
-from ftik.simulate import simulate
+from ftik.simulation import simulate
 from tests.conftest import THETA0, random_feasible_qps
 
 FIELDS = [
@@ -154,7 +156,7 @@ def test_fault_unaware_closed_loop_is_clearly_worse(iiwa: ftik.Robot) -> None:
     faults = [JointLock("joint3", 0.1), JointLock("joint7", 0.0)]
     aware = simulate(iiwa, path, faults, duration=0.6, q0=THETA0, aware=True)
     unaware = simulate(iiwa, path, faults, duration=0.6, q0=THETA0, aware=False)
-    pinv = simulate(iiwa, path, faults, solver=baseline_solver("pinv", iiwa), duration=0.6, q0=THETA0)
+    pinv = simulate(iiwa, path, faults, QPController(iiwa, baseline_solver("pinv", iiwa)), duration=0.6, q0=THETA0)
     e_aware, e_unaware = aware.position_error.max(), unaware.position_error.max()
     assert e_aware < 2e-5
     assert e_unaware > 1000 * e_aware and e_unaware > 5e-6  # every tick loses joint 3's share
@@ -192,7 +194,6 @@ def test_pink_missing_names_the_package(monkeypatch: pytest.MonkeyPatch, iiwa: f
     assert not pink_available()
 
 
-@pytest.mark.skipif(not bench.pdnn_ode_available(), reason="ftik.pdnn_ode not installed")
 def test_pdnn_ode_is_closed_loop_only() -> None:
     result = bench.run_bench("paper-circle", ["exact", "pdnn-ode"], repeat=1, duration=0.1)
     ode = {r["solver"]: r for r in result["records"]}["pdnn-ode"]
@@ -215,7 +216,7 @@ def test_bench_skips_pink_with_install_hint_when_missing(monkeypatch: pytest.Mon
 
 def test_recorded_problems_are_the_ones_the_closed_loop_solved(iiwa: ftik.Robot) -> None:
     rec = bench.record_problems("paper-circle", 0.2, iiwa)
-    traj = run_scenario("paper-circle", solver="exact", duration=0.2, robot=iiwa)
+    traj = run_scenario("paper-circle", "exact", duration=0.2, robot=iiwa)
     np.testing.assert_array_equal(rec.q, traj.q)
     np.testing.assert_array_equal(rec.reference, traj.qd_cmd)  # same QPs, same exact answers, bit for bit
     assert all(qp.locked[6] for qp in rec.qps)  # joint 7 locked from t = 0

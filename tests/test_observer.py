@@ -19,7 +19,7 @@ from ftik.faults import JointLock, LossOfEffectiveness
 from ftik.observer import FaultObserver, paper_observer_step
 from ftik.paths import Circle
 from ftik.scenarios import THETA0, run_scenario
-from ftik.simulate import simulate
+from ftik.simulation import simulate
 
 EPS, K1, K2, DT = 1e-4, 10.0, 10.0, 1e-3
 H = DT / EPS
@@ -33,7 +33,7 @@ def circle(iiwa: ftik.Robot) -> Circle:
 
 def run(iiwa: ftik.Robot, path: Circle, faults: list, duration: float, observer: FaultObserver | None = None,
         aware: bool = False) -> ftik.Trajectory:
-    return simulate(iiwa, path, faults, solver="exact", dt=DT, duration=duration, q0=THETA0, aware=aware,
+    return simulate(iiwa, path, faults, dt=DT, duration=duration, q0=THETA0, aware=aware,
                     observer=observer)
 
 

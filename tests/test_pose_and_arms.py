@@ -7,7 +7,8 @@ import pinocchio as pin
 import pytest
 
 import ftik
-from ftik.controller import Controller
+from ftik.controllers import QPController
+from ftik.faults import known_faults, no_faults
 from ftik.scenarios import HOME, Q0_CIRCLE_6D
 
 
@@ -32,7 +33,7 @@ def test_pose_jacobian_matches_finite_differences(iiwa: ftik.Robot) -> None:
 def test_circle_6d_without_faults_is_exact(iiwa: ftik.Robot) -> None:
     sc = ftik.scenarios.get_scenario("circle-6d")
     path = sc.make_path(iiwa.position(Q0_CIRCLE_6D))
-    traj = ftik.simulate(iiwa, path, [], q0=Q0_CIRCLE_6D, task="pose", duration=8.0)
+    traj = ftik.simulate(iiwa, path, [], QPController(iiwa, task="pose"), q0=Q0_CIRCLE_6D, duration=8.0)
     s = traj.summary()
     assert s["max_position_error_m"] <= 1e-6 and s["max_orientation_error_rad"] <= 1e-6, s
     assert s["fallback_ticks"] == 0
@@ -52,9 +53,12 @@ def test_two_locks_make_6d_infeasible_and_the_fallback_is_the_best_pose(iiwa: ft
     """With 5 free joints the 6-D task is infeasible; the weighted least-squares fallback is the
     best reachable twist (checked against random box samples), shortfall reported per axis."""
     path = ftik.Circle(iiwa.position(Q0_CIRCLE_6D), 0.2, 30.0)
-    ctrl = Controller(iiwa, "exact", task="pose", orientation=iiwa.frame(Q0_CIRCLE_6D)[:3, :3], weights=(1.0, 0.2))
-    res = ctrl.tick(Q0_CIRCLE_6D, 0.0, path, locked=[2, 4])
+    ctrl = QPController(iiwa, "exact", task="pose", orientation=iiwa.frame(Q0_CIRCLE_6D)[:3, :3], weights=(1.0, 0.2))
+    ctrl.reset(path, 1e-3, Q0_CIRCLE_6D)
+    locks = ftik.FaultSchedule([ftik.JointLock(2), ftik.JointLock(4)]).state(0.0, 7)
+    res = ctrl.step(Q0_CIRCLE_6D, 0.0, known_faults(locks, 7))
     qp, sol = res.qp, res.solution
+    assert qp is not None and sol is not None
     assert sol.fallback and not sol.feasible
     best = np.linalg.norm(qp.jacobian @ sol.x - qp.target_velocity)
     rng = np.random.default_rng(0)
@@ -64,8 +68,8 @@ def test_two_locks_make_6d_infeasible_and_the_fallback_is_the_best_pose(iiwa: ft
         iiwa,
         path,
         [ftik.JointLock(2, 0.0), ftik.JointLock(4, 0.0)],
+        QPController(iiwa, task="pose"),
         q0=Q0_CIRCLE_6D,
-        task="pose",
         duration=2.0,
         dt=1e-2,
     )
@@ -77,12 +81,12 @@ def test_two_locks_make_6d_infeasible_and_the_fallback_is_the_best_pose(iiwa: ft
 
 def test_pose_task_input_errors(iiwa: ftik.Robot) -> None:
     with pytest.raises(ftik.InvalidInput, match="task must be"):
-        Controller(iiwa, task="orientation")
+        QPController(iiwa, task="orientation")
     with pytest.raises(ftik.InvalidInput, match="rotation matrix"):
-        Controller(iiwa, task="pose", orientation=np.ones((3, 3)))
-    path = ftik.Circle(iiwa.position(Q0_CIRCLE_6D))
+        QPController(iiwa, task="pose", orientation=np.ones((3, 3)))
+    assert no_faults(7).locked == ()
     with pytest.raises(ftik.InvalidInput, match="position only"):
-        ftik.simulate(iiwa, path, q0=Q0_CIRCLE_6D, task="pose", solver="pdnn-ode")
+        ftik.run_scenario("circle-6d", "pdnn-ode", robot=iiwa)
 
 
 @pytest.mark.parametrize("name", ["panda", "xarm7"])

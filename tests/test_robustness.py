@@ -362,9 +362,10 @@ def test_proxqp_does_not_hang_on_subnormal_jacobian() -> None:
     ],
 )
 def test_absurd_timing_and_gains_rejected(iiwa: ftik.Robot, kwargs: dict[str, Any], match: str) -> None:
+    gains = {k: kwargs.pop(k) for k in ("beta", "kp") if k in kwargs}  # the controller's, not simulate's
     args: dict[str, Any] = {"q0": THETA0, **kwargs}
     with pytest.raises(ftik.InvalidInput, match=match):
-        ftik.simulate(iiwa, circle_from(iiwa, THETA0), **args)
+        ftik.simulate(iiwa, circle_from(iiwa, THETA0), None, ftik.QPController(iiwa, **gains), **args)
 
 
 @settings(max_examples=25, deadline=None, derandomize=True, database=None,

@@ -38,7 +38,7 @@ def check_run(traj: ftik.Trajectory, robot: ftik.Robot, scenario: str) -> None:
 @pytest.mark.parametrize("solver", ["exact", "pdnn", "pdnn-ode"])
 @pytest.mark.parametrize("scenario", ["paper-circle", "paper-square"])
 def test_paper_scenarios(iiwa: ftik.Robot, scenario: str, solver: str) -> None:
-    traj = run_scenario(scenario, solver=solver, robot=iiwa)
+    traj = run_scenario(scenario, solver, robot=iiwa)
     assert traj.meta["solver"] == solver
     check_run(traj, iiwa, scenario)
     if scenario == "paper-circle":
@@ -87,7 +87,7 @@ def test_bad_simulation_input(iiwa: ftik.Robot) -> None:
     with pytest.raises(ftik.InvalidInput, match="unknown joint"):
         ftik.simulate(iiwa, path, [JointLock("wrist", 1.0)], q0=THETA0)
     with pytest.raises(ftik.SolverNotFound):
-        ftik.simulate(iiwa, path, q0=THETA0, solver="nope")
+        ftik.simulate(iiwa, path, None, "nope", q0=THETA0)
     with pytest.raises(ftik.InvalidInput, match="unknown scenario"):
         run_scenario("paper-triangle")
 

@@ -1,9 +1,6 @@
-"""Closed-loop simulation: controller (fault-aware or not), plant with joint faults, optional
-fault observer feeding its verdicts back into the QP box.
-
-Plant model: velocity-controlled joints with a zero-order hold, ``q(t+dt) = q(t) + dt * qd``,
-where ``qd`` is what the faults make of the command (:class:`ftik.FaultSchedule`). A locked joint
-therefore keeps its angle exactly (``q + 0.0 == q``).
+"""Closed-loop simulation: any controller (:class:`ftik.Controller`), fault-aware or not, the
+plant with joint faults (:class:`ftik.Plant`), and an optional fault observer feeding its
+verdicts back into what the controller knows. One plant loop for every controller.
 """
 
 from __future__ import annotations
@@ -17,26 +14,22 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._validate import as_vector, positive
-from .controller import Controller
+from .controllers import Controller, QPController, Step
 from .exceptions import InfeasibleTicksWarning, InvalidInput
-from .faults import FaultSchedule, JointFault
+from .faults import FaultSchedule, JointFault, KnownFaults, known_faults
 from .paths import Path
-from .qp import FaultSetQP
+from .plant import Plant
+from .qp import FaultSetQP, fault_box
 from .robot import Robot
-from .solvers import Solver
 from .trajectory import Trajectory
 
 Array = NDArray[np.float64]
 
-#: Default gain of ``pdnn-ode`` runs, times ``1/eps``. The corrected paper gain ``1/eps`` leaves
-#: 9.2e-4 m on paper-circle and 5.1e-4 m on paper-square (joint 4 rides its -120 deg limit, the free
-#: Jacobian's smallest singular value drops to 0.041, and the steady error of (10) is
-#: ``(J_F J_F^T)^{-1} v_d / c``); ``50/eps`` meets the 2e-5 m target at ~5x the ODE substeps.
-#: ``benchmarks/pdnn_ode_gain.py`` measures it; pass ``gain=`` to override.
-PDNN_ODE_GAIN = 50.0
-
 #: Largest number of ticks a run may have (10 min at 1 kHz is 6e5).
 MAX_TICKS = 10_000_000
+
+#: ``on_tick(k, t, q, known, step)``: called after each controller step, before the plant moves.
+TickHook = Callable[[int, float, Array, KnownFaults, Step], None]
 
 
 class Observer(Protocol):
@@ -68,55 +61,64 @@ class Observer(Protocol):
         ...
 
 
+def _controller(robot: Robot, controller: Controller | str | None) -> Controller:
+    if controller is None:
+        return QPController(robot, "exact")
+    if isinstance(controller, str):
+        from .controllers import make_controller
+
+        return make_controller(controller, robot)
+    if not (callable(getattr(controller, "reset", None)) and callable(getattr(controller, "step", None))):
+        raise InvalidInput(
+            f"controller must have reset(path, dt, q0) and step(q, t, known) (see ftik.Controller), got {controller!r}"
+        )
+    return controller
+
+
 def simulate(
     robot: Robot,
     path: Path,
     faults: FaultSchedule | Sequence[JointFault] | None = None,
+    controller: Controller | str | None = None,
     *,
-    solver: str | Solver = "exact",
     dt: float = 1e-3,
     duration: float | None = None,
     q0: Array | None = None,
     aware: bool = True,
     observer: Observer | None = None,
-    beta: float = 2.0,
-    kp: float | None = None,
-    task: str = "position",
-    orientation: Array | None = None,
-    weights: tuple[float, float] = (1.0, 1.0),
+    plant: Plant | None = None,
     progress: Callable[[int, int], None] | None = None,
     meta: dict[str, Any] | None = None,
-    **solver_options: Any,
+    on_tick: TickHook | None = None,
 ) -> Trajectory:
-    """Run the fault-tolerant controller on ``robot`` along ``path`` with ``faults``.
+    """Run ``controller`` on ``robot`` along ``path`` while the plant applies ``faults``.
 
     Args:
         robot: The arm.
-        path: Desired EE path; should start at ``robot.position(q0)``.
+        path: Desired EE path; must start at ``robot.position(q0)``.
         faults: Joint faults applied by the plant.
-        solver: Any backend of :func:`ftik.solve`, or ``"pdnn-ode"`` for the closed-loop PDNN
-            (10) integrated as a stiff ODE (:mod:`ftik.pdnn_ode`; gain ``c`` defaults to
-            :data:`PDNN_ODE_GAIN` ``/ eps``).
+        controller: Any :class:`ftik.Controller`; a name is a shorthand for
+            :func:`ftik.controllers.make_controller` (a QP backend such as ``"pdnn"``, or
+            ``"pdnn-ode"``, ``"pink"``, ``"pinv"``, ``"unaware-qp"``); default
+            ``QPController(robot, "exact")``.
         dt: Control period [s], > 0.
         duration: Simulated time [s]; default the path's duration.
         q0: Initial joint angles [rad], (n,); default the middle of the joint range.
-        aware: Whether the controller knows the faults (the paper's fault-tolerant planning
+        aware: Whether the controller is told the faults (the paper's fault-tolerant planning
             case). If ``False`` it plans as if every joint were healthy, unless an observer
             reports them.
-        observer: Fault observer run alongside; its ``faulty`` verdicts lock joints in the box.
-        beta: Joint-position-limit gain [1/s].
-        kp: Feedback gain [1/s] (see :mod:`ftik.controller`); ``None`` = aim at next target.
-        task: ``"position"`` (paper) or ``"pose"`` (6-D; tool orientation held at ``orientation``,
-            default the orientation at ``q0``); see :mod:`ftik.controller`.
-        orientation: Desired tool orientation (3, 3) for the pose task.
-        weights: ``(w_position, w_orientation)`` of the pose task's rows (fallback trade-off).
+        observer: Fault observer run alongside; its ``faulty`` verdicts join what the controller
+            knows from the next tick on, and it may add probing motion to the command.
+        plant: The simulated arm (measurement noise); default the ideal :class:`ftik.Plant`.
         progress: Called as ``progress(done_ticks, total_ticks)`` about 100 times per run.
         meta: Extra fields stored in ``Trajectory.meta`` (e.g. the scenario name).
-        **solver_options: Backend options.
+        on_tick: Called as ``on_tick(k, t, q, known, step)`` after each controller step (e.g. to
+            record the closed loop's QPs).
 
     Raises:
-        InvalidInput: bad ``dt``/``duration``/``q0``, a path not starting at the EE, too many ticks.
-        SolverNotFound: unknown solver.
+        InvalidInput: bad ``dt``/``duration``/``q0``, a path not starting at the EE, too many
+            ticks, an object that is not a controller, path or observer.
+        SolverNotFound: unknown controller name.
     """
     if not isinstance(path, Path):
         raise InvalidInput(f"path must be a Path (Circle, Polyline, square(...), CallablePath), got {path!r}")
@@ -128,6 +130,8 @@ def simulate(
         ]
         if missing:
             raise InvalidInput(f"observer {observer!r} lacks the Observer methods {missing}")
+    if plant is not None and not isinstance(plant, Plant):
+        raise InvalidInput(f"plant must be a ftik.Plant, got {plant!r}")
     dt = positive(dt, "dt")
     duration = positive(path.duration if duration is None else duration, "duration")
     n_ticks = int(round(duration / dt))
@@ -135,8 +139,6 @@ def simulate(
         raise InvalidInput(f"duration {duration} s is shorter than one tick of dt={dt} s")
     if n_ticks > MAX_TICKS:
         raise InvalidInput(f"{n_ticks} ticks (duration {duration} s / dt {dt} s) exceeds {MAX_TICKS}")
-    if beta * dt >= 1.0:
-        raise InvalidInput(f"beta * dt = {beta * dt:.3g} must be < 1 to keep the joints inside their limits")
     q = (0.5 * (robot.q_min + robot.q_max)) if q0 is None else as_vector(q0, robot.nq, "q0").copy()
     if np.any(q < robot.q_min) or np.any(q > robot.q_max):
         raise InvalidInput(
@@ -148,30 +150,11 @@ def simulate(
             f"path starts {gap:.3g} m away from the end effector at q0; build it from robot.position(q0)"
         )
     schedule = FaultSchedule.of(faults, robot)
+    ctrl = _controller(robot, controller)
+    plant = plant if plant is not None else Plant()
     n = robot.nq
-    ode = solver == "pdnn-ode"
-    if ode and task != "position":
-        raise InvalidInput("pdnn-ode tracks position only (the paper's (10)); use a QP backend for task='pose'")
-    if task == "pose" and orientation is None:
-        orientation = robot.frame(q)[:3, :3]
-    ctrl = Controller(
-        robot,
-        "exact" if ode else solver,
-        dt=dt,
-        beta=beta,
-        kp=kp,
-        task=task,
-        orientation=orientation,
-        weights=weights,
-        **({} if ode else solver_options),
-    )
-    network = None
-    if ode:
-        from .pdnn_ode import ClosedLoopPDNN
-
-        opts = dict(solver_options)
-        opts.setdefault("gain", PDNN_ODE_GAIN / float(opts.get("eps", 1e-4)))
-        network = ClosedLoopPDNN(robot, **opts)
+    ctrl.reset(path, dt, q.copy())
+    plant.reset(schedule, dt)
     if observer is not None:
         observer.reset(robot, dt)
 
@@ -188,77 +171,67 @@ def simulate(
             cols[name] = np.full(T, np.nan)
         cols[name][k] = value
 
-    u_state = np.zeros(n)  # pdnn-ode's network state (commanded velocity)
+    known_cache: dict[tuple[int, tuple[int, ...]], KnownFaults] = {}
     every = max(1, T // 100)
-    wall0 = time.perf_counter()
+    clock = time.perf_counter
+    wall0 = clock()
     for k in range(T):
         t = float(t_arr[k])
-        plant = schedule.state(t, n)
-        known: list[int] = plant.locked if aware else []
-        eff_known = plant.effectiveness if aware and plant.weakened else None
-        if observer is not None:
-            known = sorted(set(known) | set(observer.faulty_joints()))
+        state = plant.faults_at(t, n)
+        observed = tuple(observer.faulty_joints()) if observer is not None else ()
+        key = (id(state) if aware else 0, observed)
+        known = known_cache.get(key)
+        if known is None:  # what the controller knows changes only at fault onsets and verdicts
+            known = known_cache[key] = known_faults(state if aware else None, n, observed)
+        t0 = clock()
+        step = ctrl.step(q, t, known)
+        elapsed = clock() - t0
+        pos = step.position if step.position is not None else robot.position(q)
+        command = step.command
+        if on_tick is not None:
+            on_tick(k, t, q, known, step)
+        if step.columns:
+            for name, value in step.columns.items():
+                record(name, k, value)
+        status[k], fallback[k], iters[k] = step.status, step.fallback, step.iterations
+        solve_t[k] = step.solve_time_s if step.solve_time_s == step.solve_time_s else elapsed
         r_d = path.position(t)
-        if ode:
-            assert network is not None
-            pos, jac = robot.kinematics_unchecked(q)
-            lower, upper = ctrl.box(q, known, None)
-            qp = FaultSetQP.trusted(jac, path.velocity(t), lower, upper)
-            t0 = time.perf_counter()
-            q_next, u_next, info = network.advance(
-                q, u_state, t, t + dt, path.position, lower, upper, plant.effectiveness
-            )
-            solve_t[k] = time.perf_counter() - t0
-            command = u_state
-            status[k] = "optimal" if info.get("success", True) else "failed"
-            iters[k] = int(info.get("substeps", -1))
-            actual = np.where(plant.frozen, 0.0, (q_next - q) / dt)
-        else:
-            res = ctrl.tick(q, t, path, known, eff_known)
-            pos, qp, command = res.position, res.qp, res.command
-            if res.orientation_error is not None:
-                for axis, value in zip(("erx", "ery", "erz"), res.orientation_error):
-                    record(axis, k, float(value))
-            sol = res.solution
-            status[k], solve_t[k], fallback[k] = sol.status, sol.solve_time_s, sol.fallback
-            iters[k] = -1 if sol.iterations is None else sol.iterations
-            if observer is not None:
-                command = observer.probe(t, qp, command)
-            actual = plant.actual_velocity(command)
+        qp: FaultSetQP | None = None
+        if observer is not None:
+            qp = step.qp
+            if qp is None:
+                lower, upper = fault_box(robot, q, known, getattr(ctrl, "beta", 2.0))
+                qp = FaultSetQP.trusted(robot.jacobian(q), path.velocity(t), lower, upper)
+            command = observer.probe(t, qp, command)
+        actual, measured = plant.apply(state, command)
         qs[k], qd[k], qd_cmd[k], xs[k], xds[k] = q, actual, command, pos, r_d
         if observer is not None:
-            observer.update(t, qp, command, actual, pos - r_d)
+            assert qp is not None
+            observer.update(t, qp, command, measured, pos - r_d)
             for name, value in observer.columns().items():
                 record(name, k, value)
         if k < T - 1:
-            if ode:
-                q = np.where(plant.frozen, q, q_next)
-                u_state = u_next
-            else:
-                q = q + dt * actual
+            q = plant.integrate(q, actual)
         if progress is not None and (k % every == 0 or k == T - 1):
             progress(k + 1, T)
-    wall = time.perf_counter() - wall0
+    wall = clock() - wall0
     over = np.maximum(qs - robot.q_max, robot.q_min - qs).max(initial=0.0)
     vel_over = (np.abs(qd) - robot.qd_max).max(initial=0.0)
+    describe = getattr(ctrl, "meta", None)
     info_meta: dict[str, Any] = {
         "robot": robot.name,
-        "solver": "pdnn-ode" if ode else ctrl.solver.name,
-        "tolerances": (
-            {"eps": network.eps, "k": network.k, "gain": network.gain}
-            if network is not None
-            else ctrl.solver.tolerances
-        ),
+        "solver": getattr(ctrl, "name", type(ctrl).__name__),
+        "tolerances": getattr(ctrl, "tolerances", {}),
+        **(describe() if callable(describe) else {}),
         "dt": dt,
         "aware": aware,
-        "beta": beta,
-        "kp": kp,
-        "task": task,
         "faults": schedule.to_list(),
         "wall_time_s": wall,
         "limit_violation": {"position_rad": max(0.0, float(over)), "velocity_rad_s": max(0.0, float(vel_over))},
         **(meta or {}),
     }
+    if plant.measurement_noise > 0.0:
+        info_meta["measurement_noise"] = plant.measurement_noise
     if observer is not None:
         info_meta.update(observer.report(robot))
     if fallback.any():

@@ -65,6 +65,7 @@ angle is returned bit-for-bit unchanged. A joint that is locked only in the box
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -73,8 +74,21 @@ import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._validate import as_vector, positive
-from .exceptions import InvalidInput
+from .._validate import as_vector, positive
+from ..exceptions import InvalidInput
+from ..faults import KnownFaults
+from ..paths import Path
+from ..qp import FaultSetQP, fault_box
+from ..robot import Robot
+from .base import Step
+
+#: Gain of the closed-loop PDNN runs of the CLI, scenarios and bench, times ``1/eps``. The
+#: corrected paper gain ``1/eps`` (the class default) leaves 9.2e-4 m on paper-circle and
+#: 5.1e-4 m on paper-square (joint 4 rides its -120 deg limit, the free Jacobian's smallest
+#: singular value drops to 0.041, and the steady error of (10) is ``(J_F J_F^T)^{-1} v_d / c``);
+#: ``50/eps`` meets the 2e-5 m target at ~5x the ODE substeps.
+#: ``benchmarks/pdnn_ode_gain.py`` measures it.
+PDNN_ODE_GAIN = 50.0
 
 Array = NDArray[np.float64]
 
@@ -350,7 +364,16 @@ class _Kin:
 
 
 class ClosedLoopPDNN:
-    """The closed-loop network (10) with an explicit gain ``c`` on the tracking error.
+    """The closed-loop network (10) with an explicit gain ``c`` on the tracking error; a
+    controller (:class:`ftik.Controller`) as well as a per-tick integrator (:meth:`advance`).
+
+    As a controller, each tick integrates (10) over ``[t, t + dt]`` from the measured ``q``
+    with the effectiveness the controller *knows* (1 for a joint it does not know to be faulty,
+    0 for a known lock) and commands the tick's mean network velocity
+    ``(theta(t + dt) - q) / (dt s)``: a zero-order-hold plant with the same faults then moves
+    the joints exactly where (10) took them, and one with faults the controller does not know
+    moves them as the faults dictate. The box is :func:`ftik.qp.fault_box` without the
+    effectiveness scaling (the network's own ``s`` accounts for a weakened joint).
 
     Args:
         robot: A :class:`ftik.Robot` (Pinocchio kinematics, ``robot.kinematics(q)``).
@@ -370,6 +393,7 @@ class ClosedLoopPDNN:
         newton_tol: Relative tolerance of a stage's Newton solve.
         max_newton: Newton iteration cap per stage.
         max_refinements: How many times a failing segment retries with twice the substeps.
+        beta: Joint-position-limit gain [1/s] of the box when run as a controller.
 
     Raises:
         InvalidInput: non-positive ``eps``, ``k``, ``gain`` or step settings.
@@ -377,7 +401,7 @@ class ClosedLoopPDNN:
 
     def __init__(
         self,
-        robot: Any,
+        robot: Robot,
         eps: float = 1e-4,
         k: float = 1.0,
         gain: float | None = None,
@@ -388,8 +412,11 @@ class ClosedLoopPDNN:
         newton_tol: float = 1e-13,
         max_newton: int = 30,
         max_refinements: int = 4,
+        beta: float = 2.0,
     ) -> None:
         self.robot = robot
+        self.name = "pdnn-ode"
+        self.beta = positive(beta, "beta")
         self.eps = positive(eps, "eps")
         self.k = positive(k, "k")
         self.gain = 1.0 / self.eps if gain is None else positive(gain, "gain")
@@ -405,6 +432,55 @@ class ClosedLoopPDNN:
         self.max_newton = int(max_newton)
         self.max_refinements = int(max_refinements)
         self._kin: _Kin | None = None
+        self._u = np.zeros(robot.nq)
+        self._path: Path | None = None
+        self._dt = 1e-3
+
+    @property
+    def tolerances(self) -> dict[str, float]:
+        """The network's constants (``eps``, ``k``, ``gain``)."""
+        return {"eps": self.eps, "k": self.k, "gain": self.gain}
+
+    def meta(self) -> dict[str, Any]:
+        """What a trajectory records about this controller."""
+        return {"solver": self.name, "tolerances": self.tolerances, "beta": self.beta, "task": "position"}
+
+    def reset(self, path: Path, dt: float, q0: Array) -> None:
+        """Start a run: the network's command starts at rest."""
+        self._dt = positive(dt, "dt")
+        if self.beta * self._dt >= 1.0:
+            raise InvalidInput(
+                f"beta * dt = {self.beta * self._dt:.3g} must be < 1 to keep the joints inside their limits"
+            )
+        self._path = path
+        self._u = np.zeros(self.robot.nq)
+        self._kin = None
+
+    def step(self, q: Array, t: float, known: KnownFaults) -> Step:
+        """Integrate (10) over one tick and command its mean velocity (see the class doc)."""
+        path = self._path
+        assert path is not None, "call reset(path, dt, q0) first"
+        dt = self._dt
+        position, jac = self.kinematics(q)
+        lower, upper = fault_box(self.robot, q, replace_effectiveness(known), self.beta)
+        s = np.where(known.mask, 0.0, 1.0) if known.effectiveness is None else np.asarray(known.effectiveness)
+        t0 = time.perf_counter()
+        q_next, u_next, info = self.advance(q, self._u, t, t + dt, path.position, lower, upper, s)
+        elapsed = time.perf_counter() - t0
+        self._u = u_next
+        moving = s > 0.0
+        command = np.where(moving, (q_next - q) / (dt * np.where(moving, s, 1.0)), 0.0)
+        ok = bool(info.get("success", True))
+        return Step(
+            command,
+            position,
+            FaultSetQP.trusted(jac, path.velocity(t), lower, upper),
+            None,
+            "optimal" if ok else "failed",
+            False,
+            elapsed,
+            int(info.get("substeps", -1)),
+        )
 
     def kinematics(self, q: Array) -> tuple[Array, Array]:
         """``(r(q), J(q))`` [m], [m/rad] from Pinocchio, reusing the last call when ``q`` is unchanged."""
@@ -526,3 +602,10 @@ class ClosedLoopPDNN:
             rd_end = np.asarray(r_d(t1f), dtype=float)
         info["error"] = r - rd_end
         return qv, uv, info
+
+
+def replace_effectiveness(known: KnownFaults) -> KnownFaults:
+    """``known`` without effectiveness scaling of the box (locks kept)."""
+    if known.effectiveness is None:
+        return known
+    return KnownFaults(known.locked, known.mask, None)

@@ -1,0 +1,58 @@
+"""Controllers: the control laws :func:`ftik.simulate` runs through its one plant loop.
+
+- :class:`QPController` — the fault-set QP (6) with any backend (the paper's PDNN (7), exact, the
+  off-the-shelf QP solvers);
+- :class:`ClosedLoopPDNN` — the paper's closed-loop network (10), a stiff ODE;
+- :class:`~ftik.controllers.pink.PinkController` — pink's ``solve_ik`` on the same task;
+- :func:`~ftik.controllers.baselines.pinv_controller`,
+  :func:`~ftik.controllers.baselines.unaware_controller` — the baselines.
+
+A new controller implements :class:`Controller` (``reset`` and ``step``); nothing needs
+registering to run it.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from ..exceptions import SolverNotFound
+from ..robot import Robot
+from .base import Controller, Step
+from .pdnn_ode import PDNN_ODE_GAIN, ClosedLoopPDNN
+from .qp import QPController
+
+#: Controller names of :func:`make_controller` besides the QP backends.
+CONTROLLERS = ("pdnn-ode", "pink", "pinv", "unaware-qp")
+
+
+def make_controller(name: str, robot: Robot, **options: Any) -> Controller:
+    """A controller by name, for the CLI and the scenario table.
+
+    Args:
+        name: A QP backend (:func:`ftik.available_solvers`: a :class:`QPController` with it),
+            ``"pdnn-ode"`` (:class:`ClosedLoopPDNN` with ``gain`` defaulting to
+            :data:`PDNN_ODE_GAIN` ``/ eps``), ``"pink"``, ``"pinv"`` or ``"unaware-qp"``.
+        robot: The arm.
+        **options: The controller's own options (solver options for a QP backend).
+
+    Raises:
+        SolverNotFound: unknown name, or its package is missing.
+    """
+    if name == "pdnn-ode":
+        options.setdefault("gain", PDNN_ODE_GAIN / float(options.get("eps", 1e-4)))
+        return ClosedLoopPDNN(robot, **options)
+    if name == "pink":
+        from .pink import PinkController
+
+        return PinkController(robot, **options)
+    if name in ("pinv", "unaware-qp"):
+        from .baselines import pinv_controller, unaware_controller
+
+        return (pinv_controller if name == "pinv" else unaware_controller)(robot, **options)
+    try:
+        return QPController(robot, name, **options)
+    except SolverNotFound as exc:
+        raise SolverNotFound(f"{exc}; other controllers: {list(CONTROLLERS)}", name, exc.package) from exc
+
+
+__all__ = ["CONTROLLERS", "PDNN_ODE_GAIN", "ClosedLoopPDNN", "Controller", "QPController", "Step", "make_controller"]
