@@ -144,3 +144,18 @@ def test_pink_runs_through_simulate_with_loss_of_effectiveness(iiwa: ftik.Robot)
     assert np.ptp(traj.q[traj.t >= 0.1, 2]) == 0.0
     # the weakened joint's command is divided back, so the plant delivers what pink planned
     assert traj.position_error.max() < 2e-5
+
+
+def test_pdnn_ode_reports_infeasible_stretches_like_the_qp_controllers(iiwa: ftik.Robot) -> None:
+    """Joint 4 locked makes the circle unreachable (SPEC §5): the closed-loop PDNN flags those
+    ticks and simulate warns, as for exact."""
+    path = ftik.Circle(iiwa.position(THETA0), 0.2, 30.0)
+    runs = {}
+    for name in ("pdnn-ode", "exact"):
+        with pytest.warns(ftik.InfeasibleTicksWarning, match="could not meet the path"):
+            runs[name] = ftik.simulate(iiwa, path, [JointLock(3, 0.5)], name, duration=4.0, q0=THETA0, dt=1e-2)
+    ode, ex = runs["pdnn-ode"], runs["exact"]
+    assert ode.fallback[: 40].sum() == 0 and ode.fallback.sum() > 200
+    assert set(ode.status[ode.fallback]) == {"infeasible"}
+    # the same stretch as the QP controller's, within a few ticks (the two motions differ)
+    assert abs(int(ode.fallback.sum()) - int(ex.fallback.sum())) <= 10

@@ -42,7 +42,8 @@ class Step:
             Jacobian and box; :func:`ftik.simulate` builds one when ``None`` and an observer runs).
         solution: The QP backend's answer, when there is one.
         status: ``"optimal"``, ``"infeasible"`` (fallback used), ``"max_iter"`` or ``"failed"``.
-        fallback: Whether the command is a least-squares fallback (the path was unreachable).
+        fallback: Whether the tick's task was unreachable within the box (the command is then
+            the controller's best effort, e.g. the QP's least-squares fallback).
         solve_time_s: Time of the controller's solve [s] (NaN when not measured).
         iterations: Solver iterations or substeps (-1 when not reported).
         columns: Extra per-tick values to record in the trajectory (e.g. ``erx``).

@@ -80,6 +80,7 @@ from ..faults import KnownFaults
 from ..paths import Path
 from ..qp import FaultSetQP, fault_box
 from ..robot import Robot
+from ..solvers import Solver
 from .base import Step
 
 #: Gain of the closed-loop PDNN runs of the CLI, scenarios and bench, times ``1/eps``. The
@@ -375,6 +376,12 @@ class ClosedLoopPDNN:
     moves them as the faults dictate. The box is :func:`ftik.qp.fault_box` without the
     effectiveness scaling (the network's own ``s`` accounts for a weakened joint).
 
+    Infeasible stretches are reported like the QP controllers report them: each tick the QP
+    (6) of the path velocity, ``J u = dr_d/dt`` in the box, is checked with ``exact``; where it
+    cannot be met the tick's ``status`` is ``"infeasible"`` and ``fallback`` is set (the
+    network then does its best, as (10) dictates), so :func:`ftik.simulate` counts and warns
+    about those ticks for this controller too.
+
     Args:
         robot: A :class:`ftik.Robot` (Pinocchio kinematics, ``robot.kinematics(q)``).
         eps: Network time constant ``epsilon`` [s] (> 0).
@@ -435,6 +442,7 @@ class ClosedLoopPDNN:
         self._u = np.zeros(robot.nq)
         self._path: Path | None = None
         self._dt = 1e-3
+        self._feasibility = Solver("exact")
 
     @property
     def tolerances(self) -> dict[str, float]:
@@ -455,6 +463,7 @@ class ClosedLoopPDNN:
         self._path = path
         self._u = np.zeros(self.robot.nq)
         self._kin = None
+        self._feasibility.reset()
 
     def step(self, q: Array, t: float, known: KnownFaults) -> Step:
         """Integrate (10) over one tick and command its mean velocity (see the class doc)."""
@@ -470,17 +479,10 @@ class ClosedLoopPDNN:
         self._u = u_next
         moving = s > 0.0
         command = np.where(moving, (q_next - q) / (dt * np.where(moving, s, 1.0)), 0.0)
-        ok = bool(info.get("success", True))
-        return Step(
-            command,
-            position,
-            FaultSetQP.trusted(jac, path.velocity(t), lower, upper),
-            None,
-            "optimal" if ok else "failed",
-            False,
-            elapsed,
-            int(info.get("substeps", -1)),
-        )
+        qp = FaultSetQP.trusted(jac, np.asarray(path.velocity(t), dtype=float), lower, upper)
+        reachable = self._feasibility.solve(qp).feasible
+        status = "failed" if not info.get("success", True) else ("optimal" if reachable else "infeasible")
+        return Step(command, position, qp, None, status, not reachable, elapsed, int(info.get("substeps", -1)))
 
     def kinematics(self, q: Array) -> tuple[Array, Array]:
         """``(r(q), J(q))`` [m], [m/rad] from Pinocchio, reusing the last call when ``q`` is unchanged."""
