@@ -59,7 +59,8 @@ def _plane(plane: str) -> tuple[Array, Array]:
 
 @dataclass(frozen=True)
 class Circle:
-    """One turn of a circle at constant speed, starting (and ending) at ``start``.
+    """``turns`` turns (default one) of a circle at constant speed over ``duration``, starting
+    (and ending) at ``start``.
 
     The centre is ``start - radius * e1`` where ``(e1, e2)`` are the plane's axes, so the paper's
     circle (plane ``"xy"``) has centre ``r(0) - (radius, 0, 0)``. ``ccw=True`` turns from ``e1``
@@ -71,6 +72,7 @@ class Circle:
         duration: Time for one turn [s], > 0.
         plane: ``"xy"``, ``"yz"`` or ``"zx"``.
         ccw: Counter-clockwise about the plane normal.
+        turns: Number of turns in ``duration``, >= 1 (a repeated task).
     """
 
     start: Array
@@ -78,6 +80,7 @@ class Circle:
     duration: float = 30.0
     plane: str = "xy"
     ccw: bool = True
+    turns: int = 1
     centre: Array = field(init=False)
 
     def __post_init__(self) -> None:
@@ -86,9 +89,11 @@ class Circle:
         object.__setattr__(self, "duration", positive(self.duration, "duration"))
         e1, _ = _plane(self.plane)
         object.__setattr__(self, "centre", self.start - self.radius * e1)
+        if isinstance(self.turns, bool) or not isinstance(self.turns, (int, np.integer)) or self.turns < 1:
+            raise InvalidInput(f"turns must be an integer >= 1, got {self.turns!r}")
 
     def _phase(self, t: float) -> tuple[float, float]:
-        w = 2.0 * np.pi / self.duration * (1.0 if self.ccw else -1.0)
+        w = 2.0 * np.pi * self.turns / self.duration * (1.0 if self.ccw else -1.0)
         return w * min(max(t, 0.0), self.duration), (w if 0.0 <= t < self.duration else 0.0)
 
     def position(self, t: float) -> Array:
@@ -101,6 +106,13 @@ class Circle:
         e1, e2 = PLANES[self.plane]
         phi, w = self._phase(t)
         return (-self.radius * w * math.sin(phi)) * e1 + (self.radius * w * math.cos(phi)) * e2
+
+    def positions(self, ts: Array) -> Array:
+        """``r_d`` at many times [s] (N,) at once, shape (N, 3) [m] (vectorised :meth:`position`)."""
+        e1, e2 = PLANES[self.plane]
+        w = 2.0 * np.pi * self.turns / self.duration * (1.0 if self.ccw else -1.0)
+        phi = w * np.clip(ts, 0.0, self.duration)
+        return self.centre + np.outer(self.radius * np.cos(phi), e1) + np.outer(self.radius * np.sin(phi), e2)
 
 
 @dataclass(frozen=True)
@@ -151,6 +163,13 @@ class Polyline:
         d = self.vertices[i + 1] - self.vertices[i]
         return d / np.linalg.norm(d) * self.speed
 
+    def positions(self, ts: Array) -> Array:
+        """``r_d`` at many times [s] (N,) at once, shape (N, 3) [m] (vectorised :meth:`position`)."""
+        s = self.speed * np.clip(ts, 0.0, self.duration)
+        i = np.minimum(np.searchsorted(self._cum, s, side="right") - 1, len(self._cum) - 2)
+        d = self.vertices[i + 1] - self.vertices[i]
+        return self.vertices[i] + d * ((s - self._cum[i]) / np.linalg.norm(d, axis=1))[:, None]
+
 
 def square(
     start: ArrayLike,
@@ -198,3 +217,15 @@ class CallablePath:
             return as_vector(self.dfunc(t), 3, f"path velocity at t={t}")
         h = 1e-6
         return (self.position(t + h) - self.position(max(t - h, 0.0))) / (t + h - max(t - h, 0.0))
+
+
+def sample_positions(path: Path, ts: Array) -> Array:
+    """``path.position`` at the times ``ts`` [s] (N,), shape (N, 3) [m]: vectorised where the
+    path offers ``positions(ts)`` (:class:`Circle`, :class:`Polyline`), one call per time else.
+    Controllers sample ahead with it instead of calling ``position`` every tick."""
+    many = getattr(path, "positions", None)
+    if callable(many):
+        out = np.asarray(many(ts), dtype=np.float64)
+        if out.shape == (ts.shape[0], 3) and np.isfinite(out).all():
+            return out
+    return np.array([path.position(float(t)) for t in ts], dtype=np.float64).reshape(ts.shape[0], 3)

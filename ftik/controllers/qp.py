@@ -13,6 +13,21 @@ work): the 6×n frame Jacobian, the orientation error :math:`\log_3(R_d R^T)` (b
 ``pin.log3``) divided by ``dt`` as angular velocity, and rows weighted by
 ``diag(w_p I_3, w_o I_3)``. The weights leave a feasible QP's solution unchanged and decide
 the trade-off of the least-squares fallback when the pose cannot be met.
+
+Beyond the paper (SPEC §7b), both off by default so the paper's figures stay:
+
+* **Repetitive motion** (``rest_gain=c`` [1/s]): minimum-norm IK is not cyclic (joints creep by
+  mrad per turn of a closed path); the objective :math:`\|u + c (q - q_{rest})\|^2` pulls the
+  redundant motion toward ``rest`` (default: the run's start configuration; a locked joint's
+  rest is its lock angle, so its term vanishes). With :math:`w = u + d`, :math:`d = c (q -
+  q_{rest})`, it is the same problem family as (6): :math:`J w = v + J d`,
+  :math:`u_{lo} + d \le w \le u_{hi} + d` — every backend, the PDNN and the fallback solve it
+  unchanged, and ``J u = v`` is still met exactly.
+* **Acceleration limits** (``accel_limit`` [rad/s²], scalar or (n,)): the box is intersected
+  with :math:`|u - u_{prev}| \le a_{max} \Delta t` (``u_prev`` the previous tick's planned
+  velocity), through every backend and the fallback. Where the intersection is empty (a lock or
+  a position limit just became active) the joint's own bound wins, the nearest one to the
+  acceleration window, and the tick's ``accel_clamped`` column counts such joints.
 """
 
 from __future__ import annotations
@@ -23,10 +38,10 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from .._validate import as_matrix, positive
+from .._validate import as_matrix, as_vector, positive
 from ..exceptions import InvalidInput
 from ..faults import KnownFaults
-from ..paths import Path
+from ..paths import Path, sample_positions
 from ..qp import FaultSetQP, command_for, fault_box
 from ..robot import Robot
 from ..solvers import Solver
@@ -49,6 +64,10 @@ class QPController:
         orientation: Desired tool orientation (3, 3) for the pose task; ``None`` holds the
             orientation at the start of each run.
         weights: ``(w_position, w_orientation)`` row weights of the pose task [1, m/rad].
+        rest_gain: Gain ``c`` [1/s] of the repetitive-motion objective (module doc); ``None``
+            for the paper's minimum-norm objective.
+        rest: Rest configuration ``q_rest`` [rad] (n,); default the run's ``q0``.
+        accel_limit: Joint acceleration limits [rad/s²], scalar or (n,), > 0; ``None`` for none.
         dt: Control period [s] until :meth:`reset` sets the run's.
         **solver_options: Options for the backend when ``solver`` is a name.
     """
@@ -63,6 +82,9 @@ class QPController:
         task: str = "position",
         orientation: Array | None = None,
         weights: tuple[float, float] = (1.0, 1.0),
+        rest_gain: float | None = None,
+        rest: Array | None = None,
+        accel_limit: float | Array | None = None,
         dt: float = 1e-3,
         **solver_options: Any,
     ) -> None:
@@ -84,7 +106,19 @@ class QPController:
             self.orientation = rot
         w_p, w_o = (positive(w, "weight") for w in weights)
         self.row_weights = np.r_[np.full(3, w_p), np.full(3, w_o)]
+        self.rest_gain = None if rest_gain is None else positive(rest_gain, "rest_gain")
+        self._rest_arg = None if rest is None else as_vector(rest, robot.nq, "rest")
+        self.rest: Array | None = self._rest_arg
+        self.accel_limit: Array | None = None
+        if accel_limit is not None:
+            acc = np.broadcast_to(np.asarray(accel_limit, dtype=float), (robot.nq,)).copy()
+            if not np.all(np.isfinite(acc) & (acc > 0.0)):
+                raise InvalidInput(f"accel_limit must be finite and > 0, got {accel_limit!r}")
+            self.accel_limit = acc
+        self._u_prev = np.zeros(robot.nq)
         self.path: Path | None = None
+        self._rd_t = np.empty(0)
+        self._rd = np.empty((0, 3))
 
     @property
     def tolerances(self) -> dict[str, float]:
@@ -93,7 +127,14 @@ class QPController:
 
     def meta(self) -> dict[str, Any]:
         """What a trajectory records about this controller."""
-        return {"solver": self.name, "tolerances": self.tolerances, "beta": self.beta, "kp": self.kp, "task": self.task}
+        out: dict[str, Any] = {
+            "solver": self.name, "tolerances": self.tolerances, "beta": self.beta, "kp": self.kp, "task": self.task,
+        }
+        if self.rest_gain is not None:
+            out["rest_gain"] = self.rest_gain
+        if self.accel_limit is not None:
+            out["accel_limit"] = self.accel_limit.tolist()
+        return out
 
     def reset(self, path: Path, dt: float, q0: Array) -> None:
         """Start a run: forget warm starts, take the run's ``dt`` [s] (``beta * dt < 1``)."""
@@ -105,14 +146,35 @@ class QPController:
         self.path = path
         if self._hold_start:
             self.orientation = self.robot.frame(q0)[:3, :3]
+        self.rest = np.array(q0, dtype=float) if self._rest_arg is None else self._rest_arg
+        self._u_prev = np.zeros(self.robot.nq)
+        self._rd_t = np.empty(0)
         self.solver.reset()
 
+    #: Ticks of the path sampled ahead at a time (vectorised, see :func:`ftik.paths.sample_positions`).
+    SAMPLE_AHEAD = 1024
+
+    def _target_position(self, t: float) -> Array:
+        """``r_d(t + dt)`` [m], from samples taken ahead on the tick grid ``t = k dt``."""
+        dt = self.dt
+        k = int(round(t / dt))
+        i = k - int(round(self._rd_t[0] / dt)) + 1 if self._rd_t.size else -1
+        if not (0 <= i < self._rd_t.size and self._rd_t[i] == t + dt):
+            assert self.path is not None
+            if abs(k * dt - t) > 1e-12 * max(1.0, abs(t)):  # off the grid: no sampling ahead
+                return self.path.position(t + dt)
+            self._rd_t = np.arange(k, k + self.SAMPLE_AHEAD, dtype=np.float64) * dt + dt
+            self._rd = sample_positions(self.path, self._rd_t)
+            i = 0
+            if self._rd_t[0] != t + dt:
+                return self.path.position(t + dt)
+        return self._rd[i]
     def task_velocity(self, t: float, position: Array) -> Array:
         """Task velocity [m/s] handed to the QP at time ``t``."""
         path = self.path
         assert path is not None, "call reset(path, dt, q0) first"
         if self.kp is None:
-            return (path.position(t + self.dt) - position) / self.dt
+            return (self._target_position(t) - position) / self.dt
         return path.velocity(t) + self.kp * (path.position(t) - position)
 
     def step(self, q: Array, t: float, known: KnownFaults) -> Step:
@@ -133,8 +195,18 @@ class QPController:
             position, jac = self.robot.kinematics_unchecked(q)
             target = self.task_velocity(t, position)
         lower, upper = fault_box(self.robot, q, known, self.beta)
+        if self.accel_limit is not None:
+            lower, upper, clamped = acceleration_box(lower, upper, self._u_prev, self.accel_limit * self.dt)
+            columns = {**(columns or {}), "accel_clamped": float(clamped)}
         qp = FaultSetQP.trusted(jac, target, lower, upper)
-        sol = self.solver.solve(qp)
+        if self.rest_gain is None:
+            sol = self.solver.solve(qp)
+        else:  # solve in w = u + d (module doc), report u
+            assert self.rest is not None
+            d = np.where(known.mask, 0.0, self.rest_gain * (q - self.rest))
+            sol = self.solver.solve(FaultSetQP.trusted(jac, target + jac @ d, lower + d, upper + d))
+            sol.x = np.clip(sol.x - d, lower, upper)  # the shift is undone up to rounding
+        self._u_prev = sol.x
         return Step(
             command_for(sol.x, known),
             position,
@@ -147,3 +219,16 @@ class QPController:
             columns,
         )
 
+
+
+def acceleration_box(lower: Array, upper: Array, u_prev: Array, dv: Array) -> tuple[Array, Array, int]:
+    """``[lower, upper] ∩ [u_prev - dv, u_prev + dv]`` per joint [rad/s], and how many joints had
+    an empty intersection (their own bound nearest to the window wins: SPEC §7b)."""
+    lo = np.maximum(lower, u_prev - dv)
+    hi = np.minimum(upper, u_prev + dv)
+    empty = lo > hi
+    if empty.any():
+        above = u_prev - dv > upper  # the window lies above the box: pin to the upper bound
+        lo = np.where(empty, np.where(above, upper, lower), lo)
+        hi = np.where(empty, np.where(above, upper, lower), hi)
+    return lo, hi, int(empty.sum())
