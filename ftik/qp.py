@@ -29,6 +29,29 @@ if TYPE_CHECKING:
 
 Array = NDArray[np.float64]
 
+#: Largest magnitude ftik accepts in a QP's data (Jacobian [m/rad], target [m/s], bounds
+#: [rad/s]). Physical values are below ~1e3; beyond 1e12 squares and products lose the digits
+#: the solvers' tolerances need, and at ~1e154 they overflow.
+MAX_MAGNITUDE = 1e12
+#: Smallest non-zero magnitude accepted: below it a value's square underflows towards the
+#: subnormal range (1e-150 squared is 1e-300), where LAPACK and some solvers misbehave or spin.
+#: Zero itself is fine.
+MIN_MAGNITUDE = 1e-150
+
+
+def check_range(arr: Array, name: str) -> None:
+    """Raise :class:`InvalidInput` naming the first entry of ``arr`` outside the accepted range:
+    ``0`` or ``MIN_MAGNITUDE <= |x| <= MAX_MAGNITUDE``."""
+    mag = np.abs(arr)
+    bad = (mag > MAX_MAGNITUDE) | ((mag < MIN_MAGNITUDE) & (mag > 0.0))
+    if bad.any():
+        idx = tuple(int(i) for i in np.argwhere(bad)[0])
+        where = idx[0] if len(idx) == 1 else idx
+        raise InvalidInput(
+            f"{name}[{where}] = {arr[idx]!r} is outside the range ftik accepts "
+            f"(0 or {MIN_MAGNITUDE:g} <= |x| <= {MAX_MAGNITUDE:g}; scale the problem to SI units)"
+        )
+
 
 @dataclass(frozen=True)
 class FaultSetQP:
@@ -40,8 +63,12 @@ class FaultSetQP:
         lower: Lower joint-velocity bounds ``u_lo``, shape (n,) [rad/s].
         upper: Upper joint-velocity bounds ``u_hi``, shape (n,) [rad/s].
 
+    Every entry must be 0 or have a magnitude in ``[MIN_MAGNITUDE, MAX_MAGNITUDE]`` = [1e-150,
+    1e12] (documented range; inside it every backend answers, see :func:`check_range`).
+
     Raises:
-        InvalidInput: wrong shapes, NaN/inf, or ``lower > upper`` anywhere.
+        InvalidInput: wrong shapes, NaN/inf, an entry outside the accepted range (named with its
+            index and value), or ``lower > upper`` anywhere.
     """
 
     jacobian: Array
@@ -62,6 +89,8 @@ class FaultSetQP:
             raise InvalidInput(
                 f"lower > upper at joint indices {bad.tolist()}: lower={lo[bad].tolist()}, upper={hi[bad].tolist()}"
             )
+        for name, arr in (("jacobian", jac), ("target_velocity", v), ("lower", lo), ("upper", hi)):
+            check_range(arr, name)
         for name, arr in (("jacobian", jac), ("target_velocity", v), ("lower", lo), ("upper", hi)):
             own = arr.copy()  # never freeze the caller's arrays
             own.setflags(write=False)

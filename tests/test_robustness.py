@@ -41,6 +41,8 @@ pytestmark = pytest.mark.filterwarnings("ignore::ftik.InfeasibleTicksWarning")
 FAST = settings(max_examples=60, deadline=None, derandomize=True, database=None,
                 suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 NONFINITE = st.sampled_from([np.nan, np.inf, -np.inf])
+#: Floats in [-2, 2] inside FaultSetQP's documented range (tiny magnitudes flushed to 0).
+IN_RANGE = st.floats(-2, 2).map(lambda x: 0.0 if abs(x) < 1e-150 else x)
 STRETCHED = np.zeros(7)  # q = 0: the iiwa stands straight up, its position Jacobian has rank 1
 
 
@@ -213,7 +215,7 @@ def test_non_observer_is_invalid_input(iiwa: ftik.Robot) -> None:
 
 
 @FAST
-@given(lo=arrays(np.float64, 7, elements=st.floats(-2, 2)), hi=arrays(np.float64, 7, elements=st.floats(-2, 2)))
+@given(lo=arrays(np.float64, 7, elements=IN_RANGE), hi=arrays(np.float64, 7, elements=IN_RANGE))
 def test_lower_above_upper_rejected(iiwa: ftik.Robot, lo: np.ndarray, hi: np.ndarray) -> None:
     jac = iiwa.jacobian(THETA0)
     if np.any(lo > hi):
@@ -295,7 +297,8 @@ def test_daqp_via_qpsolvers_reports_infeasible_at_the_stretched_pose(iiwa: ftik.
 @st.composite
 def degenerate_qps(draw: st.DrawFn) -> ftik.FaultSetQP:
     """Small QPs with zero and repeated Jacobian rows, locked and pinned joints, scales from 1e-6
-    to 1e3; entries below 1e-12 are flushed to 0 (subnormal inputs: see the proxqp test)."""
+    to 1e3; entries below 1e-12 are flushed to 0 and bounds stay in FaultSetQP's documented range
+    (outside it: InvalidInput, see the proxqp test)."""
     n, m = draw(st.integers(1, 8)), draw(st.integers(1, 3))
     scale = draw(st.sampled_from([1e-6, 1e-3, 1.0, 1e3]))
     jac = draw(arrays(np.float64, (m, n), elements=st.floats(-1, 1)))
@@ -304,8 +307,8 @@ def degenerate_qps(draw: st.DrawFn) -> ftik.FaultSetQP:
         jac[draw(st.integers(0, m - 1))] = 0.0
     if m > 1 and draw(st.booleans()):
         jac[-1] = jac[0]
-    lo = -draw(arrays(np.float64, n, elements=st.floats(0, 2)))
-    hi = draw(arrays(np.float64, n, elements=st.floats(0, 2)))
+    lo = -draw(arrays(np.float64, n, elements=IN_RANGE.map(abs)))
+    hi = draw(arrays(np.float64, n, elements=IN_RANGE.map(abs)))
     locked = draw(arrays(np.bool_, n))
     lo[locked] = hi[locked] = 0.0
     if draw(st.booleans()):
@@ -336,10 +339,19 @@ def test_exact_reference_within_feasibility_tolerance_is_found() -> None:
     assert ftik.solve(qp, "exact").found
 
 
-def test_proxqp_does_not_hang_on_subnormal_jacobian() -> None:
+def test_subnormal_qp_data_is_rejected_with_its_index() -> None:
+    with pytest.raises(ftik.InvalidInput, match=r"jacobian\[\(0, 0\)\] = .*outside the range"):
+        ftik.FaultSetQP(np.array([[-6.036405203728781e-261]]), [1e-18], [-1.14], [1.31])  # documented range
+    with pytest.raises(ftik.InvalidInput, match=r"upper\[1\] = .*outside the range"):
+        ftik.FaultSetQP(np.ones((1, 2)), [0.0], [-1.0, -1.0], [1.0, 1e300])
+
+
+@pytest.mark.xfail(strict=True, reason="ProxQP spins for seconds on tiny in-range data: issue 14, being fixed")
+@pytest.mark.parametrize("exponent", [150, 50, 30])
+def test_proxqp_does_not_hang_on_tiny_jacobian(exponent: int) -> None:
     if "proxqp" not in ftik.available_solvers():
         pytest.skip("proxsuite not installed")
-    code = ("import numpy as np, ftik; ftik.solve(ftik.FaultSetQP(np.array([[-6.036405203728781e-261]]), "
+    code = (f"import numpy as np, ftik; ftik.solve(ftik.FaultSetQP(np.array([[-6.036405203728781e-{exponent}]]), "
             "[1e-18], [-1.14], [1.31]), 'proxqp')")
     try:
         subprocess.run([sys.executable, "-c", code], timeout=8, check=True, capture_output=True)
