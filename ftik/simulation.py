@@ -109,7 +109,9 @@ def simulate(
             reports them.
         observer: Fault observer run alongside; its ``faulty`` verdicts join what the controller
             knows from the next tick on, and it may add probing motion to the command.
-        plant: The simulated arm (measurement noise); default the ideal :class:`ftik.Plant`.
+        plant: The simulated arm (delay, velocity lag, encoder quantisation, measurement
+            noise); default the ideal :class:`ftik.Plant`. The controller reads
+            ``plant.sensed(q)``; the trajectory records the true angles and EE positions.
         progress: Called as ``progress(done_ticks, total_ticks)`` about 100 times per run.
         meta: Extra fields stored in ``Trajectory.meta`` (e.g. the scenario name).
         on_tick: Called as ``on_tick(k, t, q, known, step)`` after each controller step (e.g. to
@@ -154,7 +156,8 @@ def simulate(
     plant = plant if plant is not None else Plant()
     n = robot.nq
     ctrl.reset(path, dt, q.copy())
-    plant.reset(schedule, dt)
+    plant.reset(schedule, dt, n)
+    exact_sensing = plant.encoder_resolution == 0.0
     if observer is not None:
         observer.reset(robot, dt)
 
@@ -183,10 +186,11 @@ def simulate(
         known = known_cache.get(key)
         if known is None:  # what the controller knows changes only at fault onsets and verdicts
             known = known_cache[key] = known_faults(state if aware else None, n, observed)
+        q_read = q if exact_sensing else plant.sensed(q)
         t0 = clock()
-        step = ctrl.step(q, t, known)
+        step = ctrl.step(q_read, t, known)
         elapsed = clock() - t0
-        pos = step.position if step.position is not None else robot.position(q)
+        pos = step.position if step.position is not None and exact_sensing else robot.position(q)
         command = step.command
         if on_tick is not None:
             on_tick(k, t, q, known, step)
@@ -200,10 +204,10 @@ def simulate(
         if observer is not None:
             qp = step.qp
             if qp is None:
-                lower, upper = fault_box(robot, q, known, getattr(ctrl, "beta", 2.0))
-                qp = FaultSetQP.trusted(robot.jacobian(q), path.velocity(t), lower, upper)
+                lower, upper = fault_box(robot, q_read, known, getattr(ctrl, "beta", 2.0))
+                qp = FaultSetQP.trusted(robot.jacobian(q_read), path.velocity(t), lower, upper)
             command = observer.probe(t, qp, command)
-        actual, measured = plant.apply(state, command)
+        q_next, actual, measured = plant.advance(q, state, command)
         qs[k], qd[k], qd_cmd[k], xs[k], xds[k] = q, actual, command, pos, r_d
         if observer is not None:
             assert qp is not None
@@ -211,7 +215,7 @@ def simulate(
             for name, value in observer.columns().items():
                 record(name, k, value)
         if k < T - 1:
-            q = plant.integrate(q, actual)
+            q = q_next
         if progress is not None and (k % every == 0 or k == T - 1):
             progress(k + 1, T)
     wall = clock() - wall0
@@ -230,8 +234,8 @@ def simulate(
         "limit_violation": {"position_rad": max(0.0, float(over)), "velocity_rad_s": max(0.0, float(vel_over))},
         **(meta or {}),
     }
-    if plant.measurement_noise > 0.0:
-        info_meta["measurement_noise"] = plant.measurement_noise
+    if plant.measurement_noise > 0.0 or not plant.ideal:
+        info_meta["plant"] = plant.describe()
     if observer is not None:
         info_meta.update(observer.report(robot))
     if fallback.any():
