@@ -7,7 +7,7 @@ from typing import Any
 
 from .base import Backend
 from .exact_backend import ExactBackend
-from .native import DaqpNative, ProxqpNative
+from .native import ClarabelNative, DaqpNative, OsqpNative, ProxqpNative, QuadprogNative
 from .qpsolvers_backend import QpsolversBackend
 from .registry import (
     BackendSpec,
@@ -32,7 +32,7 @@ for _name, _pkg, _mod in (
             _name, partial(QpsolversBackend, _name), ("qpsolvers", _mod), f"qpsolvers {_pkg}", f"{_name} via qpsolvers"
         )
     )
-register(BackendSpec("daqp-native", DaqpNative, ("daqp",), "daqp", "DAQP called directly, warm active set"))
+register(BackendSpec("daqp-native", DaqpNative, ("daqp",), "daqp", "persistent daqp.Model, warm active set"))
 
 
 def _pdnn(**options: Any) -> Backend:
@@ -43,10 +43,15 @@ def _pdnn(**options: Any) -> Backend:
 
 register(BackendSpec("pdnn", _pdnn, ("numba",), "numba", "primal-dual neural network (7), numba fast-time Euler"))
 register(
+    BackendSpec("proxqp-native", ProxqpNative, ("proxsuite",), "proxsuite", "persistent ProxQP dense QP, warm-started")
+)
+register(BackendSpec("osqp-native", OsqpNative, ("osqp", "scipy"), "osqp", "persistent osqp.OSQP, updated in place"))
+register(
     BackendSpec(
-        "proxqp-native", ProxqpNative, ("proxsuite",), "proxsuite", "ProxQP dense called directly, warm-started"
+        "clarabel-native", ClarabelNative, ("clarabel", "scipy"), "clarabel", "persistent Clarabel solver, data updates"
     )
 )
+register(BackendSpec("quadprog-native", QuadprogNative, ("quadprog",), "quadprog", "quadprog.solve_qp, buffers reused"))
 
 __all__ = [
     "BackendSpec",

@@ -39,3 +39,96 @@ def residuals(
         if abs(v[i]) > vmax:
             vmax = abs(v[i])
     return eq, bound, vmax, finite
+
+
+@nb.njit(cache=True, nogil=True)
+def accept(
+    jac: NDArray[np.float64],
+    v: NDArray[np.float64],
+    lo: NDArray[np.float64],
+    hi: NDArray[np.float64],
+    x: NDArray[np.float64],
+    tol: float,
+) -> tuple[float, float, bool]:  # pragma: no cover - compiled
+    """The registry's plausibility check in one call: ``(max|J x - v|, bound violation, ok)``,
+    ``ok`` when x is finite, ``max|J x - v| <= tol (1 + max|v|)`` and the violation ``<= tol``."""
+    eq, bound, vmax, finite = residuals(jac, v, lo, hi, x)
+    return eq, bound, finite and eq <= tol * (1.0 + vmax) and bound <= tol
+
+
+#: Entries of a :func:`pack_free` descriptor before the free joint indices.
+DESC_HEAD = 10
+
+
+@nb.njit(cache=True, nogil=True)
+def free_bits(lo: NDArray[np.float64], hi: NDArray[np.float64]) -> int:  # pragma: no cover - compiled
+    """Bit j set when joint j is free (``lo[j] < hi[j]``); n <= 62."""
+    bits = 0
+    for j in range(lo.shape[0]):
+        if lo[j] < hi[j]:
+            bits |= 1 << j
+    return bits
+
+
+@nb.njit(cache=True, nogil=True)
+def pack_free(
+    jac: NDArray[np.float64],
+    v: NDArray[np.float64],
+    lo: NDArray[np.float64],
+    hi: NDArray[np.float64],
+    key: int,
+    buf: NDArray[np.float64],
+    desc: NDArray[np.int64],
+) -> int:  # pragma: no cover - compiled
+    """Write the QP with its locked joints eliminated into a backend's flat buffer ``buf``.
+
+    Returns the free-joint bits of ``(lo, hi)`` (see :func:`free_bits`), or -1 when ``J`` does
+    not have the workspace's m rows; writes only if the bits equal ``key`` (the workspace's free
+    set). ``desc`` says where each piece goes in ``buf`` (offset -1: not wanted) and which
+    joints are free (one array: each compiled argument costs ~0.1 µs to unbox):
+
+    ``[J, row stride, column stride, t, t again, lo_f, hi_f, -lo_f, -hi_f, m, *free indices]``,
+    with ``J_f`` (m, nf) at ``buf[desc[0] + i desc[1] + k desc[2]]`` and
+    ``t = v - J_locked lo_locked`` (m,), the others (nf,) contiguous from their offset.
+    """
+    m, n = jac.shape
+    if m != desc[9]:  # never write another shape's data into this buffer
+        return -1
+    bits = free_bits(lo, hi)
+    if bits != key:
+        return bits
+    j0, rs, cs = desc[0], desc[1], desc[2]
+    for k in range(desc.shape[0] - DESC_HEAD):
+        j = desc[DESC_HEAD + k]
+        for i in range(m):
+            buf[j0 + i * rs + k * cs] = jac[i, j]
+        if desc[5] >= 0:
+            buf[desc[5] + k] = lo[j]
+        if desc[6] >= 0:
+            buf[desc[6] + k] = hi[j]
+        if desc[7] >= 0:
+            buf[desc[7] + k] = -lo[j]
+        if desc[8] >= 0:
+            buf[desc[8] + k] = -hi[j]
+    for i in range(m):
+        acc = v[i]
+        for j in range(n):
+            if not lo[j] < hi[j] and lo[j] != 0.0:  # a lock at a non-zero velocity moves the target
+                acc -= jac[i, j] * lo[j]
+        if desc[3] >= 0:
+            buf[desc[3] + i] = acc
+        if desc[4] >= 0:
+            buf[desc[4] + i] = acc
+    return bits
+
+
+@nb.njit(cache=True, nogil=True)
+def expand_free(
+    x_free: NDArray[np.float64], desc: NDArray[np.int64], lo: NDArray[np.float64]
+) -> NDArray[np.float64]:  # pragma: no cover - compiled
+    """Full (n,) solution: ``lo`` (the lock value) everywhere, ``x_free`` (nf,) at the free
+    indices ``desc[DESC_HEAD:]`` (see :func:`pack_free`)."""
+    x = lo.copy()
+    for k in range(desc.shape[0] - DESC_HEAD):
+        x[desc[DESC_HEAD + k]] = x_free[k]
+    return x

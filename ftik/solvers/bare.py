@@ -199,7 +199,7 @@ def osqp_persistent() -> BareCall:
         else:
             ax[:m] = qp.jacobian
             state["solver"].update(Ax=ax.ravel(order="F"), l=lower, u=upper)
-        return np.asarray(state["solver"].solve().x)
+        return np.asarray(state["solver"].solve(raise_error=False).x)
 
     return call
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -9,6 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..qp import FaultSetQP
+from ._residuals import DESC_HEAD, expand_free, free_bits, pack_free
 
 Array = NDArray[np.float64]
 
@@ -80,3 +82,112 @@ class Reduced:
         x = self.fixed_value.copy()
         ok = float(np.max(np.abs(self.target))) <= 1e-12 * (1.0 + float(np.max(np.abs(self.target))))
         return RawResult(x if ok else None, "optimal" if ok else "infeasible", 0)
+
+
+def make_desc(
+    m: int,
+    idx: NDArray[np.int64],
+    jac: tuple[int, int, int],
+    target: int = -1,
+    target2: int = -1,
+    lower: int = -1,
+    upper: int = -1,
+    neg_lower: int = -1,
+    neg_upper: int = -1,
+) -> NDArray[np.int64]:
+    """Layout descriptor for :func:`ftik.solvers._residuals.pack_free`, for ``m`` task rows and
+    the free joints ``idx`` (nf,): where, in a backend's flat buffer, ``J_f`` goes (``(offset,
+    row stride, column stride)``) and the offsets of the reduced target ``t`` (twice if wanted),
+    ``lo_f``, ``hi_f``, ``-lo_f``, ``-hi_f`` (-1: not written)."""
+    head = [*jac, target, target2, lower, upper, neg_lower, neg_upper, m]
+    assert len(head) == DESC_HEAD
+    return np.array([*head, *idx.tolist()], dtype=np.int64)
+
+
+class Workspace:
+    """One free set's buffers and persistent solver state (see :class:`Eliminator`).
+
+    Attributes:
+        key: Free-joint bits (bit j: joint j free).
+        idx: Free joint indices, (nf,) int64.
+        nf: Number of free joints.
+        buf: Flat float64 buffer the library's arrays are views of; :meth:`Eliminator.load`
+            writes the reduced QP into it in place.
+        desc: Where each piece of the reduced QP goes in ``buf``, and ``idx`` (:func:`make_desc`).
+        solver: The library's persistent solver object (``None`` until first set up).
+        views: Named views of ``buf`` handed to the library (their layout is the library's).
+        cold: The next solve must not use warm-start state (set by the backend, e.g. after a
+            failed solve).
+    """
+
+    __slots__ = ("key", "idx", "nf", "buf", "desc", "solver", "views", "cold")
+
+    def __init__(self, key: int, idx: NDArray[np.int64], buf: Array, desc: NDArray[np.int64], **views: Any) -> None:
+        self.key = key
+        self.idx = idx
+        self.nf = int(idx.shape[0])
+        self.buf = buf
+        self.desc = desc
+        self.solver: Any = None
+        self.views = views
+        self.cold = False
+
+
+def free_indices(key: int, n: int) -> NDArray[np.int64]:
+    """Indices of the set bits of ``key`` below ``n``, (nf,) int64."""
+    return np.array([j for j in range(n) if key >> j & 1], dtype=np.int64)
+
+
+class Eliminator:
+    """Locked joints eliminated cheaply, one :class:`Workspace` per free set.
+
+    The QP handed to the library is ``min |u_f|^2 s.t. J_f u_f = v - J_l lo_l, lo_f <= u_f <=
+    hi_f`` over the free joints ``f`` (``lo < hi``); locked joints are returned at their lock value
+    exactly. Each free set gets its own buffers and solver object, so a warm start never crosses
+    a change of the locked set, and going back to an earlier set resumes its own warm state.
+    One compiled call per tick checks the free set and fills the buffers in place.
+
+    Args:
+        build: ``build(m, key, idx) -> Workspace`` for a new free set (allocates the buffers
+            and views; the solver is set up lazily by the backend, on the first filled data).
+        capacity: Workspaces kept at most (all are dropped when exceeded: the set of locks
+            a controller meets is small).
+    """
+
+    MAX_JOINTS = 62  # free sets are int64 bit masks
+
+    def __init__(self, build: Callable[[int, int, NDArray[np.int64]], Workspace], capacity: int = 64) -> None:
+        self.build = build
+        self.capacity = capacity
+        self.cache: dict[tuple[int, int], Workspace] = {}  # (m, free bits) -> workspace
+        self.last: Workspace | None = None
+
+    def load(self, qp: FaultSetQP) -> Workspace:
+        """The workspace of ``qp``'s free set, with the reduced ``qp`` written into its buffer."""
+        jac, v, lo, hi = qp.jacobian, qp.target_velocity, qp.lower, qp.upper
+        ws = self.last
+        if ws is not None and pack_free(jac, v, lo, hi, ws.key, ws.buf, ws.desc) == ws.key:
+            return ws  # the usual tick: same free set as the last one, data written
+        m, n = jac.shape
+        if n > self.MAX_JOINTS:
+            raise ValueError(f"native backends handle at most {self.MAX_JOINTS} joints, got {n}")
+        bits = free_bits(lo, hi)
+        ws = self.cache.get((m, bits))
+        if ws is None:
+            if len(self.cache) >= self.capacity:
+                self.cache.clear()
+            ws = self.cache[m, bits] = self.build(m, bits, free_indices(bits, n))
+        pack_free(jac, v, lo, hi, ws.key, ws.buf, ws.desc)
+        self.last = ws
+        return ws
+
+    @staticmethod
+    def expand(ws: Workspace, x_free: Array, qp: FaultSetQP) -> Array:
+        """Full (n,) solution (a new array) from the free components (nf,) of ``ws``, locked
+        joints at their lock value exactly."""
+        return expand_free(x_free, ws.desc, qp.lower)
+
+    def reset(self) -> None:
+        """Drop every workspace (and with them all warm-start state)."""
+        self.cache.clear()
+        self.last = None

@@ -1,8 +1,25 @@
-"""Native calls to DAQP and ProxQP, skipping qpsolvers' per-call conversions, warm-started.
+"""Thin native adapters: each library's own persistent API, no qpsolvers conversions.
 
-``daqp-native`` passes the previous tick's active set (``sense``) so DAQP starts from it;
-``proxqp-native`` passes the previous primal and dual iterates. Tolerances as in
-:mod:`ftik.solvers.qpsolvers_backend`.
+Every adapter eliminates the locked joints (:class:`ftik.solvers.base.Eliminator`: one compiled
+call per tick writes the reduced QP in place into buffers the library's arrays are views of) and
+keeps one persistent solver object per free set, updated in place each tick:
+
+================ ===================================================================================
+daqp-native      ``daqp.Model``: ``setup`` once, ``update(A, bupper, blower)`` + ``solve``; the previous
+                 active set is the warm start (reset after a failure)
+proxqp-native    ``proxqp.dense.QP`` with box constraints: ``init`` once, ``update`` + ``solve``, warm
+                 start from the previous result; a cold re-solve if that does not converge (a warm
+                 start from a distant problem can report a false "primal infeasible")
+osqp-native      ``osqp.OSQP``: ``setup`` once with ``A = [I; J_f]``, ``update(Ax, l, u)`` + ``solve``,
+                 OSQP's own warm start
+clarabel-native  ``clarabel.DefaultSolver`` with ``A = [I; J_f; -I]``, cones (nonneg, zero, nonneg),
+                 ``update(A, b)`` + ``solve`` (interior point: no warm start)
+quadprog-native  ``quadprog.solve_qp`` with ``G = I`` passed as its own factor (``factorized=True``) and
+                 ``C = [J_f^T, I, -I]`` in a preallocated buffer (quadprog keeps no state)
+================ ===================================================================================
+
+Tolerances (the published ``tolerances``) are those of :mod:`ftik.solvers.qpsolvers_backend`,
+chosen so that every backend lands within 1e-6 of ``exact``.
 """
 
 from __future__ import annotations
@@ -10,111 +27,301 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ..qp import FaultSetQP
-from .base import Array, RawResult, Reduced
+from .base import Array, Eliminator, RawResult, Reduced, Workspace, make_desc
 
-DAQP_TOLERANCES = {"primal_tol": 1e-12, "dual_tol": 1e-12}
-PROXQP_TOLERANCES = {"eps_abs": 1e-10, "eps_rel": 0.0, "max_iter": 1000}
+DAQP_TOLERANCES: dict[str, float] = {"primal_tol": 1e-12, "dual_tol": 1e-12}
+PROXQP_TOLERANCES: dict[str, float] = {"eps_abs": 1e-10, "eps_rel": 0.0, "max_iter": 1000}
+OSQP_TOLERANCES: dict[str, float] = {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iter": 100000}
+CLARABEL_TOLERANCES: dict[str, float] = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10}
 _EQUALITY = 5  # DAQP sense flag: active + immutable
-_EYES: dict[int, tuple[Array, Array]] = {}
+_ERRORS = (ValueError, RuntimeError, TypeError, ArithmeticError)  # what the libraries raise
 
 
-def _eye(n: int) -> tuple[Array, Array]:
-    """Cached read-only identity Hessian and zero gradient of size n."""
-    if n not in _EYES:
-        eye, zero = np.eye(n), np.zeros(n)
-        eye.setflags(write=False)
-        zero.setflags(write=False)
-        _EYES[n] = (eye, zero)
-    return _EYES[n]
+def _numeric(options: dict[str, Any]) -> dict[str, float]:
+    """The numeric options, as published tolerances."""
+    return {k: float(v) for k, v in options.items() if isinstance(v, (int, float)) and not isinstance(v, bool)}
 
 
-class DaqpNative:
-    """DAQP through ``daqp.solve`` with the box as simple bounds and a warm active set."""
+class _Native:
+    """Shared skeleton: eliminate locked joints, hand the reduced QP to :meth:`_solve`."""
+
+    defaults: dict[str, Any] = {}
 
     def __init__(self, warm_start: bool = True, **options: Any) -> None:
-        self.options = {**DAQP_TOLERANCES, **options}
-        self.tolerances = {k: float(v) for k, v in self.options.items()}
+        self.options: dict[str, Any] = {**self.defaults, **options}
+        self.tolerances = _numeric(self.options)
         self.warm_start = warm_start
-        self._sense: dict[bytes, np.ndarray] = {}
+        self._elim = Eliminator(self._build)
 
     def run(self, qp: FaultSetQP) -> RawResult:
-        import daqp
-
-        red = Reduced.of(qp)
-        nf, m = int(red.free.sum()), qp.m
-        if nf == 0:
-            return red.trivial()
-        key = red.free.tobytes()
-        sense = np.zeros(nf + m, dtype=np.int32)
-        if self.warm_start and key in self._sense:
-            sense[:nf] = self._sense[key]
-        sense[nf:] = _EQUALITY
-        upper = np.concatenate([red.upper, red.target])
-        lower = np.concatenate([red.lower, red.target])
-        try:  # fresh H and f: DAQP wants writable buffers
-            x, _, flag, info = daqp.solve(np.eye(nf), np.zeros(nf), red.jacobian, upper, lower, sense, **self.options)
-        except (ValueError, RuntimeError) as exc:
-            self._sense = {}
-            return RawResult(None, "failed", info={"error": str(exc)[:300]})
-        if flag < 1 or not np.isfinite(x).all():
-            self._sense.pop(key, None)
-            return RawResult(None, "infeasible" if flag == -1 else "failed", info={"exitflag": int(flag)})
-        lam = np.asarray(info["lam"], dtype=float)
-        if self.warm_start:  # remember which bounds were active, for the next tick
-            self._sense = {key: (np.abs(lam[:nf]) > 0).astype(np.int32)}
-        return RawResult(red.expand(np.asarray(x, dtype=float)), "optimal", int(info["iterations"]), lam[nf:])
-
-    def reset(self) -> None:
-        self._sense = {}
-
-
-class ProxqpNative:
-    """ProxQP dense through ``proxsuite.proxqp.dense.solve`` with box constraints, warm-started
-    from the previous primal/dual iterates when the set of locked joints is unchanged."""
-
-    def __init__(self, warm_start: bool = True, **options: Any) -> None:
-        self.options = {**PROXQP_TOLERANCES, **options}
-        self.tolerances = {k: float(v) for k, v in self.options.items()}
-        self.warm_start = warm_start
-        self._prev: tuple[bytes, Array, Array] | None = None
-
-    def run(self, qp: FaultSetQP) -> RawResult:
-        from proxsuite import proxqp
-
-        red = Reduced.of(qp)
-        nf = int(red.free.sum())
-        if nf == 0:
-            return red.trivial()
-        key = red.free.tobytes()
-        warm: dict[str, Any] = {}
-        if self.warm_start and self._prev is not None and self._prev[0] == key:
-            warm = {"x": self._prev[1], "y": self._prev[2], "initial_guess": proxqp.InitialGuess.WARM_START}
-        eye, zero = _eye(nf)
         try:
-            res = proxqp.dense.solve(
-                eye,
-                zero,
-                red.jacobian,
-                red.target,
-                None,
-                None,
-                None,
-                l_box=red.lower,
-                u_box=red.upper,
-                **self.options,
-                **warm,
-            )
-        except (ValueError, RuntimeError) as exc:
-            self._prev = None
-            return RawResult(None, "failed", info={"error": str(exc)[:300]})
-        status = res.info.status
-        if status != proxqp.QPSolverOutput.PROXQP_SOLVED or not np.all(np.isfinite(res.x)):
-            self._prev = None
-            return RawResult(None, "failed", int(res.info.iter), info={"raw": str(status)})
-        self._prev = (key, np.array(res.x), np.array(res.y))
-        return RawResult(red.expand(np.array(res.x)), "optimal", int(res.info.iter), np.array(res.y))
+            ws = self._elim.load(qp)
+        except ValueError as exc:  # more joints than the bit masks hold
+            return RawResult(None, "failed", info={"error": str(exc)})
+        if ws.nf == 0:
+            return Reduced.of(qp).trivial()
+        try:
+            return self._solve(ws, qp)
+        except _ERRORS as exc:
+            ws.solver = None  # set up afresh next time: no state survives an exception
+            return RawResult(None, "failed", info={"error": f"{type(exc).__name__}: {exc}"[:300]})
 
     def reset(self) -> None:
-        self._prev = None
+        self._elim.reset()
+
+    def _build(self, m: int, key: int, idx: NDArray[np.int64]) -> Workspace:
+        raise NotImplementedError
+
+    def _solve(self, ws: Workspace, qp: FaultSetQP) -> RawResult:
+        raise NotImplementedError
+
+
+class DaqpNative(_Native):
+    """DAQP through a persistent ``daqp.Model`` per free set, box as simple bounds, J rows as
+    equalities; warm active set from the previous tick."""
+
+    defaults = DAQP_TOLERANCES
+
+    def __init__(self, warm_start: bool = True, **options: Any) -> None:
+        import daqp  # on construction, not per tick (an import statement costs ~1 µs)
+
+        super().__init__(warm_start, **options)
+        self._daqp = daqp
+
+    def _build(self, m: int, key: int, idx: NDArray[np.int64]) -> Workspace:
+        nf = idx.shape[0]
+        a, bu = m * nf, m * nf + nf + m  # offsets of bupper = [hi_f, t] and blower = [lo_f, t]
+        buf = np.zeros(m * nf + 2 * (nf + m))
+        desc = make_desc(m, idx, (0, nf, 1), target=a + nf, target2=bu + nf, lower=bu, upper=a)
+        sense = np.zeros(nf + m, dtype=np.int32)
+        sense[nf:] = _EQUALITY
+        views = {"A": buf[:a].reshape(m, nf), "bu": buf[a:bu], "bl": buf[bu:], "sense": sense}
+        return Workspace(key, idx, buf, desc, H=np.eye(nf), f=np.zeros(nf), **views)
+
+    def _solve(self, ws: Workspace, qp: FaultSetQP) -> RawResult:
+        v = ws.views
+        model = ws.solver
+        if model is None:
+            model = self._daqp.Model()
+            model.settings = {k: val for k, val in self.options.items()}
+            # DAQP may keep pointers to what it is given: every array passed stays referenced
+            v["live"] = v["sense"].copy()
+            model.setup(v["H"], v["f"], v["A"], v["bu"], v["bl"], v["live"])
+            ws.solver = model
+        elif self.warm_start and not ws.cold:
+            model.update(A=v["A"], bupper=v["bu"], blower=v["bl"])  # keeps the last active set
+        else:
+            v["live"] = v["sense"].copy()  # a cold start from the equality rows alone
+            model.update(A=v["A"], bupper=v["bu"], blower=v["bl"], sense=v["live"])
+        x, _, flag, info = model.solve()
+        ws.cold = flag < 1  # never warm-start from a failed solve's working set
+        if flag < 1:
+            return RawResult(None, "infeasible" if flag == -1 else "failed", info={"exitflag": int(flag)})
+        return RawResult(self._elim.expand(ws, x, qp), "optimal", int(info["iterations"]), info["lam"][ws.nf :])
+
+
+class ProxqpNative(_Native):
+    """ProxQP dense through a persistent ``proxqp.dense.QP`` per free set (box constraints),
+    warm-started from the previous result, re-solved cold when that does not converge."""
+
+    defaults = PROXQP_TOLERANCES
+
+    def __init__(self, warm_start: bool = True, **options: Any) -> None:
+        from proxsuite import proxqp  # on construction, not per tick
+
+        super().__init__(warm_start, **options)
+        self._proxqp = proxqp
+        self._solved = proxqp.QPSolverOutput.PROXQP_SOLVED
+        self._warm = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+        self._cold = proxqp.InitialGuess.NO_INITIAL_GUESS
+
+    def _build(self, m: int, key: int, idx: NDArray[np.int64]) -> Workspace:
+        nf = idx.shape[0]
+        b = m * nf
+        buf = np.zeros(m * nf + m + 2 * nf)
+        desc = make_desc(m, idx, (0, nf, 1), target=b, lower=b + m, upper=b + m + nf)
+        views = {"A": buf[:b].reshape(m, nf), "b": buf[b : b + m], "l": buf[b + m : b + m + nf], "u": buf[b + m + nf :]}
+        return Workspace(key, idx, buf, desc, H=np.eye(nf), g=np.zeros(nf), **views)
+
+    def _solve(self, ws: Workspace, qp: FaultSetQP) -> RawResult:
+        v = ws.views
+        s = ws.solver
+        if s is None:
+            s = self._proxqp.dense.QP(ws.nf, v["b"].shape[0], 0, True)
+            for k, val in self.options.items():
+                setattr(s.settings, k, int(val) if k == "max_iter" else val)
+            s.settings.initial_guess = self._warm if self.warm_start else self._cold
+            s.init(v["H"], v["g"], v["A"], v["b"], None, None, None, v["l"], v["u"])
+            ws.solver = s
+        else:
+            s.update(A=v["A"], b=v["b"], l_box=v["l"], u_box=v["u"])
+        s.solve()
+        info = s.results.info
+        if info.status != self._solved and self.warm_start:
+            s.settings.initial_guess = self._cold
+            s.solve()
+            s.settings.initial_guess = self._warm
+            info = s.results.info
+        if info.status != self._solved:
+            raw = info.status
+            status = "max_iter" if raw == self._proxqp.QPSolverOutput.PROXQP_MAX_ITER_REACHED else "failed"
+            return RawResult(None, status, int(info.iter), info={"raw": str(raw)})
+        res = s.results  # x and y are views of ProxQP's memory: expand copies x, y is copied
+        return RawResult(self._elim.expand(ws, res.x, qp), "optimal", int(info.iter), res.y.copy())
+
+
+def _csc_pattern(nf: int, m: int, neg: bool) -> tuple[NDArray[np.int32], NDArray[np.int32]]:
+    """Row indices and column pointers of ``[I; J_f]`` (or ``[I; J_f; -I]`` if ``neg``), every J
+    entry stored, so the data can be updated in place whatever J's zeros."""
+    per = m + 1 + int(neg)
+    rows = np.empty((nf, per), dtype=np.int32)
+    rows[:, 0] = np.arange(nf)
+    rows[:, 1 : m + 1] = nf + np.arange(m)
+    if neg:
+        rows[:, m + 1] = nf + m + np.arange(nf)
+    return rows.ravel(), np.arange(0, per * nf + 1, per, dtype=np.int32)
+
+
+class OsqpNative(_Native):
+    """OSQP through a persistent ``osqp.OSQP`` per free set: ``A = [I; J_f]``, ``l = [lo_f, t]``,
+    ``u = [hi_f, t]``; ``update(Ax, l, u)`` then ``solve`` (OSQP warm-starts itself)."""
+
+    defaults = {**OSQP_TOLERANCES, "polishing": True}
+
+    def __init__(self, warm_start: bool = True, **options: Any) -> None:
+        import osqp  # on construction, not per tick
+
+        super().__init__(warm_start, **options)
+        self._osqp = osqp
+
+    def _build(self, m: int, key: int, idx: NDArray[np.int64]) -> Workspace:
+        nf = idx.shape[0]
+        per = m + 1
+        lo, up = nf * per, nf * per + nf + m  # offsets of l and u
+        buf = np.zeros(nf * per + 2 * (nf + m))
+        buf[0 : nf * per : per] = 1.0  # the identity rows of A, never overwritten
+        desc = make_desc(m, idx, (1, 1, per), target=lo + nf, target2=up + nf, lower=lo, upper=up)
+        rows, ptr = _csc_pattern(nf, m, neg=False)
+        return Workspace(key, idx, buf, desc, Ax=buf[:lo], l=buf[lo:up], u=buf[up:], rows=rows, ptr=ptr)
+
+    def _solve(self, ws: Workspace, qp: FaultSetQP) -> RawResult:
+        v = ws.views
+        s = ws.solver
+        if s is None:
+            import scipy.sparse as sp
+
+            nf = ws.nf
+            A = sp.csc_matrix((v["Ax"].copy(), v["rows"], v["ptr"]), shape=(v["l"].shape[0], nf))
+            s = self._osqp.OSQP()
+            s.setup(
+                sp.eye(nf, format="csc"),
+                np.zeros(nf),
+                A,
+                v["l"],
+                v["u"],
+                verbose=False,
+                warm_starting=self.warm_start,
+                **self.options,
+            )
+            ws.solver = s
+        else:
+            s.update(Ax=v["Ax"], l=v["l"], u=v["u"])
+        res = s.solve(raise_error=False)  # statuses are mapped below (and no warning per call)
+        status = res.info.status_val
+        if status != 1:  # OSQP_SOLVED
+            named = {3: "infeasible", 7: "max_iter"}.get(int(status), "failed")
+            return RawResult(None, named, int(res.info.iter), info={"raw": str(res.info.status)})
+        return RawResult(self._elim.expand(ws, res.x, qp), "optimal", int(res.info.iter), res.y[ws.nf :].copy())
+
+
+class ClarabelNative(_Native):
+    """Clarabel through a persistent ``clarabel.DefaultSolver`` per free set: ``A = [I; J_f; -I]``,
+    ``b = [hi_f, t, -lo_f]``, cones (nonnegative nf, zero m, nonnegative nf);
+    ``update(A, b)`` then ``solve``."""
+
+    defaults = CLARABEL_TOLERANCES
+
+    def __init__(self, warm_start: bool = True, **options: Any) -> None:
+        import clarabel  # on construction, not per tick
+
+        super().__init__(warm_start, **options)
+        self._clarabel = clarabel
+        self._solved = clarabel.SolverStatus.Solved
+
+    def _build(self, m: int, key: int, idx: NDArray[np.int64]) -> Workspace:
+        nf = idx.shape[0]
+        per = m + 2
+        b = nf * per
+        buf = np.zeros(nf * per + 2 * nf + m)
+        buf[0:b:per] = 1.0  # I and -I entries of A, never overwritten
+        buf[per - 1 : b : per] = -1.0
+        desc = make_desc(m, idx, (1, 1, per), target=b + nf, upper=b, neg_lower=b + nf + m)
+        rows, ptr = _csc_pattern(nf, m, neg=True)
+        return Workspace(key, idx, buf, desc, Ax=buf[:b], b=buf[b:], rows=rows, ptr=ptr, m=m)
+
+    def _solve(self, ws: Workspace, qp: FaultSetQP) -> RawResult:
+        clarabel = self._clarabel
+        v = ws.views
+        s = ws.solver
+        nf, m = ws.nf, v["m"]
+        if s is None or ws.cold:
+            import scipy.sparse as sp
+
+            settings = clarabel.DefaultSettings()
+            settings.verbose = False
+            for k, val in self.options.items():
+                setattr(settings, k, val)
+            A = sp.csc_matrix((v["Ax"].copy(), v["rows"], v["ptr"]), shape=(2 * nf + m, nf))
+            cones = [clarabel.NonnegativeConeT(nf), clarabel.ZeroConeT(m), clarabel.NonnegativeConeT(nf)]
+            s = clarabel.DefaultSolver(sp.eye(nf, format="csc"), np.zeros(nf), A, v["b"].copy(), cones, settings)
+            ws.solver = s
+            ws.cold = not s.is_data_update_allowed()  # then it is rebuilt every tick
+        else:
+            s.update(A=v["Ax"], b=v["b"])
+        sol = s.solve()
+        if sol.status != self._solved:
+            named = {
+                clarabel.SolverStatus.PrimalInfeasible: "infeasible",
+                clarabel.SolverStatus.MaxIterations: "max_iter",
+            }.get(sol.status, "failed")
+            return RawResult(None, named, int(sol.iterations), info={"raw": str(sol.status)})
+        x = np.array(sol.x)
+        return RawResult(self._elim.expand(ws, x, qp), "optimal", int(sol.iterations), np.array(sol.z[nf : nf + m]))
+
+
+class QuadprogNative(_Native):
+    """quadprog's ``solve_qp(G, a, C, b, meq)`` on the reduced QP: ``G = I`` passed as its own
+    inverse factor, ``C = [J_f^T, I, -I]`` and ``b = [t, lo_f, -hi_f]`` in a preallocated
+    buffer. Goldfarb–Idnani is exact up to rounding: no tolerance to set."""
+
+    def __init__(self, **options: Any) -> None:
+        import quadprog  # on construction, not per tick
+
+        super().__init__(warm_start=False, **options)
+        self._solve_qp = quadprog.solve_qp
+
+    def _build(self, m: int, key: int, idx: NDArray[np.int64]) -> Workspace:
+        nf = idx.shape[0]
+        c = (m + 2 * nf) * nf
+        buf = np.zeros(c + m + 2 * nf)
+        ct = buf[:c].reshape(m + 2 * nf, nf)  # C^T, C-ordered: C itself is Fortran-ordered
+        ct[m : m + nf] = np.eye(nf)
+        ct[m + nf :] = -np.eye(nf)
+        desc = make_desc(m, idx, (0, nf, 1), target=c, lower=c + m, neg_upper=c + m + nf)
+        return Workspace(key, idx, buf, desc, C=ct.T, b=buf[c:], G=np.eye(nf), a=np.zeros(nf), m=m)
+
+    def _solve(self, ws: Workspace, qp: FaultSetQP) -> RawResult:
+        v = ws.views
+        m = v["m"]
+        try:
+            x, _, _, iters, lagr, _ = self._solve_qp(v["G"], v["a"], v["C"], v["b"], m, True)
+        except ValueError as exc:
+            infeasible = "inconsistent" in str(exc)
+            return RawResult(None, "infeasible" if infeasible else "failed", info={"error": str(exc)[:300]})
+        return RawResult(self._elim.expand(ws, x, qp), "optimal", int(iters[0]), lagr[:m].copy())
+
+
+__all__ = ["ClarabelNative", "DaqpNative", "OsqpNative", "ProxqpNative", "QuadprogNative", "Array"]

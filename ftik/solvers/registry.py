@@ -16,8 +16,8 @@ import numpy as np
 
 from ..exceptions import InfeasibleProblem, SolverFailed, SolverNotFound
 from ..qp import FaultSetQP, Solution
-from ._residuals import residuals
-from .base import Backend
+from ._residuals import accept
+from .base import Backend, RawResult
 from .fallback import is_feasible, least_squares_motion
 
 
@@ -45,6 +45,7 @@ class BackendSpec:
 
 
 _REGISTRY: dict[str, BackendSpec] = {}
+_F64 = np.dtype(np.float64)
 
 #: A backend's "optimal" answer is checked, not trusted: its equality residual [m/s] (relative to
 #: ``1 + max|v_d|``) and bound violation [rad/s] must both be below this, else the tick goes
@@ -136,51 +137,60 @@ class Solver:
     def _plausible(self, qp: FaultSetQP, x: np.ndarray) -> bool:
         """A backend's "optimal" is accepted only if x is finite, meets ``J x = v_d`` to
         :data:`ACCEPT_TOLERANCE` (relative to ``1 + max|v_d|``) and the box to the same."""
-        if x.shape != (qp.n,) or x.dtype != np.float64:
+        if (x.dtype is not _F64 and x.dtype != _F64) or x.shape != qp.lower.shape:  # `is`: ~50 ns, `!=`: ~300
             return False
-        eq, bound, vmax, finite = residuals(qp.jacobian, qp.target_velocity, qp.lower, qp.upper, x)
+        eq, bound, ok = accept(qp.jacobian, qp.target_velocity, qp.lower, qp.upper, x, ACCEPT_TOLERANCE)
         self._checked = (eq, bound)
-        return finite and eq <= ACCEPT_TOLERANCE * (1.0 + vmax) and bound <= ACCEPT_TOLERANCE
+        return ok
 
     def solve(self, qp: FaultSetQP) -> Solution:
         """Solve one QP. See :func:`ftik.solve` for what the result holds."""
-        if not isinstance(qp, FaultSetQP):
+        if type(qp) is not FaultSetQP and not isinstance(qp, FaultSetQP):
             from ..exceptions import InvalidInput
 
             raise InvalidInput(f"solve expects a FaultSetQP, got {type(qp).__name__}")
-        t0 = time.perf_counter()
+        clock = time.perf_counter
+        t0 = clock()
         raw = self.backend.run(qp)
-        backend_s = time.perf_counter() - t0
+        t1 = clock()
+        x = raw.x
+        if raw.status == "optimal" and x is not None and self._plausible(qp, x):
+            # the usual tick: the backend's answer passed the check; positional fields in the
+            # order of Solution's (keywords cost ~0.7 µs more per tick)
+            eq, bound = self._checked
+            return Solution(
+                x, True, self.name, "optimal", clock() - t0, eq, bound, True, False,
+                raw.iterations, raw.dual, "optimal", t1 - t0, self._tolerances, raw.info,
+            )  # fmt: skip
+        return self._unusual(qp, raw, t0, t1 - t0)
+
+    def _unusual(self, qp: FaultSetQP, raw: RawResult, t0: float, backend_s: float) -> Solution:
+        """A tick whose backend answer is not a checked optimum: rejected answers, backend
+        failures and infeasible problems (least-squares fallback, SPEC §2)."""
         info = raw.info
-        trusted = raw.status == "optimal" and raw.x is not None and self._plausible(qp, raw.x)
-        if raw.status == "optimal" and not trusted:
+        if raw.status == "optimal":
             info["rejected"] = "backend said optimal but its x misses J u = v_d or the box by more than 1e-6"
-        if trusted:
-            assert raw.x is not None
-            x, status, found, feasible, fallback = raw.x, "optimal", True, True, False
+        u_ls, shortfall = least_squares_motion(qp)
+        if not is_feasible(shortfall, qp):
+            x, status, found, feasible, fallback = u_ls, "infeasible", True, False, True
+            info["shortfall"] = shortfall
+        elif raw.status == "infeasible":
+            # the backend's own tolerance is tighter than ftik's: J u = v_d holds to
+            # FEASIBILITY_TOLERANCE, so the lexicographic least-squares motion is the optimum
+            x, status, found, feasible, fallback = u_ls, "optimal", True, True, False
+            info["via"] = "least_squares_motion"
         else:
-            u_ls, shortfall = least_squares_motion(qp)
-            if not is_feasible(shortfall, qp):
-                x, status, found, feasible, fallback = u_ls, "infeasible", True, False, True
-                info["shortfall"] = shortfall
-            elif raw.status == "infeasible":
-                # the backend's own tolerance is tighter than ftik's: J u = v_d holds to
-                # FEASIBILITY_TOLERANCE, so the lexicographic least-squares motion is the optimum
-                x, status, found, feasible, fallback = u_ls, "optimal", True, True, False
-                info["via"] = "least_squares_motion"
-            else:
-                x = np.clip(raw.x if raw.x is not None else np.zeros(qp.n), qp.lower, qp.upper)
-                status, found, feasible, fallback = "failed", False, True, False
+            x = np.clip(raw.x if raw.x is not None else np.zeros(qp.n), qp.lower, qp.upper)
+            status, found, feasible, fallback = "failed", False, True, False
         elapsed = time.perf_counter() - t0
-        eq_res, bound_viol = self._checked if trusted else (qp.equality_residual(x), qp.bound_violation(x))
         sol = Solution(
             x=x,
             found=found,
             solver=self.name,
             status=status,
             solve_time_s=elapsed,
-            equality_residual=eq_res,
-            bound_violation=bound_viol,
+            equality_residual=qp.equality_residual(x),
+            bound_violation=qp.bound_violation(x),
             feasible=feasible,
             fallback=fallback,
             iterations=raw.iterations,
