@@ -155,3 +155,75 @@ def test_errors_form_one_tree() -> None:
     for exc in (ftik.InvalidInput, ftik.InfeasibleProblem, ftik.SolverNotFound, ftik.SolverFailed, ftik.UnknownRobot):
         assert issubclass(exc, ftik.FtikError)
     assert issubclass(ftik.InvalidInput, ValueError)
+
+
+NATIVE = [s for s in BACKENDS if s.endswith("-native")]
+
+
+def lock_changing_sequence(iiwa: ftik.Robot) -> list[ftik.FaultSetQP]:
+    """A smooth trajectory of iiwa QPs whose locked set changes every 15 ticks and comes back to
+    earlier sets (a persistent adapter resumes their warm state), with a lock at a non-zero
+    velocity, an infeasible tick, a 6-row (pose) Jacobian and all joints locked in between."""
+    rng = np.random.default_rng(3)
+    locksets: list[list[int]] = [[6], [], [1, 6], [6], [2, 4], [], [1, 6], [0, 3, 5], [6]]
+    qps = []
+    q = THETA0.copy()
+    for k in range(15 * len(locksets)):
+        q = q + 0.01 * np.sin(0.05 * k + np.arange(7))
+        locked = locksets[k // 15]
+        qp = ftik.build_qp(iiwa, q, 0.05 * np.array([np.cos(0.1 * k), np.sin(0.1 * k), 0.2]), locked=locked)
+        if k == 40:  # a joint held at a non-zero velocity: the target moves by J_j lo_j
+            lo, hi = qp.lower.copy(), qp.upper.copy()
+            lo[3] = hi[3] = 0.05
+            qp = ftik.FaultSetQP(qp.jacobian, qp.target_velocity, lo, hi)
+        qps.append(qp)
+        if k == 50:
+            qps.append(infeasible_qp(iiwa))
+        if k in (70, 71):  # 6 rows, 6 free joints; then 6 rows, 5 free (over-determined)
+            box = ftik.build_qp(iiwa, q, [0.0, 0.0, 0.0], locked=[6] if k == 70 else [2, 4])
+            jac6 = np.vstack([qp.jacobian, rng.normal(size=(3, 7))])
+            u0 = rng.uniform(box.lower, box.upper)
+            qps.append(ftik.FaultSetQP(jac6, jac6 @ u0, box.lower, box.upper))
+        if k == 90:
+            qps.append(ftik.FaultSetQP(qp.jacobian, [0.0, 0.0, 0.0], np.zeros(7), np.zeros(7)))
+    return qps
+
+
+@pytest.mark.parametrize("name", NATIVE)
+def test_persistent_adapter_matches_fresh_ones(iiwa: ftik.Robot, name: str) -> None:
+    """Warm state kept across ticks and free sets never leaks a wrong answer: one persistent
+    Solver gives the same statuses and answers as a fresh Solver per tick."""
+    persistent = ftik.Solver(name)
+    for k, qp in enumerate(lock_changing_sequence(iiwa)):
+        warm, fresh, ex = persistent.solve(qp), ftik.solve(qp, name), ftik.solve(qp, "exact")
+        assert (warm.status, warm.fallback) == (fresh.status, fresh.fallback) == (ex.status, ex.fallback), k
+        np.testing.assert_allclose(warm.x, fresh.x, atol=1e-6, rtol=0, err_msg=f"{name} tick {k}")
+        np.testing.assert_allclose(warm.x, ex.x, atol=1e-6, rtol=0, err_msg=f"{name} tick {k}")
+        np.testing.assert_array_equal(warm.x[qp.locked], qp.lower[qp.locked])
+        if warm.status == "optimal":
+            # quadprog reports an over-determined (dependent) J as inconsistent: ftik's
+            # least-squares check then finds the problem feasible and its motion optimal
+            via_ls = warm.info.get("via") == "least_squares_motion"
+            assert warm.raw_status == ("infeasible" if via_ls else "optimal"), (k, warm.info)
+            assert warm.feasible and not warm.fallback
+            assert 0 < warm.backend_time_s <= warm.solve_time_s
+            # the compiled check and numpy agree up to summation order
+            assert abs(warm.equality_residual - qp.equality_residual(warm.x)) <= 1e-15
+            assert abs(warm.bound_violation - qp.bound_violation(warm.x)) <= 1e-15
+    persistent.reset()
+    assert persistent.solve(PROBLEMS[0]).status == "optimal"
+
+
+def test_bare_calls_agree_with_exact(iiwa: ftik.Robot) -> None:
+    """The bare calls benchmarks/adapter_overhead.py times ftik against solve the same QPs."""
+    from ftik.solvers.bare import BARE_CALLS, FTIK_TO_BARE
+
+    qps = [qp for qp in lock_changing_sequence(iiwa) if qp.m == 3 and ftik.solve(qp, "exact").feasible]
+    for bare_name, factory in BARE_CALLS.items():
+        if not any(FTIK_TO_BARE[n] == bare_name for n in ftik.available_solvers() if n in FTIK_TO_BARE):
+            continue  # library not installed
+        call = factory()
+        for qp in qps:
+            if qp.locked.all():
+                continue  # nothing to solve: no library is asked
+            np.testing.assert_allclose(call(qp), ftik.solve(qp, "exact").x, atol=1e-6, rtol=0, err_msg=bare_name)

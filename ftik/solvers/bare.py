@@ -119,7 +119,9 @@ def proxqp_dense() -> BareCall:
     """``proxsuite.proxqp.dense.QP(n, m, 0, box_constraints=True)``: ``init`` once, then
     ``update(A=J, b=v, l_box=lo, u_box=hi)`` + ``solve()``, warm-started from the previous
     result (``InitialGuess.WARM_START_WITH_PREVIOUS_RESULT``), as ProxQP's docs recommend for a
-    sequence of QPs of the same size. ``H = I``, ``g = 0``."""
+    sequence of QPs of the same size. ``H = I``, ``g = 0``. A careful user checks the status:
+    a warm start from a distant problem can end in a false "primal infeasible", so that case is
+    re-solved cold (never triggered on a smooth trajectory)."""
     from proxsuite import proxqp
 
     state: dict[str, Any] = {}
@@ -139,6 +141,10 @@ def proxqp_dense() -> BareCall:
         else:
             solver.update(A=qp.jacobian, b=qp.target_velocity, l_box=qp.lower, u_box=qp.upper)
         solver.solve()
+        if solver.results.info.status != proxqp.QPSolverOutput.PROXQP_SOLVED:
+            solver.settings.initial_guess = proxqp.InitialGuess.NO_INITIAL_GUESS
+            solver.solve()
+            solver.settings.initial_guess = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
         return np.array(solver.results.x)
 
     return call
