@@ -123,12 +123,23 @@ def pack_free(
 
 
 @nb.njit(cache=True, nogil=True)
-def expand_free(
-    x_free: NDArray[np.float64], desc: NDArray[np.int64], lo: NDArray[np.float64]
-) -> NDArray[np.float64]:  # pragma: no cover - compiled
-    """Full (n,) solution: ``lo`` (the lock value) everywhere, ``x_free`` (nf,) at the free
-    indices ``desc[DESC_HEAD:]`` (see :func:`pack_free`)."""
-    x = lo.copy()
-    for k in range(desc.shape[0] - DESC_HEAD):
+def expand_accept(
+    x: NDArray[np.float64],
+    x_free: NDArray[np.float64],
+    desc: NDArray[np.int64],
+    jac: NDArray[np.float64],
+    v: NDArray[np.float64],
+    lo: NDArray[np.float64],
+    hi: NDArray[np.float64],
+    tol: float,
+) -> tuple[float, float, bool]:  # pragma: no cover - compiled
+    """Write ``x_free`` (nf,) into ``x`` (n,, holding the lock values) at the free indices
+    ``desc[DESC_HEAD:]``, then :func:`accept` ``x``, in one call (a compiled function that
+    returns a new array costs ~1 µs more than one filling the caller's). Not ok if ``x_free``
+    does not have nf entries."""
+    nf = desc.shape[0] - DESC_HEAD
+    if x_free.shape[0] != nf or x.shape[0] != lo.shape[0]:
+        return np.inf, np.inf, False
+    for k in range(nf):
         x[desc[DESC_HEAD + k]] = x_free[k]
-    return x
+    return accept(jac, v, lo, hi, x, tol)

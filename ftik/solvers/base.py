@@ -10,7 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..qp import FaultSetQP
-from ._residuals import DESC_HEAD, expand_free, free_bits, pack_free
+from ._residuals import DESC_HEAD, free_bits, pack_free
 
 Array = NDArray[np.float64]
 
@@ -25,6 +25,10 @@ class RawResult:
         iterations: Iterations used, if reported.
         dual: Equality multipliers (m,), if reported.
         info: Extras (raw status, ...).
+        reduced: Instead of ``x``, for backends that eliminated the locked joints: the answer
+            on the free joints (nf,) and the :func:`make_desc` descriptor naming them. The
+            registry expands it (locked joints at their lock value, exactly) while it checks it,
+            in one compiled call.
     """
 
     x: Array | None
@@ -32,6 +36,17 @@ class RawResult:
     iterations: int | None = None
     dual: Array | None = None
     info: dict[str, Any] = field(default_factory=dict)
+    reduced: tuple[Array, NDArray[np.int64]] | None = None
+
+    def full_x(self, qp: FaultSetQP) -> Array | None:
+        """``x``, or the expanded ``reduced`` answer (n,)."""
+        if self.x is None and self.reduced is not None:
+            x_free, desc = self.reduced
+            if x_free.shape[0] == desc.shape[0] - DESC_HEAD:
+                x = qp.lower.copy()
+                x[desc[DESC_HEAD:]] = x_free
+                self.x = x
+        return self.x
 
 
 class Backend(Protocol):
@@ -180,12 +195,6 @@ class Eliminator:
         pack_free(jac, v, lo, hi, ws.key, ws.buf, ws.desc)
         self.last = ws
         return ws
-
-    @staticmethod
-    def expand(ws: Workspace, x_free: Array, qp: FaultSetQP) -> Array:
-        """Full (n,) solution (a new array) from the free components (nf,) of ``ws``, locked
-        joints at their lock value exactly."""
-        return expand_free(x_free, ws.desc, qp.lower)
 
     def reset(self) -> None:
         """Drop every workspace (and with them all warm-start state)."""

@@ -30,6 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..qp import FaultSetQP
+from ._residuals import pack_free
 from .base import Array, Eliminator, RawResult, Reduced, Workspace, make_desc
 
 DAQP_TOLERANCES: dict[str, float] = {"primal_tol": 1e-12, "dual_tol": 1e-12}
@@ -57,10 +58,15 @@ class _Native:
         self._elim = Eliminator(self._build)
 
     def run(self, qp: FaultSetQP) -> RawResult:
-        try:
-            ws = self._elim.load(qp)
-        except ValueError as exc:  # more joints than the bit masks hold
-            return RawResult(None, "failed", info={"error": str(exc)})
+        ws = self._elim.last  # the usual tick, inlined: same free set as the last one
+        if (
+            ws is None
+            or pack_free(qp.jacobian, qp.target_velocity, qp.lower, qp.upper, ws.key, ws.buf, ws.desc) != ws.key
+        ):
+            try:
+                ws = self._elim.load(qp)
+            except ValueError as exc:  # more joints than the bit masks hold
+                return RawResult(None, "failed", info={"error": str(exc)})
         if ws.nf == 0:
             return Reduced.of(qp).trivial()
         try:
@@ -120,7 +126,7 @@ class DaqpNative(_Native):
         ws.cold = flag < 1  # never warm-start from a failed solve's working set
         if flag < 1:
             return RawResult(None, "infeasible" if flag == -1 else "failed", info={"exitflag": int(flag)})
-        return RawResult(self._elim.expand(ws, x, qp), "optimal", int(info["iterations"]), info["lam"][ws.nf :])
+        return RawResult(None, "optimal", info["iterations"], info["lam"][ws.nf :], {}, (x, ws.desc))
 
 
 class ProxqpNative(_Native):
@@ -169,8 +175,8 @@ class ProxqpNative(_Native):
             raw = info.status
             status = "max_iter" if raw == self._proxqp.QPSolverOutput.PROXQP_MAX_ITER_REACHED else "failed"
             return RawResult(None, status, int(info.iter), info={"raw": str(raw)})
-        res = s.results  # x and y are views of ProxQP's memory: expand copies x, y is copied
-        return RawResult(self._elim.expand(ws, res.x, qp), "optimal", int(info.iter), res.y.copy())
+        res = s.results  # x and y are views of ProxQP's memory, valid until the next solve
+        return RawResult(None, "optimal", info.iter, res.y.copy(), {}, (res.x, ws.desc))
 
 
 def _csc_pattern(nf: int, m: int, neg: bool) -> tuple[NDArray[np.int32], NDArray[np.int32]]:
@@ -234,7 +240,7 @@ class OsqpNative(_Native):
         if status != 1:  # OSQP_SOLVED
             named = {3: "infeasible", 7: "max_iter"}.get(int(status), "failed")
             return RawResult(None, named, int(res.info.iter), info={"raw": str(res.info.status)})
-        return RawResult(self._elim.expand(ws, res.x, qp), "optimal", int(res.info.iter), res.y[ws.nf :].copy())
+        return RawResult(None, "optimal", res.info.iter, res.y[ws.nf :].copy(), {}, (res.x, ws.desc))
 
 
 class ClarabelNative(_Native):
@@ -288,8 +294,7 @@ class ClarabelNative(_Native):
                 clarabel.SolverStatus.MaxIterations: "max_iter",
             }.get(sol.status, "failed")
             return RawResult(None, named, int(sol.iterations), info={"raw": str(sol.status)})
-        x = np.array(sol.x)
-        return RawResult(self._elim.expand(ws, x, qp), "optimal", int(sol.iterations), np.array(sol.z[nf : nf + m]))
+        return RawResult(None, "optimal", sol.iterations, np.array(sol.z[nf : nf + m]), {}, (np.array(sol.x), ws.desc))
 
 
 class QuadprogNative(_Native):
@@ -321,7 +326,7 @@ class QuadprogNative(_Native):
         except ValueError as exc:
             infeasible = "inconsistent" in str(exc)
             return RawResult(None, "infeasible" if infeasible else "failed", info={"error": str(exc)[:300]})
-        return RawResult(self._elim.expand(ws, x, qp), "optimal", int(iters[0]), lagr[:m].copy())
+        return RawResult(None, "optimal", int(iters[0]), lagr[:m].copy(), {}, (x, ws.desc))
 
 
 __all__ = ["ClarabelNative", "DaqpNative", "OsqpNative", "ProxqpNative", "QuadprogNative", "Array"]

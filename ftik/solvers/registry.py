@@ -16,7 +16,7 @@ import numpy as np
 
 from ..exceptions import InfeasibleProblem, SolverFailed, SolverNotFound
 from ..qp import FaultSetQP, Solution
-from ._residuals import accept
+from ._residuals import accept, expand_accept
 from .base import Backend, RawResult
 from .fallback import is_feasible, least_squares_motion
 
@@ -153,11 +153,22 @@ class Solver:
         t0 = clock()
         raw = self.backend.run(qp)
         t1 = clock()
-        x = raw.x
-        if raw.status == "optimal" and x is not None and self._plausible(qp, x):
+        if raw.status == "optimal":
+            x = raw.x
+            if x is None and raw.reduced is not None:  # expanded (a new array) and checked at once
+                x = qp.lower.copy()
+                eq, bound, ok = expand_accept(
+                    x, *raw.reduced, qp.jacobian, qp.target_velocity, qp.lower, qp.upper, ACCEPT_TOLERANCE
+                )
+                raw.x = x if ok or eq < np.inf else None
+            else:
+                ok = x is not None and self._plausible(qp, x)
+                eq, bound = self._checked
+        else:
+            ok, x = False, None
+        if ok and x is not None:
             # the usual tick: the backend's answer passed the check; positional fields in the
             # order of Solution's (keywords cost ~0.7 µs more per tick)
-            eq, bound = self._checked
             return Solution(
                 x, True, self.name, "optimal", clock() - t0, eq, bound, True, False,
                 raw.iterations, raw.dual, "optimal", t1 - t0, self._tolerances, raw.info,
