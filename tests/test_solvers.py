@@ -185,7 +185,7 @@ def lock_changing_sequence(iiwa: ftik.Robot) -> list[ftik.FaultSetQP]:
             u0 = rng.uniform(box.lower, box.upper)
             qps.append(ftik.FaultSetQP(jac6, jac6 @ u0, box.lower, box.upper))
         if k == 90:
-            qps.append(ftik.FaultSetQP(qp.jacobian, [0.0, 0.0, 0.0], np.zeros(7), np.zeros(7)))
+            qps.append(ftik.FaultSetQP(qp.jacobian, np.zeros(3), np.zeros(7), np.zeros(7)))
     return qps
 
 
@@ -227,3 +227,17 @@ def test_bare_calls_agree_with_exact(iiwa: ftik.Robot) -> None:
             if qp.locked.all():
                 continue  # nothing to solve: no library is asked
             np.testing.assert_allclose(call(qp), ftik.solve(qp, "exact").x, atol=1e-6, rtol=0, err_msg=bare_name)
+
+
+@pytest.mark.parametrize("name", NATIVE)
+def test_native_backend_copies_start_cold(name: str) -> None:
+    import copy
+    import pickle
+
+    solver = ftik.Solver(name)
+    for qp in PROBLEMS[:5]:
+        solver.solve(qp)
+    for clone in (pickle.loads(pickle.dumps(solver)), copy.deepcopy(solver)):
+        assert clone.tolerances == solver.tolerances
+        for qp in PROBLEMS[5:15]:
+            np.testing.assert_allclose(clone.solve(qp).x, solver.solve(qp).x, atol=1e-7, rtol=0)

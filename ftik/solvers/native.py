@@ -18,6 +18,9 @@ quadprog-native  ``quadprog.solve_qp`` with ``G = I`` passed as its own factor (
                  ``C = [J_f^T, I, -I]`` in a preallocated buffer (quadprog keeps no state)
 ================ ===================================================================================
 
+A backend instance reuses its buffers and solver objects: it is not thread-safe (one
+:class:`ftik.Solver` per thread, as per controller). Pickling or copying one drops that state.
+
 Tolerances (the published ``tolerances``) are those of :mod:`ftik.solvers.qpsolvers_backend`,
 chosen so that every backend lands within 1e-6 of ``exact``.
 """
@@ -77,6 +80,15 @@ class _Native:
 
     def reset(self) -> None:
         self._elim.reset()
+
+    def __getstate__(self) -> dict[str, Any]:
+        """Pickle / deepcopy without the workspaces: library solver objects do not pickle, and
+        a copy starts cold (the library modules are imported again on unpickling)."""
+        state = {k: v for k, v in self.__dict__.items() if not k.startswith("_")}
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__init__(state.get("warm_start", True), **state["options"])  # type: ignore[misc]
 
     def _build(self, m: int, key: int, idx: NDArray[np.int64]) -> Workspace:
         raise NotImplementedError
@@ -302,10 +314,10 @@ class QuadprogNative(_Native):
     inverse factor, ``C = [J_f^T, I, -I]`` and ``b = [t, lo_f, -hi_f]`` in a preallocated
     buffer. Goldfarb–Idnani is exact up to rounding: no tolerance to set."""
 
-    def __init__(self, **options: Any) -> None:
+    def __init__(self, warm_start: bool = False, **options: Any) -> None:
         import quadprog  # on construction, not per tick
 
-        super().__init__(warm_start=False, **options)
+        super().__init__(False, **options)  # quadprog keeps no state: nothing to warm-start
         self._solve_qp = quadprog.solve_qp
 
     def _build(self, m: int, key: int, idx: NDArray[np.int64]) -> Workspace:
