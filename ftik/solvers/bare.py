@@ -26,16 +26,17 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..qp import FaultSetQP
+from .native import CLARABEL_TOLERANCES, DAQP_TOLERANCES, OSQP_TOLERANCES, PROXQP_TOLERANCES
 
 Array = NDArray[np.float64]
 BareCall = Callable[[FaultSetQP], Array]
 
-#: The tolerances the bare calls run with: the same as ftik's backends for that library.
+#: The tolerances the bare calls run with: the very ones ftik's native backends publish.
 BARE_TOLERANCES: dict[str, dict[str, float]] = {
-    "daqp": {"primal_tol": 1e-12, "dual_tol": 1e-12},
-    "proxqp": {"eps_abs": 1e-10, "eps_rel": 0.0, "max_iter": 1000},
-    "osqp": {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iter": 100000},
-    "clarabel": {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10},
+    "daqp": DAQP_TOLERANCES,
+    "proxqp": PROXQP_TOLERANCES,
+    "osqp": OSQP_TOLERANCES,
+    "clarabel": CLARABEL_TOLERANCES,
     "quadprog": {},
 }
 

@@ -81,10 +81,16 @@ class Reduced:
 
     @classmethod
     def of(cls, qp: FaultSetQP) -> Reduced:
-        free = qp.lower < qp.upper
-        jf = np.ascontiguousarray(qp.jacobian[:, free])
-        target = qp.target_velocity - qp.jacobian[:, ~free] @ qp.lower[~free]
-        return cls(free, jf, target, qp.lower[free], qp.upper[free], qp.lower.copy())
+        """Eliminate ``qp``'s locked joints (new, writable arrays throughout)."""
+        lo = qp.lower
+        free = lo < qp.upper
+        idx = np.flatnonzero(free)
+        locked = np.flatnonzero(~free)
+        jac = qp.jacobian
+        target = qp.target_velocity.copy()
+        if locked.size and np.any(lo[locked]):  # locks at 0 (the usual case) leave v_d as it is
+            target -= jac[:, locked] @ lo[locked]
+        return cls(free, jac.take(idx, axis=1), target, lo.take(idx), qp.upper.take(idx), lo.copy())
 
     def expand(self, x_free: Array) -> Array:
         """Full (n,) solution from the free components (fixed ones at their bound value)."""
