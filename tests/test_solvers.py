@@ -241,3 +241,14 @@ def test_native_backend_copies_start_cold(name: str) -> None:
         assert clone.tolerances == solver.tolerances
         for qp in PROBLEMS[5:15]:
             np.testing.assert_allclose(clone.solve(qp).x, solver.solve(qp).x, atol=1e-7, rtol=0)
+
+
+@pytest.mark.parametrize("name", NATIVE)
+def test_native_backend_on_many_joints(name: str) -> None:
+    """No limit on n from the elimination (free sets are cached by mask, not by bit field)."""
+    solver = ftik.Solver(name)
+    for qp in random_feasible_qps(3, seed=4, n=70):
+        sol = solver.solve(qp)
+        assert sol.status == "optimal", sol.info
+        np.testing.assert_allclose(sol.x, ftik.solve(qp, "exact").x, atol=1e-6, rtol=0)
+        np.testing.assert_array_equal(sol.x[qp.locked], 0.0)

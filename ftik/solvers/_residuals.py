@@ -61,44 +61,41 @@ DESC_HEAD = 10
 
 
 @nb.njit(cache=True, nogil=True)
-def free_bits(lo: NDArray[np.float64], hi: NDArray[np.float64]) -> int:  # pragma: no cover - compiled
-    """Bit j set when joint j is free (``lo[j] < hi[j]``); n <= 62."""
-    bits = 0
-    for j in range(lo.shape[0]):
-        if lo[j] < hi[j]:
-            bits |= 1 << j
-    return bits
-
-
-@nb.njit(cache=True, nogil=True)
 def pack_free(
     jac: NDArray[np.float64],
     v: NDArray[np.float64],
     lo: NDArray[np.float64],
     hi: NDArray[np.float64],
-    key: int,
     buf: NDArray[np.float64],
     desc: NDArray[np.int64],
-) -> int:  # pragma: no cover - compiled
+) -> bool:  # pragma: no cover - compiled
     """Write the QP with its locked joints eliminated into a backend's flat buffer ``buf``.
 
-    Returns the free-joint bits of ``(lo, hi)`` (see :func:`free_bits`), or -1 when ``J`` does
-    not have the workspace's m rows; writes only if the bits equal ``key`` (the workspace's free
-    set). ``desc`` says where each piece goes in ``buf`` (offset -1: not wanted) and which
-    joints are free (one array: each compiled argument costs ~0.1 µs to unbox):
+    Writes, and returns ``True``, only if ``(lo, hi)`` has exactly the workspace's free joints
+    (``lo < hi``; nf of them, indices ``desc[DESC_HEAD:]``) and ``J`` its m rows. ``desc`` says
+    where each piece goes in ``buf`` (offset -1: not wanted) and which joints are free (one array:
+    each compiled argument costs ~0.1 µs to unbox):
 
     ``[J, row stride, column stride, t, t again, lo_f, hi_f, -lo_f, -hi_f, m, *free indices]``,
     with ``J_f`` (m, nf) at ``buf[desc[0] + i desc[1] + k desc[2]]`` and
     ``t = v - J_locked lo_locked`` (m,), the others (nf,) contiguous from their offset.
     """
     m, n = jac.shape
+    nf = desc.shape[0] - DESC_HEAD
     if m != desc[9]:  # never write another shape's data into this buffer
-        return -1
-    bits = free_bits(lo, hi)
-    if bits != key:
-        return bits
+        return False
+    count = 0
+    for j in range(n):
+        if lo[j] < hi[j]:
+            count += 1
+    if count != nf:
+        return False
+    for k in range(nf):  # nf free joints, all of them among the workspace's: the same set
+        j = desc[DESC_HEAD + k]
+        if j >= n or not lo[j] < hi[j]:
+            return False
     j0, rs, cs = desc[0], desc[1], desc[2]
-    for k in range(desc.shape[0] - DESC_HEAD):
+    for k in range(nf):
         j = desc[DESC_HEAD + k]
         for i in range(m):
             buf[j0 + i * rs + k * cs] = jac[i, j]
@@ -119,7 +116,7 @@ def pack_free(
             buf[desc[3] + i] = acc
         if desc[4] >= 0:
             buf[desc[4] + i] = acc
-    return bits
+    return True
 
 
 @nb.njit(cache=True, nogil=True)

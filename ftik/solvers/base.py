@@ -10,7 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..qp import FaultSetQP
-from ._residuals import DESC_HEAD, free_bits, pack_free
+from ._residuals import DESC_HEAD, pack_free
 
 Array = NDArray[np.float64]
 
@@ -129,7 +129,7 @@ class Workspace:
     """One free set's buffers and persistent solver state (see :class:`Eliminator`).
 
     Attributes:
-        key: Free-joint bits (bit j: joint j free).
+        key: The free set's cache key (the free-joint mask's bytes).
         idx: Free joint indices, (nf,) int64.
         nf: Number of free joints.
         buf: Flat float64 buffer the library's arrays are views of; :meth:`Eliminator.load`
@@ -143,7 +143,7 @@ class Workspace:
 
     __slots__ = ("key", "idx", "nf", "buf", "desc", "solver", "views", "cold")
 
-    def __init__(self, key: int, idx: NDArray[np.int64], buf: Array, desc: NDArray[np.int64], **views: Any) -> None:
+    def __init__(self, key: bytes, idx: NDArray[np.int64], buf: Array, desc: NDArray[np.int64], **views: Any) -> None:
         self.key = key
         self.idx = idx
         self.nf = int(idx.shape[0])
@@ -152,11 +152,6 @@ class Workspace:
         self.solver: Any = None
         self.views = views
         self.cold = False
-
-
-def free_indices(key: int, n: int) -> NDArray[np.int64]:
-    """Indices of the set bits of ``key`` below ``n``, (nf,) int64."""
-    return np.array([j for j in range(n) if key >> j & 1], dtype=np.int64)
 
 
 class Eliminator:
@@ -169,36 +164,33 @@ class Eliminator:
     One compiled call per tick checks the free set and fills the buffers in place.
 
     Args:
-        build: ``build(m, key, idx) -> Workspace`` for a new free set (allocates the buffers
-            and views; the solver is set up lazily by the backend, on the first filled data).
+        build: ``build(m, key, idx) -> Workspace`` for a new free set (``key`` its cache key,
+            ``idx`` its free joint indices (nf,)) : allocates the buffers
+            and views; the solver is set up lazily by the backend, on the first filled data.
         capacity: Workspaces kept at most (all are dropped when exceeded: the set of locks
             a controller meets is small).
     """
 
-    MAX_JOINTS = 62  # free sets are int64 bit masks
-
-    def __init__(self, build: Callable[[int, int, NDArray[np.int64]], Workspace], capacity: int = 64) -> None:
+    def __init__(self, build: Callable[[int, bytes, NDArray[np.int64]], Workspace], capacity: int = 64) -> None:
         self.build = build
         self.capacity = capacity
-        self.cache: dict[tuple[int, int], Workspace] = {}  # (m, free bits) -> workspace
+        self.cache: dict[tuple[int, bytes], Workspace] = {}  # (m, free mask bytes) -> workspace
         self.last: Workspace | None = None
 
     def load(self, qp: FaultSetQP) -> Workspace:
         """The workspace of ``qp``'s free set, with the reduced ``qp`` written into its buffer."""
         jac, v, lo, hi = qp.jacobian, qp.target_velocity, qp.lower, qp.upper
         ws = self.last
-        if ws is not None and pack_free(jac, v, lo, hi, ws.key, ws.buf, ws.desc) == ws.key:
+        if ws is not None and pack_free(jac, v, lo, hi, ws.buf, ws.desc):
             return ws  # the usual tick: same free set as the last one, data written
-        m, n = jac.shape
-        if n > self.MAX_JOINTS:
-            raise ValueError(f"native backends handle at most {self.MAX_JOINTS} joints, got {n}")
-        bits = free_bits(lo, hi)
-        ws = self.cache.get((m, bits))
+        free = lo < hi
+        key = free.tobytes()
+        ws = self.cache.get((jac.shape[0], key))
         if ws is None:
             if len(self.cache) >= self.capacity:
                 self.cache.clear()
-            ws = self.cache[m, bits] = self.build(m, bits, free_indices(bits, n))
-        pack_free(jac, v, lo, hi, ws.key, ws.buf, ws.desc)
+            ws = self.cache[jac.shape[0], key] = self.build(jac.shape[0], key, np.flatnonzero(free).astype(np.int64))
+        pack_free(jac, v, lo, hi, ws.buf, ws.desc)
         self.last = ws
         return ws
 

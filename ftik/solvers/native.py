@@ -62,14 +62,8 @@ class _Native:
 
     def run(self, qp: FaultSetQP) -> RawResult:
         ws = self._elim.last  # the usual tick, inlined: same free set as the last one
-        if (
-            ws is None
-            or pack_free(qp.jacobian, qp.target_velocity, qp.lower, qp.upper, ws.key, ws.buf, ws.desc) != ws.key
-        ):
-            try:
-                ws = self._elim.load(qp)
-            except ValueError as exc:  # more joints than the bit masks hold
-                return RawResult(None, "failed", info={"error": str(exc)})
+        if ws is None or not pack_free(qp.jacobian, qp.target_velocity, qp.lower, qp.upper, ws.buf, ws.desc):
+            ws = self._elim.load(qp)
         if ws.nf == 0:
             return Reduced.of(qp).trivial()
         try:
@@ -90,7 +84,7 @@ class _Native:
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__init__(state.get("warm_start", True), **state["options"])  # type: ignore[misc]
 
-    def _build(self, m: int, key: int, idx: NDArray[np.int64]) -> Workspace:
+    def _build(self, m: int, key: bytes, idx: NDArray[np.int64]) -> Workspace:
         raise NotImplementedError
 
     def _solve(self, ws: Workspace, qp: FaultSetQP) -> RawResult:
@@ -109,7 +103,7 @@ class DaqpNative(_Native):
         super().__init__(warm_start, **options)
         self._daqp = daqp
 
-    def _build(self, m: int, key: int, idx: NDArray[np.int64]) -> Workspace:
+    def _build(self, m: int, key: bytes, idx: NDArray[np.int64]) -> Workspace:
         nf = idx.shape[0]
         a, bu = m * nf, m * nf + nf + m  # offsets of bupper = [hi_f, t] and blower = [lo_f, t]
         buf = np.zeros(m * nf + 2 * (nf + m))
@@ -156,7 +150,7 @@ class ProxqpNative(_Native):
         self._warm = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
         self._cold = proxqp.InitialGuess.NO_INITIAL_GUESS
 
-    def _build(self, m: int, key: int, idx: NDArray[np.int64]) -> Workspace:
+    def _build(self, m: int, key: bytes, idx: NDArray[np.int64]) -> Workspace:
         nf = idx.shape[0]
         b = m * nf
         buf = np.zeros(m * nf + m + 2 * nf)
@@ -215,7 +209,7 @@ class OsqpNative(_Native):
         super().__init__(warm_start, **options)
         self._osqp = osqp
 
-    def _build(self, m: int, key: int, idx: NDArray[np.int64]) -> Workspace:
+    def _build(self, m: int, key: bytes, idx: NDArray[np.int64]) -> Workspace:
         nf = idx.shape[0]
         per = m + 1
         lo, up = nf * per, nf * per + nf + m  # offsets of l and u
@@ -269,7 +263,7 @@ class ClarabelNative(_Native):
         self._clarabel = clarabel
         self._solved = clarabel.SolverStatus.Solved
 
-    def _build(self, m: int, key: int, idx: NDArray[np.int64]) -> Workspace:
+    def _build(self, m: int, key: bytes, idx: NDArray[np.int64]) -> Workspace:
         nf = idx.shape[0]
         per = m + 2
         b = nf * per
@@ -320,7 +314,7 @@ class QuadprogNative(_Native):
         super().__init__(False, **options)  # quadprog keeps no state: nothing to warm-start
         self._solve_qp = quadprog.solve_qp
 
-    def _build(self, m: int, key: int, idx: NDArray[np.int64]) -> Workspace:
+    def _build(self, m: int, key: bytes, idx: NDArray[np.int64]) -> Workspace:
         nf = idx.shape[0]
         c = (m + 2 * nf) * nf
         buf = np.zeros(c + m + 2 * nf)
