@@ -7,6 +7,23 @@ always runs with a warmer cache), after one untimed warm-up pass. Prints median 
 [µs] of each and the ratio of medians, and the largest difference between the two answers.
 
     PYTHONPATH=. python benchmarks/adapter_overhead.py [--duration 3] [--passes 2] [name | name=bare ...]
+
+Measured 2026-12-16 (2 shared cores, load average ~5, so p99/max are scheduler noise; medians
+[µs] of 9003 interleaved pairs, ``--passes 3``), ratio ftik / bare:
+
+=============== ========== ===== ===== ============================= ===========
+ftik backend    bare call  ftik  bare  after (issue 12 adapters)     before
+=============== ========== ===== ===== ============================= ===========
+daqp-native     daqp.solve 14.0  16.4  0.85                          3.66
+daqp-native     daqp.Model 12.7   9.3  1.36                          5.51
+quadprog-native quadprog   20.9  17.7  1.18 (before: ``quadprog``)   5.50
+proxqp-native   proxqp     30.6  26.9  1.14                          3.57
+osqp-native     osqp       67.7  65.7  1.03 (before: ``osqp``)       13.3
+clarabel-native clarabel   53.7  56.2  0.96 (before: ``clarabel``)   19.0
+=============== ========== ===== ===== ============================= ===========
+
+The bare calls pass the full QP (a lock as ``lo = hi``); ftik's adapters solve the reduced one,
+which is why some ratios fall below 1.
 """
 
 from __future__ import annotations
