@@ -164,9 +164,9 @@ class Eliminator:
     One compiled call per tick checks the free set and fills the buffers in place.
 
     Args:
-        build: ``build(m, key, idx) -> Workspace`` for a new free set (``key`` its cache key,
-            ``idx`` its free joint indices (nf,)) : allocates the buffers
-            and views; the solver is set up lazily by the backend, on the first filled data.
+        build: ``build(m, key, idx) -> Workspace`` for a new free set (``key``: its cache key,
+            ``idx``: its free joint indices, (nf,)). It allocates the buffers and views; the
+            backend sets its solver up lazily, on the first filled data.
         capacity: Workspaces kept at most (all are dropped when exceeded: the set of locks
             a controller meets is small).
     """
