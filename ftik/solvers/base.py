@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -9,6 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..qp import FaultSetQP
+from ._residuals import DESC_HEAD, pack_free
 
 Array = NDArray[np.float64]
 
@@ -23,6 +25,10 @@ class RawResult:
         iterations: Iterations used, if reported.
         dual: Equality multipliers (m,), if reported.
         info: Extras (raw status, ...).
+        reduced: Instead of ``x``, for backends that eliminated the locked joints: the answer
+            on the free joints (nf,) and the :func:`make_desc` descriptor naming them. The
+            registry expands it (locked joints at their lock value, exactly) while it checks it,
+            in one compiled call.
     """
 
     x: Array | None
@@ -30,6 +36,17 @@ class RawResult:
     iterations: int | None = None
     dual: Array | None = None
     info: dict[str, Any] = field(default_factory=dict)
+    reduced: tuple[Array, NDArray[np.int64]] | None = None
+
+    def full_x(self, qp: FaultSetQP) -> Array | None:
+        """``x``, or the expanded ``reduced`` answer (n,)."""
+        if self.x is None and self.reduced is not None:
+            x_free, desc = self.reduced
+            if x_free.shape[0] == desc.shape[0] - DESC_HEAD:
+                x = qp.lower.copy()
+                x[desc[DESC_HEAD:]] = x_free
+                self.x = x
+        return self.x
 
 
 class Backend(Protocol):
@@ -64,10 +81,16 @@ class Reduced:
 
     @classmethod
     def of(cls, qp: FaultSetQP) -> Reduced:
-        free = qp.lower < qp.upper
-        jf = np.ascontiguousarray(qp.jacobian[:, free])
-        target = qp.target_velocity - qp.jacobian[:, ~free] @ qp.lower[~free]
-        return cls(free, jf, target, qp.lower[free], qp.upper[free], qp.lower.copy())
+        """Eliminate ``qp``'s locked joints (new, writable arrays throughout)."""
+        lo = qp.lower
+        free = lo < qp.upper
+        idx = np.flatnonzero(free)
+        locked = np.flatnonzero(~free)
+        jac = qp.jacobian
+        target = qp.target_velocity.copy()
+        if locked.size and np.any(lo[locked]):  # locks at 0 (the usual case) leave v_d as it is
+            target -= jac[:, locked] @ lo[locked]
+        return cls(free, jac.take(idx, axis=1), target, lo.take(idx), qp.upper.take(idx), lo.copy())
 
     def expand(self, x_free: Array) -> Array:
         """Full (n,) solution from the free components (fixed ones at their bound value)."""
@@ -80,3 +103,98 @@ class Reduced:
         x = self.fixed_value.copy()
         ok = float(np.max(np.abs(self.target))) <= 1e-12 * (1.0 + float(np.max(np.abs(self.target))))
         return RawResult(x if ok else None, "optimal" if ok else "infeasible", 0)
+
+
+def make_desc(
+    m: int,
+    idx: NDArray[np.int64],
+    jac: tuple[int, int, int],
+    target: int = -1,
+    target2: int = -1,
+    lower: int = -1,
+    upper: int = -1,
+    neg_lower: int = -1,
+    neg_upper: int = -1,
+) -> NDArray[np.int64]:
+    """Layout descriptor for :func:`ftik.solvers._residuals.pack_free`, for ``m`` task rows and
+    the free joints ``idx`` (nf,): where, in a backend's flat buffer, ``J_f`` goes (``(offset,
+    row stride, column stride)``) and the offsets of the reduced target ``t`` (twice if wanted),
+    ``lo_f``, ``hi_f``, ``-lo_f``, ``-hi_f`` (-1: not written)."""
+    head = [*jac, target, target2, lower, upper, neg_lower, neg_upper, m]
+    assert len(head) == DESC_HEAD
+    return np.array([*head, *idx.tolist()], dtype=np.int64)
+
+
+class Workspace:
+    """One free set's buffers and persistent solver state (see :class:`Eliminator`).
+
+    Attributes:
+        key: The free set's cache key (the free-joint mask's bytes).
+        idx: Free joint indices, (nf,) int64.
+        nf: Number of free joints.
+        buf: Flat float64 buffer the library's arrays are views of; :meth:`Eliminator.load`
+            writes the reduced QP into it in place.
+        desc: Where each piece of the reduced QP goes in ``buf``, and ``idx`` (:func:`make_desc`).
+        solver: The library's persistent solver object (``None`` until first set up).
+        views: Named views of ``buf`` handed to the library (their layout is the library's).
+        cold: The next solve must not use warm-start state (set by the backend, e.g. after a
+            failed solve).
+    """
+
+    __slots__ = ("key", "idx", "nf", "buf", "desc", "solver", "views", "cold")
+
+    def __init__(self, key: bytes, idx: NDArray[np.int64], buf: Array, desc: NDArray[np.int64], **views: Any) -> None:
+        self.key = key
+        self.idx = idx
+        self.nf = int(idx.shape[0])
+        self.buf = buf
+        self.desc = desc
+        self.solver: Any = None
+        self.views = views
+        self.cold = False
+
+
+class Eliminator:
+    """Locked joints eliminated cheaply, one :class:`Workspace` per free set.
+
+    The QP handed to the library is ``min |u_f|^2 s.t. J_f u_f = v - J_l lo_l, lo_f <= u_f <=
+    hi_f`` over the free joints ``f`` (``lo < hi``); locked joints are returned at their lock value
+    exactly. Each free set gets its own buffers and solver object, so a warm start never crosses
+    a change of the locked set, and going back to an earlier set resumes its own warm state.
+    One compiled call per tick checks the free set and fills the buffers in place.
+
+    Args:
+        build: ``build(m, key, idx) -> Workspace`` for a new free set (``key``: its cache key,
+            ``idx``: its free joint indices, (nf,)). It allocates the buffers and views; the
+            backend sets its solver up lazily, on the first filled data.
+        capacity: Workspaces kept at most (all are dropped when exceeded: the set of locks
+            a controller meets is small).
+    """
+
+    def __init__(self, build: Callable[[int, bytes, NDArray[np.int64]], Workspace], capacity: int = 64) -> None:
+        self.build = build
+        self.capacity = capacity
+        self.cache: dict[tuple[int, bytes], Workspace] = {}  # (m, free mask bytes) -> workspace
+        self.last: Workspace | None = None
+
+    def load(self, qp: FaultSetQP) -> Workspace:
+        """The workspace of ``qp``'s free set, with the reduced ``qp`` written into its buffer."""
+        jac, v, lo, hi = qp.jacobian, qp.target_velocity, qp.lower, qp.upper
+        ws = self.last
+        if ws is not None and pack_free(jac, v, lo, hi, ws.buf, ws.desc):
+            return ws  # the usual tick: same free set as the last one, data written
+        free = lo < hi
+        key = free.tobytes()
+        ws = self.cache.get((jac.shape[0], key))
+        if ws is None:
+            if len(self.cache) >= self.capacity:
+                self.cache.clear()
+            ws = self.cache[jac.shape[0], key] = self.build(jac.shape[0], key, np.flatnonzero(free).astype(np.int64))
+        pack_free(jac, v, lo, hi, ws.buf, ws.desc)
+        self.last = ws
+        return ws
+
+    def reset(self) -> None:
+        """Drop every workspace (and with them all warm-start state)."""
+        self.cache.clear()
+        self.last = None
