@@ -1,0 +1,142 @@
+"""Per-call time of the exact solver and of the least-squares fallback, on closed-loop QPs.
+
+Feasible QPs: :func:`ftik.bench.record_problems` of ``paper-circle`` (SPEC §6), the first
+``--circle`` seconds. Rows:
+
+- ``solve exact (feasible tick)``: ``ftik.Solver("exact").solve(qp)``, the registry's whole
+  feasible tick (backend + residual checks), warm-started in order. Every ratio is against its
+  median, measured in the same process.
+- ``ExactBackend.run``: the backend alone, warm-started in order.
+- ``dual_newton_kernel``: the bare njit kernel (warm multiplier carried by hand), if present.
+
+Infeasible QPs: the paper-circle path with only joint 4 (index 3) locked at 5 s, simulated
+with ``exact`` for ``--lock`` seconds; the QPs are rebuilt by a fresh
+:class:`ftik.controller.Controller` on the recorded states (as ``record_problems`` does) and
+the consecutive ones the fallback handled are kept. (That run becomes infeasible only at
+t ≈ 12.9 s, when the circle leaves what the six remaining joints can follow inside their box.)
+
+- ``fallback cold``: ``least_squares_motion(qp)``.
+- ``fallback warm``: ``least_squares_motion(qp, state)`` with one :class:`FallbackState`
+  carried tick to tick, if the module has it.
+- ``solve exact (infeasible tick)``: ``Solver("exact").solve(qp)`` on those QPs (the backend
+  fails, then the registry calls the fallback without state).
+
+Each call is timed with ``time.perf_counter_ns``; every row gets one untimed pass first (numba
+compile / cache load), then ``--repeat`` timed passes whose times are pooled.
+
+Run: ``PYTHONPATH=. python benchmarks/exact_fallback.py [--circle 3] [--lock 14] [--repeat 3]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import inspect
+import time
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+import ftik
+from ftik.bench import record_problems
+from ftik.controller import Controller
+from ftik.faults import FaultSchedule
+from ftik.scenarios import get_scenario
+from ftik.solvers import exact as ex
+from ftik.solvers import fallback as fb
+from ftik.solvers.exact_backend import ExactBackend
+
+
+def infeasible_sequence(duration: float) -> list[ftik.FaultSetQP]:
+    """The consecutive fallback QPs of paper-circle with joint index 3 locked at 5 s."""
+    sc = get_scenario("paper-circle")
+    robot = ftik.load_robot("iiwa7")
+    path = sc.make_path(robot.position(sc.q0))
+    faults = [ftik.JointLock(3, 5.0)]
+    traj = ftik.simulate(robot, path, faults, solver="exact", dt=sc.dt, duration=duration, q0=sc.q0)
+    schedule = FaultSchedule.of(faults, robot)
+    ctrl = Controller(robot, "exact", dt=sc.dt)
+    out = []
+    first = int(np.flatnonzero(traj.fallback)[0]) if traj.fallback.any() else len(traj.t)
+    for k in range(max(0, first - 5), len(traj.t)):
+        t = float(traj.t[k])
+        res = ctrl.tick(traj.q[k], t, path, schedule.locked(t))
+        if res.solution.fallback:
+            out.append(res.qp)
+    return out
+
+
+def timed(fn: Callable[[ftik.FaultSetQP], object], qps: Sequence[ftik.FaultSetQP], repeat: int,
+          reset: Callable[[], None] | None = None) -> np.ndarray:
+    """Per-call times [µs] of ``fn`` over ``qps`` in order, ``repeat`` pooled passes after one
+    untimed pass; ``reset`` runs before every pass (warm state starts cold each pass)."""
+    clock = time.perf_counter_ns
+    times = []
+    for p in range(repeat + 1):
+        if reset is not None:
+            reset()
+        for qp in qps:
+            t0 = clock()
+            fn(qp)
+            t1 = clock()
+            if p:
+                times.append(t1 - t0)
+    return np.array(times, dtype=float) * 1e-3
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--circle", type=float, default=3.0, help="seconds of paper-circle (feasible QPs)")
+    ap.add_argument("--lock", type=float, default=14.0, help="seconds of the joint-4-lock run")
+    ap.add_argument("--repeat", type=int, default=3)
+    args = ap.parse_args()
+
+    rec = record_problems("paper-circle", duration=args.circle)
+    circle = rec.qps
+    lockq = infeasible_sequence(args.lock)
+    print(f"feasible QPs: {len(circle)} (paper-circle {args.circle} s); infeasible QPs: {len(lockq)}")
+
+    rows: list[tuple[str, np.ndarray]] = []
+    solver = ftik.Solver("exact")
+    rows.append(("solve exact (feasible tick)", timed(solver.solve, circle, args.repeat, solver.reset)))
+    backend = ExactBackend()
+    rows.append(("ExactBackend.run", timed(backend.run, circle, args.repeat, backend.reset)))
+    if hasattr(ex, "dual_newton_kernel"):
+        kern = ex.dual_newton_kernel
+        lam = np.zeros(3)
+        u = np.zeros(7)
+
+        def call(qp: ftik.FaultSetQP) -> object:
+            code, it = kern(qp.jacobian, qp.target_velocity, qp.lower, qp.upper, lam, u, ex.TOLERANCE, 100)
+            if code != ex.OPTIMAL:
+                lam[:] = 0.0
+            return code
+
+        def zero() -> None:
+            lam[:] = 0.0
+
+        rows.append(("dual_newton_kernel", timed(call, circle, args.repeat, zero)))
+    if lockq:
+        rows.append(("fallback cold", timed(fb.least_squares_motion, lockq, args.repeat)))
+        if "state" in inspect.signature(fb.least_squares_motion).parameters:
+            box: list[fb.FallbackState] = []
+
+            def fresh() -> None:
+                box[:] = [fb.FallbackState()]
+
+            def warm(qp: ftik.FaultSetQP) -> object:
+                return fb.least_squares_motion(qp, box[0])  # type: ignore[call-arg]
+
+            rows.append(("fallback warm", timed(warm, lockq, args.repeat, fresh)))
+        s2 = ftik.Solver("exact")
+        rows.append(("solve exact (infeasible tick)", timed(s2.solve, lockq, args.repeat, s2.reset)))
+
+    base = float(np.median(rows[0][1]))
+    print(f"{'row':32s} {'calls':>7s} {'median':>9s} {'p99':>9s} {'max':>9s} {'/feasible tick':>15s}")
+    for name, t in rows:
+        med = float(np.median(t))
+        print(f"{name:32s} {t.size:7d} {med:9.2f} {np.percentile(t, 99):9.2f} {t.max():9.1f} {med / base:15.2f}")
+    print("times in µs; ratio = row median / 'solve exact (feasible tick)' median, same process")
+
+
+if __name__ == "__main__":
+    main()
