@@ -1,10 +1,13 @@
-"""The ``exact`` backend: :func:`ftik.solvers.exact.dual_newton`, warm-started from its last dual."""
+"""The ``exact`` backend: :func:`ftik.solvers.exact.dual_newton_kernel`, warm-started from its
+last dual (a cold retry when the warm start does not end optimal)."""
 
 from __future__ import annotations
 
+import numpy as np
+
 from ..qp import FaultSetQP
 from .base import Array, RawResult
-from .exact import TOLERANCE, dual_newton
+from .exact import OPTIMAL, STATUS, TOLERANCE, as_kernel_array, dual_newton_kernel
 
 
 class ExactBackend:
@@ -15,26 +18,24 @@ class ExactBackend:
         self.tolerances = {"equality_tol": float(tol)}
         self.max_iter = int(max_iter)
         self.warm_start = bool(warm_start)
-        self._lam: Array | None = None
+        self._tol = float(tol)
+        self._lam: Array | None = None  # multiplier of the last optimal solve (m,)
 
     def run(self, qp: FaultSetQP) -> RawResult:
-        lam0 = self._lam if self.warm_start and self._lam is not None and self._lam.shape[0] == qp.m else None
-        u, lam, status, it = dual_newton(
-            qp.jacobian, qp.target_velocity, qp.lower, qp.upper, lam0, self.tolerances["equality_tol"], self.max_iter
-        )
-        if status != "optimal" and lam0 is not None:  # a stale warm start must not cost a tick
-            u, lam, status, it2 = dual_newton(
-                qp.jacobian,
-                qp.target_velocity,
-                qp.lower,
-                qp.upper,
-                None,
-                self.tolerances["equality_tol"],
-                self.max_iter,
-            )
+        jac, v = as_kernel_array(qp.jacobian), as_kernel_array(qp.target_velocity)
+        lo, hi = as_kernel_array(qp.lower), as_kernel_array(qp.upper)
+        m, n = jac.shape
+        warm = self.warm_start and self._lam is not None and self._lam.shape[0] == m
+        lam = self._lam.copy() if warm and self._lam is not None else np.zeros(m)
+        u = np.empty(n)
+        code, it = dual_newton_kernel(jac, v, lo, hi, lam, u, self._tol, self.max_iter)
+        if code != OPTIMAL and warm:  # a stale warm start must not cost a tick
+            lam[:] = 0.0
+            code, it2 = dual_newton_kernel(jac, v, lo, hi, lam, u, self._tol, self.max_iter)
             it += it2
-        self._lam = lam if status == "optimal" else None
-        return RawResult(u if status == "optimal" else None, status, it, lam)
+        ok = code == OPTIMAL
+        self._lam = lam if ok else None
+        return RawResult(u if ok else None, STATUS[code], it, lam)
 
     def reset(self) -> None:
         self._lam = None
