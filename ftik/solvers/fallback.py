@@ -247,8 +247,9 @@ def least_squares_kernel(
     lam: Array,
     u: Array,
     warm: bool,
-) -> int:  # pragma: no cover - compiled
-    """The lexicographic least-squares / min-norm motion (module doc); njit.
+) -> tuple[int, float]:  # pragma: no cover - compiled
+    """The lexicographic least-squares / min-norm motion (module doc) and its shortfall
+    ``max|J u - v|`` [m/s]; njit, callable from other njit code.
 
     Args:
         jac (m, n), v (m,), lo, hi (n,): the QP's data (read-only is fine).
@@ -258,8 +259,33 @@ def least_squares_kernel(
         warm: Use ``status``, ``x``, ``lam`` as the starting point.
 
     Returns:
-        :data:`LEX_OPTIMAL`, :data:`STAGE1_ONLY`, :data:`BVLS_MAX_ITER` or :data:`NONFINITE`.
+        ``(code, shortfall)``, code :data:`LEX_OPTIMAL`, :data:`STAGE1_ONLY`,
+        :data:`BVLS_MAX_ITER` or :data:`NONFINITE`.
     """
+    code = _lex_motion(jac, v, lo, hi, status, x, lam, u, warm)
+    m, n = jac.shape
+    short = 0.0
+    for i in range(m):
+        acc = -v[i]
+        for j in range(n):
+            acc += jac[i, j] * u[j]
+        short = max(short, abs(acc)) if not np.isnan(acc) else np.inf
+    return code, short
+
+
+@nb.njit(cache=True, nogil=True)
+def _lex_motion(
+    jac: Array,
+    v: Array,
+    lo: Array,
+    hi: Array,
+    status: NDArray[np.int8],
+    x: Array,
+    lam: Array,
+    u: Array,
+    warm: bool,
+) -> int:  # pragma: no cover - compiled
+    """:func:`least_squares_kernel` without the shortfall."""
     m, n = jac.shape
     jmax = 0.0
     vmax = 0.0
@@ -411,12 +437,10 @@ def least_squares_motion(qp: FaultSetQP, state: FallbackState | None = None) -> 
             state.status, state.x, state.lam = np.zeros(n, dtype=np.int8), np.zeros(n), np.zeros(m)
         status, x, lam = state.status, state.x, state.lam
     u = np.empty(n)
-    code = least_squares_kernel(jac, v, lo, hi, status, x, lam, u, warm)
+    code, shortfall = least_squares_kernel(jac, v, lo, hi, status, x, lam, u, warm)
     if state is not None:
         state.valid = code != NONFINITE
-        state.last_code = int(code)
-    with np.errstate(all="ignore"):
-        shortfall = float(np.abs(jac @ u - v).max())
+        state.last_code = code
     return u, shortfall
 
 

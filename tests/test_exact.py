@@ -1,0 +1,133 @@
+"""The compiled exact solver: 100 % on the seeded generator sets, certified infeasibility,
+the njit kernel's interface, warm starts."""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+import pytest
+
+import ftik
+from ftik.solvers import exact as ex
+from ftik.solvers.exact_backend import ExactBackend
+from ftik.solvers.fallback import least_squares_motion
+from tests.qp_problems import check_answer, hard_iiwa_qps, random_iiwa_qps, reference_optimum
+
+
+def sensitivity_slack(qp: ftik.FaultSetQP, x: np.ndarray, lam: np.ndarray, ref: np.ndarray) -> float:
+    """How much ``|u|^2`` may differ between two answers that meet ``J u = v`` only up to their
+    residuals: the optimal value moves by ``-2 lambda^T dv`` when the target moves by ``dv``, so
+    ``2 |lambda|_1 (|J x - v| + |J ref - v|)`` (first order). For multipliers of 1e10 and more
+    (free Jacobian near rank 2) a residual of 1e-12, well inside SPEC §7's 1e-9, buys a visibly
+    smaller norm; ``reference_optimum`` takes the smallest-norm candidate, which is then the one
+    that spent the most residual."""
+    return 2.0 * float(np.abs(lam).sum()) * (qp.equality_residual(x) + qp.equality_residual(ref))
+
+
+@pytest.mark.parametrize("generator", [random_iiwa_qps, hard_iiwa_qps], ids=["random", "hard"])
+def test_exact_succeeds_on_every_generated_problem(generator) -> None:  # type: ignore[no-untyped-def]
+    """Status optimal and SPEC §7's check on every problem; the norm criterion is judged with
+    the first-order sensitivity of the optimal value to the residuals (see
+    :func:`sensitivity_slack`). The equality, the box and the distance to ``u*`` on
+    well-conditioned optima are checked exactly as ``check_answer`` does."""
+    explained = []
+    for k, qp in enumerate(generator()):
+        sol = ftik.solve(qp, "exact")
+        assert sol.status == "optimal" and sol.raw_status == "optimal" and not sol.fallback, (k, sol.raw_status)
+        assert sol.equality_residual <= ex.TOLERANCE * (1.0 + float(np.abs(qp.target_velocity).max())) + 1e-15
+        assert sol.bound_violation == 0.0
+        ref = reference_optimum(qp)
+        msg = check_answer(qp, sol.x, ref)
+        if msg is None:
+            continue
+        assert msg.startswith("|x|^2"), (k, msg)
+        assert sol.dual is not None
+        excess = float(sol.x @ sol.x - ref @ ref)
+        assert excess <= 1e-9 + sensitivity_slack(qp, sol.x, sol.dual, ref), (k, msg, excess)
+        explained.append(k)
+    # the reference artefact is rare: if it grows, something else is going on
+    assert len(explained) <= 10, explained
+
+
+def infeasible_iiwa_qps(count: int, seed: int) -> list[tuple[ftik.FaultSetQP, float]]:
+    """iiwa QPs whose target is 2-20x beyond a point of the box, with the shortfall of the
+    least-squares motion (> 1e-6: clearly infeasible, kept), and near-infeasible ones."""
+    rng = np.random.default_rng(seed)
+    base = random_iiwa_qps(count, seed) + hard_iiwa_qps(count, seed + 1)
+    out = []
+    for qp in base:
+        lo, hi = qp.lower, qp.upper
+        u0 = rng.uniform(lo, hi) * rng.uniform(2.0, 20.0)
+        bad = ftik.FaultSetQP(qp.jacobian, qp.jacobian @ u0 + rng.normal(size=3) * 1e-3, lo, hi)
+        out.append((bad, least_squares_motion(bad)[1]))
+    return out
+
+
+def test_infeasible_problems_are_reported_infeasible() -> None:
+    """Clearly infeasible: the backend itself certifies "infeasible"; the registry reports
+    infeasible with the fallback. Never a false "optimal"."""
+    cases = infeasible_iiwa_qps(100, 11)
+    clear = [(qp, s) for qp, s in cases if s > 1e-6]
+    assert len(clear) > 100
+    backend = ExactBackend(warm_start=False)
+    certified = 0
+    for qp, _ in clear:
+        raw = backend.run(qp)
+        assert raw.status != "optimal"
+        certified += raw.status == "infeasible"
+        sol = ftik.solve(qp, "exact")
+        assert sol.status == "infeasible" and sol.fallback and not sol.feasible
+    assert certified >= 0.95 * len(clear), (certified, len(clear))
+    # whatever the shortfall, an "optimal" answer must meet J u = v to the tolerance
+    for qp, _ in cases:
+        u, _, status, _ = ex.dual_newton(qp.jacobian, qp.target_velocity, qp.lower, qp.upper)
+        if status == "optimal":
+            assert qp.equality_residual(u) <= 1e-12 * (1 + np.abs(qp.target_velocity).max())
+
+
+@nb.njit(cache=False)
+def _call_from_njit(jac, v, lo, hi, lam, u):  # type: ignore[no-untyped-def]
+    return ex.dual_newton_kernel(jac, v, lo, hi, lam, u, ex.TOLERANCE, 100)
+
+
+def test_kernel_callable_from_njit_with_read_only_inputs() -> None:
+    qp = random_iiwa_qps(1, 5)[0]
+    assert not qp.jacobian.flags.writeable
+    lam, u = np.zeros(3), np.empty(7)
+    code, it = _call_from_njit(qp.jacobian, qp.target_velocity, qp.lower, qp.upper, lam, u)
+    assert code == ex.OPTIMAL and ex.STATUS[code] == "optimal" and it >= 1
+    ref = ftik.solve(qp, "quadprog").x
+    np.testing.assert_allclose(u, ref, atol=1e-10)
+    # warm start: the multiplier in/out lands on the same answer with no Newton step
+    u2 = np.empty(7)
+    code, it = ex.dual_newton_kernel(qp.jacobian, qp.target_velocity, qp.lower, qp.upper, lam, u2, ex.TOLERANCE, 100)
+    assert code == ex.OPTIMAL and it == 0
+    np.testing.assert_allclose(u2, u, atol=1e-14)
+
+
+def test_pose_rows_m6() -> None:
+    """m = 6 (pose task): agrees with quadprog."""
+    rng = np.random.default_rng(4)
+    for _ in range(50):
+        jac = rng.normal(size=(6, 7))
+        lo, hi = -rng.uniform(0.2, 1, 7), rng.uniform(0.2, 1, 7)
+        qp = ftik.FaultSetQP(jac, jac @ rng.uniform(lo, hi), lo, hi)
+        u, _, status, _ = ex.dual_newton(qp.jacobian, qp.target_velocity, qp.lower, qp.upper)
+        assert status == "optimal"
+        np.testing.assert_allclose(u, ftik.solve(qp, "quadprog").x, atol=1e-9)
+
+
+def test_warm_backend_matches_cold_on_a_sequence(iiwa: ftik.Robot) -> None:
+    warm, cold = ExactBackend(), ExactBackend(warm_start=False)
+    rng = np.random.default_rng(2)
+    q = rng.uniform(-1, 1, 7)
+    lo, hi = -np.full(7, 0.3), np.full(7, 0.3)
+    lo[2] = hi[2] = 0.0
+    for k in range(300):
+        q = q + rng.normal(size=7) * 1e-3
+        jac = iiwa.jacobian(q)
+        qp = ftik.FaultSetQP(jac, jac @ rng.uniform(lo, hi) * 0.5 + 0.05 * np.sin(0.01 * k), lo, hi)
+        a, b = warm.run(qp), cold.run(qp)
+        assert a.status == b.status
+        if a.x is not None and b.x is not None:
+            np.testing.assert_allclose(a.x, b.x, atol=1e-9)
