@@ -3,6 +3,8 @@ the njit kernel's interface, warm starts."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numba as nb
 import numpy as np
 import pytest
@@ -25,7 +27,7 @@ def sensitivity_slack(qp: ftik.FaultSetQP, x: np.ndarray, lam: np.ndarray, ref: 
 
 
 @pytest.mark.parametrize("generator", [random_iiwa_qps, hard_iiwa_qps], ids=["random", "hard"])
-def test_exact_succeeds_on_every_generated_problem(generator) -> None:  # type: ignore[no-untyped-def]
+def test_exact_succeeds_on_every_generated_problem(generator: Callable[[], list[ftik.FaultSetQP]]) -> None:
     """Status optimal and SPEC §7's check on every problem; the norm criterion is judged with
     the first-order sensitivity of the optimal value to the residuals (see
     :func:`sensitivity_slack`). The equality, the box and the distance to ``u*`` on
@@ -86,7 +88,9 @@ def test_infeasible_problems_are_reported_infeasible() -> None:
 
 
 @nb.njit(cache=False)
-def _call_from_njit(jac, v, lo, hi, lam, u):  # type: ignore[no-untyped-def]
+def _call_from_njit(
+    jac: np.ndarray, v: np.ndarray, lo: np.ndarray, hi: np.ndarray, lam: np.ndarray, u: np.ndarray
+) -> tuple[int, int]:
     return ex.dual_newton_kernel(jac, v, lo, hi, lam, u, ex.TOLERANCE, 100)
 
 
