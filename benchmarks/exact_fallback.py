@@ -7,7 +7,12 @@ Feasible QPs: :func:`ftik.bench.record_problems` of ``paper-circle`` (SPEC §6),
   feasible tick (backend + residual checks), warm-started in order. Every ratio is against its
   median, measured in the same process.
 - ``ExactBackend.run``: the backend alone, warm-started in order.
-- ``dual_newton_kernel``: the bare njit kernel (warm multiplier carried by hand), if present.
+- ``dual_newton_kernel``: the bare njit kernel called from Python (warm multiplier carried by
+  hand; includes numba's dispatch), if present.
+- ``dual_newton_kernel in njit``: the kernel called from an njit loop (what a fused per-tick
+  kernel pays); no per-call clock there, so the sequence is cut into chunks of 50 consecutive
+  QPs (warm state carried across chunks), each chunk timed from Python; the row's figures are
+  over the chunks' mean per-solve times (robust to the odd descheduling spike).
 
 Infeasible QPs: the paper-circle path with only joint 4 (index 3) locked at 5 s, simulated
 with ``exact`` for ``--lock`` seconds; the QPs are rebuilt by a fresh
@@ -34,6 +39,7 @@ import inspect
 import time
 from collections.abc import Callable, Sequence
 
+import numba as nb
 import numpy as np
 
 import ftik
@@ -83,6 +89,35 @@ def timed(fn: Callable[[ftik.FaultSetQP], object], qps: Sequence[ftik.FaultSetQP
     return np.array(times, dtype=float) * 1e-3
 
 
+@nb.njit(nogil=True)
+def _loop(jacs: np.ndarray, vs: np.ndarray, los: np.ndarray, his: np.ndarray, lam: np.ndarray, u: np.ndarray,
+          start: int, stop: int) -> int:  # pragma: no cover - compiled
+    """Solve QPs ``start..stop`` in order with the kernel (warm multiplier carried)."""
+    bad = 0
+    for k in range(start, stop):
+        code, _ = ex.dual_newton_kernel(jacs[k], vs[k], los[k], his[k], lam, u, ex.TOLERANCE, 100)
+        if code != 0:
+            lam[:] = 0.0
+            bad += 1
+    return bad
+
+
+def njit_loop(qps: Sequence[ftik.FaultSetQP], repeat: int, chunk: int = 50) -> np.ndarray:
+    """Mean per-solve time [µs] of each chunk of ``chunk`` QPs solved by an njit loop."""
+    fields = ("jacobian", "target_velocity", "lower", "upper")
+    jacs, vs, los, his = (np.array([getattr(q, f) for q in qps]) for f in fields)
+    lam, u = np.zeros(jacs.shape[1]), np.zeros(jacs.shape[2])
+    _loop(jacs, vs, los, his, lam, u, 0, len(qps))  # compile
+    out = []
+    for _ in range(repeat):
+        lam[:] = 0.0
+        for start in range(0, len(qps) - chunk + 1, chunk):
+            t0 = time.perf_counter_ns()
+            _loop(jacs, vs, los, his, lam, u, start, start + chunk)
+            out.append((time.perf_counter_ns() - t0) / chunk)
+    return np.array(out) * 1e-3
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--circle", type=float, default=3.0, help="seconds of paper-circle (feasible QPs)")
@@ -115,6 +150,7 @@ def main() -> None:
             lam[:] = 0.0
 
         rows.append(("dual_newton_kernel", timed(call, circle, args.repeat, zero)))
+        rows.append(("dual_newton_kernel in njit", njit_loop(circle, max(args.repeat, 3))))
     if lockq:
         rows.append(("fallback cold", timed(fb.least_squares_motion, lockq, args.repeat)))
         if "state" in inspect.signature(fb.least_squares_motion).parameters:
@@ -124,7 +160,7 @@ def main() -> None:
                 box[:] = [fb.FallbackState()]
 
             def warm(qp: ftik.FaultSetQP) -> object:
-                return fb.least_squares_motion(qp, box[0])  # type: ignore[call-arg]
+                return fb.least_squares_motion(qp, box[0])
 
             rows.append(("fallback warm", timed(warm, lockq, args.repeat, fresh)))
         s2 = ftik.Solver("exact")

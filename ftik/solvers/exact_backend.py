@@ -7,7 +7,7 @@ import numpy as np
 
 from ..qp import FaultSetQP
 from .base import Array, RawResult
-from .exact import OPTIMAL, STATUS, TOLERANCE, as_kernel_array, dual_newton_kernel
+from .exact import OPTIMAL, STATUS, TOLERANCE, dual_newton_kernel
 
 
 class ExactBackend:
@@ -22,8 +22,9 @@ class ExactBackend:
         self._lam: Array | None = None  # multiplier of the last optimal solve (m,)
 
     def run(self, qp: FaultSetQP) -> RawResult:
-        jac, v = as_kernel_array(qp.jacobian), as_kernel_array(qp.target_velocity)
-        lo, hi = as_kernel_array(qp.lower), as_kernel_array(qp.upper)
+        # a FaultSetQP's arrays are float64 already; numba takes any layout (a C-contiguous
+        # read-only array is what both constructors give, so one specialisation serves)
+        jac, v, lo, hi = qp.jacobian, qp.target_velocity, qp.lower, qp.upper
         m, n = jac.shape
         warm = self.warm_start and self._lam is not None and self._lam.shape[0] == m
         lam = self._lam.copy() if warm and self._lam is not None else np.zeros(m)
