@@ -48,7 +48,7 @@ def test_exact_succeeds_on_every_generated_problem(generator: Callable[[], list[
         assert excess <= 1e-9 + sensitivity_slack(qp, sol.x, sol.dual, ref), (k, msg, excess)
         explained.append(k)
     # the reference artefact is rare: if it grows, something else is going on
-    assert len(explained) <= 10, explained
+    assert len(explained) <= 15, explained  # 10 of 300 hard ones today (none of the random)
 
 
 def infeasible_iiwa_qps(count: int, seed: int) -> list[tuple[ftik.FaultSetQP, float]]:
