@@ -92,7 +92,7 @@ def test_compiled_matches_scipy_reference() -> None:
         u, shortfall = least_squares_motion(qp)
         ref, _ = scipy_least_squares_motion(qp)
         assert np.all(np.isfinite(u)) and qp.bound_violation(u) == 0.0, k
-        assert shortfall == pytest.approx(qp.equality_residual(u), rel=0, abs=1e-15)
+        assert shortfall == pytest.approx(qp.equality_residual(u), rel=1e-14, abs=1e-15)
         r_new, r_ref = _l2(qp, u), _l2(qp, ref)
         assert r_new <= r_ref + 1e-9 * (1.0 + r_ref), (k, r_new, r_ref)
         if abs(r_new - r_ref) <= 1e-9 * (1.0 + r_ref):

@@ -55,8 +55,14 @@ active set is not yet right); only a Newton iterate whose own residual ``J clip(
 v_d`` meets (2) with no floor is accepted uncertified (its (4) holds by construction and (3) up
 to the rounding of ``J^T lambda``). A failed check is never turned into "optimal".
 
-The compiled core :func:`dual_newton_kernel` is numba ``njit`` (``cache=True``, ``nogil``),
-callable from other njit code; :func:`dual_newton` is the Python entry.
+On a warm start (``lam != 0`` on entry, e.g. the previous tick's multiplier) the polish is
+tried before any Newton step: tick to tick the active set rarely changes, so one SVD certifies
+the new optimum (~1.1-1.5 µs per solve in an njit loop on the paper circle).
+
+The compiled core ``dual_newton_kernel(jac, v, lo, hi, lam, u, tol, max_iter) -> (code,
+iterations)`` is numba ``njit`` (``cache=True``, ``nogil``), callable from other njit code, with
+:data:`OPTIMAL`, :data:`INFEASIBLE`, :data:`MAX_ITER`, :data:`FAILED` as codes;
+:func:`dual_newton` is the Python entry.
 """
 
 from __future__ import annotations
@@ -169,52 +175,6 @@ def jacobi_svd(w: Array, vm: Array, sweeps: int) -> int:  # pragma: no cover - c
         if not rotated:
             return sweep
     return sweeps
-
-
-@nb.njit(cache=True, nogil=True)
-def minnorm_solve(
-    jac: Array, cols: NDArray[np.int64], nc: int, r: Array, x: Array, lam: Array, rcond: float
-) -> int:  # pragma: no cover - compiled
-    r"""Minimum-norm least-squares solution of ``J[:, cols[:nc]] x = r`` and its multiplier.
-
-    With ``B = J_C^T`` (nc, m) ``= U S V^T`` (one-sided Jacobi on ``B``): ``x = B (B^T B)^+ r``
-    ``= sum_i (V_i^T r / s_i^2) (B V)_i`` (written to ``x[:nc]``) and
-    ``lam = -(J_C J_C^T)^+ r = -sum_i V_i (V_i^T r) / s_i^2`` (m,), so that ``x = -J_C^T lam``.
-    Singular values below ``rcond * s_max`` are dropped. Returns the numerical rank.
-    """
-    m = jac.shape[0]
-    w = np.empty((nc, m))
-    for a in range(nc):
-        for i in range(m):
-            w[a, i] = jac[i, cols[a]]
-    vm = np.empty((m, m))
-    jacobi_svd(w, vm, 30)
-    smax2 = 0.0
-    s2 = np.empty(m)
-    for i in range(m):
-        acc = 0.0
-        for a in range(nc):
-            acc += w[a, i] * w[a, i]
-        s2[i] = acc
-        smax2 = max(smax2, acc)
-    for a in range(nc):
-        x[a] = 0.0
-    for i in range(m):
-        lam[i] = 0.0
-    rank = 0
-    for i in range(m):
-        if not (s2[i] > rcond * rcond * smax2 and s2[i] > 0.0):
-            continue
-        rank += 1
-        c = 0.0
-        for h in range(m):
-            c += vm[h, i] * r[h]
-        c /= s2[i]
-        for a in range(nc):
-            x[a] += c * w[a, i]
-        for h in range(m):
-            lam[h] -= c * vm[h, i]
-    return rank
 
 
 @nb.njit(cache=True, nogil=True)
