@@ -26,10 +26,15 @@ t ≈ 12.9 s, when the circle leaves what the six remaining joints can follow in
 - ``solve exact (infeasible tick)``: ``Solver("exact").solve(qp)`` on those QPs (the backend
   fails, then the registry calls the fallback without state).
 
+``--before REV`` also loads ``ftik/solvers/{exact,exact_backend,fallback}.py`` as they were at git
+revision ``REV`` (e.g. ``38f6847``, the numpy/scipy versions) and times their backend run and
+fallback on the same QPs in the same process, so the before/after ratios are like for like.
+
 Each call is timed with ``time.perf_counter_ns``; every row gets one untimed pass first (numba
 compile / cache load), then ``--repeat`` timed passes whose times are pooled.
 
-Run: ``PYTHONPATH=. python benchmarks/exact_fallback.py [--circle 3] [--lock 14] [--repeat 3]``
+Run: ``PYTHONPATH=. python benchmarks/exact_fallback.py [--circle 3] [--lock 14] [--repeat 3]
+[--before 38f6847]``
 """
 
 from __future__ import annotations
@@ -118,11 +123,39 @@ def njit_loop(qps: Sequence[ftik.FaultSetQP], repeat: int, chunk: int = 50) -> n
     return np.array(out) * 1e-3
 
 
+def load_before(rev: str) -> tuple[object, object]:
+    """``(ExactBackend class, least_squares_motion)`` of git revision ``rev``, loaded as private
+    modules of ``ftik.solvers`` (their relative imports point at each other, not at today's)."""
+    import importlib.util
+    import pathlib
+    import subprocess
+    import sys
+    import tempfile
+
+    root = pathlib.Path(__file__).resolve().parents[1]
+    tmp = pathlib.Path(tempfile.mkdtemp(prefix="ftik_before_"))
+    mods = {}
+    for name in ("exact", "exact_backend", "fallback"):
+        text = subprocess.run(["git", "-C", str(root), "show", f"{rev}:ftik/solvers/{name}.py"],
+                              check=True, capture_output=True, text=True).stdout
+        text = text.replace("from .exact import", "from ._before_exact import")
+        path = tmp / f"_before_{name}.py"
+        path.write_text(text)
+        spec = importlib.util.spec_from_file_location(f"ftik.solvers._before_{name}", path)
+        assert spec is not None and spec.loader is not None
+        mod = importlib.util.module_from_spec(spec)
+        sys.modules[spec.name] = mod
+        spec.loader.exec_module(mod)
+        mods[name] = mod
+    return mods["exact_backend"].ExactBackend, mods["fallback"].least_squares_motion
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--circle", type=float, default=3.0, help="seconds of paper-circle (feasible QPs)")
     ap.add_argument("--lock", type=float, default=14.0, help="seconds of the joint-4-lock run")
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--before", default=None, help="git revision whose exact/fallback to time too")
     args = ap.parse_args()
 
     rec = record_problems("paper-circle", duration=args.circle)
@@ -165,6 +198,19 @@ def main() -> None:
             rows.append(("fallback warm", timed(warm, lockq, args.repeat, fresh)))
         s2 = ftik.Solver("exact")
         rows.append(("solve exact (infeasible tick)", timed(s2.solve, lockq, args.repeat, s2.reset)))
+
+    if args.before:
+        old_backend_cls, old_fallback = load_before(args.before)
+        ob = old_backend_cls()  # type: ignore[operator]
+        rows.append((f"before {args.before}: ExactBackend.run", timed(ob.run, circle, args.repeat, ob.reset)))
+        if lockq:
+            rows.append((f"before {args.before}: fallback", timed(old_fallback, lockq, args.repeat)))  # type: ignore[arg-type]
+        after = {name: float(np.median(t)) for name, t in rows}
+        for new, old in (("ExactBackend.run", f"before {args.before}: ExactBackend.run"),
+                         ("fallback warm", f"before {args.before}: fallback"),
+                         ("fallback cold", f"before {args.before}: fallback")):
+            if new in after and old in after:
+                print(f"{new} / {old}: {after[new] / after[old]:.4f} (speed-up {after[old] / after[new]:.0f}x)")
 
     base = float(np.median(rows[0][1]))
     print(f"{'row':32s} {'calls':>7s} {'median':>9s} {'p99':>9s} {'max':>9s} {'/feasible tick':>15s}")
