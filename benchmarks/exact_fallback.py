@@ -46,10 +46,10 @@ from collections.abc import Callable, Sequence
 
 import numba as nb
 import numpy as np
+from ftik.controller import Controller
 
 import ftik
 from ftik.bench import record_problems
-from ftik.controller import Controller
 from ftik.faults import FaultSchedule
 from ftik.scenarios import get_scenario
 from ftik.solvers import exact as ex

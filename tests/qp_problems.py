@@ -8,7 +8,7 @@ Jacobian is close to rank 2; boxes from 1e-3 of full speed to full speed; 0–3 
 near the edge of the box (a third of ``u0``'s components on a bound). Feasible by construction.
 
 ``reference_optimum`` gives the best answer several independent solvers agree on (the smallest
-``|u|^2`` among the candidates that meet ``J u = v`` and the box), and ``check_answer`` applies
+``|u|^2`` among the candidates that meet ``J u = v`` to 1e-13 and the box), and ``check_answer`` applies
 SPEC §7: ``|J x - v| <= 1e-9 (1 + |v|)``, ``x`` in the box, ``|x|^2 <= |u*|^2 + 1e-9``, and
 ``|x - u*| <= 1e-6`` where ``sigma_min`` of the free Jacobian at ``u*`` is at least 1e-3.
 """
@@ -40,7 +40,7 @@ def _robot() -> ftik.Robot:
 def _problem(rng: np.random.Generator, jac: np.ndarray, lo: np.ndarray, hi: np.ndarray, push: float) -> ftik.FaultSetQP:
     """``v = J u0`` with ``u0`` uniform in the box and a fraction ``push`` of it on a bound."""
     u0 = rng.uniform(lo, hi)
-    at = rng.uniform(size=lo.shape[0]) < push
+    at = np.asarray(rng.uniform(size=lo.shape[0]) < push)
     u0[at] = np.where(rng.uniform(size=int(at.sum())) < 0.5, lo[at], hi[at])
     qp = ftik.FaultSetQP(jac, jac @ u0, lo, hi)
     _WITNESS[id(qp)] = u0
@@ -81,12 +81,18 @@ def hard_iiwa_qps(count: int = 300, seed: int = 2) -> list[ftik.FaultSetQP]:
     return out
 
 
-def meets_constraints(qp: ftik.FaultSetQP, x: np.ndarray) -> bool:
-    """``|J x - v| <= 1e-9 (1 + |v|)`` and ``x`` inside the box (to 1e-12)."""
+#: A reference candidate must meet ``J u = v`` to this (relative to ``1 + |v|``): near-singular
+#: problems have multipliers up to ~1e12, so a candidate with a 1e-10 residual can buy a norm
+#: below the true optimum's, and would make a correct answer look too long.
+REFERENCE_RESIDUAL = 1e-13
+
+
+def meets_constraints(qp: ftik.FaultSetQP, x: np.ndarray, tol: float = 1e-9) -> bool:
+    """``|J x - v| <= tol (1 + |v|)`` and ``x`` inside the box (to 1e-12)."""
     v = qp.target_velocity
     eq = float(np.max(np.abs(qp.jacobian @ x - v)))
     return bool(
-        np.all(np.isfinite(x)) and eq <= 1e-9 * (1.0 + float(np.max(np.abs(v)))) and qp.bound_violation(x) <= 1e-12
+        np.all(np.isfinite(x)) and eq <= tol * (1.0 + float(np.max(np.abs(v)))) and qp.bound_violation(x) <= 1e-12
     )
 
 
@@ -113,7 +119,7 @@ def reference_optimum(qp: ftik.FaultSetQP) -> np.ndarray:
         except ftik.FtikError:
             continue
         cands += [x, _polish(qp, x)]
-    ok = [x for x in cands if meets_constraints(qp, x)]
+    ok = [x for x in cands if meets_constraints(qp, x, REFERENCE_RESIDUAL)]
     assert ok, "no candidate met the constraints on a feasible problem"
     return min(ok, key=lambda x: float(x @ x))
 

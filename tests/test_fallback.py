@@ -155,15 +155,17 @@ def test_warm_state_across_random_problems() -> None:
 
 @pytest.mark.parametrize("scale", [1e300, 1e-300, 5e-324, 1e150, 1e-150])
 def test_extreme_finite_data_never_raises(scale: float) -> None:
+    """The public constructor rejects such data (FaultSetQP's documented range); the fallback
+    itself must still survive it (``FaultSetQP.trusted`` skips the check)."""
     rng = np.random.default_rng(3)
     for _ in range(20):
         jac = rng.normal(size=(3, 7)) * scale
         v = rng.normal(size=3) * (scale if rng.uniform() < 0.5 else 1.0)
         lo, hi = -rng.uniform(0.1, 1, 7), rng.uniform(0.1, 1, 7)
-        qp = ftik.FaultSetQP(jac, v, lo, hi)
+        qp = ftik.FaultSetQP.trusted(jac, v, lo, hi)
         u, shortfall = least_squares_motion(qp)
         assert np.all(np.isfinite(u)) and qp.bound_violation(u) == 0.0
         assert not np.isnan(shortfall)
-    qp = ftik.FaultSetQP(np.full((3, 7), 1e300), np.full(3, 1e300), -np.full(7, 1e300), np.full(7, 1e300))
+    qp = ftik.FaultSetQP.trusted(np.full((3, 7), 1e300), np.full(3, 1e300), -np.full(7, 1e300), np.full(7, 1e300))
     u, _ = least_squares_motion(qp)
     assert np.all(np.isfinite(u)) and qp.bound_violation(u) == 0.0

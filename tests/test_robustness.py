@@ -346,7 +346,6 @@ def test_subnormal_qp_data_is_rejected_with_its_index() -> None:
         ftik.FaultSetQP(np.ones((1, 2)), [0.0], [-1.0, -1.0], [1.0, 1e300])
 
 
-@pytest.mark.xfail(strict=True, reason="ProxQP spins for seconds on tiny in-range data: issue 14, being fixed")
 @pytest.mark.parametrize("exponent", [150, 50, 30])
 def test_proxqp_does_not_hang_on_tiny_jacobian(exponent: int) -> None:
     if "proxqp" not in ftik.available_solvers():

@@ -53,9 +53,13 @@ class QpsolversBackend:
         if nf == 0:
             return red.trivial()
         eye = np.eye(nf)
+        # Equality rows scaled to unit max-norm by powers of two (exact, same solution): a row
+        # of 1e-30 m/rad otherwise makes ProxQP's equilibration spin for seconds.
+        scale = row_scale(red.jacobian)
+        jac, target = red.jacobian * scale[:, None], red.target * scale
         P: Any = sp.csc_matrix(eye) if self.solver in _SPARSE else eye
-        A: Any = sp.csc_matrix(red.jacobian) if self.solver in _SPARSE else red.jacobian
-        problem = qpsolvers.Problem(P, np.zeros(nf), None, None, A, red.target, red.lower, red.upper)
+        A: Any = sp.csc_matrix(jac) if self.solver in _SPARSE else jac
+        problem = qpsolvers.Problem(P, np.zeros(nf), None, None, A, target, red.lower, red.upper)
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
@@ -65,8 +69,15 @@ class QpsolversBackend:
         if not result.found or result.x is None or not np.all(np.isfinite(result.x)):
             return RawResult(None, "failed", info={"raw": repr(result.extras)[:200]})
         x = red.expand(np.asarray(result.x, dtype=float))
-        dual = None if result.y is None else np.asarray(result.y, dtype=float)
+        dual = None if result.y is None else np.asarray(result.y, dtype=float) * scale
         return RawResult(x, "optimal", dual=dual)
 
     def reset(self) -> None:
         pass
+
+
+def row_scale(jac: np.ndarray) -> np.ndarray:
+    """Per-row powers of two ``s`` with ``max_j |s_i J_ij|`` in [0.5, 1) (1 for a zero row)."""
+    mx = np.abs(jac).max(axis=1)
+    _, exp = np.frexp(np.where(mx > 0.0, mx, 1.0))
+    return np.ldexp(1.0, -exp)

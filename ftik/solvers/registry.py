@@ -16,9 +16,9 @@ import numpy as np
 
 from ..exceptions import InfeasibleProblem, SolverFailed, SolverNotFound
 from ..qp import FaultSetQP, Solution
-from ._residuals import accept, expand_accept
+from ._residuals import accept, expand_accept, residuals
 from .base import Backend, RawResult
-from .fallback import is_feasible, least_squares_motion
+from .fallback import FEASIBILITY_TOLERANCE, FallbackState, least_squares_motion
 
 
 @dataclass(frozen=True)
@@ -103,6 +103,7 @@ class Solver:
         self.backend = self.spec.factory(**options)
         self._tolerances = dict(self.backend.tolerances)
         self._checked = (0.0, 0.0)  # residuals of the last plausibility check
+        self._fallback = FallbackState()  # warm start of consecutive infeasible ticks
 
     @classmethod
     def from_backend(cls, backend: Backend, name: str, *, strict: bool = False, description: str = "") -> Solver:
@@ -123,6 +124,7 @@ class Solver:
         self.backend = backend
         self._tolerances = dict(backend.tolerances)
         self._checked = (0.0, 0.0)
+        self._fallback = FallbackState()
         return self
 
     @property
@@ -131,8 +133,9 @@ class Solver:
         return dict(self._tolerances)
 
     def reset(self) -> None:
-        """Forget warm-start state."""
+        """Forget warm-start state (the backend's and the fallback's)."""
         self.backend.reset()
+        self._fallback.reset()
 
     def _plausible(self, qp: FaultSetQP, x: np.ndarray) -> bool:
         """A backend's "optimal" is accepted only if x is finite, meets ``J x = v_d`` to
@@ -181,8 +184,9 @@ class Solver:
         info = raw.info
         if raw.status == "optimal":
             info["rejected"] = "backend said optimal but its x misses J u = v_d or the box by more than 1e-6"
-        u_ls, shortfall = least_squares_motion(qp)
-        if not is_feasible(shortfall, qp):
+        u_ls, shortfall = least_squares_motion(qp, self._fallback)
+        vmax = float(np.abs(qp.target_velocity).max())
+        if not shortfall <= FEASIBILITY_TOLERANCE * (1.0 + vmax):
             x, status, found, feasible, fallback = u_ls, "infeasible", True, False, True
             info["shortfall"] = shortfall
         elif raw.status == "infeasible":
@@ -193,6 +197,7 @@ class Solver:
         else:
             x = np.clip(raw.x if raw.x is not None else np.zeros(qp.n), qp.lower, qp.upper)
             status, found, feasible, fallback = "failed", False, True, False
+        eq, bound, _, _ = residuals(qp.jacobian, qp.target_velocity, qp.lower, qp.upper, x)
         elapsed = time.perf_counter() - t0
         sol = Solution(
             x=x,
@@ -200,8 +205,8 @@ class Solver:
             solver=self.name,
             status=status,
             solve_time_s=elapsed,
-            equality_residual=qp.equality_residual(x),
-            bound_violation=qp.bound_violation(x),
+            equality_residual=eq,
+            bound_violation=bound,
             feasible=feasible,
             fallback=fallback,
             iterations=raw.iterations,
