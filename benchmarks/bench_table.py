@@ -1,7 +1,7 @@
 """The README's benchmark table: ``ftik bench`` on ``paper-circle``, printed as Markdown.
 
 Runs the whole benchmark (identical problems from one closed-loop ``exact`` run, every
-installed backend, ``pdnn-ode`` and the baselines; see :mod:`ftik.bench` for what is timed and
+installed backend, ``pdnn-ode`` and the baselines; see :mod:`ftik.tools.bench` for what is timed and
 how), then prints the machine line, the exact command and the table. With ``--json`` it only
 renders an earlier ``bench.json``.
 
@@ -18,7 +18,7 @@ import shlex
 import sys
 from pathlib import Path
 
-from ftik.bench import markdown_table, plot_bench, run_bench, write_json
+from ftik.tools.bench import markdown_table, plot_bench, run_bench, write_json
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -295,8 +295,8 @@ def main() -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ftik import plots
     from ftik.scenarios import run_scenario
+    from ftik.tools import plots
 
     faults = [JointLock("joint3", LOCK_T)]
     runs = {

@@ -20,9 +20,9 @@ import numpy as np
 import pinocchio as pin
 
 import ftik
-from ftik.bench import machine_info, machine_line, record_problems
 from ftik.controllers import QPController
 from ftik.qp import FaultSetQP, fault_box
+from ftik.tools.bench import machine_info, machine_line, record_problems
 
 
 def median_ns(fn: Callable[[int], object], n: int, passes: int = 3) -> float:

@@ -13,8 +13,6 @@ import numpy as np
 import pytest
 
 import ftik
-from ftik import bench
-from ftik.cli import main
 from ftik.controllers import QPController
 from ftik.controllers.baselines import FaultUnawareBackend, PinvBackend, baseline_solver
 from ftik.controllers.pink import PinkIK, pink_available
@@ -22,6 +20,8 @@ from ftik.faults import JointLock
 from ftik.paths import Circle
 from ftik.scenarios import run_scenario
 from ftik.simulation import simulate
+from ftik.tools import bench
+from ftik.tools.cli import main
 from tests.conftest import THETA0, random_feasible_qps
 
 FIELDS = [

@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 
 import ftik
-from ftik import campaign
-from ftik.campaign import RunSpec, build_grid, lock_sets, reduced_sigma_min, run_one
-from ftik.cli import main
+from ftik.tools import campaign
+from ftik.tools.campaign import RunSpec, build_grid, lock_sets, reduced_sigma_min, run_one
+from ftik.tools.cli import main
 
 distributed = pytest.importorskip("distributed")
 needs_observer = pytest.mark.skipif(campaign.observer_available() is not None,

@@ -103,7 +103,7 @@ def test_other_arms_run_the_paper_circle_with_locks(name: str) -> None:
 
 
 def test_cli_runs_other_robot(tmp_path) -> None:
-    from ftik.cli import main
+    from ftik.tools.cli import main
 
     assert main(["run", "paper-experiment", "--robot", "panda", "--out", str(tmp_path / "p")]) == 0
     assert main(["run", "paper-experiment", "--robot", "kuka", "--out", str(tmp_path / "k")]) == 2

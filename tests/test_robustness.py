@@ -30,10 +30,10 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 import ftik
-from ftik.cli import main
 from ftik.faults import JointLock, LossOfEffectiveness
 from ftik.scenarios import THETA0
 from ftik.solvers.fallback import least_squares_motion
+from ftik.tools.cli import main
 
 # infeasible ticks are the point of several tests here; test_target_out_of_reach_warns checks the warning
 pytestmark = pytest.mark.filterwarnings("ignore::ftik.InfeasibleTicksWarning")

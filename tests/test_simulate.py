@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 import ftik
-from ftik.cli import main
 from ftik.faults import JointLock, LossOfEffectiveness
 from ftik.paths import Circle
 from ftik.scenarios import THETA0, get_scenario, run_scenario
+from ftik.tools.cli import main
 
 ACCURACY_M = 2e-5  # issue target: 10x better than the paper's 2e-4 m
 

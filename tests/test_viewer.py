@@ -20,11 +20,11 @@ import numpy as np
 import pytest
 
 import ftik
-from ftik.cli import build_parser, main
+from ftik.tools.cli import build_parser, main
 
 viser = pytest.importorskip("viser", reason="the replay viewer needs viser: pip install -e '.[viewer]'")
 
-from ftik import viewer  # noqa: E402  (after the importorskip)
+from ftik.tools import viewer  # noqa: E402  (after the importorskip)
 
 ARTIFACTS = Path(__file__).parent / "artifacts"
 WINDOW = (1200, 800)

@@ -10,8 +10,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .robot import Robot  # noqa: E402
-from .trajectory import Trajectory  # noqa: E402
+from ftik.robot import Robot  # noqa: E402
+from ftik.trajectory import Trajectory  # noqa: E402
 
 
 def _fault_lines(ax: plt.Axes, traj: Trajectory) -> None:

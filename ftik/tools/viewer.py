@@ -35,8 +35,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .exceptions import FtikError, InvalidInput
-from .robot import Robot, load_robot
+from ftik.exceptions import FtikError, InvalidInput
+from ftik.robot import Robot, load_robot
 
 if TYPE_CHECKING:  # viser is an optional dependency (the ``viewer`` extra)
     import viser

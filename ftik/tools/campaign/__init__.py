@@ -52,15 +52,15 @@ from typing import Any, Literal, cast
 import numpy as np
 from numpy.typing import NDArray
 
-from ._validate import positive
-from .controllers import make_controller
-from .exceptions import FtikError, InfeasibleTicksWarning, InvalidInput
-from .faults import FaultSchedule, JointLock
-from .paths import Circle, Polyline, square
-from .paths import Path as EEPath
-from .robot import Robot, load_robot
-from .scenarios import THETA0
-from .simulation import MAX_TICKS, simulate
+from ftik._validate import positive
+from ftik.controllers import make_controller
+from ftik.exceptions import FtikError, InfeasibleTicksWarning, InvalidInput
+from ftik.faults import FaultSchedule, JointLock
+from ftik.paths import Circle, Polyline, square
+from ftik.paths import Path as EEPath
+from ftik.robot import Robot, load_robot
+from ftik.scenarios import THETA0
+from ftik.simulation import MAX_TICKS, simulate
 
 Array = NDArray[np.float64]
 
@@ -138,7 +138,7 @@ def lock_sets(n_joints: int, max_locked: int) -> list[tuple[int, ...]]:
 def observer_available() -> str | None:
     """``None`` when :class:`ftik.observer.FaultObserver` imports, else why not."""
     try:
-        from .observer import FaultObserver  # noqa: F401
+        from ftik.observer import FaultObserver  # noqa: F401
     except ImportError as exc:
         return f"ftik.observer is not importable ({exc})"
     return None
@@ -344,7 +344,7 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
         path = cast(EEPath, PATHS[spec.path](robot.position(THETA0)))
         obs = None
         if spec.observer:
-            from .observer import FaultObserver
+            from ftik.observer import FaultObserver
 
             obs = FaultObserver(spec.observer_method, probe=False)  # type: ignore[arg-type]
         with warnings.catch_warnings():  # infeasible runs are what the campaign looks for

@@ -57,20 +57,20 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from . import __version__
-from .controllers import QPController
-from .controllers.baselines import BASELINES as _QP_BASELINES
-from .controllers.baselines import baseline_solver
-from .controllers.pink import PinkIK, pink_available
-from .exceptions import FtikError, SolverNotFound
-from .faults import FaultSchedule, KnownFaults
-from .paths import Path
-from .qp import FaultSetQP
-from .robot import Robot, load_robot
-from .scenarios import Scenario, get_scenario, run_scenario
-from .simulation import simulate
-from .solvers import Solver, available_solvers, registered_solvers
-from .trajectory import Trajectory
+from ftik import __version__
+from ftik.controllers import QPController
+from ftik.controllers.baselines import BASELINES as _QP_BASELINES
+from ftik.controllers.baselines import baseline_solver
+from ftik.controllers.pink import PinkIK, pink_available
+from ftik.exceptions import FtikError, SolverNotFound
+from ftik.faults import FaultSchedule, KnownFaults
+from ftik.paths import Path
+from ftik.qp import FaultSetQP
+from ftik.robot import Robot, load_robot
+from ftik.scenarios import Scenario, get_scenario, run_scenario
+from ftik.simulation import simulate
+from ftik.solvers import Solver, available_solvers, registered_solvers
+from ftik.trajectory import Trajectory
 
 Array = NDArray[np.float64]
 

@@ -12,8 +12,8 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from rich.table import Table
 
-from ._validate import positive
-from .exceptions import FtikError, InfeasibleTicksWarning
+from ftik._validate import positive
+from ftik.exceptions import FtikError, InfeasibleTicksWarning
 
 console = Console()
 
@@ -51,9 +51,9 @@ def progress_bar() -> Progress:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from . import plots
-    from .robot import load_robot
-    from .scenarios import get_scenario, run_scenario
+    from ftik.robot import load_robot
+    from ftik.scenarios import get_scenario, run_scenario
+    from ftik.tools import plots
 
     sc = get_scenario(args.scenario)
     if args.dt is not None:
@@ -112,15 +112,15 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    from .bench import run_bench_cli
+    from ftik.tools.bench import run_bench_cli
 
     return run_bench_cli(args, console, progress_bar, prepare_out_dir)
 
 
 def cmd_campaign(args: argparse.Namespace) -> int:
-    """``ftik campaign``: every lock set on the paper's paths on Dask (see :mod:`ftik.campaign`)."""
-    from . import campaign
-    from .exceptions import InvalidInput
+    """``ftik campaign``: every lock set on the paper's paths on Dask (see :mod:`ftik.tools.campaign`)."""
+    from ftik.exceptions import InvalidInput
+    from ftik.tools import campaign
 
     try:
         times = [float(t) for t in args.lock_times.split(",") if t.strip()]
@@ -167,7 +167,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
 
 
 def cmd_scenarios(args: argparse.Namespace) -> int:
-    from .scenarios import SCENARIOS
+    from ftik.scenarios import SCENARIOS
 
     table = Table("scenario", "dt [s]", "description", "paper")
     for s in SCENARIOS.values():
@@ -177,7 +177,7 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
 
 
 def cmd_solvers(args: argparse.Namespace) -> int:
-    from .solvers import Solver, available_solvers, backend_spec, registered_solvers
+    from ftik.solvers import Solver, available_solvers, backend_spec, registered_solvers
 
     table = Table("solver", "installed", "tolerances", "description")
     avail = set(available_solvers())
@@ -190,16 +190,16 @@ def cmd_solvers(args: argparse.Namespace) -> int:
 
 
 def _pkg(name: str) -> str:
-    from .solvers.registry import _REGISTRY
+    from ftik.solvers.registry import _REGISTRY
 
     return str(_REGISTRY[name].package)
 
 
 def cmd_view(args: argparse.Namespace) -> int:
-    """``ftik view DIR``: replay a run in a browser 3-D view until Ctrl-C (see :mod:`ftik.viewer`)."""
+    """``ftik view DIR``: replay a run in a browser 3-D view until Ctrl-C (see :mod:`ftik.tools.viewer`)."""
     import webbrowser
 
-    from .viewer import replay
+    from ftik.tools.viewer import replay
 
     handle = replay(args.dir, port=args.port, speed=args.speed)
     console.print(f"replaying [bold]{args.dir}[/] at {handle.url}  (Ctrl-C to stop)")
