@@ -154,6 +154,21 @@ class Robot:
         pts.append(np.array(self.data.oMf[self._fid].translation))
         return np.array(pts)
 
+    def joint_axes(self, q: ArrayLike) -> NDArray[np.float64]:
+        """Unit axis of every joint in the base frame at ``q``, shape (nq, 3): the rotation axis of
+        a revolute joint, the direction of travel of a prismatic one (for drawing)."""
+        qv = self._check_q(q)
+        pin.forwardKinematics(self.model, self.data, qv)
+        axes = np.zeros((self.nq, 3))
+        for i in range(1, self.model.njoints):
+            subspace = self.data.joints[i].S  # motion subspace, 6 x nv (an array or a pinocchio object)
+            s = np.asarray(subspace.matrix() if hasattr(subspace, "matrix") else subspace, dtype=float)
+            s = s.reshape(6, -1)[:, 0]
+            local = s[3:] if np.linalg.norm(s[3:]) > 1e-12 else s[:3]  # revolute: angular, prismatic: linear
+            axis = self.data.oMi[i].rotation @ local
+            axes[i - 1] = axis / max(float(np.linalg.norm(axis)), 1e-12)
+        return axes
+
 
 def load_robot(
     name: str | Path = "iiwa7",

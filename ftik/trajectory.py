@@ -11,6 +11,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .exceptions import InvalidInput
+
 Array = NDArray[np.float64]
 
 
@@ -109,6 +111,64 @@ class Trajectory:
             w.writerow(self.header())
             w.writerows([repr(float(v)) for v in row] for row in data)
         return path
+
+    @classmethod
+    def from_csv(cls, path: str | Path, joint_names: list[str] | None = None) -> Trajectory:
+        """Read a trajectory written by :meth:`to_csv` (the inverse of it).
+
+        The CSV holds ``t``, ``q``, ``qd``, ``x``, ``xd`` and the extra columns; what it does not
+        hold comes back as: ``qd_cmd = qd``, status ``"optimal"``, solve time NaN, no fallback,
+        iterations -1, and ``meta`` empty (``summary.json`` carries the run's description).
+
+        Args:
+            path: The CSV file.
+            joint_names: Names of the joints; default ``q1..qn`` from the header.
+
+        Raises:
+            InvalidInput: the file lacks ``t``, ``q1..``, ``x, y, z`` or ``xd, yd, zd``, has no
+                rows, or holds non-numeric, NaN or infinite values.
+        """
+        path = Path(path)
+        with path.open(newline="") as f:
+            header = [name.strip() for name in next(csv.reader(f), [])]
+        cols = {name: i for i, name in enumerate(header)}
+        n = 0
+        while f"q{n + 1}" in cols:
+            n += 1
+        required = ["t", "x", "y", "z", "xd", "yd", "zd"]
+        missing = [c for c in required if c not in cols] or ([] if n else ["q1.."])
+        if missing:
+            raise InvalidInput(f"{path} lacks columns {missing}; header: {header}")
+        try:
+            data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2, dtype=float)
+        except ValueError as exc:
+            raise InvalidInput(f"cannot read {path}: {exc}") from exc
+        if data.shape[0] == 0:
+            raise InvalidInput(f"{path} has no rows")
+        if not np.all(np.isfinite(data)):
+            raise InvalidInput(f"{path} holds NaN or infinite values")
+
+        def pick(names: list[str]) -> Array:
+            return np.ascontiguousarray(data[:, [cols[c] for c in names]])
+
+        qd_names = [f"qd{i}" for i in range(1, n + 1)]
+        qd = pick(qd_names) if all(c in cols for c in qd_names) else np.zeros((data.shape[0], n))
+        known = {"t", *required, *(f"q{i}" for i in range(1, n + 1)), *qd_names}
+        ticks = data.shape[0]
+        return cls(
+            t=data[:, cols["t"]].copy(),
+            q=pick([f"q{i}" for i in range(1, n + 1)]),
+            qd=qd,
+            qd_cmd=qd.copy(),
+            x=pick(["x", "y", "z"]),
+            xd=pick(["xd", "yd", "zd"]),
+            status=np.full(ticks, "optimal"),
+            solve_time_s=np.full(ticks, np.nan),
+            fallback=np.zeros(ticks, dtype=bool),
+            iterations=np.full(ticks, -1, dtype=np.int64),
+            joint_names=list(joint_names) if joint_names is not None else [f"q{i}" for i in range(1, n + 1)],
+            columns={name: data[:, i].copy() for name, i in cols.items() if name not in known},
+        )
 
     def write_summary(self, path: str | Path) -> Path:
         """Write :meth:`summary` as JSON."""

@@ -21,11 +21,9 @@ stopped.
 from __future__ import annotations
 
 import contextlib
-import csv
 import io
 import json
 import math
-import re
 import threading
 import time
 from dataclasses import dataclass, field
@@ -37,6 +35,7 @@ from numpy.typing import NDArray
 
 from ftik.exceptions import FtikError, InvalidInput
 from ftik.robot import Robot, load_robot
+from ftik.trajectory import Trajectory
 
 if TYPE_CHECKING:  # viser is an optional dependency (the ``viewer`` extra)
     import viser
@@ -55,7 +54,6 @@ EE_COLOR: RGB = (150, 40, 200)
 DESIRED_COLOR: RGB = (30, 170, 60)
 ACTUAL_COLOR: RGB = (150, 40, 200)
 
-_REQUIRED = ("t", "x", "y", "z", "xd", "yd", "zd")
 
 
 @dataclass(frozen=True)
@@ -129,24 +127,7 @@ def load_run(run_dir: str | Path) -> Run:
         raise InvalidInput(f"run folder {path} does not exist")
     if not csv_path.is_file():
         raise InvalidInput(f"{path} holds no trajectory.csv (write one with `ftik run ... --out {path}`)")
-    with csv_path.open(newline="") as f:
-        header = next(csv.reader(f), [])
-    cols = {name.strip(): i for i, name in enumerate(header)}
-    qcols = sorted((int(m.group(1)), i) for name, i in cols.items() if (m := re.fullmatch(r"q(\d+)", name)))
-    missing = [c for c in _REQUIRED if c not in cols]
-    if missing or not qcols:
-        raise InvalidInput(f"{csv_path} lacks columns {missing or ['q1..']}; header: {header}")
-    try:
-        data = np.loadtxt(csv_path, delimiter=",", skiprows=1, ndmin=2, dtype=float)
-    except ValueError as exc:
-        raise InvalidInput(f"cannot read {csv_path}: {exc}") from exc
-    if data.shape[0] == 0:
-        raise InvalidInput(f"{csv_path} has no rows")
-    if not np.all(np.isfinite(data)):
-        raise InvalidInput(f"{csv_path} holds NaN or infinite values")
-
-    def pick(names: list[str]) -> Array:
-        return np.ascontiguousarray(data[:, [cols[c] for c in names]])
+    traj = Trajectory.from_csv(csv_path)
 
     summary: dict[str, Any] = {}
     summary_path = path / "summary.json"
@@ -163,10 +144,10 @@ def load_run(run_dir: str | Path) -> Run:
     return Run(
         path=path,
         robot=str(summary.get("robot") or "iiwa7"),
-        t=data[:, cols["t"]].copy(),
-        q=np.ascontiguousarray(data[:, [i for _, i in qcols]]),
-        x=pick(["x", "y", "z"]),
-        xd=pick(["xd", "yd", "zd"]),
+        t=traj.t,
+        q=traj.q,
+        x=traj.x,
+        xd=traj.xd,
         faults=faults,
         summary=summary,
     )
@@ -199,20 +180,6 @@ class Frame:
     error_m: float
 
 
-def joint_axes(robot: Robot, q: Array) -> tuple[Array, Array]:
-    """Joint origins + end effector (n + 1, 3) and unit joint axes (n, 3), base frame, at ``q``."""
-    points = robot.link_positions(q)  # also runs forward kinematics into robot.data
-    axes = np.zeros((robot.nq, 3))
-    for i in range(1, robot.model.njoints):
-        subspace = robot.data.joints[i].S  # motion subspace, 6 x nv (an array or a pinocchio object)
-        s = np.asarray(subspace.matrix() if hasattr(subspace, "matrix") else subspace, dtype=float)
-        s = s.reshape(6, -1)[:, 0]
-        local = s[3:] if np.linalg.norm(s[3:]) > 1e-12 else s[:3]  # revolute: angular, prismatic: linear
-        axis = robot.data.oMi[i].rotation @ local
-        axes[i - 1] = axis / max(float(np.linalg.norm(axis)), 1e-12)
-    return points, axes
-
-
 def frame_at(run: Run, robot: Robot, tick: int) -> Frame:
     """Compute the scene at ``tick``: arm geometry from ``q[tick]`` and fault colours.
 
@@ -223,7 +190,7 @@ def frame_at(run: Run, robot: Robot, tick: int) -> Frame:
         raise InvalidInput(f"tick {tick} out of range 0..{run.ticks - 1}")
     if robot.nq != run.q.shape[1]:
         raise InvalidInput(f"robot {robot.name!r} has {robot.nq} joints but the run has {run.q.shape[1]}")
-    points, axes = joint_axes(robot, run.q[tick])
+    points, axes = robot.link_positions(run.q[tick]), robot.joint_axes(run.q[tick])
     faulty = run.faults_at(tick)
     colors = tuple(
         (LOCK_COLOR if faulty[name] == "lock" else FAULT_COLOR) if name in faulty else JOINT_COLOR
