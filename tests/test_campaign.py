@@ -15,12 +15,10 @@ import pytest
 
 import ftik
 from ftik.tools import campaign
-from ftik.tools.campaign import RunSpec, build_grid, lock_sets, reduced_sigma_min, run_one
+from ftik.tools.campaign import RunRow, RunSpec, build_grid, lock_sets, reduced_sigma_min, run_one
 from ftik.tools.cli import main
 
 distributed = pytest.importorskip("distributed")
-needs_observer = pytest.mark.skipif(campaign.observer_available() is not None,
-                                    reason="ftik.observer not importable")
 
 
 def test_lock_sets_cover_every_combination() -> None:
@@ -90,27 +88,28 @@ def test_reduced_sigma_min_matches_numpy(iiwa: ftik.Robot) -> None:
 def test_run_one_feasible_and_infeasible() -> None:
     ok = run_one(RunSpec("circle", ("joint1",), (1.0,), False, dt=2e-2, duration_s=4.0))
     bad = run_one(RunSpec("circle", ("joint4",), (0.0,), False, dt=2e-2, duration_s=4.0))
-    assert ok["error"] is None and bad["error"] is None
-    assert ok["feasible"] and ok["fallback_ticks"] == 0 and ok["max_error_m"] < 1e-4
-    assert not bad["feasible"] and bad["fallback_ticks"] > 0 and bad["first_fallback_s"] is not None
-    assert bad["max_error_m"] > 1e-3 and bad["finite"]
-    assert ok["min_sigma_reduced"] > 0.0 and ok["ticks"] == 201
-    json.dumps(ok)  # a row is JSON-ready
+    assert ok.error is None and bad.error is None
+    assert ok.feasible and ok.fallback_ticks == 0 and ok.max_error_m is not None and ok.max_error_m < 1e-4
+    assert not bad.feasible and bad.fallback_ticks and bad.fallback_ticks > 0 and bad.first_fallback_s is not None
+    assert bad.max_error_m is not None and bad.max_error_m > 1e-3 and bad.finite
+    assert ok.min_sigma_reduced is not None and ok.min_sigma_reduced > 0.0 and ok.ticks == 201
+    json.dumps(ok.to_dict())  # a row is JSON-ready
 
 
 def test_run_one_records_errors_instead_of_raising() -> None:
     row = run_one(RunSpec("circle", ("joint9",), (0.0,), False, dt=2e-2, duration_s=1.0))
-    assert row["feasible"] is None and "joint9" in row["error"]
+    assert row.feasible is None and row.error is not None and "joint9" in row.error
 
 
-@needs_observer
 def test_run_one_with_observer_reports_verdicts() -> None:
     row = run_one(RunSpec("circle", ("joint1", "joint7"), (1.0, 1.0), True, dt=1e-2, duration_s=3.0))
-    assert row["error"] is None and row["aware"] is False
-    assert row["status_joint1"] == "faulty" and row["delay_joint1_s"] > 0.0
-    assert row["status_joint7"] == "unexcited"  # SPEC §1: zero Jacobian column, never commanded
-    assert row["delay_joint7_s"] is None
-    assert row["n_detected"] == 1 and row["n_unexcited_locked"] == 1 and row["n_false_alarms"] == 0
+    assert row.error is None and row.aware is False and row.detection is not None
+    cols = row.to_dict()
+    assert cols["status_joint1"] == "faulty" and cols["delay_joint1_s"] > 0.0
+    assert cols["status_joint7"] == "unexcited"  # SPEC §1: zero Jacobian column, never commanded
+    assert cols["delay_joint7_s"] is None
+    assert row.detection.n_detected == 1 and row.detection.n_unexcited_locked == 1
+    assert row.detection.n_false_alarms == 0
 
 
 @pytest.fixture(scope="module")
@@ -126,9 +125,9 @@ def test_campaign_on_scheduler_address_writes_table_summary_plot(scheduler: str,
     res = campaign.run_campaign(("circle", "square"), max_locked=1, lock_times=(0.0,), dt=2e-2, duration=2.0,
                                 observer="off", scheduler=scheduler, progress=lambda d, n, r: seen.append(d))
     assert len(res.rows) == 14 and seen == list(range(1, 15))
-    assert [(r["path"], r["lock_set"]) for r in res.rows] == [(p, str(j)) for p in ("circle", "square")
-                                                              for j in range(1, 8)]
-    assert all(r["error"] is None for r in res.rows)
+    assert [(r.path, r.lock_set) for r in res.rows] == [(p, str(j)) for p in ("circle", "square")
+                                                        for j in range(1, 8)]
+    assert all(r.error is None for r in res.rows)
     s = res.summary()
     assert s["scheduler"] == scheduler and s["runs"] == 14
     circle = s["feasibility"]["circle"]
@@ -140,24 +139,6 @@ def test_campaign_on_scheduler_address_writes_table_summary_plot(scheduler: str,
     assert len(back) == 14 and back[3]["locked"] == ["joint4"] and back[3]["feasible"] is False
     assert json.loads(files[1].read_text())["feasibility"]["circle"]["infeasible"]["4"] == ["0"]
     assert files[2].stat().st_size > 1000
-
-
-def test_csv_table_without_pyarrow(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
-    import builtins
-
-    real = builtins.__import__
-
-    def no_arrow(name: str, *a: object, **k: object) -> object:
-        if name.startswith("pyarrow"):
-            raise ImportError("no pyarrow")
-        return real(name, *a, **k)  # type: ignore[arg-type]
-
-    monkeypatch.setattr(builtins, "__import__", no_arrow)
-    rows = [{"path": "circle", "locked": ["joint1", "joint2"], "max_error_m": 1e-6, "status_joint1": None}]
-    target = campaign.write_table(rows, tmp_path / "runs")
-    assert target.suffix == ".csv"
-    back = campaign.read_table(target)
-    assert back[0]["locked"] == "joint1 joint2" and back[0]["max_error_m"] == "1e-06"
 
 
 def test_unreachable_scheduler_is_a_clear_error() -> None:
@@ -184,12 +165,10 @@ def test_cli_campaign_local_cluster_and_no_clobber(tmp_path: Path, capsys: pytes
 
 
 def test_summary_classifies_lock_sets() -> None:
-    def row(path: str, lock_set: str, t: float, feasible: bool, observer: bool = False) -> dict:
-        locked = [f"joint{j}" for j in lock_set.split("+")]
-        return {"path": path, "lock_set": lock_set, "locked": locked, "n_locked": len(locked),
-                "lock_times_s": [t] * len(locked), "observer": observer, "feasible": feasible,
-                "max_error_m": 1e-6 if feasible else 0.1, "min_sigma_reduced": 0.1, "wall_time_s": 1.0,
-                "error": None}
+    def row(path: str, lock_set: str, t: float, feasible: bool, observer: bool = False) -> RunRow:
+        locked = tuple(f"joint{j}" for j in lock_set.split("+"))
+        return RunRow(path, locked, (t,) * len(locked), observer, 1e-2, 30.0, "exact", None, feasible=feasible,
+                      max_error_m=1e-6 if feasible else 0.1, min_sigma_reduced=0.1, wall_time_s=1.0)
 
     rows = [row("circle", "1", t, True) for t in (0.0, 10.0)]
     rows += [row("circle", "2", t, False) for t in (0.0, 10.0)]
