@@ -115,6 +115,14 @@ SCENARIOS: dict[str, Scenario] = {
             paper_result="real robot: per-axis error about 6e-3 m",
         ),
         Scenario(
+            "circle-joint4-lock",
+            "paper circle with joint4 locked at 1 s: the circle is out of reach from ~1.07 s on "
+            "(SPEC §5), so most later ticks are infeasible (least-squares fallback)",
+            lambda r0: Circle(r0, 0.2, 30.0, "xy"),
+            (JointLock(3, 1.0),),
+            paper_result="beyond the paper: unreachable stretches, reported as fallback ticks",
+        ),
+        Scenario(
             "circle-6d",
             "6-D pose: circle r=0.2 m in a horizontal plane, tool pointing down held fixed; joint3 locks at 10 s",
             lambda r0: Circle(r0, 0.2, 30.0, "xy"),

@@ -58,6 +58,10 @@ def test_bench_json_has_every_field(bench_json: dict) -> None:
             assert r[key] is not None, (r["solver"], key)
         assert r["ticks"] == bench_json["problems"] == 301
         assert r["median_solve_us"] > 0 and r["p99_solve_us"] >= r["median_solve_us"]
+        assert r["max_tick_us"] >= r["p999_tick_us"] >= r["p99_tick_us"] and r["tick_over_floor"] > 0
+        split = r["feasible_ticks"]["ticks"] + r["infeasible_ticks"]["ticks"]
+        assert split == bench_json["problems"], r["solver"]
+    assert bench_json["floor"]["median"] > 0
     assert bench_json["ratios"]["fastest_tick"]["solver"] in QP_BACKENDS
 
 
@@ -89,16 +93,17 @@ def test_bench_refuses_to_clobber_and_rejects_unknown_solver(tmp_path: Path) -> 
 
 def test_pink_row_or_skip_message(tmp_path: Path) -> None:
     result = bench.run_bench("paper-circle", ["exact", "pink"], repeat=1, duration=0.05)
-    names = [r["solver"] for r in result["records"]]
+    names = [r.solver for r in result.records]
     if pink_available():
-        pink = result["records"][names.index("pink")]
-        assert pink["error"] is None and pink["failures"] == 0
-        assert pink["max_locked_velocity"] < 1e-12  # the box limit freezes joint 7
-        assert pink["max_deviation_from_exact"] < 1e-4  # soft task: close to, not at, the optimum
-        assert "pink_solve_ik_over_fastest_tick" in result["ratios"]
+        pink = result.record("pink")
+        assert pink.error is None and pink.failures == 0
+        assert pink.max_locked_velocity is not None and pink.max_locked_velocity < 1e-12  # box limit freezes joint 7
+        dev = pink.max_deviation_from_exact
+        assert dev is not None and dev < 1e-4  # soft task: close to, not at, the optimum
+        assert "pink_solve_ik_over_fastest_tick" in result.ratios
     else:
         assert "pink" not in names
-        assert any("pip install pin-pink" in s["reason"] for s in result["skipped"])
+        assert any("pip install pin-pink" in s["reason"] for s in result.skipped)
     md = bench.markdown_table(result)
     assert md.startswith("| solver |") and "Machine:" in md and "Command:" in md
 
@@ -196,22 +201,32 @@ def test_pink_missing_names_the_package(monkeypatch: pytest.MonkeyPatch, iiwa: f
 
 def test_pdnn_ode_is_closed_loop_only() -> None:
     result = bench.run_bench("paper-circle", ["exact", "pdnn-ode"], repeat=1, duration=0.1)
-    ode = {r["solver"]: r for r in result["records"]}["pdnn-ode"]
-    assert ode["error"] is None, ode["error"]
-    assert ode["kind"] == "closed-loop" and ode["problems"] is None
+    ode = result.record("pdnn-ode")
+    assert ode.error is None, ode.error
+    assert ode.kind == "closed-loop" and ode.problems is None
     for key in ("max_deviation_from_exact", "max_equality_residual", "median_solve_us", "solve_ratio"):
-        assert ode[key] is None, key  # N/A: the network never sees the recorded problems
-    assert ode["ticks"] == 101 and ode["median_tick_us"] > 0 and ode["tolerances"]
-    assert ode["max_position_error_m"] < 2e-4  # the paper's bound on its circle
+        assert getattr(ode, key) is None, key  # N/A: the network never sees the recorded problems
+    assert ode.ticks == 101 and ode.median_tick_us is not None and ode.median_tick_us > 0 and ode.tolerances
+    assert ode.max_position_error_m is not None and ode.max_position_error_m < 2e-4  # the paper's bound
     assert "N/A" in bench.markdown_table(result).splitlines()[3]
 
 
 def test_bench_skips_pink_with_install_hint_when_missing(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(bench, "pink_available", lambda: False)
+    import builtins
+
+    real_import = builtins.__import__
+
+    def no_pink(name: str, globals: object = None, locals: object = None, fromlist: object = (),
+                level: int = 0) -> object:
+        if level == 0 and (name == "pink" or name.startswith("pink.")):  # not ftik.controllers.pink
+            raise ImportError("no pink")
+        return real_import(name, globals, locals, fromlist, level)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(builtins, "__import__", no_pink)
     result = bench.run_bench("paper-circle", ["exact", "pink"], repeat=1, duration=0.02)
-    assert [r["solver"] for r in result["records"]] == ["exact"]
-    assert result["skipped"] == [{"solver": "pink", "reason": "pink is not installed: pip install pin-pink"}]
-    assert "Skipped pink: pink is not installed: pip install pin-pink" in bench.markdown_table(result)
+    assert [r.solver for r in result.records] == ["exact"]
+    assert result.skipped == [{"solver": "pink", "reason": "the pink baseline needs pink: pip install pin-pink"}]
+    assert "Skipped pink: the pink baseline needs pink: pip install pin-pink" in bench.markdown_table(result)
 
 
 def test_recorded_problems_are_the_ones_the_closed_loop_solved(iiwa: ftik.Robot) -> None:
@@ -220,3 +235,114 @@ def test_recorded_problems_are_the_ones_the_closed_loop_solved(iiwa: ftik.Robot)
     np.testing.assert_array_equal(rec.q, traj.q)
     np.testing.assert_array_equal(rec.reference, traj.qd_cmd)  # same QPs, same exact answers, bit for bit
     assert all(qp.locked[6] for qp in rec.qps)  # joint 7 locked from t = 0
+
+
+# ---------------------------------------------------------------------------------------------
+# The timing columns: bare calls, the FK+J floor, feasible / infeasible ticks, tails, iterations
+
+
+def _quadprog_bare() -> object:
+    """Stand-in for ``ftik.solvers.bare``'s quadprog entry: the call a quadprog user would write."""
+    import quadprog
+
+    def call(qp: ftik.FaultSetQP) -> np.ndarray:
+        n, m = qp.n, qp.jacobian.shape[0]
+        c = np.hstack([qp.jacobian.T, np.eye(n), -np.eye(n)])
+        b = np.r_[qp.target_velocity, qp.lower, -qp.upper]
+        return np.asarray(quadprog.solve_qp(np.eye(n), np.zeros(n), c, b, m)[0])
+
+    return call
+
+
+def _missing_bare() -> object:
+    raise ImportError("no such library")
+
+
+@pytest.fixture(scope="module")
+def unreachable() -> bench.BenchResult:
+    """A bench of the circle with joint 4 locked at 1 s (unreachable from ~1.07 s) with a
+    stand-in bare-call module: quadprog has a bare call, daqp's cannot be made, exact has none."""
+    import sys
+    import types
+
+    module = types.ModuleType("ftik.solvers.bare")
+    module.BARE_CALLS = {"quadprog": _quadprog_bare, "daqp": _missing_bare}  # type: ignore[attr-defined]
+    saved = sys.modules.get("ftik.solvers.bare")
+    sys.modules["ftik.solvers.bare"] = module
+    try:
+        return bench.run_bench("circle-joint4-lock", ["exact", "quadprog", "daqp"], repeat=2, duration=1.5)
+    finally:
+        if saved is None:
+            sys.modules.pop("ftik.solvers.bare", None)
+        else:
+            sys.modules["ftik.solvers.bare"] = saved
+
+
+def test_feasible_and_infeasible_ticks_are_split(unreachable: bench.BenchResult) -> None:
+    res = unreachable
+    assert res.problems == 1501 and 0 < res.infeasible_problems < res.problems
+    for r in res.records:
+        assert r.error is None, (r.solver, r.error)
+        fe, inf = r.feasible_ticks, r.infeasible_ticks
+        assert fe is not None and inf is not None
+        assert fe.ticks + inf.ticks == res.problems and inf.ticks == res.infeasible_problems
+        for split in (fe, inf):
+            assert split.median_solve_us is not None and split.median_tick_us is not None
+            assert split.max_solve_us is not None and split.p99_solve_us is not None
+            assert split.max_solve_us >= split.p99_solve_us >= split.median_solve_us > 0
+        assert r.closed_loop_fallback_ticks is not None and r.closed_loop_fallback_ticks > 0
+
+
+def test_tails_floor_and_iterations_are_consistent(unreachable: bench.BenchResult) -> None:
+    res = unreachable
+    floor = res.floor
+    assert floor is not None and floor.count == 2 * res.problems
+    assert 0 < floor.median <= floor.p99 <= floor.p999 <= floor.max
+    for r in res.records:
+        for prefix in ("solve", "tick"):
+            med, p99, p999, mx = (getattr(r, f"{k}_{prefix}_us") for k in ("median", "p99", "p999", "max"))
+            assert mx >= p999 >= p99 >= med > 0, (r.solver, prefix)
+        assert r.tick_over_floor is not None and r.tick_over_floor > 0
+        assert r.tick_over_floor == pytest.approx(r.median_tick_us / floor.median)  # type: ignore[operator]
+        assert r.p99_tick_over_floor == pytest.approx(r.p99_tick_us / floor.p99)  # type: ignore[operator]
+    exact = res.record("exact")
+    assert exact.median_iterations is not None and exact.p99_iterations is not None
+    assert exact.max_iterations is not None
+    assert exact.max_iterations >= exact.p99_iterations >= exact.median_iterations >= 0
+
+
+def test_bare_call_column_present_only_where_a_bare_call_exists(unreachable: bench.BenchResult) -> None:
+    res = unreachable
+    qp = res.record("quadprog")
+    assert qp.median_bare_us is not None and qp.p99_bare_us is not None and qp.max_bare_us is not None
+    assert qp.max_bare_us >= qp.p99_bare_us >= qp.median_bare_us > 0
+    assert qp.bare_overhead is not None and qp.bare_overhead > 0
+    assert qp.bare_max_deviation_from_exact is not None and qp.bare_max_deviation_from_exact <= 1e-6
+    assert qp.bare_failures is not None and qp.bare_failures <= res.infeasible_problems
+    assert len(res.samples["quadprog"]["bare_us"]) == 2 * res.problems
+    for name in ("exact", "daqp"):  # no bare call / its factory fails: the column stays empty
+        r = res.record(name)
+        assert r.median_bare_us is None and r.bare_overhead is None and r.bare_failures is None, name
+    assert any("bare call unavailable" in n for n in res.record("daqp").notes)
+    md = bench.markdown_table(res)
+    assert "FK+J floor" in md and "p99.9" in md and "infeasible ticks" in md
+
+
+def test_result_round_trips_through_json(unreachable: bench.BenchResult, tmp_path: Path) -> None:
+    path = bench.write_json(unreachable, tmp_path / "bench.json")
+    back = bench.BenchResult.from_dict(json.loads(path.read_text()))
+    assert back.records == unreachable.records and back.floor == unreachable.floor
+    assert bench.markdown_table(back) == bench.markdown_table(unreachable)
+
+
+def test_bench_defaults_to_a_quick_run_and_full_is_an_option() -> None:
+    from ftik.tools.cli import build_parser
+
+    args = build_parser().parse_args(["bench"])
+    assert args.repeat == 3 and args.duration is None and not args.full
+    assert build_parser().parse_args(["bench", "--full"]).full
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(["bench", "--full", "--duration", "1"])
+    assert bench.QUICK_DURATION_S <= 5.0
+    assert "--full" in bench.command_line("paper-circle", None, 3, None)
+    assert "--duration 2" in bench.command_line("paper-circle", None, 3, 2.0)

@@ -1,4 +1,5 @@
-"""The ``ftik`` command line: ``ftik run``, ``ftik scenarios``, ``ftik solvers``."""
+"""The ``ftik`` command line: ``ftik run``, ``ftik bench``, ``ftik campaign``, ``ftik view``,
+``ftik scenarios``, ``ftik solvers``."""
 
 from __future__ import annotations
 
@@ -229,12 +230,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     r.set_defaults(func=cmd_run)
     b = sub.add_parser("bench", help="PDNN against the QP solvers: accuracy and timing on identical problems")
-    b.add_argument("--scenario", default="paper-circle", help="scenario whose QPs are recorded")
-    b.add_argument("--solvers", default=None, help="comma-separated solver names (default: all installed)")
-    b.add_argument("--repeat", type=int, default=3, help="timing repetitions over the recorded QPs")
-    b.add_argument("--duration", type=float, default=None, help="simulate only this long [s] (short runs)")
-    b.add_argument("--out", default=None, help="output directory (default ./ftik-out/bench-SCENARIO)")
-    b.add_argument("--force", action="store_true", help="overwrite an output directory that holds results")
+    from ftik.tools.bench import add_arguments as bench_arguments
+
+    bench_arguments(b)
     b.set_defaults(func=cmd_bench)
     c = sub.add_parser("campaign", help="every set of locked joints on the paper's paths, on Dask")
     c.add_argument("--paths", default="circle,square", help="comma-separated: circle, square")

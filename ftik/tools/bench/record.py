@@ -1,0 +1,108 @@
+"""The identical problems: one closed-loop ``exact`` run of a scenario, every tick's QP kept."""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ftik.controllers import QPController
+from ftik.exceptions import InfeasibleTicksWarning
+from ftik.faults import FaultSchedule, KnownFaults
+from ftik.paths import Path
+from ftik.qp import FaultSetQP
+from ftik.robot import Robot, load_robot
+from ftik.scenarios import Scenario, get_scenario
+from ftik.simulation import simulate
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Recording:
+    """The problems of one closed-loop ``exact`` run, fed identically to every solver.
+
+    Attributes:
+        scenario: The scenario.
+        robot: The arm.
+        path: The desired path.
+        schedule: The plant's faults.
+        t: Tick times [s], (T,).
+        q: Joint angles at each tick [rad], (T, n).
+        known: What the controller knew about the faults at each tick.
+        targets: ``r_d(t + dt)`` [m], (T, 3), the position each tick aims at.
+        qps: The tick's :class:`FaultSetQP`.
+        reference: ``exact``'s solution of each [rad/s], (T, n).
+        feasible: Whether each problem is feasible (``exact`` needed no fallback), (T,).
+    """
+
+    scenario: Scenario
+    robot: Robot
+    path: Path
+    schedule: FaultSchedule
+    t: Array
+    q: Array
+    known: list[KnownFaults]
+    targets: Array
+    qps: list[FaultSetQP]
+    reference: Array
+    feasible: NDArray[np.bool_]
+
+    @property
+    def dt(self) -> float:
+        """Control period [s]."""
+        return self.scenario.dt
+
+    def __len__(self) -> int:
+        return len(self.qps)
+
+
+def record_problems(scenario: str, duration: float | None = None, robot: Robot | None = None) -> Recording:
+    """Run ``scenario`` in closed loop with ``exact`` and record every tick's QP.
+
+    The run is :func:`ftik.simulate` with the scenario's path, faults and ``aware`` flag but no
+    observer (its verdicts would make the problems depend on the observer); its ``on_tick``
+    hook keeps each tick's QP, what the controller knew and ``exact``'s answer, so they are
+    exactly the problems that run solved.
+
+    Args:
+        scenario: Scenario name.
+        duration: Simulate only this long [s]; default the scenario's.
+        robot: Defaults to the iiwa7.
+    """
+    sc = get_scenario(scenario)
+    robot = robot or load_robot("iiwa7")
+    path = sc.make_path(robot.position(sc.q0))
+    known: list[KnownFaults] = []
+    qps: list[FaultSetQP] = []
+    ref: list[Array] = []
+    feas: list[bool] = []
+
+    def keep(k: int, t: float, q: Array, kn: KnownFaults, step: Any) -> None:
+        assert step.qp is not None and step.solution is not None
+        known.append(kn)
+        qps.append(step.qp)
+        ref.append(step.solution.x)
+        feas.append(step.solution.feasible)
+
+    with warnings.catch_warnings():  # infeasible ticks are part of the record (``feasible``), reported
+        warnings.simplefilter("ignore", InfeasibleTicksWarning)
+        traj = simulate(
+            robot,
+            path,
+            list(sc.faults),
+            QPController(robot, "exact"),
+            dt=sc.dt,
+            duration=sc.duration if duration is None else duration,
+            q0=sc.q0,
+            aware=sc.aware,
+            on_tick=keep,
+        )
+    schedule = FaultSchedule.of(list(sc.faults), robot)
+    targets = np.array([path.position(float(t) + sc.dt) for t in traj.t])
+    return Recording(
+        sc, robot, path, schedule, traj.t, traj.q, known, targets, qps, np.array(ref), np.array(feas, dtype=bool)
+    )

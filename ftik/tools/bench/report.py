@@ -1,0 +1,403 @@
+"""What the bench prints and writes: ratios, the tables (Markdown and rich), ``bench.json`` and
+``bench.png``, and the machine it ran on."""
+
+from __future__ import annotations
+
+import importlib.metadata
+import json
+import os
+import platform
+from pathlib import Path as FsPath
+from typing import Any
+
+import numpy as np
+
+from ftik import __version__
+
+from .results import BenchRecord, BenchResult, TimingSplit
+
+# --------------------------------------------------------------------------------------------
+# Machine
+
+
+def machine_info() -> dict[str, Any]:
+    """Platform, CPU model (``/proc/cpuinfo``), Python, numpy and solver package versions."""
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in FsPath("/proc/cpuinfo").read_text().splitlines():
+            if line.lower().startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    versions: dict[str, str] = {}
+    for pkg in ("pin", "qpsolvers", "quadprog", "osqp", "proxsuite", "clarabel", "daqp", "numba", "pin-pink", "scipy"):
+        try:
+            versions[pkg] = importlib.metadata.version(pkg)
+        except importlib.metadata.PackageNotFoundError:
+            continue
+    return {
+        "platform": platform.platform(),
+        "cpu": cpu,
+        "cpu_count": os.cpu_count(),
+        "loadavg_1min": os.getloadavg()[0] if hasattr(os, "getloadavg") else None,
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "ftik": __version__,
+        "packages": versions,
+    }
+
+
+def machine_line(machine: dict[str, Any]) -> str:
+    """One line: CPU · platform · Python · numpy."""
+    load = machine.get("loadavg_1min")
+    return (
+        f"{machine['cpu']} ({machine['cpu_count']} CPUs) · {machine['platform']} · "
+        f"Python {machine['python']} · numpy {machine['numpy']}"
+        + ("" if load is None else f" · load avg {load:.2f} at start")
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# Ratios
+
+
+def compute_ratios(records: list[BenchRecord]) -> dict[str, Any]:
+    """Each median over the fastest registered backend's median (filled into the records), and
+    pink and the PDNN against the fastest ftik tick / QP backend."""
+    backends = [r for r in records if r.kind == "backend" and r.median_solve_us is not None]
+    out: dict[str, Any] = {}
+    if not backends:
+        return out
+    fast_solve = min(backends, key=lambda r: r.median_solve_us or np.inf)
+    fast_tick = min(backends, key=lambda r: r.median_tick_us or np.inf)
+    out["fastest_solve"] = {"solver": fast_solve.solver, "median_us": fast_solve.median_solve_us}
+    out["fastest_tick"] = {"solver": fast_tick.solver, "median_us": fast_tick.median_tick_us}
+    for rr in records:
+        if rr.median_solve_us is not None and fast_solve.median_solve_us:
+            rr.solve_ratio = rr.median_solve_us / fast_solve.median_solve_us
+        if rr.median_tick_us is not None and fast_tick.median_tick_us:
+            rr.tick_ratio = rr.median_tick_us / fast_tick.median_tick_us
+        if rr.solver == "pink" and rr.median_solve_us is not None and fast_tick.median_tick_us:
+            out["pink_solve_ik_over_fastest_tick"] = rr.median_solve_us / fast_tick.median_tick_us
+            if rr.median_tick_us is not None:
+                out["pink_tick_over_fastest_tick"] = rr.median_tick_us / fast_tick.median_tick_us
+        if rr.solver == "pdnn" and rr.median_solve_us is not None:
+            qp = [b for b in backends if b.solver != "pdnn"]
+            if qp:
+                best = min(qp, key=lambda b: b.median_solve_us or np.inf)
+                out["pdnn_solve_over_fastest_qp_backend"] = {
+                    "vs": best.solver,
+                    "ratio": rr.median_solve_us / (best.median_solve_us or np.inf),
+                }
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# Tables
+
+
+def _fmt(v: Any, spec: str = ".2e") -> str:
+    if v is None:
+        return "N/A"
+    if isinstance(v, float):
+        return format(v, spec)
+    return str(v)
+
+
+def _us(*values: float | None) -> str:
+    if all(v is None for v in values):
+        return "N/A"
+    return " / ".join("N/A" if v is None else f"{v:.1f}" for v in values)
+
+
+def _tol(t: dict[str, Any] | None) -> str:
+    if not t:
+        return "-"
+    return ", ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}" for k, v in t.items())
+
+
+def table_rows(result: BenchResult) -> tuple[list[str], list[list[str]]]:
+    """Header and rows of the main result table (plain strings; shared by rich and markdown)."""
+    header = [
+        "solver",
+        "tolerances",
+        "max dev. from exact [rad/s]",
+        "max |Ju-v| [m/s]",
+        "max bound viol. [rad/s]",
+        "solve med/p95/p99 [µs]",
+        "solve ×fastest",
+        "bare call med/p99 [µs]",
+        "solve ×bare",
+        "tick med/p99 [µs]",
+        "tick ×fastest",
+        "tick ×FK+J med/p99",
+        "closed-loop max err [m]",
+        "closed-loop limit overshoot pos [rad] / vel [rad/s]",
+        "failures",
+    ]
+    rows = []
+    for r in result.records:
+        dev = _fmt(r.max_deviation_from_exact)
+        if r.within_bound is False:
+            dev += " ✗"
+        solve = "N/A" if r.median_solve_us is None else _us(r.median_solve_us, r.p95_solve_us, r.p99_solve_us)
+        bare = "N/A" if r.median_bare_us is None else _us(r.median_bare_us, r.p99_bare_us)
+        tick = "N/A" if r.median_tick_us is None else _us(r.median_tick_us, r.p99_tick_us)
+        floor = (
+            "N/A"
+            if r.tick_over_floor is None
+            else f"{r.tick_over_floor:.1f} / {_fmt(r.p99_tick_over_floor, '.1f')}"
+        )
+        f1, f2 = r.failures, r.closed_loop_failed_ticks
+        fails = "N/A" if f1 is None and f2 is None else f"{_fmt(f1)} / {_fmt(f2)}"
+        name = r.solver + (" (error)" if r.error else "")
+        lim = r.limit_violation
+        over = "N/A" if lim is None else f"{lim['position_rad']:.2g} / {lim['velocity_rad_s']:.2g}"
+        rows.append(
+            [
+                name,
+                _tol(r.tolerances),
+                dev,
+                _fmt(r.max_equality_residual),
+                _fmt(r.max_bound_violation),
+                solve,
+                _fmt(r.solve_ratio, ".2f"),
+                bare,
+                _fmt(r.bare_overhead, ".2f"),
+                tick,
+                _fmt(r.tick_ratio, ".2f"),
+                floor,
+                _fmt(r.max_position_error_m),
+                over,
+                fails,
+            ]
+        )
+    return header, rows
+
+
+def _split(s: TimingSplit | None, prefix: str) -> str:
+    if s is None or s.ticks == 0:
+        return "-" if s is not None else "N/A"
+    return _us(getattr(s, f"median_{prefix}_us"), getattr(s, f"p99_{prefix}_us"), getattr(s, f"max_{prefix}_us"))
+
+
+def _its(r: BenchRecord) -> str:
+    if r.median_iterations is None:
+        return "N/A"
+    return f"{r.median_iterations:g} / {_fmt(r.p99_iterations, 'g')} / {_fmt(r.max_iterations, 'g')}"
+
+
+def tail_rows(result: BenchResult) -> tuple[list[str], list[list[str]]]:
+    """Header and rows of the worst-tick table: p99.9 and max, feasible and infeasible ticks apart,
+    iterations."""
+    header = [
+        "solver",
+        "solve p99.9/max [µs]",
+        "tick p99.9/max [µs]",
+        "feasible ticks: n, solve med/p99/max [µs]",
+        "feasible: tick med/p99/max [µs]",
+        "infeasible ticks: n, solve med/p99/max [µs]",
+        "infeasible: tick med/p99/max [µs]",
+        "iterations med/p99/max",
+    ]
+    rows = []
+    for r in result.records:
+        fe, inf = r.feasible_ticks, r.infeasible_ticks
+        rows.append(
+            [
+                r.solver,
+                _us(r.p999_solve_us, r.max_solve_us),
+                _us(r.p999_tick_us, r.max_tick_us),
+                ("N/A" if fe is None else f"{fe.ticks}: {_split(fe, 'solve')}"),
+                _split(fe, "tick"),
+                ("N/A" if inf is None else f"{inf.ticks}: {_split(inf, 'solve')}"),
+                _split(inf, "tick"),
+                _its(r),
+            ]
+        )
+    return header, rows
+
+
+def _markdown(header: list[str], rows: list[list[str]]) -> list[str]:
+    lines = ["| " + " | ".join(h.replace("|", "\\|") for h in header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(c.replace("|", "\\|") for c in row) + " |" for row in rows]
+    return lines
+
+
+def markdown_table(result: BenchResult) -> str:
+    """The result table in Markdown, the worst-tick table, then the machine line, the command and
+    the notes."""
+    lines = _markdown(*table_rows(result))
+    lines.append("")
+    lines += _markdown(*tail_rows(result))
+    lines.append("")
+    lines += footnotes(result)
+    return "\n".join(lines)
+
+
+def footnotes(result: BenchResult) -> list[str]:
+    """Machine, command, timing conventions and ratio lines under the table."""
+    floor = result.floor
+    out = [
+        f"Machine: {machine_line(result.machine)}",
+        f"Command: `{result.command}`",
+        f"{result.problems} problems ({result.scenario}, {result.duration_s:g} s at dt={result.dt:g} s, "
+        f"{result.infeasible_problems} infeasible), {result.repeat} timed passes after a warm-up pass. "
+        "solve = Solver.solve on a prebuilt QP (QP build not included); bare call = the library's own API "
+        "on the same QP (ftik.solvers.bare), solve ×bare = ftik's adapter overhead (medians, feasible problems); "
+        "tick = Controller.step (FK + Jacobian + box + QP build + solve). ✗ = deviation above "
+        f"{result.deviation_bound:g}. failures = identical problems / closed-loop ticks.",
+    ]
+    if floor is not None:
+        out.append(
+            f"FK+J floor (one pinocchio.computeFrameJacobian, same run): median {floor.median:.2f} µs, "
+            f"p99 {floor.p99:.2f} µs, max {floor.max:.1f} µs; tick ×FK+J = median/median and p99/p99."
+        )
+    rt = result.ratios
+    if "fastest_tick" in rt:
+        out.append(
+            f"Fastest tick: {rt['fastest_tick']['solver']} {rt['fastest_tick']['median_us']:.1f} µs median; "
+            f"fastest solve: {rt['fastest_solve']['solver']} {rt['fastest_solve']['median_us']:.1f} µs."
+        )
+    if "pink_solve_ik_over_fastest_tick" in rt:
+        out.append(
+            f"pink solve_ik / fastest ftik tick = {rt['pink_solve_ik_over_fastest_tick']:.2f}× "
+            f"(pink update+solve_ik / fastest tick = "
+            f"{rt.get('pink_tick_over_fastest_tick', float('nan')):.2f}×)."
+        )
+    if "pdnn_solve_over_fastest_qp_backend" in rt:
+        p = rt["pdnn_solve_over_fastest_qp_backend"]
+        out.append(f"pdnn median solve / fastest QP backend ({p['vs']}) = {p['ratio']:.2f}×.")
+    if not any(r.median_bare_us is not None for r in result.records):
+        out.append("Bare calls: none measured (ftik.solvers.bare not installed or without these backends).")
+    for s in result.skipped:
+        out.append(f"Skipped {s['solver']}: {s['reason']}")
+    for r in result.records:
+        if r.error:
+            out.append(f"{r.solver}: {r.error}")
+    return out
+
+
+def rich_table(result: BenchResult) -> Any:
+    """The result as :class:`rich.table.Table` s: the results (tolerances dropped, short headers,
+    so it fits a terminal), the worst ticks, and the tolerances each solver ran with."""
+    from rich.console import Group
+    from rich.table import Table
+
+    header, rows = table_rows(result)
+    short = [
+        "solver",
+        "dev. exact",
+        "|Ju-v|",
+        "bound viol.",
+        "solve µs med/p95/p99",
+        "×",
+        "bare µs med/p99",
+        "×bare",
+        "tick µs med/p99",
+        "×",
+        "×FK+J",
+        "CL max err [m]",
+        "CL limit over",
+        "fail",
+    ]
+    table = Table(title=f"ftik bench {result.scenario}")
+    for h in short:
+        table.add_column(h, overflow="fold")
+    tols = Table("solver", "tolerances", title="tolerances (published with the results)")
+    for r, row in zip(result.records, rows, strict=True):
+        style = "red" if (r.within_bound is False or r.error) else None
+        table.add_row(row[0], *row[2:], style=style)
+        tols.add_row(row[0], row[1])
+    t_header, t_rows = tail_rows(result)
+    tail = Table(
+        title="worst ticks: p99.9 / max, feasible and infeasible ticks apart",
+        caption="\n".join(footnotes(result)),
+        caption_justify="left",
+    )
+    for h in t_header:
+        tail.add_column(h, overflow="fold")
+    for row in t_rows:
+        tail.add_row(*row)
+    return Group(table, tail, tols)
+
+
+# --------------------------------------------------------------------------------------------
+# Files
+
+
+def write_json(result: BenchResult, path: FsPath) -> FsPath:
+    """Write ``result`` (:meth:`BenchResult.to_dict`, without the raw timing samples)."""
+    path.write_text(json.dumps(result.to_dict(), indent=2, default=float) + "\n")
+    return path
+
+
+def _mpl_at_least(version: str, major: int, minor: int) -> bool:
+    parts = version.split(".")
+    try:
+        return (int(parts[0]), int(parts[1])) >= (major, minor)
+    except (ValueError, IndexError):
+        return True
+
+
+def plot_bench(result: BenchResult, path: FsPath) -> FsPath:
+    """Two panels: accuracy (deviation from exact, closed-loop error) and per-call time (solve
+    box plots, bare-call and tick medians, the FK+J floor)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    recs = result.records
+    names = [r.solver for r in recs]
+    y = np.arange(len(recs))
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(13, 0.45 * len(recs) + 2.5), constrained_layout=True)
+    tiny = 1e-17
+    dev = [
+        max(r.max_deviation_from_exact or 0.0, tiny) if r.max_deviation_from_exact is not None else np.nan
+        for r in recs
+    ]
+    err = [r.max_position_error_m if r.max_position_error_m is not None else np.nan for r in recs]
+    ax1.barh(y - 0.2, dev, 0.4, label="max |u - u_exact| [rad/s] (identical problems)", color="tab:blue")
+    ax1.barh(y + 0.2, err, 0.4, label="closed-loop max EE error [m]", color="tab:orange")
+    ax1.axvline(result.deviation_bound, color="tab:blue", ls="--", lw=0.8)
+    ax1.set(xscale="log", yticks=y, yticklabels=names, title="accuracy (0 drawn at 1e-17, N/A left blank)")
+    ax1.invert_yaxis()
+    ax1.legend(fontsize=8, loc="upper right")
+    data, pos = [], []
+    for i, r in enumerate(recs):
+        s = result.samples.get(r.solver, {}).get("solve_us") or []
+        if s:
+            data.append(s)
+            pos.append(i)
+    if data:
+        # matplotlib >= 3.10 spells vert=False as orientation="horizontal"
+        horizontal: dict[str, Any] = (
+            {"orientation": "horizontal"} if _mpl_at_least(matplotlib.__version__, 3, 10) else {"vert": False}
+        )
+        ax2.boxplot(data, positions=pos, whis=(1, 99), showfliers=False, widths=0.6, **horizontal)
+    ticks = [(r.median_tick_us, i) for i, r in enumerate(recs) if r.median_tick_us is not None]
+    worst = [(r.max_tick_us, i) for i, r in enumerate(recs) if r.max_tick_us is not None]
+    bare = [(r.median_bare_us, i) for i, r in enumerate(recs) if r.median_bare_us is not None]
+    if ticks:
+        ax2.scatter(*zip(*ticks, strict=True), marker="D", color="tab:red", zorder=3, label="full tick, median")
+    if worst:
+        ax2.scatter(*zip(*worst, strict=True), marker="|", s=120, color="tab:red", zorder=3, label="full tick, max")
+    if bare:
+        ax2.scatter(*zip(*bare, strict=True), marker="o", color="tab:green", zorder=3, label="bare call, median")
+    if result.floor is not None:
+        ax2.axvline(result.floor.median, color="0.3", ls=":", lw=1.0, label=f"FK+J floor {result.floor.median:.1f} µs")
+    ax2.set(
+        xscale="log",
+        yticks=y,
+        yticklabels=names,
+        xlabel="µs",
+        title="solve time per problem (box: quartiles, whiskers p1–p99)",
+    )
+    ax2.set_ylim(len(recs) - 0.5, -0.5)
+    ax2.legend(fontsize=8, loc="lower right")
+    fig.suptitle(f"ftik bench {result.scenario} — {machine_line(result.machine)}", fontsize=9)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path

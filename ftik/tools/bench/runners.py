@@ -1,0 +1,416 @@
+"""Per-controller timing passes over the recorded problems, picked by the controller object:
+
+- :class:`QPRunner` — a :class:`ftik.QPController` (any :class:`ftik.Solver`: a registered backend
+  or a baseline wrapped as one): a per-problem :meth:`Solver.solve` pass, the library's **bare
+  call** on the same problems when :mod:`ftik.solvers.bare` has one, and a tick pass
+  (:meth:`QPController.step` at the recorded states);
+- :class:`PinkRunner` — a :class:`~ftik.controllers.pink.PinkController`: pink's own
+  ``solve_ik`` per problem, and ``Configuration.update`` + ``solve_ik`` per tick;
+- :class:`ClosedLoopRunner` — any other :class:`ftik.Controller` (the closed-loop PDNN): no
+  per-problem answer, its ticks timed in its closed loop;
+- :class:`FloorRunner` — the FK+J floor: one ``pinocchio.computeFrameJacobian`` per recorded ``q``.
+
+:func:`runner_for` picks the runner. Every runner keeps all its samples (ns) per timed pass.
+"""
+
+from __future__ import annotations
+
+import importlib
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import NDArray
+
+from ftik.controllers import Controller, QPController
+from ftik.controllers.baselines import BaselineSolver
+from ftik.controllers.pink import PinkController
+from ftik.qp import FaultSetQP
+from ftik.scenarios import run_scenario
+from ftik.solvers import registered_solvers
+from ftik.trajectory import Trajectory
+
+from .record import Recording
+from .results import DEVIATION_BOUND, BenchRecord, Stats, TimingSplit
+
+Array = NDArray[np.float64]
+#: A bare call: the library's own API on a :class:`FaultSetQP`, returning ``u`` [rad/s] (n,).
+BareCall = Callable[[FaultSetQP], Array]
+
+#: Caveats printed with a controller's row, by name.
+NOTES = {
+    "pinv": "no bounds: violations reported, not clipped",
+    "unaware-qp": "identical problems: x is the locked plant's motion, compared with exact of the true problem; "
+    "closed loop = the plant locks what the unaware QP commands",
+    "pink": "soft FrameTask (cost), locks frozen by a custom pink Limit imposing ftik's box; "
+    "pink's Jlog6-based task Jacobian differs from J at O(|r_d - r|)",
+    "pdnn-ode": "closed loop only: no per-problem answer, deviation from exact N/A; "
+    "tick = ClosedLoopPDNN.advance timed by ftik.simulate",
+}
+
+
+def bare_calls() -> dict[str, Callable[[], BareCall]]:
+    """``ftik.solvers.bare.BARE_CALLS`` (backend name -> factory of a bare call), or ``{}`` while
+    that module is not there (the bare-call column is then empty)."""
+    try:
+        module = importlib.import_module("ftik.solvers.bare")
+    except ImportError:
+        return {}
+    return dict(getattr(module, "BARE_CALLS", {}))
+
+
+def _err(exc: BaseException) -> str:
+    return f"{type(exc).__name__}: {exc}"[:300]
+
+
+def _us(ns: NDArray[np.int64]) -> Array:
+    return ns.astype(float) / 1e3
+
+
+class Runner:
+    """One controller's measurements: fills :attr:`record` and the sample arrays (ns, one row per
+    timed pass). The base runs nothing (a controller that could not be set up)."""
+
+    #: Whether it has a per-problem pass (and takes part in the interleaved timed passes).
+    per_problem = False
+
+    def __init__(self, name: str, kind: str, rec: Recording, repeat: int) -> None:
+        self.record = BenchRecord(name, kind, problems=len(rec), notes=[NOTES[name]] if name in NOTES else [])
+        self.rec = rec
+        self.solve_ns = np.zeros((repeat, len(rec)), dtype=np.int64)
+        self.tick_ns = np.zeros((repeat, len(rec)), dtype=np.int64)
+        self.bare_ns: NDArray[np.int64] | None = None
+        self.iterations: list[int] = []
+        self.timed = False
+
+    @property
+    def name(self) -> str:
+        return self.record.solver
+
+    def fail(self, exc: BaseException, where: str) -> None:
+        if self.record.error is None:
+            self.record.error = f"{where}: {_err(exc)}"
+
+    def warmup(self) -> None:
+        """Untimed pass over every problem and tick."""
+
+    def timed_pass(self, rep: int) -> None:
+        """Timed pass ``rep`` over every problem, then every tick."""
+
+    def closed_loop(self, duration: float | None) -> Trajectory | None:
+        """The controller's own closed loop of the scenario (``None``: nothing to run)."""
+        return None
+
+    def accuracy(self, xs: list[Array], found: list[bool]) -> None:
+        """Fill the identical-problem accuracy columns from the first pass's answers."""
+        dev = res = viol = locked_v = 0.0
+        for qp, ref, feasible, x in zip(self.rec.qps, self.rec.reference, self.rec.feasible, xs, strict=True):
+            dev = max(dev, float(np.max(np.abs(x - ref))))
+            if feasible:
+                res = max(res, qp.equality_residual(x))
+            viol = max(viol, qp.bound_violation(x))
+            lk = qp.locked
+            if lk.any():
+                locked_v = max(locked_v, float(np.max(np.abs(x[lk]))))
+        r = self.record
+        r.max_deviation_from_exact, r.max_equality_residual = dev, res
+        r.max_bound_violation, r.max_locked_velocity = viol, locked_v
+        r.within_bound = dev <= DEVIATION_BOUND
+        r.failures = int(sum(not f for f in found))
+
+    def finish(self, floor: Stats | None) -> None:
+        """Turn the samples into the record's statistics (after every timed pass)."""
+        r = self.record
+        if not self.timed or r.error is not None:
+            return
+        solve, tick = _us(self.solve_ns), _us(self.tick_ns)
+        r.set_stats("solve", Stats.of(solve))
+        r.set_stats("tick", Stats.of(tick))
+        feas = self.rec.feasible
+        r.feasible_ticks = TimingSplit.of(int(feas.sum()), solve[:, feas], tick[:, feas])
+        r.infeasible_ticks = TimingSplit.of(int((~feas).sum()), solve[:, ~feas], tick[:, ~feas])
+        if self.bare_ns is not None:
+            bare = _us(self.bare_ns)
+            r.set_stats("bare", Stats.of(bare))
+            sel = feas if feas.any() else np.ones_like(feas)
+            r.bare_overhead = float(np.median(solve[:, sel]) / max(float(np.median(bare[:, sel])), 1e-12))
+        self.finish_iterations()
+        self.finish_floor(floor)
+
+    def finish_iterations(self) -> None:
+        its = [i for i in self.iterations if i >= 0]
+        st = Stats.of(np.array(its)) if its else None
+        if st is not None:
+            self.record.median_iterations, self.record.p99_iterations = st.median, st.p99
+            self.record.max_iterations = st.max
+
+    def finish_floor(self, floor: Stats | None) -> None:
+        r = self.record
+        if floor is not None and r.median_tick_us is not None and r.p99_tick_us is not None:
+            r.tick_over_floor = r.median_tick_us / floor.median
+            r.p99_tick_over_floor = r.p99_tick_us / floor.p99
+
+
+class QPRunner(Runner):
+    """A :class:`ftik.QPController`: solve pass, bare-call pass (when there is one), tick pass.
+
+    Args:
+        name: The name the user gave.
+        controller: The controller; its :attr:`~ftik.QPController.solver` is the one solved with.
+        rec: The recorded problems.
+        repeat: Timed passes.
+        bare: Factory of the library's bare call for this backend, or ``None``.
+    """
+
+    per_problem = True
+
+    def __init__(
+        self, name: str, controller: QPController, rec: Recording, repeat: int, bare: Callable[[], BareCall] | None
+    ) -> None:
+        registered = name in registered_solvers() and not isinstance(controller.solver, BaselineSolver)
+        super().__init__(name, "backend" if registered else "baseline", rec, repeat)
+        self.controller = controller
+        self.solver = controller.solver
+        self.record.tolerances = self.solver.tolerances
+        self.record.description = self.solver.spec.description
+        self.backend_s: list[float] = []
+        self.bare = bare
+        if bare is not None:
+            self.bare_ns = np.zeros_like(self.solve_ns)
+            self.record.bare_failures = 0
+
+    def warmup(self) -> None:
+        t0 = time.perf_counter()
+        try:
+            self._solve_pass(None)
+            self._bare_pass(None)
+            self._tick_pass(None)
+        except Exception as exc:  # noqa: BLE001 - one failing solver must not stop the bench
+            self.fail(exc, "warm-up")
+        self.record.warmup_s = time.perf_counter() - t0
+
+    def timed_pass(self, rep: int) -> None:
+        if self.record.error is not None:
+            return
+        try:
+            self._solve_pass(rep)
+            self._bare_pass(rep)
+            self._tick_pass(rep)
+            self.timed = True
+        except Exception as exc:  # noqa: BLE001
+            self.fail(exc, f"timed pass {rep}")
+
+    def _solve_pass(self, rep: int | None) -> None:
+        solver, out = self.solver, self.solve_ns
+        solver.reset()
+        clock = time.perf_counter_ns
+        xs: list[Array] = []
+        found: list[bool] = []
+        for i, qp in enumerate(self.rec.qps):
+            t0 = clock()
+            sol = solver.solve(qp)
+            t1 = clock()
+            if rep is not None:
+                out[rep, i] = t1 - t0
+                if rep == 0:
+                    xs.append(sol.x)
+                    found.append(sol.found)
+                    self.backend_s.append(sol.backend_time_s)
+                    self.iterations.append(-1 if sol.iterations is None else int(sol.iterations))
+        if rep == 0:
+            self.accuracy(xs, found)
+            self.record.median_backend_us = float(np.nanmedian(self.backend_s)) * 1e6
+
+    def _bare_pass(self, rep: int | None) -> None:
+        """The library's bare call on the same problems; a fresh call object per pass (the bare
+        counterpart of :meth:`Solver.reset`), created outside the clock."""
+        if self.bare is None:
+            return
+        try:
+            call = self.bare()
+        except Exception as exc:  # noqa: BLE001 - e.g. the library is not installed: leave the column empty
+            self.record.notes.append(f"bare call unavailable: {_err(exc)}")
+            self.bare, self.bare_ns, self.record.bare_failures = None, None, None
+            return
+        out = self.bare_ns
+        assert out is not None
+        clock = time.perf_counter_ns
+        xs: list[Array | None] = []
+        for i, qp in enumerate(self.rec.qps):
+            t0 = clock()
+            try:
+                x = call(qp)
+            except Exception:  # noqa: BLE001 - a library may raise on an infeasible problem
+                x = None
+            t1 = clock()
+            if rep is not None:
+                out[rep, i] = t1 - t0
+                if rep == 0:
+                    xs.append(x)
+        if rep == 0:
+            dev, fails = 0.0, 0
+            for x, ref, feasible in zip(xs, self.rec.reference, self.rec.feasible, strict=True):
+                if x is None or not np.all(np.isfinite(x)):
+                    fails += 1
+                elif feasible:
+                    dev = max(dev, float(np.max(np.abs(np.asarray(x) - ref))))
+            self.record.bare_max_deviation_from_exact, self.record.bare_failures = dev, fails
+
+    def _tick_pass(self, rep: int | None) -> None:
+        ctrl, rec, out = self.controller, self.rec, self.tick_ns
+        ctrl.reset(rec.path, rec.dt, rec.q[0])
+        clock = time.perf_counter_ns
+        step = ctrl.step
+        for k in range(len(rec)):
+            q, t, known = rec.q[k], float(rec.t[k]), rec.known[k]
+            t0 = clock()
+            step(q, t, known)
+            t1 = clock()
+            if rep is not None:
+                out[rep, k] = t1 - t0
+
+    def closed_loop(self, duration: float | None) -> Trajectory:
+        rec = self.rec
+        return run_scenario(rec.scenario.name, self.controller, robot=rec.robot, duration=duration)
+
+
+class PinkRunner(Runner):
+    """pink's ``solve_ik`` on the recorded states (see :class:`ftik.controllers.pink.PinkIK`)."""
+
+    per_problem = True
+
+    def __init__(self, name: str, controller: PinkController, rec: Recording, repeat: int) -> None:
+        super().__init__(name, "baseline", rec, repeat)
+        self.controller = controller
+        self.ik = controller.ik
+        self.ik.dt = rec.dt
+        self.record.tolerances = dict(controller.tolerances)
+        self.record.description = controller.description
+
+    def warmup(self) -> None:
+        t0 = time.perf_counter()
+        try:
+            self._pass(None)
+        except Exception as exc:  # noqa: BLE001
+            self.fail(exc, "warm-up")
+        self.record.warmup_s = time.perf_counter() - t0
+
+    def timed_pass(self, rep: int) -> None:
+        if self.record.error is not None:
+            return
+        try:
+            self._pass(rep)
+            self.timed = True
+        except Exception as exc:  # noqa: BLE001
+            self.fail(exc, f"timed pass {rep}")
+
+    def _pass(self, rep: int | None) -> None:
+        rec, ik, clock = self.rec, self.ik, time.perf_counter_ns
+        ik.dt = rec.dt
+        xs: list[Array] = []
+        found: list[bool] = []
+        n = rec.robot.nq
+        for k, qp in enumerate(rec.qps):
+            ik.update(rec.q[k], rec.targets[k], qp.lower, qp.upper)
+            t0 = clock()
+            try:
+                x, ok = ik.solve(), True
+            except Exception:  # noqa: BLE001 - pink's NoSolutionFound or the QP solver's errors
+                x, ok = np.zeros(n), False
+            t1 = clock()
+            t2 = clock()
+            ik.update(rec.q[k], rec.targets[k], qp.lower, qp.upper)
+            try:
+                ik.solve()
+            except Exception:  # noqa: BLE001
+                pass
+            t3 = clock()
+            if rep is not None:
+                self.solve_ns[rep, k] = t1 - t0
+                self.tick_ns[rep, k] = t3 - t2
+                if rep == 0:
+                    xs.append(x)
+                    found.append(ok)
+        if rep == 0:
+            self.accuracy(xs, found)
+
+    def closed_loop(self, duration: float | None) -> Trajectory:
+        rec = self.rec
+        return run_scenario(rec.scenario.name, self.controller, robot=rec.robot, duration=duration)
+
+
+class ClosedLoopRunner(Runner):
+    """A controller with no per-problem answer (the closed-loop PDNN (10)): closed loop only, its
+    ticks timed by itself (``Step.solve_time_s``, as :func:`ftik.simulate` records it)."""
+
+    def __init__(self, name: str, controller: Controller, rec: Recording, repeat: int) -> None:
+        super().__init__(name, "closed-loop", rec, repeat)
+        self.controller = controller
+        self.record.problems = None
+        doc = (type(controller).__doc__ or type(controller).__name__).strip().splitlines()[0]
+        self.record.description = str(getattr(controller, "description", "") or doc)
+        tol = getattr(controller, "tolerances", None)
+        self.record.tolerances = dict(tol) if tol else None
+
+    def warmup(self) -> None:
+        """A short untimed closed loop (numba compiles or loads its cache there)."""
+        t0 = time.perf_counter()
+        try:
+            run_scenario(self.rec.scenario.name, self.controller, robot=self.rec.robot, duration=0.02)
+        except Exception as exc:  # noqa: BLE001
+            self.fail(exc, "warm-up")
+        self.record.warmup_s = time.perf_counter() - t0
+
+    def closed_loop(self, duration: float | None) -> Trajectory:
+        rec = self.rec
+        traj = run_scenario(rec.scenario.name, self.controller, robot=rec.robot, duration=duration)
+        tick = traj.solve_time_s * 1e6
+        r = self.record
+        r.set_stats("tick", Stats.of(tick))
+        fb = traj.fallback
+        r.feasible_ticks = TimingSplit.of(int((~fb).sum()), None, tick[~fb])
+        r.infeasible_ticks = TimingSplit.of(int(fb.sum()), None, tick[fb])
+        self.iterations = [int(i) for i in traj.iterations]
+        self.finish_iterations()
+        self.tick_ns = np.round(tick * 1e3).astype(np.int64)[None, :]
+        return traj
+
+
+class FloorRunner:
+    """The FK+J floor: one ``pinocchio.computeFrameJacobian`` (forward kinematics included) at each
+    recorded ``q``, on its own ``pin.Data`` (the robot's is left alone)."""
+
+    def __init__(self, rec: Recording, repeat: int) -> None:
+        robot = rec.robot
+        self.model = robot.model
+        self.data = robot.model.createData()
+        self.frame = robot.model.getFrameId(robot.ee_frame)
+        self.q = [np.ascontiguousarray(q) for q in rec.q]
+        self.ns = np.zeros((repeat, len(rec)), dtype=np.int64)
+
+    def timed_pass(self, rep: int | None) -> None:
+        model, data, frame, out = self.model, self.data, self.frame, self.ns
+        jacobian, ref = pin.computeFrameJacobian, pin.LOCAL_WORLD_ALIGNED
+        clock = time.perf_counter_ns
+        for k, q in enumerate(self.q):
+            t0 = clock()
+            jacobian(model, data, q, frame, ref)
+            t1 = clock()
+            if rep is not None:
+                out[rep, k] = t1 - t0
+
+    def stats(self) -> Stats | None:
+        return Stats.of(_us(self.ns))
+
+
+def runner_for(
+    name: str, controller: Any, rec: Recording, repeat: int, bare: dict[str, Callable[[], BareCall]]
+) -> Runner:
+    """The runner for ``controller``, by what it is (not by its name)."""
+    if isinstance(controller, QPController):
+        return QPRunner(name, controller, rec, repeat, bare.get(name))
+    if isinstance(controller, PinkController):
+        return PinkRunner(name, controller, rec, repeat)
+    return ClosedLoopRunner(name, controller, rec, repeat)
