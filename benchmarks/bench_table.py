@@ -2,11 +2,13 @@
 
 Runs the whole benchmark (identical problems from one closed-loop ``exact`` run, every
 installed backend, ``pdnn-ode`` and the baselines; see :mod:`ftik.tools.bench` for what is timed and
-how), then prints the machine line, the exact command and the table. With ``--json`` it only
-renders an earlier ``bench.json``.
+how), then prints the result table (accuracy, solve / bare call / tick, tick ×FK+J), the worst-tick
+table (p99.9, max, feasible and infeasible ticks apart, iterations), the machine line, the exact
+command and the notes. With ``--json`` it only renders an earlier ``bench.json``.
 
-    python benchmarks/bench_table.py                       # full 30 s run, 3 timed passes
+    python benchmarks/bench_table.py --out ftik-out/bench-paper-circle   # full 30 s run, 3 timed passes
     python benchmarks/bench_table.py --duration 5 --repeat 1
+    python benchmarks/bench_table.py --scenario circle-joint4-lock --duration 5   # unreachable from ~1.07 s
     python benchmarks/bench_table.py --json ftik-out/bench-paper-circle/bench.json
 """
 
@@ -18,7 +20,7 @@ import shlex
 import sys
 from pathlib import Path
 
-from ftik.tools.bench import markdown_table, plot_bench, run_bench, write_json
+from ftik.tools.bench import BenchResult, markdown_table, plot_bench, run_bench, write_json
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -32,7 +34,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
 
     if args.json:
-        result = json.loads(Path(args.json).read_text())
+        result = BenchResult.from_dict(json.loads(Path(args.json).read_text()))
     else:
         solvers = None if args.solvers is None else [s.strip() for s in args.solvers.split(",") if s.strip()]
         given = sys.argv[1:] if argv is None else argv
