@@ -1,7 +1,7 @@
 """Where the time of one controller tick goes: cProfile and a per-stage breakdown.
 
 Records the identical problems of a short ``paper-circle`` run with ``exact`` (as ``ftik bench``
-does), then replays :meth:`ftik.controller.Controller.tick` at the recorded states with one
+does), then replays :meth:`ftik.QPController.step` at the recorded states with one
 backend, (1) timing each stage of the tick on its own with ``time.perf_counter_ns`` (medians over
 the ticks) and (2) under ``cProfile`` (top functions by own time).
 

@@ -55,7 +55,6 @@ DESIRED_COLOR: RGB = (30, 170, 60)
 ACTUAL_COLOR: RGB = (150, 40, 200)
 
 
-
 @dataclass(frozen=True)
 class Fault:
     """A joint fault read from ``summary.json``: joint name, kind (``"lock"``, ...), onset [s]."""

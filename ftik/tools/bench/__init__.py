@@ -63,7 +63,7 @@ from collections.abc import Callable
 from pathlib import Path as FsPath
 from typing import Any
 
-from ftik.controllers import CONTROLLERS, make_controller
+from ftik.controllers import CONTROLLERS, Controller, make_controller
 from ftik.exceptions import FtikError, InfeasibleTicksWarning, SolverNotFound
 from ftik.robot import load_robot
 from ftik.scenarios import get_scenario
@@ -151,7 +151,7 @@ def run_bench(
     wall0 = time.perf_counter()
     machine = machine_info()
     robot = load_robot("iiwa7")
-    controllers: list[tuple[str, Any]] = []
+    controllers: list[tuple[str, Controller | None]] = []
     skipped: list[dict[str, str]] = []
     setup_errors: dict[str, BaseException] = {}
     for n in names:

@@ -18,7 +18,6 @@ from __future__ import annotations
 import importlib
 import time
 from collections.abc import Callable
-from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -406,7 +405,7 @@ class FloorRunner:
 
 
 def runner_for(
-    name: str, controller: Any, rec: Recording, repeat: int, bare: dict[str, Callable[[], BareCall]]
+    name: str, controller: Controller, rec: Recording, repeat: int, bare: dict[str, Callable[[], BareCall]]
 ) -> Runner:
     """The runner for ``controller``, by what it is (not by its name)."""
     if isinstance(controller, QPController):
