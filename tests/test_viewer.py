@@ -80,6 +80,32 @@ def test_load_run_without_summary_defaults_to_iiwa_and_no_faults(tmp_path: Path,
     assert run.robot == "iiwa7" and run.faults == () and run.faults_at(run.ticks - 1) == {}
 
 
+def test_trajectory_from_csv_inverts_to_csv(tmp_path: Path) -> None:
+    traj = ftik.run_scenario("paper-experiment", duration=2.0)
+    traj.columns["extra"] = np.linspace(0.0, 1.0, traj.t.size)
+    back = ftik.Trajectory.from_csv(traj.to_csv(tmp_path / "t.csv"), joint_names=traj.joint_names)
+    for name in ("t", "q", "qd", "x", "xd"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(traj, name), err_msg=name)  # repr(): exact
+    np.testing.assert_array_equal(back.columns["extra"], traj.columns["extra"])
+    assert back.joint_names == traj.joint_names and back.header() == traj.header()
+    (tmp_path / "bad.csv").write_text("t,q1,x,y\n0,0,0,0\n")
+    with pytest.raises(ftik.InvalidInput, match="lacks columns"):
+        ftik.Trajectory.from_csv(tmp_path / "bad.csv")
+
+
+def test_joint_axes_are_the_joint_z_axes_of_the_iiwa(iiwa_robot: ftik.Robot) -> None:
+    q = np.zeros(7)
+    axes = iiwa_robot.joint_axes(q)
+    np.testing.assert_allclose(np.linalg.norm(axes, axis=1), 1.0)
+    np.testing.assert_allclose(np.abs(axes[0]), [0.0, 0.0, 1.0], atol=1e-12)  # joint 1 turns about the base z
+    np.testing.assert_allclose(np.abs(axes[1]) @ [0.0, 0.0, 1.0], 0.0, atol=1e-12)  # joint 2 is horizontal
+    q[0] = 0.7  # joint 1's axis does not move with joint 1; joint 2's turns with it
+    turned = iiwa_robot.joint_axes(q)
+    np.testing.assert_allclose(turned[0], axes[0], atol=1e-12)
+    rot = np.array([[np.cos(0.7), -np.sin(0.7), 0], [np.sin(0.7), np.cos(0.7), 0], [0, 0, 1]])
+    np.testing.assert_allclose(turned[1], rot @ axes[1], atol=1e-12)
+
+
 def test_frame_colours_locked_joints_from_their_onset(run_dir: Path, iiwa_robot: ftik.Robot) -> None:
     run = viewer.load_run(run_dir)
     names = iiwa_robot.joint_names
