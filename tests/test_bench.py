@@ -261,12 +261,14 @@ def _missing_bare() -> object:
 @pytest.fixture(scope="module")
 def unreachable() -> bench.BenchResult:
     """A bench of the circle with joint 4 locked at 1 s (unreachable from ~1.07 s) with a
-    stand-in bare-call module: quadprog has a bare call, daqp's cannot be made, exact has none."""
+    stand-in bare-call module: quadprog is timed against "quadprog-direct" (``FTIK_TO_BARE``),
+    daqp's bare call (found by its own name) cannot be made, exact has none."""
     import sys
     import types
 
     module = types.ModuleType("ftik.solvers.bare")
-    module.BARE_CALLS = {"quadprog": _quadprog_bare, "daqp": _missing_bare}  # type: ignore[attr-defined]
+    module.BARE_CALLS = {"quadprog-direct": _quadprog_bare, "daqp": _missing_bare}  # type: ignore[attr-defined]
+    module.FTIK_TO_BARE = {"quadprog": "quadprog-direct"}  # type: ignore[attr-defined]  # daqp: its own name
     saved = sys.modules.get("ftik.solvers.bare")
     sys.modules["ftik.solvers.bare"] = module
     try:
@@ -314,6 +316,7 @@ def test_tails_floor_and_iterations_are_consistent(unreachable: bench.BenchResul
 def test_bare_call_column_present_only_where_a_bare_call_exists(unreachable: bench.BenchResult) -> None:
     res = unreachable
     qp = res.record("quadprog")
+    assert qp.bare_call == "quadprog-direct"
     assert qp.median_bare_us is not None and qp.p99_bare_us is not None and qp.max_bare_us is not None
     assert qp.max_bare_us >= qp.p99_bare_us >= qp.median_bare_us > 0
     assert qp.bare_overhead is not None and qp.bare_overhead > 0
@@ -323,6 +326,7 @@ def test_bare_call_column_present_only_where_a_bare_call_exists(unreachable: ben
     for name in ("exact", "daqp"):  # no bare call / its factory fails: the column stays empty
         r = res.record(name)
         assert r.median_bare_us is None and r.bare_overhead is None and r.bare_failures is None, name
+        assert r.bare_call is None, name
     assert any("bare call unavailable" in n for n in res.record("daqp").notes)
     md = bench.markdown_table(res)
     assert "FK+J floor" in md and "p99.9" in md and "infeasible ticks" in md

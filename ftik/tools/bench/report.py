@@ -127,7 +127,7 @@ def table_rows(result: BenchResult) -> tuple[list[str], list[list[str]]]:
         "max bound viol. [rad/s]",
         "solve med/p95/p99 [µs]",
         "solve ×fastest",
-        "bare call med/p99 [µs]",
+        "bare call: med/p99 [µs]",
         "solve ×bare",
         "tick med/p99 [µs]",
         "tick ×fastest",
@@ -142,7 +142,7 @@ def table_rows(result: BenchResult) -> tuple[list[str], list[list[str]]]:
         if r.within_bound is False:
             dev += " ✗"
         solve = "N/A" if r.median_solve_us is None else _us(r.median_solve_us, r.p95_solve_us, r.p99_solve_us)
-        bare = "N/A" if r.median_bare_us is None else _us(r.median_bare_us, r.p99_bare_us)
+        bare = "N/A" if r.median_bare_us is None else f"{r.bare_call}: {_us(r.median_bare_us, r.p99_bare_us)}"
         tick = "N/A" if r.median_tick_us is None else _us(r.median_tick_us, r.p99_tick_us)
         floor = (
             "N/A"

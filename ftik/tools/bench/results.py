@@ -112,6 +112,7 @@ class BenchRecord:
         median_solve_us, p95_solve_us, p99_solve_us, p999_solve_us, max_solve_us: Per-problem
             :meth:`ftik.Solver.solve` time [µs].
         median_backend_us: Median time inside the backend alone (registry bookkeeping excluded) [µs].
+        bare_call: Which entry of ``ftik.solvers.bare.BARE_CALLS`` was timed (``None``: none).
         median_bare_us, p99_bare_us, p999_bare_us, max_bare_us: The library's bare call on the same
             problems [µs] (``None`` when ``ftik.solvers.bare`` has no bare call for it).
         bare_overhead: Median solve over median bare call, on the feasible problems (ftik's
@@ -153,6 +154,7 @@ class BenchRecord:
     p999_solve_us: float | None = None
     max_solve_us: float | None = None
     median_backend_us: float | None = None
+    bare_call: str | None = None
     median_bare_us: float | None = None
     p99_bare_us: float | None = None
     p999_bare_us: float | None = None

@@ -50,14 +50,19 @@ NOTES = {
 }
 
 
-def bare_calls() -> dict[str, Callable[[], BareCall]]:
-    """``ftik.solvers.bare.BARE_CALLS`` (backend name -> factory of a bare call), or ``{}`` while
-    that module is not there (the bare-call column is then empty)."""
+def bare_calls() -> dict[str, tuple[str, Callable[[], BareCall]]]:
+    """Backend name -> (bare-call name, factory of the bare call), from ``ftik.solvers.bare``:
+    its ``BARE_CALLS`` (name -> factory) and, when present, ``FTIK_TO_BARE`` (backend name ->
+    the ``BARE_CALLS`` name it is timed against; without it a backend's own name is looked up).
+    ``{}`` while that module is not there (the bare-call column is then empty)."""
     try:
         module = importlib.import_module("ftik.solvers.bare")
     except ImportError:
         return {}
-    return dict(getattr(module, "BARE_CALLS", {}))
+    calls: dict[str, Callable[[], BareCall]] = dict(getattr(module, "BARE_CALLS", {}))
+    mapping: dict[str, str] = {name: name for name in calls}
+    mapping.update(getattr(module, "FTIK_TO_BARE", {}))
+    return {backend: (bare, calls[bare]) for backend, bare in mapping.items() if bare in calls}
 
 
 def _err(exc: BaseException) -> str:
@@ -160,13 +165,18 @@ class QPRunner(Runner):
         controller: The controller; its :attr:`~ftik.QPController.solver` is the one solved with.
         rec: The recorded problems.
         repeat: Timed passes.
-        bare: Factory of the library's bare call for this backend, or ``None``.
+        bare: ``(name, factory)`` of the library's bare call for this backend, or ``None``.
     """
 
     per_problem = True
 
     def __init__(
-        self, name: str, controller: QPController, rec: Recording, repeat: int, bare: Callable[[], BareCall] | None
+        self,
+        name: str,
+        controller: QPController,
+        rec: Recording,
+        repeat: int,
+        bare: tuple[str, Callable[[], BareCall]] | None,
     ) -> None:
         registered = name in registered_solvers() and not isinstance(controller.solver, BaselineSolver)
         super().__init__(name, "backend" if registered else "baseline", rec, repeat)
@@ -175,10 +185,10 @@ class QPRunner(Runner):
         self.record.tolerances = self.solver.tolerances
         self.record.description = self.solver.spec.description
         self.backend_s: list[float] = []
-        self.bare = bare
+        self.bare = None if bare is None else bare[1]
         if bare is not None:
             self.bare_ns = np.zeros_like(self.solve_ns)
-            self.record.bare_failures = 0
+            self.record.bare_call, self.record.bare_failures = bare[0], 0
 
     def warmup(self) -> None:
         t0 = time.perf_counter()
@@ -232,6 +242,7 @@ class QPRunner(Runner):
         except Exception as exc:  # noqa: BLE001 - e.g. the library is not installed: leave the column empty
             self.record.notes.append(f"bare call unavailable: {_err(exc)}")
             self.bare, self.bare_ns, self.record.bare_failures = None, None, None
+            self.record.bare_call = None
             return
         out = self.bare_ns
         assert out is not None
@@ -405,7 +416,11 @@ class FloorRunner:
 
 
 def runner_for(
-    name: str, controller: Controller, rec: Recording, repeat: int, bare: dict[str, Callable[[], BareCall]]
+    name: str,
+    controller: Controller,
+    rec: Recording,
+    repeat: int,
+    bare: dict[str, tuple[str, Callable[[], BareCall]]],
 ) -> Runner:
     """The runner for ``controller``, by what it is (not by its name)."""
     if isinstance(controller, QPController):
