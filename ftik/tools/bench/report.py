@@ -200,6 +200,7 @@ def tail_rows(result: BenchResult) -> tuple[list[str], list[list[str]]]:
         "infeasible ticks: n, solve med/p99/max [µs]",
         "infeasible: tick med/p99/max [µs]",
         "iterations med/p99/max",
+        "bare call: max dev. from exact (feasible) [rad/s] / failures",
     ]
     rows = []
     for r in result.records:
@@ -214,6 +215,7 @@ def tail_rows(result: BenchResult) -> tuple[list[str], list[list[str]]]:
                 ("N/A" if inf is None else f"{inf.ticks}: {_split(inf, 'solve')}"),
                 _split(inf, "tick"),
                 _its(r),
+                "N/A" if r.bare_call is None else f"{_fmt(r.bare_max_deviation_from_exact)} / {_fmt(r.bare_failures)}",
             ]
         )
     return header, rows
