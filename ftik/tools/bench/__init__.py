@@ -162,8 +162,7 @@ def run_bench(
         except Exception as exc:  # noqa: BLE001 - a controller that cannot even start gets an error row
             controllers.append((n, None))
             setup_errors[n] = exc
-    timed = sum(1 for _, c in controllers if c is not None)
-    total = 1 + 2 * len(controllers) + (timed + 1) * repeat
+    total = 1 + 2 * len(controllers) + (len(controllers) + 1) * repeat  # refined once the runners exist
     done = 0
 
     def step(desc: str) -> None:
@@ -187,12 +186,13 @@ def run_bench(
                 r = Runner(n, "baseline", rec, repeat)
                 r.fail(exc, "setup")
         runners.append(r)
+    per_problem = [r for r in runners if r.per_problem]
+    total = done + len(runners) + (len(per_problem) + 1) * repeat + len(runners)
     floor = FloorRunner(rec, repeat)
     floor.timed_pass(None)
     for r in runners:
         r.warmup()
         step(f"warm-up {r.name}")
-    per_problem = [r for r in runners if r.per_problem]
     # The recording and the runners' state live for the whole bench: move them out of the
     # collector's reach so its passes cost what they would in a controller (it stays enabled).
     gc.collect()
