@@ -218,9 +218,9 @@ def run_bench(
     ratios = compute_ratios(records)
     samples = {
         r.name: {
-            "solve_us": (r.solve_ns.ravel() / 1e3).tolist() if r.timed else [],
+            "solve_us": (r.solve_ns.ravel() / 1e3).tolist() if r.timed and r.per_problem else [],
             "bare_us": (r.bare_ns.ravel() / 1e3).tolist() if r.timed and r.bare_ns is not None else [],
-            "tick_us": (r.tick_ns.ravel() / 1e3).tolist() if r.timed or not r.per_problem else [],
+            "tick_us": (r.tick_ns.ravel() / 1e3).tolist() if r.timed else [],
         }
         for r in runners
     }

@@ -385,6 +385,7 @@ class ClosedLoopRunner(Runner):
         self.iterations = [int(i) for i in traj.iterations]
         self.finish_iterations()
         self.tick_ns = np.round(tick * 1e3).astype(np.int64)[None, :]
+        self.timed = True
         return traj
 
 
