@@ -1,7 +1,7 @@
 """Where the time of one controller tick goes: cProfile and a per-stage breakdown.
 
 Records the identical problems of a short ``paper-circle`` run with ``exact`` (as ``ftik bench``
-does), then replays :meth:`ftik.controller.Controller.tick` at the recorded states with one
+does), then replays :meth:`ftik.QPController.step` at the recorded states with one
 backend, (1) timing each stage of the tick on its own with ``time.perf_counter_ns`` (medians over
 the ticks) and (2) under ``cProfile`` (top functions by own time).
 
@@ -20,9 +20,9 @@ import numpy as np
 import pinocchio as pin
 
 import ftik
-from ftik.bench import machine_info, machine_line, record_problems
 from ftik.controllers import QPController
 from ftik.qp import FaultSetQP, fault_box
+from ftik.tools.bench import machine_info, machine_line, record_problems
 
 
 def median_ns(fn: Callable[[int], object], n: int, passes: int = 3) -> float:

@@ -1,4 +1,5 @@
-"""The ``ftik`` command line: ``ftik run``, ``ftik scenarios``, ``ftik solvers``."""
+"""The ``ftik`` command line: ``ftik run``, ``ftik bench``, ``ftik campaign``, ``ftik view``,
+``ftik scenarios``, ``ftik solvers``."""
 
 from __future__ import annotations
 
@@ -12,8 +13,8 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from rich.table import Table
 
-from ._validate import positive
-from .exceptions import FtikError, InfeasibleTicksWarning
+from ftik._validate import positive
+from ftik.exceptions import FtikError, InfeasibleTicksWarning
 
 console = Console()
 
@@ -51,9 +52,9 @@ def progress_bar() -> Progress:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from . import plots
-    from .robot import load_robot
-    from .scenarios import get_scenario, run_scenario
+    from ftik.robot import load_robot
+    from ftik.scenarios import get_scenario, run_scenario
+    from ftik.tools import plots
 
     sc = get_scenario(args.scenario)
     if args.dt is not None:
@@ -112,15 +113,15 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    from .bench import run_bench_cli
+    from ftik.tools.bench import run_bench_cli
 
     return run_bench_cli(args, console, progress_bar, prepare_out_dir)
 
 
 def cmd_campaign(args: argparse.Namespace) -> int:
-    """``ftik campaign``: every lock set on the paper's paths on Dask (see :mod:`ftik.campaign`)."""
-    from . import campaign
-    from .exceptions import InvalidInput
+    """``ftik campaign``: every lock set on the paper's paths on Dask (see :mod:`ftik.tools.campaign`)."""
+    from ftik.exceptions import InvalidInput
+    from ftik.tools import campaign
 
     try:
         times = [float(t) for t in args.lock_times.split(",") if t.strip()]
@@ -167,7 +168,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
 
 
 def cmd_scenarios(args: argparse.Namespace) -> int:
-    from .scenarios import SCENARIOS
+    from ftik.scenarios import SCENARIOS
 
     table = Table("scenario", "dt [s]", "description", "paper")
     for s in SCENARIOS.values():
@@ -177,7 +178,7 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
 
 
 def cmd_solvers(args: argparse.Namespace) -> int:
-    from .solvers import Solver, available_solvers, backend_spec, registered_solvers
+    from ftik.solvers import Solver, available_solvers, backend_spec, registered_solvers
 
     table = Table("solver", "installed", "tolerances", "description")
     avail = set(available_solvers())
@@ -190,16 +191,16 @@ def cmd_solvers(args: argparse.Namespace) -> int:
 
 
 def _pkg(name: str) -> str:
-    from .solvers.registry import _REGISTRY
+    from ftik.solvers.registry import _REGISTRY
 
     return str(_REGISTRY[name].package)
 
 
 def cmd_view(args: argparse.Namespace) -> int:
-    """``ftik view DIR``: replay a run in a browser 3-D view until Ctrl-C (see :mod:`ftik.viewer`)."""
+    """``ftik view DIR``: replay a run in a browser 3-D view until Ctrl-C (see :mod:`ftik.tools.viewer`)."""
     import webbrowser
 
-    from .viewer import replay
+    from ftik.tools.viewer import replay
 
     handle = replay(args.dir, port=args.port, speed=args.speed)
     console.print(f"replaying [bold]{args.dir}[/] at {handle.url}  (Ctrl-C to stop)")
@@ -229,12 +230,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     r.set_defaults(func=cmd_run)
     b = sub.add_parser("bench", help="PDNN against the QP solvers: accuracy and timing on identical problems")
-    b.add_argument("--scenario", default="paper-circle", help="scenario whose QPs are recorded")
-    b.add_argument("--solvers", default=None, help="comma-separated solver names (default: all installed)")
-    b.add_argument("--repeat", type=int, default=3, help="timing repetitions over the recorded QPs")
-    b.add_argument("--duration", type=float, default=None, help="simulate only this long [s] (short runs)")
-    b.add_argument("--out", default=None, help="output directory (default ./ftik-out/bench-SCENARIO)")
-    b.add_argument("--force", action="store_true", help="overwrite an output directory that holds results")
+    from ftik.tools.bench import add_arguments as bench_arguments
+
+    bench_arguments(b)
     b.set_defaults(func=cmd_bench)
     c = sub.add_parser("campaign", help="every set of locked joints on the paper's paths, on Dask")
     c.add_argument("--paths", default="circle,square", help="comma-separated: circle, square")

@@ -1,0 +1,336 @@
+r"""``ftik bench``: the PDNN against the QP backends and the baselines, on identical problems and
+in closed loop, timed against the libraries' bare calls and the FK+J floor (SPEC §7).
+
+What is measured
+----------------
+1. **Identical problems** (:mod:`~ftik.tools.bench.record`). One closed-loop run of the scenario
+   with ``exact`` is recorded: its joint states ``q_k``, times ``t_k``, what the controller knew
+   and the :class:`~ftik.FaultSetQP` of every tick (the problems that run solved), with
+   ``exact``'s solution as the reference and its verdict on feasibility. Every controller then
+   goes through that same sequence, in order, so warm starts work as in a controller (the solver
+   is reset at the start of each pass).
+2. **Closed loop.** Each controller drives the scenario itself (:func:`ftik.scenarios.run_scenario`),
+   giving the end-effector error it actually achieves with the plant's faults.
+
+The runner is picked by the controller object (:mod:`~ftik.tools.bench.runners`), built from
+the names the user gives by :func:`ftik.controllers.make_controller`: a
+:class:`ftik.QPController` (any backend or baseline solver) gets a per-problem solve pass, a
+bare-call pass and a tick pass; pink its own per-problem pass; any other controller (the
+closed-loop PDNN) its closed loop only.
+
+Timing (honest by construction)
+-------------------------------
+* Same process, the same recorded inputs for every solver, and a **warm-up pass** (one untimed
+  pass over every problem and tick, which also pays numba's compile time) before any timing.
+* ``time.perf_counter_ns`` around exactly one call:
+
+  - ``solve``: :meth:`ftik.Solver.solve` on a prebuilt :class:`~ftik.FaultSetQP` — QP building
+    **not** included (ftik's residual/timing bookkeeping around the backend is);
+  - ``bare``: the library's **bare call** on the same QP (``ftik.solvers.bare.BARE_CALLS``: what
+    a user would write without ftik); ``solve ×bare`` is ftik's adapter overhead;
+  - ``tick``: :meth:`ftik.QPController.step` — FK + Jacobian (Pinocchio), the box, building the
+    QP and the solve — i.e. everything a controller does per tick;
+  - ``FK+J``: one ``pinocchio.computeFrameJacobian`` at each recorded ``q``, the floor every tick
+    must pay; ``tick ×FK+J`` is the distance from it.
+
+  For pink, ``solve`` is ``pink.solve_ik`` (its ``build_ik`` included) and ``tick`` adds
+  ``Configuration.update``. ``pdnn-ode`` has no separate solve: its tick is
+  ``ClosedLoopPDNN.advance`` as timed by :func:`ftik.simulate`.
+* ``repeat`` timed passes, interleaved across controllers and the floor (round 1 of every one,
+  then round 2, …) so a slow drift of the machine does not favour one. Every sample is kept:
+  p99, p99.9 and max include the outliers (garbage collector and OS preemption included, as in a
+  real loop). Feasible and infeasible ticks (where ``exact`` needed its fallback) are reported
+  apart: an unreachable stretch (scenario ``circle-joint4-lock``) costs a fallback per tick.
+* Ratios are against the fastest registered backend **measured in the same run**.
+
+Accuracy (SPEC §7): ``max_deviation_from_exact`` = max over ticks of ``max|u - u_exact|``
+[rad/s]; ``max_equality_residual`` = max ``|J u - v_d|`` [m/s] over the ticks whose problem is
+feasible; ``max_bound_violation`` [rad/s]; ``max_position_error_m`` of the closed loop [m].
+
+By default the bench runs :data:`QUICK_DURATION_S` of the scenario (under a minute);
+``duration=None`` (``ftik bench --full``) runs all of it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import shlex
+import sys
+import time
+import warnings
+from collections.abc import Callable
+from pathlib import Path as FsPath
+from typing import Any
+
+from ftik.controllers import CONTROLLERS, Controller, make_controller
+from ftik.exceptions import FtikError, InfeasibleTicksWarning, SolverNotFound
+from ftik.robot import load_robot
+from ftik.scenarios import get_scenario
+from ftik.solvers import available_solvers, registered_solvers
+
+from .record import Recording, record_problems
+from .report import (
+    compute_ratios,
+    footnotes,
+    machine_info,
+    machine_line,
+    markdown_table,
+    plot_bench,
+    rich_table,
+    table_rows,
+    tail_rows,
+    write_json,
+)
+from .results import DEVIATION_BOUND, TIMING_NOTES, BenchRecord, BenchResult, Stats, TimingSplit
+from .runners import FloorRunner, Runner, bare_calls, runner_for
+
+#: Controllers the bench runs beside the registered backends, in table order.
+BENCH_CONTROLLERS = ("pdnn-ode", "pinv", "unaware-qp", "pink")
+#: Simulated time of the default (quick) bench [s]; ``--full`` runs the whole scenario.
+QUICK_DURATION_S = 2.0
+
+Progress = Callable[[str, int, int], None]
+
+
+def default_solvers() -> list[str]:
+    """Every installed registered backend, then ``pdnn-ode`` and the baselines."""
+    return available_solvers() + list(BENCH_CONTROLLERS)
+
+
+def command_line(
+    scenario: str, solvers: list[str] | None, repeat: int, duration: float | None, out: str | None = None
+) -> str:
+    """The ``ftik bench`` command that reproduces a run (``duration=None``: ``--full``)."""
+    parts = ["ftik", "bench", "--scenario", scenario, "--repeat", str(repeat)]
+    if solvers is not None:
+        parts += ["--solvers", ",".join(solvers)]
+    parts += ["--full"] if duration is None else ["--duration", f"{duration:g}"]
+    if out is not None:
+        parts += ["--out", out]
+    return shlex.join(parts)
+
+
+def run_bench(
+    scenario: str = "paper-circle",
+    solvers: list[str] | None = None,
+    repeat: int = 3,
+    duration: float | None = QUICK_DURATION_S,
+    progress: Progress | None = None,
+    command: str | None = None,
+) -> BenchResult:
+    """Run the benchmark.
+
+    Args:
+        scenario: Scenario whose closed-loop ``exact`` run provides the identical problems.
+        solvers: Names to bench (registered backends and :data:`ftik.controllers.CONTROLLERS`);
+            default :func:`default_solvers`. Those whose package is missing are skipped with the
+            install hint.
+        repeat: Timed passes over the recorded problems (>= 1).
+        duration: Simulate only this long [s] (the recording and the closed loops); ``None``
+            runs the whole scenario.
+        progress: ``progress(description, done, total)`` after each step.
+        command: Command line stored in the result; default rebuilt from the arguments.
+
+    Returns:
+        A :class:`BenchResult` with one :class:`BenchRecord` per controller
+        (:meth:`BenchResult.to_dict` is ``bench.json``).
+
+    Raises:
+        FtikError: ``repeat < 1``, an unknown solver or scenario name.
+    """
+    if repeat < 1:
+        raise FtikError(f"--repeat must be >= 1, got {repeat}")
+    get_scenario(scenario)
+    names = default_solvers() if solvers is None else list(dict.fromkeys(solvers))
+    known = set(registered_solvers()) | set(CONTROLLERS)
+    unknown = [n for n in names if n not in known]
+    if unknown:
+        raise SolverNotFound(f"unknown solver(s) {unknown}; known: {sorted(known)}", unknown[0])
+
+    wall0 = time.perf_counter()
+    machine = machine_info()
+    robot = load_robot("iiwa7")
+    controllers: list[tuple[str, Controller | None]] = []
+    skipped: list[dict[str, str]] = []
+    setup_errors: dict[str, BaseException] = {}
+    for n in names:
+        try:
+            controllers.append((n, make_controller(n, robot)))
+        except SolverNotFound as exc:  # its package is missing
+            skipped.append({"solver": n, "reason": str(exc)})
+        except Exception as exc:  # noqa: BLE001 - a controller that cannot even start gets an error row
+            controllers.append((n, None))
+            setup_errors[n] = exc
+    total = 1 + 2 * len(controllers) + (len(controllers) + 1) * repeat  # refined once the runners exist
+    done = 0
+
+    def step(desc: str) -> None:
+        nonlocal done
+        done += 1
+        if progress is not None:
+            progress(desc, done, total)
+
+    rec = record_problems(scenario, duration, robot)
+    step(f"recorded {len(rec)} problems ({scenario}, exact)")
+    bare = bare_calls()
+    runners: list[Runner] = []
+    for n, ctrl in controllers:
+        if ctrl is None:
+            r = Runner(n, "backend" if n in registered_solvers() else "baseline", rec, repeat)
+            r.fail(setup_errors[n], "setup")
+        else:
+            try:
+                r = runner_for(n, ctrl, rec, repeat, bare)
+            except Exception as exc:  # noqa: BLE001
+                r = Runner(n, "baseline", rec, repeat)
+                r.fail(exc, "setup")
+        runners.append(r)
+    per_problem = [r for r in runners if r.per_problem]
+    total = done + len(runners) + (len(per_problem) + 1) * repeat + len(runners)
+    floor = FloorRunner(rec, repeat)
+    floor.timed_pass(None)
+    for r in runners:
+        r.warmup()
+        step(f"warm-up {r.name}")
+    # The recording and the runners' state live for the whole bench: move them out of the
+    # collector's reach so its passes cost what they would in a controller (it stays enabled).
+    gc.collect()
+    gc.freeze()
+    try:
+        for rep in range(repeat):
+            floor.timed_pass(rep)
+            step(f"timing FK+J floor ({rep + 1}/{repeat})")
+            for r in per_problem:
+                r.timed_pass(rep)
+                step(f"timing {r.name} ({rep + 1}/{repeat})")
+    finally:
+        gc.unfreeze()
+    floor_stats = floor.stats()
+    for r in per_problem:
+        r.finish(floor_stats)
+    for r in runners:
+        _closed_loop(r, duration)
+        if not r.per_problem:
+            r.finish_floor(floor_stats)
+        step(f"closed loop {r.name}")
+    records = [r.record for r in runners]
+    ratios = compute_ratios(records)
+    samples = {
+        r.name: {
+            "solve_us": (r.solve_ns.ravel() / 1e3).tolist() if r.timed and r.per_problem else [],
+            "bare_us": (r.bare_ns.ravel() / 1e3).tolist() if r.timed and r.bare_ns is not None else [],
+            "tick_us": (r.tick_ns.ravel() / 1e3).tolist() if r.timed else [],
+        }
+        for r in runners
+    }
+    samples["FK+J"] = {"tick_us": (floor.ns.ravel() / 1e3).tolist()}
+    return BenchResult(
+        command=command or command_line(scenario, solvers, repeat, duration),
+        argv=list(sys.argv),
+        machine=machine,
+        scenario=scenario,
+        duration_s=float(rec.t[-1] - rec.t[0]),
+        dt=rec.dt,
+        problems=len(rec),
+        infeasible_problems=int((~rec.feasible).sum()),
+        repeat=repeat,
+        floor=floor_stats,
+        records=records,
+        ratios=ratios,
+        skipped=skipped,
+        bench_wall_s=time.perf_counter() - wall0,
+        samples=samples,
+    )
+
+
+def _closed_loop(r: Runner, duration: float | None) -> None:
+    """Run ``r``'s closed loop and fill the closed-loop columns of its record."""
+    try:
+        with warnings.catch_warnings():  # the table reports the fallback ticks
+            warnings.simplefilter("ignore", InfeasibleTicksWarning)
+            traj = r.closed_loop(duration)
+    except Exception as exc:  # noqa: BLE001
+        r.fail(exc, "closed loop")
+        return
+    if traj is None:
+        return
+    s = traj.summary()
+    rr = r.record
+    rr.max_position_error_m, rr.rms_position_error_m = s["max_position_error_m"], s["rms_position_error_m"]
+    rr.wall_s, rr.ticks = s["wall_time_s"], s["ticks"]
+    rr.closed_loop_failed_ticks, rr.closed_loop_fallback_ticks = s["failed_ticks"], s["fallback_ticks"]
+    rr.limit_violation = s.get("limit_violation")
+    if rr.tolerances is None:
+        rr.tolerances = traj.meta.get("tolerances")
+
+
+def add_arguments(b: argparse.ArgumentParser) -> None:
+    """The ``ftik bench`` options."""
+    b.add_argument("--scenario", default="paper-circle", help="scenario whose QPs are recorded (see `ftik scenarios`)")
+    b.add_argument("--solvers", default=None, help="comma-separated solver names (default: all installed)")
+    b.add_argument("--repeat", type=int, default=3, help="timed passes over the recorded QPs (default 3)")
+    length = b.add_mutually_exclusive_group()
+    length.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        help=f"simulate only this long [s] (default {QUICK_DURATION_S:g} s: a quick run; "
+        "circle-joint4-lock is unreachable from ~1.07 s)",
+    )
+    length.add_argument("--full", action="store_true", help="the whole scenario (paper-circle: 30 s, minutes)")
+    b.add_argument("--out", default=None, help="output directory (default ./ftik-out/bench-SCENARIO)")
+    b.add_argument("--force", action="store_true", help="overwrite an output directory that holds results")
+
+
+def run_bench_cli(
+    args: argparse.Namespace,
+    console: Any,
+    progress_bar: Callable[[], Any],
+    prepare_out_dir: Callable[[FsPath, bool], FsPath],
+) -> int:
+    """``ftik bench``: run, print the tables, write ``bench.json`` and ``bench.png``."""
+    solvers = None if args.solvers is None else [s.strip() for s in args.solvers.split(",") if s.strip()]
+    get_scenario(args.scenario)
+    duration = None if args.full else (QUICK_DURATION_S if args.duration is None else args.duration)
+    out = prepare_out_dir(FsPath(args.out or f"ftik-out/bench-{args.scenario}"), args.force)
+    cmd = command_line(args.scenario, solvers, args.repeat, duration, args.out)
+    with progress_bar() as bar:
+        task = bar.add_task(f"bench {args.scenario}", total=1)
+
+        def report(desc: str, done: int, total: int) -> None:
+            bar.update(task, completed=done, total=total, description=desc)
+
+        result = run_bench(args.scenario, solvers, args.repeat, duration, report, cmd)
+    files = [write_json(result, out / "bench.json"), plot_bench(result, out / "bench.png")]
+    console.print(rich_table(result))
+    console.print("files: " + ", ".join(str(f) for f in files))
+    return 0
+
+
+__all__ = [
+    "BENCH_CONTROLLERS",
+    "DEVIATION_BOUND",
+    "QUICK_DURATION_S",
+    "TIMING_NOTES",
+    "BenchRecord",
+    "BenchResult",
+    "Recording",
+    "Stats",
+    "TimingSplit",
+    "add_arguments",
+    "command_line",
+    "default_solvers",
+    "footnotes",
+    "machine_info",
+    "machine_line",
+    "markdown_table",
+    "plot_bench",
+    "record_problems",
+    "rich_table",
+    "run_bench",
+    "run_bench_cli",
+    "table_rows",
+    "tail_rows",
+    "write_json",
+]
