@@ -34,8 +34,8 @@ import time
 import numpy as np
 
 import ftik
-from ftik.bench import record_problems
 from ftik.solvers.bare import BARE_CALLS, FTIK_TO_BARE
+from ftik.tools.bench import record_problems
 
 DEFAULT = ["daqp-native", "quadprog-native", "proxqp-native", "osqp-native", "clarabel-native", "daqp", "quadprog"]
 

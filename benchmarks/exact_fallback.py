@@ -1,6 +1,6 @@
 """Per-call time of the exact solver and of the least-squares fallback, on closed-loop QPs.
 
-Feasible QPs: :func:`ftik.bench.record_problems` of ``paper-circle`` (SPEC §6), the first
+Feasible QPs: :func:`ftik.tools.bench.record_problems` of ``paper-circle`` (SPEC §6), the first
 ``--circle`` seconds. Rows:
 
 - ``solve exact (feasible tick)``: ``ftik.Solver("exact").solve(qp)``, the registry's whole
@@ -49,12 +49,12 @@ import numpy as np
 from ftik.controller import Controller
 
 import ftik
-from ftik.bench import record_problems
 from ftik.faults import FaultSchedule
 from ftik.scenarios import get_scenario
 from ftik.solvers import exact as ex
 from ftik.solvers import fallback as fb
 from ftik.solvers.exact_backend import ExactBackend
+from ftik.tools.bench import record_problems
 
 
 def infeasible_sequence(duration: float) -> list[ftik.FaultSetQP]:

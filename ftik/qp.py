@@ -102,12 +102,11 @@ class FaultSetQP:
         (ftik's own controller): the arrays are taken over and made read-only. Public callers use
         the normal constructor."""
         qp = object.__new__(cls)
-        for arr in (jacobian, target_velocity, lower, upper):
-            arr.setflags(write=False)  # the caller hands them over (and compiled backends skip a copy)
-        object.__setattr__(qp, "jacobian", jacobian)
-        object.__setattr__(qp, "target_velocity", target_velocity)
-        object.__setattr__(qp, "lower", lower)
-        object.__setattr__(qp, "upper", upper)
+        jacobian.flags.writeable = False  # the caller hands them over (and compiled backends skip a copy)
+        target_velocity.flags.writeable = False
+        lower.flags.writeable = False
+        upper.flags.writeable = False
+        qp.__dict__.update(jacobian=jacobian, target_velocity=target_velocity, lower=lower, upper=upper)
         return qp
 
     @property

@@ -32,6 +32,7 @@ Beyond the paper (SPEC §7b), both off by default so the paper's figures stay:
 
 from __future__ import annotations
 
+import time
 from typing import Any
 
 import numpy as np
@@ -42,7 +43,7 @@ from .._validate import as_matrix, as_vector, positive
 from ..exceptions import InvalidInput
 from ..faults import KnownFaults
 from ..paths import Path, sample_positions
-from ..qp import FaultSetQP, command_for, fault_box
+from ..qp import FaultSetQP, Solution, command_for, fault_box
 from ..robot import Robot
 from ..solvers import Solver
 from .base import Step
@@ -116,9 +117,13 @@ class QPController:
                 raise InvalidInput(f"accel_limit must be finite and > 0, got {accel_limit!r}")
             self.accel_limit = acc
         self._u_prev = np.zeros(robot.nq)
+        #: The backend's compiled tick (target, box and solve in one call), where it has one.
+        self._fused = getattr(self.solver.backend, "fused_tick", None) if type(self.solver) is Solver else None
+        self._limits = np.ascontiguousarray(np.vstack([robot.q_min, robot.q_max, robot.qd_max]))
         self.path: Path | None = None
-        self._rd_t = np.empty(0)
-        self._rd = np.empty((0, 3))
+        self._rd_k0 = 0  # samples of r_d(k dt + dt) for k in [k0, k0 + len)
+        self._rd_t: list[float] = []
+        self._rd: list[Array] = []
 
     @property
     def tolerances(self) -> dict[str, float]:
@@ -148,7 +153,7 @@ class QPController:
             self.orientation = self.robot.frame(q0)[:3, :3]
         self.rest = np.array(q0, dtype=float) if self._rest_arg is None else self._rest_arg
         self._u_prev = np.zeros(self.robot.nq)
-        self._rd_t = np.empty(0)
+        self._rd_t, self._rd = [], []
         self.solver.reset()
 
     #: Ticks of the path sampled ahead at a time (vectorised, see :func:`ftik.paths.sample_positions`).
@@ -157,17 +162,17 @@ class QPController:
     def _target_position(self, t: float) -> Array:
         """``r_d(t + dt)`` [m], from samples taken ahead on the tick grid ``t = k dt``."""
         dt = self.dt
-        k = int(round(t / dt))
-        i = k - int(round(self._rd_t[0] / dt)) + 1 if self._rd_t.size else -1
-        if not (0 <= i < self._rd_t.size and self._rd_t[i] == t + dt):
+        k = round(t / dt)
+        i = k - self._rd_k0
+        tt = t + dt
+        if not (0 <= i < len(self._rd_t) and self._rd_t[i] == tt):
             assert self.path is not None
-            if abs(k * dt - t) > 1e-12 * max(1.0, abs(t)):  # off the grid: no sampling ahead
-                return self.path.position(t + dt)
-            self._rd_t = np.arange(k, k + self.SAMPLE_AHEAD, dtype=np.float64) * dt + dt
-            self._rd = sample_positions(self.path, self._rd_t)
+            times = np.arange(k, k + self.SAMPLE_AHEAD, dtype=np.float64) * dt + dt
+            if times[0] != tt:  # off the grid t = k dt: no sampling ahead
+                return self.path.position(tt)
+            self._rd_k0, self._rd_t = k, times.tolist()
+            self._rd = list(sample_positions(self.path, times))
             i = 0
-            if self._rd_t[0] != t + dt:
-                return self.path.position(t + dt)
         return self._rd[i]
     def task_velocity(self, t: float, position: Array) -> Array:
         """Task velocity [m/s] handed to the QP at time ``t``."""
@@ -183,6 +188,16 @@ class QPController:
         Weakened joints (``known.effectiveness``): the QP plans the *actual* velocity within the
         reduced range and the command is divided back (:func:`ftik.qp.command_for`).
         """
+        fused = self._fused
+        if (
+            fused is not None
+            and known.effectiveness is None
+            and self.kp is None
+            and self.task == "position"
+            and self.rest_gain is None
+            and self.accel_limit is None
+        ):
+            return self._fused_step(fused, q, t, known)
         columns = None
         if self.task == "pose":
             assert self.orientation is not None
@@ -219,6 +234,32 @@ class QPController:
             columns,
         )
 
+
+
+    def _fused_step(self, fused: Any, q: Array, t: float, known: KnownFaults) -> Step:
+        """The paper's position tick through the backend's compiled kernel: Pinocchio's FK+J,
+        then target, box, solve and check in one call; a tick the kernel does not certify
+        optimal goes through :meth:`ftik.Solver.solve` (warm/cold retry, fallback) as usual."""
+        position, jac = self.robot.kinematics_unchecked(q)
+        r_next = self._target_position(t)
+        clock = time.perf_counter
+        t0 = clock()
+        u, target, lower, upper, ok, it, eq, bound, lam = fused(
+            q, position, jac, r_next, self.dt, self.beta, self._limits, known.mask
+        )
+        elapsed = clock() - t0
+        qp = FaultSetQP.trusted(jac, target, lower, upper)
+        solver = self.solver
+        if ok:
+            sol = Solution(
+                u, True, solver.name, "optimal", elapsed, eq, bound, True, False,
+                it, lam, "optimal", elapsed, solver._tolerances, {},
+            )  # fmt: skip
+        else:
+            sol = solver.solve(qp)
+        self._u_prev = sol.x
+        return Step(sol.x, position, qp, sol, sol.status, sol.fallback, sol.solve_time_s,
+                    -1 if sol.iterations is None else sol.iterations)
 
 
 def acceleration_box(lower: Array, upper: Array, u_prev: Array, dv: Array) -> tuple[Array, Array, int]:

@@ -3,11 +3,52 @@ last dual (a cold retry when the warm start does not end optimal)."""
 
 from __future__ import annotations
 
+import numba as nb
 import numpy as np
+from numpy.typing import NDArray
 
-from ..qp import FaultSetQP
+from ..qp import FaultSetQP, box_kernel
+from ._residuals import accept
 from .base import Array, RawResult
 from .exact import OPTIMAL, STATUS, TOLERANCE, dual_newton_kernel
+
+#: Relative acceptance of a fused tick's answer (as the registry's ``ACCEPT_TOLERANCE``).
+_ACCEPT = 1e-6
+
+
+@nb.njit(cache=True, nogil=True)
+def exact_tick(
+    q: Array,
+    pos: Array,
+    jac: Array,
+    r_next: Array,
+    dt: float,
+    beta: float,
+    limits: Array,
+    mask: NDArray[np.bool_],
+    lam: Array,
+    tol: float,
+    max_iter: int,
+) -> tuple[Array, Array, Array, Array, bool, int, float, float]:  # pragma: no cover - compiled
+    """One position tick after FK+J, compiled: the task velocity ``(r_next - pos) / dt``, the
+    box of SPEC §2 (``limits`` rows ``q_min, q_max, qd_max``; ``mask`` locked joints), the exact
+    solve warm-started from ``lam`` (in/out) and the registry's acceptance check.
+
+    Returns:
+        ``(u, target, lower, upper, ok, iterations, equality_residual, bound_violation)``; new
+        arrays every call (a recorded tick keeps its own).
+    """
+    m, n = jac.shape
+    target = np.empty(m)
+    for i in range(m):
+        target[i] = (r_next[i] - pos[i]) / dt
+    lower = np.empty(n)
+    upper = np.empty(n)
+    box_kernel(q, beta, limits[0], limits[1], limits[2], mask, lower, upper)
+    u = np.empty(n)
+    code, it = dual_newton_kernel(jac, target, lower, upper, lam, u, tol, max_iter)
+    eq, bound, ok = accept(jac, target, lower, upper, u, _ACCEPT)
+    return u, target, lower, upper, code == OPTIMAL and ok, it, eq, bound
 
 
 class ExactBackend:
@@ -37,6 +78,22 @@ class ExactBackend:
         ok = code == OPTIMAL
         self._lam = lam if ok else None
         return RawResult(u if ok else None, STATUS[code], it, lam)
+
+    def fused_tick(
+        self, q: Array, pos: Array, jac: Array, r_next: Array, dt: float, beta: float, limits: Array,
+        mask: NDArray[np.bool_],
+    ) -> tuple[Array, Array, Array, Array, bool, int, float, float, Array]:
+        """:func:`exact_tick` with this backend's warm start; on success the multiplier is kept
+        for the next tick (on failure nothing changes: the caller solves the QP the usual way,
+        with the warm/cold retry and the fallback)."""
+        m = jac.shape[0]
+        lam = self._lam.copy() if self.warm_start and self._lam is not None and self._lam.shape[0] == m else np.zeros(m)
+        u, target, lower, upper, ok, it, eq, bound = exact_tick(
+            q, pos, jac, r_next, dt, beta, limits, mask, lam, self._tol, self.max_iter
+        )
+        if ok:
+            self._lam = lam
+        return u, target, lower, upper, ok, it, eq, bound, lam
 
     def reset(self) -> None:
         self._lam = None
