@@ -128,7 +128,7 @@ def bvls_kernel(
     """Stage 1: ``min |J x - b|^2`` over ``lo <= x <= hi`` by an active-set BVLS.
 
     Args:
-        jac (m, n), b (m,), lo, hi (n,): the problem (read-only is fine).
+        jac, b, lo, hi: The problem, shapes (m, n), (m,), (n,), (n,) (read-only is fine).
         status: (n,) int8 in/out: -1 at lo, +1 at hi, 0 free; read on a warm start.
         x: (n,) in/out: the solution; on a warm start the previous one (clipped into the box).
         warm: Start from ``status``/``x`` (else from ``clip(0)``).
@@ -252,7 +252,7 @@ def least_squares_kernel(
     ``max|J u - v|`` [m/s]; njit, callable from other njit code.
 
     Args:
-        jac (m, n), v (m,), lo, hi (n,): the QP's data (read-only is fine).
+        jac, v, lo, hi: The QP's data, shapes (m, n), (m,), (n,), (n,) (read-only is fine).
         status, x: Stage-1 active set (n,) int8 and solution (n,), in/out (warm start).
         lam: Stage-2 multiplier (m,), in/out (warm start; zeros for cold).
         u: Output (n,): the motion.

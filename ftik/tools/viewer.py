@@ -332,7 +332,6 @@ class Replay:
         server: The viser server (bound to 127.0.0.1).
         scene: Its :class:`ReplayScene`.
         run: The run replayed.
-        url: Address to open in a browser.
         speed: Playback speed (1.0 = real time).
         loop: Start over at the end instead of pausing.
         verbose: Let viser print "Server stopped" on :meth:`stop`.
@@ -382,7 +381,7 @@ class Replay:
 
     @property
     def url(self) -> str:
-        """``http://127.0.0.1:PORT/``."""
+        """Address to open in a browser, ``http://127.0.0.1:PORT/``."""
         return f"http://{self.server.get_host()}:{self.port}/"
 
     @property
