@@ -46,6 +46,7 @@ extensions = [
 source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
 exclude_patterns = ["_build", "**.ipynb_checkpoints", "auto_examples/*.ipynb", "auto_examples/*.py"]
 html_theme = "furo"
+smartquotes = False  # option names such as --ee-frame in help texts stay as typed
 html_title = f"ftik {release}"
 
 myst_enable_extensions = ["dollarmath", "amsmath", "colon_fence", "deflist"]
