@@ -103,10 +103,10 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from ._validate import non_negative, positive
-from .exceptions import InvalidInput
-from .qp import FaultSetQP
-from .robot import Robot
+from .._validate import non_negative, positive
+from ..exceptions import InvalidInput
+from ..qp import FaultSetQP
+from ..robot import Robot
 
 Array = NDArray[np.float64]
 
