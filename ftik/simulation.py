@@ -8,7 +8,7 @@ from __future__ import annotations
 import time
 import warnings
 from collections.abc import Callable, Sequence
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -17,6 +17,7 @@ from ._validate import as_vector, positive
 from .controllers import Controller, QPController, Step
 from .exceptions import InfeasibleTicksWarning, InvalidInput
 from .faults import FaultSchedule, JointFault, KnownFaults, known_faults
+from .observer.base import Observer
 from .paths import Path
 from .plant import Plant
 from .qp import FaultSetQP, fault_box
@@ -30,35 +31,6 @@ MAX_TICKS = 10_000_000
 
 #: ``on_tick(k, t, q, known, step)``: called after each controller step, before the plant moves.
 TickHook = Callable[[int, float, Array, KnownFaults, Step], None]
-
-
-class Observer(Protocol):
-    """What :func:`simulate` needs from a fault observer (see :mod:`ftik.observer`)."""
-
-    def reset(self, robot: Robot, dt: float) -> None:
-        """Start a run."""
-        ...
-
-    def update(self, t: float, qp: FaultSetQP, command: Array, measured: Array, error: Array) -> None:
-        """One tick: the QP solved, the command sent, the measured joint velocity [rad/s]
-        and the EE error ``r - r_d`` [m]."""
-        ...
-
-    def faulty_joints(self) -> list[int]:
-        """Joints judged faulty so far (locked in the QP box from the next tick on)."""
-        ...
-
-    def probe(self, t: float, qp: FaultSetQP, command: Array) -> Array:
-        """Command with any probing motion added (return ``command`` unchanged for none)."""
-        ...
-
-    def columns(self) -> dict[str, float]:
-        """Per-tick values to record (e.g. ``sigma1``)."""
-        ...
-
-    def report(self, robot: Robot) -> dict[str, Any]:
-        """End-of-run verdicts, merged into the trajectory's ``meta``."""
-        ...
 
 
 def _controller(robot: Robot, controller: Controller | str | None) -> Controller:

@@ -10,13 +10,14 @@ Tests that simulate more than a few seconds are marked ``slow``.
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 
 import numpy as np
 import pytest
 
 import ftik
 from ftik.faults import JointLock, LossOfEffectiveness
-from ftik.observer import FaultObserver, paper_observer_step
+from ftik.observer import FaultObserver, LsqConfig, PaperConfig, ProbeConfig, VerdictConfig, paper_observer_step
 from ftik.paths import Circle
 from ftik.scenarios import THETA0, run_scenario
 from ftik.simulation import simulate
@@ -32,9 +33,9 @@ def circle(iiwa: ftik.Robot) -> Circle:
 
 
 def run(iiwa: ftik.Robot, path: Circle, faults: list, duration: float, observer: FaultObserver | None = None,
-        aware: bool = False) -> ftik.Trajectory:
+        aware: bool = False, plant: ftik.Plant | None = None) -> ftik.Trajectory:
     return simulate(iiwa, path, faults, dt=DT, duration=duration, q0=THETA0, aware=aware,
-                    observer=observer)
+                    observer=observer, plant=plant)
 
 
 # --------------------------------------------------------------------------- the law and its step
@@ -137,7 +138,7 @@ def test_more_substeps_are_closer_to_rk4(iiwa: ftik.Robot) -> None:
     ref = _rk4_sigma(us, 0.0)
     errs = []
     for m in (1, 10):
-        obs = FaultObserver("paper", substeps=m)
+        obs = FaultObserver("paper", paper=PaperConfig(substeps=m))
         obs.reset(iiwa, DT)
         qp = ftik.FaultSetQP(np.zeros((3, 7)), np.zeros(3), -np.ones(7), np.ones(7))
         got = []
@@ -149,16 +150,31 @@ def test_more_substeps_are_closer_to_rk4(iiwa: ftik.Robot) -> None:
     assert errs[1] < 0.3 * errs[0]
 
 
-@pytest.mark.parametrize(
-    "kwargs",
-    [dict(method="kalman"), dict(eps=0.0), dict(k1=-1.0), dict(k2=float("nan")), dict(window=1),
-     dict(window=2.5), dict(noise=0.0), dict(fault_threshold=0.9, healthy_threshold=0.8),
-     dict(healthy_threshold=1.2), dict(confirm=0), dict(probe_speed=-0.1), dict(probe_delay=-1.0),
-     dict(measurement_noise=-1e-3), dict(rng="seed"), dict(bracket="literal"), dict(substeps=0)],
-)
-def test_bad_parameters_raise_invalid_input(kwargs: dict) -> None:
+BAD_PARAMETERS = {
+    "method": lambda: FaultObserver("kalman"),  # type: ignore[arg-type]
+    "eps": lambda: PaperConfig(eps=0.0),
+    "k1": lambda: PaperConfig(k1=-1.0),
+    "k2": lambda: PaperConfig(k2=float("nan")),
+    "window": lambda: LsqConfig(window=1),
+    "window-float": lambda: LsqConfig(window=2.5),  # type: ignore[arg-type]
+    "noise": lambda: LsqConfig(noise=0.0),
+    "thresholds": lambda: VerdictConfig(fault_threshold=0.9, healthy_threshold=0.8),
+    "healthy_threshold": lambda: VerdictConfig(healthy_threshold=1.2),
+    "confirm": lambda: VerdictConfig(confirm=0),
+    "probe-speed": lambda: ProbeConfig(speed=-0.1),
+    "probe-delay": lambda: ProbeConfig(delay=-1.0),
+    "measurement_noise": lambda: ftik.Plant(measurement_noise=-1e-3),  # the noise is the plant's
+    "seed": lambda: ftik.Plant(seed="seed"),  # type: ignore[arg-type]
+    "bracket": lambda: PaperConfig(bracket="literal"),  # type: ignore[arg-type]
+    "substeps": lambda: PaperConfig(substeps=0),
+    "config-type": lambda: FaultObserver(paper=LsqConfig()),  # type: ignore[arg-type]
+}
+
+
+@pytest.mark.parametrize("make", list(BAD_PARAMETERS.values()), ids=list(BAD_PARAMETERS))
+def test_bad_parameters_raise_invalid_input(make: Callable[[], object]) -> None:
     with pytest.raises(ftik.InvalidInput):
-        FaultObserver(**kwargs)
+        make()
 
 
 # --------------------------------------------------------------------------- probing
@@ -174,7 +190,7 @@ def _excite(obs: FaultObserver, iiwa: ftik.Robot, joints: list[int], ticks: int 
 
 
 def test_probe_moves_unexcited_joints_without_moving_the_ee(iiwa: ftik.Robot) -> None:
-    obs = FaultObserver(probe=True, probe_delay=0.0)
+    obs = FaultObserver(probing=ProbeConfig(delay=0.0))
     obs.reset(iiwa, DT)
     _excite(obs, iiwa, [0, 1, 2, 3, 4])
     assert obs.status[:5] == ["healthy"] * 5 and obs.status[5:] == ["unexcited"] * 2
@@ -192,7 +208,7 @@ def test_probe_moves_unexcited_joints_without_moving_the_ee(iiwa: ftik.Robot) ->
 
 
 def test_probe_stays_inside_a_tight_box(iiwa: ftik.Robot) -> None:
-    obs = FaultObserver(probe=True, probe_delay=0.0)
+    obs = FaultObserver(probing=ProbeConfig(delay=0.0))
     obs.reset(iiwa, DT)
     jac = iiwa.jacobian(THETA0)
     lower, upper = -np.full(7, 0.5), np.full(7, 0.5)
@@ -202,8 +218,8 @@ def test_probe_stays_inside_a_tight_box(iiwa: ftik.Robot) -> None:
     assert out[6] == pytest.approx(-0.02)  # the side with more room, shortened to fit
     assert np.all(out >= lower) and np.all(out <= upper)
     # No probing when disabled, before the delay, or for joints not allowed.
-    for o in (FaultObserver(), FaultObserver(probe=True, probe_delay=1.0),
-              FaultObserver(probe=True, probe_delay=0.0, probe_joints=["joint1"])):
+    for o in (FaultObserver(), FaultObserver(probing=ProbeConfig(delay=1.0)),
+              FaultObserver(probing=ProbeConfig(delay=0.0, joints=["joint1"]))):
         o.reset(iiwa, DT)
         assert np.array_equal(o.probe(0.0, qp, np.zeros(7)), np.zeros(7))
 
@@ -213,7 +229,7 @@ def test_zero_column_probe_leaves_the_ee_exactly_where_it_was(iiwa: ftik.Robot, 
                                                               locked: bool) -> None:
     faults = [JointLock("joint7", 0.0)] if locked else []
     plain = run(iiwa, circle, faults, 0.5, FaultObserver())
-    probed = run(iiwa, circle, faults, 0.5, FaultObserver(probe=True, probe_joints=["joint7"]))
+    probed = run(iiwa, circle, faults, 0.5, FaultObserver(probing=ProbeConfig(joints=["joint7"])))
     assert np.array_equal(probed.x, plain.x)  # bit for bit: the EE lies on joint 7's axis
     st = probed.meta["joint_status"]["joint7"]
     pr = probed.meta["observer"]["probes"]
@@ -297,8 +313,7 @@ def test_no_faults_no_faulty_verdicts(iiwa: ftik.Robot, circle: Circle, noise: f
     on the measured velocity. The paper's observer runs alongside (``paper_sigma`` columns):
     noise-free it stays at 1; with noise it drifts down on every joint (SPEC §5: a false alarm
     after ~71 s), which is why it does not decide by default."""
-    obs = FaultObserver(measurement_noise=noise, rng=7)
-    traj = run(iiwa, circle, [], 30.0, obs)
+    traj = run(iiwa, circle, [], 30.0, FaultObserver(), plant=ftik.Plant(measurement_noise=noise, seed=7))
     st = traj.meta["joint_status"]
     assert traj.meta["detection_time_s"] == {}
     assert "faulty" not in st.values()
@@ -384,8 +399,8 @@ def test_joint6_is_unexcited_at_5s_then_detected_once_commanded(iiwa: ftik.Robot
                                                          (1, 0.5, 1e-3), (2, 0.3, 1e-3)])
 def test_loss_of_effectiveness_estimated(iiwa: ftik.Robot, circle: Circle, joint: int, factor: float,
                                          noise: float) -> None:
-    obs = FaultObserver(measurement_noise=noise, rng=1)
-    traj = run(iiwa, circle, [LossOfEffectiveness(f"joint{joint}", 1.0, factor=factor)], 1.1, obs)
+    traj = run(iiwa, circle, [LossOfEffectiveness(f"joint{joint}", 1.0, factor=factor)], 1.1, FaultObserver(),
+               plant=ftik.Plant(measurement_noise=noise, seed=1))
     assert _detection(traj, joint) - 1.0 <= 0.05
     est = traj.meta["sigma_final"][f"joint{joint}"]
     assert abs(est - factor) <= 0.05  # noise-free: exact to 1e-9; at 1e-3 rad/s noise: ~0.01
@@ -396,7 +411,7 @@ def test_loss_of_effectiveness_estimated(iiwa: ftik.Robot, circle: Circle, joint
 def test_paper_observer_reads_a_partial_loss_as_a_lock(iiwa: ftik.Robot, circle: Circle) -> None:
     """SPEC §5: (13) has no equilibrium at sigma = 0.5 with this plant (the velocity, not the
     acceleration, is scaled): its estimate keeps falling past the true 0.5."""
-    obs = FaultObserver("paper", fault_threshold=0.01, healthy_threshold=0.9)  # never lock it
+    obs = FaultObserver("paper", verdicts=VerdictConfig(fault_threshold=0.01, healthy_threshold=0.9))  # never lock
     traj = run(iiwa, circle, [LossOfEffectiveness("joint1", 0.0, factor=0.5)], 1.0, obs)
     assert traj.meta["observer"]["sigma_final_paper"]["joint1"] < 0.3
     assert traj.meta["observer"]["sigma_final_lsq"]["joint1"] == pytest.approx(0.5, abs=1e-9)
@@ -430,7 +445,8 @@ def test_healthy_verdict_lapses_when_a_quiet_joint_locks(iiwa: ftik.Robot) -> No
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ftik.InfeasibleTicksWarning)
         runs = {stale: ftik.simulate(iiwa, path, [ftik.JointLock(4, 20.0)], q0=THETA0, aware=False, dt=1e-2,
-                                     observer=FaultObserver(stale_s=stale)) for stale in (None, 5.0)}
+                                     observer=FaultObserver(verdicts=VerdictConfig(stale_s=stale)))
+                for stale in (None, 5.0)}
     assert runs[None].meta["joint_status"]["joint5"] == "healthy"
     assert runs[5.0].meta["joint_status"]["joint5"] in ("unexcited", "faulty")
     assert all(v != "faulty" for k, v in runs[5.0].meta["joint_status"].items() if k != "joint5")

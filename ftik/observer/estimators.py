@@ -1,0 +1,380 @@
+r"""Estimators of the per-joint effectiveness :math:`\sigma_i` (1 healthy, 0 locked): the paper's
+observer (13) and a windowed least-squares estimate, behind one small interface
+(:class:`Estimator`). Each also says, per tick, whether a joint has been excited enough for its
+estimate to mean anything; :mod:`ftik.observer.verdicts` turns both into statuses.
+
+The paper's observer (:class:`PaperEstimator`, :class:`PaperConfig`) — (13) of Li et al. 2020
+with the signs of SPEC §5:
+
+.. math::
+
+    \epsilon \dot w      &= \operatorname{diag}(\hat\sigma)\, g - k_1 (w - \dot\theta)  \\
+    \epsilon \dot{\hat\sigma} &= -k_2\, g \odot (w - \dot\theta)
+
+with ``w`` (n,) the estimated joint velocity [rad/s], :math:`\dot\theta` the measured one and
+``g`` the commanded acceleration direction, the bracket of (10)/(12)–(13),
+:math:`g = -w + P_\Omega(w - k w - J^T\lambda)`. The controller here is an exact QP solver
+rather than the PDNN, and its optimum is :math:`u = P_\Omega(-J^T\lambda)` with
+:math:`\lambda` the QP multiplier (SPEC §4); so with :math:`-J^T\lambda = u_{cmd}` the bracket
+becomes :math:`g = -w + P_\Omega(u_{cmd} + (1 - k) w)`, which for the paper's ``k = 1`` is exactly
+:math:`g = u_{cmd} - w` (``bracket="command"``, the default). SPEC §5 measured that this works,
+whereas ``g = u_cmd`` flags every moving healthy joint within 0.1 s. The literal bracket with the
+tracking error in place of :math:`\lambda` (``bracket="error"``,
+:math:`\lambda = (r - r_d)/\epsilon`, SPEC §3) is offered for comparison only: with a controller
+that keeps ``|r - r_d|`` at 1e-8 m it carries no information about the command.
+
+With :math:`e = \dot\theta - w` and :math:`\tilde\sigma = \sigma - \hat\sigma`, and a plant
+obeying the paper's model (12) :math:`\epsilon\ddot\theta = \operatorname{diag}(\sigma) g`, the
+Lyapunov function :math:`V = |e|^2/2 + |\tilde\sigma|^2/(2 k_2)` (proof of Theorem 2) has
+:math:`\epsilon\dot V = -k_1 |e|^2`: from (12)–(13) the error obeys
+:math:`\epsilon\dot e = \operatorname{diag}(\tilde\sigma) g - k_1 e`, and the cross term
+:math:`e^T\operatorname{diag}(\tilde\sigma) g` cancels only with the :math:`\hat\sigma` law above.
+The paper's distance system (15) has the opposite sign on its :math:`\tilde\Lambda` term, and
+its :math:`\hat\Lambda` law ((13), (16)) is the one that cancels against that (wrong) (15); with
+the paper's own law :math:`V` grows (tests/test_observer.py shows both).
+
+Integration: :math:`\epsilon = 10^{-4}` s against a 1 ms tick makes forward Euler unstable (step
+factor :math:`1 - \Delta t\, k_1/\epsilon = -99`). :func:`paper_observer_step` takes one
+backward-Euler step per tick (or ``substeps`` of them), solved per joint by Newton's method on
+the 2×2 system in :math:`(w^+, \hat\sigma^+)` with the measurement held over the tick.
+Backward Euler keeps the Lyapunov decrease exactly in discrete time: for the error system,
+:math:`V^+ - V = -h k_1 |e^+|^2 - |e^+ - e|^2/2 - |\tilde\sigma^+ - \tilde\sigma|^2/(2k_2) \le 0`
+with :math:`h = \Delta t/\epsilon` (tests/test_observer.py checks this, and that the flipped sign
+breaks it).
+
+Excitation of (13): the evidence :math:`E_i = \frac{k_2}{k_1 \epsilon}\int u_i^2\,dt`
+(forgetting time ``memory_s``) above ``2 ln(1/fault_threshold)``: :math:`E_i` is the log-decay
+(13) would have imposed on :math:`\hat\sigma_i` by now had the joint been locked (quasi-steady,
+for a locked joint :math:`\epsilon\dot{\hat\sigma} \approx -k_2 k_1 \hat\sigma u^2/(k_1+\hat\sigma)^2`).
+
+One more artefact of (13) with this plant: the actual velocity jumps with each new command
+instead of following :math:`\epsilon\ddot\theta = \sigma g`, which raises a healthy joint's
+:math:`\hat\sigma` by about :math:`h k_2 (\Delta u / (1 + h\hat\sigma + h k_1))^2` per jump:
+negligible for smooth commands (1e-4 over a run), large when a fallback makes the command chatter.
+
+The least-squares estimator (:class:`LsqEstimator`, :class:`LsqConfig`) — a windowed
+least-squares estimate (SPEC §5) of the plant model :math:`\dot\theta_i = \sigma_i u_i`:
+
+.. math:: \hat\sigma_i = \frac{\sum_{w} u_i \dot\theta_i}{\sum_{w} u_i^2}
+
+over the last ``window`` ticks, gated by :math:`\sum_w u_i^2 \ge (c\, \nu)^2` with ``noise``
+:math:`\nu` [rad/s] the measurement-noise level and ``c = gate`` (12): for white noise the
+estimate's standard deviation is :math:`\nu / \sqrt{\sum u_i^2} \le 1/c`, so a gated estimate is
+good to 1/12 and an ungated joint is ``unexcited``. Unlike (13) it estimates a partial loss of
+effectiveness (the paper's observer reads a 50 % loss as a lock) and its detection delay does
+not grow like :math:`1/u^2`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal, Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .._validate import positive
+from ..exceptions import InvalidInput
+from ._checks import count
+
+Array = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+
+Bracket = Literal["command", "error"]
+
+
+class Estimator(Protocol):
+    """What :class:`ftik.observer.FaultObserver` needs from an effectiveness estimator."""
+
+    def reset(self, n: int, dt: float) -> None:
+        """Start a run with ``n`` joints and control period ``dt`` [s]."""
+        ...
+
+    def update(
+        self,
+        command: Array,
+        measured: Array,
+        lower: Array,
+        upper: Array,
+        *,
+        jacobian: Array | None = None,
+        error: Array | None = None,
+    ) -> None:
+        """One tick: ``command`` (n,) sent [rad/s], ``measured`` (n,) joint velocity over the tick
+        [rad/s], the box ``[lower, upper]`` (n,) [rad/s]; ``jacobian`` (m, n) and the EE error
+        ``error`` = ``r - r_d`` [m] for estimators that use them."""
+        ...
+
+    @property
+    def sigma(self) -> Array:
+        """Current estimate (n,) [-]; NaN where never estimated."""
+        ...
+
+    @property
+    def excited(self) -> BoolArray:
+        """(n,) whether each joint's estimate is backed by enough excitation at this tick."""
+        ...
+
+
+# --------------------------------------------------------------------------- the paper's observer (13)
+
+
+def _bracket(w: Array, base: Array, k: float, lower: Array, upper: Array) -> tuple[Array, Array]:
+    r"""``g(w) = -w + P_Omega(base + (1 - k) w)`` and its derivative ``dg/dw`` (elementwise)."""
+    arg = base + (1.0 - k) * w
+    inside = (arg > lower) & (arg < upper)
+    g = -w + np.minimum(np.maximum(arg, lower), upper)
+    dg = np.where(inside, -k, -1.0)
+    return g, dg
+
+
+def paper_observer_step(
+    w: Array,
+    sigma: Array,
+    measured: Array,
+    base: Array,
+    lower: Array,
+    upper: Array,
+    h: float,
+    k: float = 1.0,
+    k1: float = 10.0,
+    k2: float = 10.0,
+    *,
+    sigma_sign: float = 1.0,
+    tol: float = 1e-14,
+    max_iter: int = 50,
+) -> tuple[Array, Array, Array]:
+    r"""One backward-Euler step of the observer (13) (SPEC §5 signs), solved per joint.
+
+    Solves, for every joint independently (all arrays shape (n,)),
+
+    .. math::
+
+        w^+ &= w + h\,[\hat\sigma^+ g(w^+) - k_1 (w^+ - \dot\theta)] \\
+        \hat\sigma^+ &= \hat\sigma - s\, h\, k_2\, g(w^+) (w^+ - \dot\theta)
+
+    with :math:`g(w) = -w + P_\Omega(b + (1-k) w)` (``b = base``; ``b = u_cmd`` gives the
+    paper's bracket with the controller's multiplier, see the module doc), :math:`h = \Delta t/
+    \epsilon` and ``s = sigma_sign`` (+1 is the law whose Lyapunov function decreases; -1 exists
+    only so that tests can show the other sign fails).
+
+    Args:
+        w: Estimated joint velocity at the start of the step [rad/s].
+        sigma: Estimated effectiveness at the start of the step [-].
+        measured: Measured joint velocity over the step [rad/s].
+        base: ``b`` of the bracket [rad/s] (the command, or ``-J^T lambda``).
+        lower, upper: The box Omega [rad/s].
+        h: Step in units of eps, ``dt / eps`` [-], > 0.
+        k, k1, k2: Gains of (13) [-].
+        sigma_sign: Sign of the sigma law (+1 correct).
+        tol: Newton stopping tolerance on the update.
+        max_iter: Newton iteration cap.
+
+    Returns:
+        ``(w_new, sigma_new, g_new)``, each (n,): the new state and the bracket at ``w_new``.
+    """
+    y = measured
+    # Initial guess: the exact solution with sigma frozen (linear in w when k = 1).
+    g0, _ = _bracket(w, base, k, lower, upper)
+    w1 = (w + h * sigma * (g0 + w) + h * k1 * y) / (1.0 + h * sigma + h * k1)
+    g1, _ = _bracket(w1, base, k, lower, upper)
+    s1 = sigma - sigma_sign * h * k2 * g1 * (w1 - y)
+    for _ in range(max_iter):
+        g1, dg = _bracket(w1, base, k, lower, upper)
+        r1 = w1 - w - h * (s1 * g1 - k1 * (w1 - y))
+        r2 = s1 - sigma + sigma_sign * h * k2 * g1 * (w1 - y)
+        a11 = 1.0 - h * (s1 * dg - k1)
+        a12 = -h * g1
+        a21 = sigma_sign * h * k2 * (dg * (w1 - y) + g1)
+        a22 = 1.0
+        det = a11 * a22 - a12 * a21
+        dw = (r1 * a22 - a12 * r2) / det
+        ds = (a11 * r2 - a21 * r1) / det
+        w1 = w1 - dw
+        s1 = s1 - ds
+        if float(np.max(np.abs(dw) / (1.0 + np.abs(w1)))) < tol and float(np.max(np.abs(ds))) < tol:
+            break
+    g1, _ = _bracket(w1, base, k, lower, upper)
+    return w1, s1, g1
+
+
+@dataclass(frozen=True)
+class PaperConfig:
+    """Parameters of the paper's observer (13).
+
+    Attributes:
+        eps: Time scale of (13) [s], > 0 (paper: 1e-4).
+        k: Gain inside the bracket [-], > 0 (paper: 1).
+        k1: Velocity-error gain [-], > 0 (paper: 10).
+        k2: Effectiveness-adaptation gain [-], > 0 (paper: 10).
+        substeps: Backward-Euler steps per control tick, >= 1 (1: error in sigma against RK4
+            about 0.0016 for a locked joint commanded at 25 mrad/s, 0.007 at 50 mrad/s; it scales
+            like 1/substeps).
+        bracket: ``"command"`` (``g = -w + P_Omega(u_cmd + (1-k) w)``, = ``u_cmd - w`` for k = 1)
+            or ``"error"`` (the literal bracket with ``lambda = (r - r_d)/eps``).
+        memory_s: Forgetting time of the excitation evidence [s], > 0.
+
+    Raises:
+        InvalidInput: any parameter out of range.
+    """
+
+    eps: float = 1e-4
+    k: float = 1.0
+    k1: float = 10.0
+    k2: float = 10.0
+    substeps: int = 1
+    bracket: Bracket = "command"
+    memory_s: float = 10.0
+
+    def __post_init__(self) -> None:
+        if self.bracket not in ("command", "error"):
+            raise InvalidInput(f"bracket must be 'command' or 'error', got {self.bracket!r}")
+        for name in ("eps", "k", "k1", "k2", "memory_s"):
+            object.__setattr__(self, name, positive(getattr(self, name), name))
+        object.__setattr__(self, "substeps", count(self.substeps, "substeps", 1))
+
+
+class PaperEstimator:
+    """The observer (13), one implicit step (or ``substeps``) per tick (implements :class:`Estimator`).
+
+    Args:
+        config: Its parameters.
+        fault_threshold: The verdicts' fault threshold [-], in (0, 1): a joint counts as excited
+            once its evidence would have taken a locked joint's estimate below it.
+
+    Attributes (after :meth:`reset`): ``w`` (n,) estimated velocity [rad/s], ``g`` (n,) the
+    bracket at ``w`` [rad/s], ``evidence`` (n,) the excitation evidence ``E_i`` [-].
+    """
+
+    def __init__(self, config: PaperConfig | None = None, fault_threshold: float = 0.7) -> None:
+        self.config = PaperConfig() if config is None else config
+        if not isinstance(self.config, PaperConfig):
+            raise InvalidInput(f"config must be a PaperConfig, got {config!r}")
+        self.fault_threshold = positive(fault_threshold, "fault_threshold")
+        if not self.fault_threshold < 1.0:
+            raise InvalidInput(f"fault_threshold must be < 1, got {fault_threshold!r}")
+        self.reset(0, 1e-3)
+
+    def reset(self, n: int, dt: float) -> None:
+        cfg = self.config
+        self.dt = positive(dt, "dt")
+        self.h = self.dt / cfg.eps
+        self.w = np.zeros(n)
+        self._sigma = np.ones(n)
+        self.g = np.zeros(n)
+        self.evidence = np.zeros(n)
+        self._excited = np.zeros(n, dtype=bool)
+        self._forget = float(np.exp(-self.dt / cfg.memory_s))
+        self._evidence_gain = cfg.k2 / (cfg.k1 * cfg.eps) * self.dt
+        self._evidence_min = 2.0 * float(np.log(1.0 / self.fault_threshold))
+
+    def update(
+        self,
+        command: Array,
+        measured: Array,
+        lower: Array,
+        upper: Array,
+        *,
+        jacobian: Array | None = None,
+        error: Array | None = None,
+    ) -> None:
+        cfg = self.config
+        if cfg.bracket == "command":
+            base = command
+        else:
+            if jacobian is None or error is None:
+                raise InvalidInput("bracket='error' needs the Jacobian and the EE error")
+            err = np.asarray(error, dtype=float)
+            jac = np.asarray(jacobian)[: err.size]  # position rows (a pose task has 6)
+            base = -jac.T @ (err / cfg.eps)
+        h = self.h / cfg.substeps
+        for _ in range(cfg.substeps):
+            self.w, self._sigma, self.g = paper_observer_step(
+                self.w, self._sigma, measured, base, lower, upper, h, cfg.k, cfg.k1, cfg.k2
+            )
+        self.evidence = self._forget * self.evidence + self._evidence_gain * command * command
+        self._excited = self.evidence >= self._evidence_min
+
+    @property
+    def sigma(self) -> Array:
+        return self._sigma
+
+    @property
+    def excited(self) -> BoolArray:
+        return self._excited
+
+
+# --------------------------------------------------------------------------- windowed least squares
+
+
+@dataclass(frozen=True)
+class LsqConfig:
+    """Parameters of the windowed least-squares estimator.
+
+    Attributes:
+        window: Window [ticks], >= 2 (SPEC: 20).
+        noise: Assumed measurement-noise level of the joint velocity [rad/s], > 0; scales the
+            excitation gate ``sum(u^2) >= (gate * noise)^2``.
+        gate: Gate factor ``c`` [-], > 0 (SPEC: 12; sigma is then known to about 1/c).
+
+    Raises:
+        InvalidInput: any parameter out of range.
+    """
+
+    window: int = 20
+    noise: float = 1e-3
+    gate: float = 12.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "window", count(self.window, "window", 2))
+        object.__setattr__(self, "noise", positive(self.noise, "noise"))
+        object.__setattr__(self, "gate", positive(self.gate, "gate"))
+
+
+class LsqEstimator:
+    """Windowed least squares of ``measured = sigma * command`` per joint, gated by the command's
+    energy in the window (implements :class:`Estimator`)."""
+
+    def __init__(self, config: LsqConfig | None = None) -> None:
+        self.config = LsqConfig() if config is None else config
+        if not isinstance(self.config, LsqConfig):
+            raise InvalidInput(f"config must be a LsqConfig, got {config!r}")
+        self.reset(0, 1e-3)
+
+    def reset(self, n: int, dt: float) -> None:
+        cfg = self.config
+        self.dt = positive(dt, "dt")
+        self._u_buf = np.zeros((cfg.window, n))
+        self._y_buf = np.zeros((cfg.window, n))
+        self._tick = 0
+        self._gate_sq = (cfg.gate * cfg.noise) ** 2
+        self._sigma = np.full(n, np.nan)
+        self._excited = np.zeros(n, dtype=bool)
+
+    def update(
+        self,
+        command: Array,
+        measured: Array,
+        lower: Array,
+        upper: Array,
+        *,
+        jacobian: Array | None = None,
+        error: Array | None = None,
+    ) -> None:
+        slot = self._tick % self.config.window
+        self._u_buf[slot] = command
+        self._y_buf[slot] = measured
+        self._tick += 1
+        suu = np.einsum("ij,ij->j", self._u_buf, self._u_buf)
+        suy = np.einsum("ij,ij->j", self._u_buf, self._y_buf)
+        gated = suu >= self._gate_sq
+        self._sigma = np.where(gated, suy / np.where(gated, suu, 1.0), self._sigma)
+        self._excited = gated
+
+    @property
+    def sigma(self) -> Array:
+        return self._sigma
+
+    @property
+    def excited(self) -> BoolArray:
+        return self._excited
