@@ -450,3 +450,20 @@ def test_healthy_verdict_lapses_when_a_quiet_joint_locks(iiwa: ftik.Robot) -> No
     assert runs[None].meta["joint_status"]["joint5"] == "healthy"
     assert runs[5.0].meta["joint_status"]["joint5"] in ("unexcited", "faulty")
     assert all(v != "faulty" for k, v in runs[5.0].meta["joint_status"].items() if k != "joint5")
+
+
+def test_plant_noise_is_what_the_observer_sees(iiwa: ftik.Robot, circle: Circle) -> None:
+    """The measurement noise is the plant's (one standard_normal(n) per tick from its seed): an
+    offline replay adding the same draws by hand reproduces the recorded estimates exactly."""
+    traj = run(iiwa, circle, [JointLock("joint3", 0.1)], 0.3, FaultObserver(),
+               plant=ftik.Plant(measurement_noise=1e-3, seed=3))
+    assert traj.meta["joint_status"]["joint3"] == "faulty"
+    obs = FaultObserver()
+    obs.reset(iiwa, DT)
+    rng = np.random.default_rng(3)
+    qp = ftik.FaultSetQP.trusted(np.zeros((3, 7)), np.zeros(3), np.full(7, -1e3), np.full(7, 1e3))
+    for k in range(traj.t.size):
+        obs.update(float(traj.t[k]), qp, traj.qd_cmd[k], traj.qd[k] + 1e-3 * rng.standard_normal(7), np.zeros(3))
+        got = np.array([traj.columns[f"sigma{i}"][k] for i in range(1, 8)])
+        assert np.array_equal(obs.sigma_lsq, got, equal_nan=True)
+    assert obs.detection_time == {2: traj.meta["detection_time_s"]["joint3"]}
