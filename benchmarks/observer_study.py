@@ -46,7 +46,7 @@ import numpy as np
 
 import ftik
 from ftik.faults import JointLock, LossOfEffectiveness
-from ftik.observer import FaultObserver
+from ftik.observer import FaultObserver, LsqConfig, Method, PaperConfig, VerdictConfig
 from ftik.paths import Circle
 from ftik.scenarios import THETA0
 from ftik.simulation import simulate
@@ -56,6 +56,9 @@ LOCK_T = 5.0
 #: Recording length per locked joint [s]: the paper observer needs ~7.5 s for joint 5, and
 #: joint 6 is not commanded before ~12.2 s.
 RECORD_S = {1: 6.0, 2: 6.0, 3: 6.0, 4: 6.0, 5: 14.0, 6: 14.0}
+#: Thresholds that keep the paper observer's verdicts out of the loop (its sigma decays freely).
+NEVER_LOCK = VerdictConfig(fault_threshold=1e-6, healthy_threshold=0.9)
+METHODS: tuple[Method, ...] = ("lsq", "paper")
 
 
 @dataclass
@@ -83,17 +86,27 @@ def record(robot: ftik.Robot, path: Circle, faults: list[Any], duration: float) 
     return Record(tr.t, tr.qd_cmd.copy(), tr.qd.copy())
 
 
-def replay(rec: Record, copies: int = 1, **kwargs: Any) -> FaultObserver:
-    """Run a FaultObserver on ``rec`` (``copies`` stacked copies, independent noise)."""
+def replay(rec: Record, copies: int = 1, method: Method = "lsq", *, paper: PaperConfig | None = None,
+           lsq: LsqConfig | None = None, verdicts: VerdictConfig | None = None, noise: float = 0.0,
+           seed: int | None = None) -> FaultObserver:
+    """Run a FaultObserver on ``rec`` (``copies`` stacked copies, independent noise).
+
+    ``noise`` [rad/s] is white Gaussian noise added to the recorded velocity, drawn as the plant
+    does (:class:`ftik.Plant`): one ``standard_normal`` over all stacked joints per tick from
+    ``default_rng(seed)``."""
     n = rec.u.shape[1]
-    obs = FaultObserver(**kwargs)
+    obs = FaultObserver(method, paper=paper, lsq=lsq, verdicts=verdicts)
     obs.reset(_Stack(n, copies), DT)  # type: ignore[arg-type]
     m = n * copies
+    rng = np.random.default_rng(seed)
     qp = ftik.FaultSetQP.trusted(np.zeros((3, m)), np.zeros(3), np.full(m, -1e3), np.full(m, 1e3))
     zero3 = np.zeros(3)
     for k in range(rec.t.size):
         u = np.tile(rec.u[k], copies)
-        obs.update(float(rec.t[k]), qp, u, np.tile(rec.y[k], copies), zero3)
+        y = np.tile(rec.y[k], copies)
+        if noise > 0.0:
+            y = y + noise * rng.standard_normal(m)
+        obs.update(float(rec.t[k]), qp, u, y, zero3)
     return obs
 
 
@@ -157,7 +170,7 @@ def main() -> None:
         cl_t = cl.meta["detection_time_s"].get(f"joint{j}")
         d: dict[str, float | None] = {"closed_loop_lsq": None if cl_t is None else cl_t - LOCK_T}
         fa: list[str] = [k for k, v in cl.meta["joint_status"].items() if v == "faulty" and k != f"joint{j}"]
-        for method in ("lsq", "paper"):
+        for method in METHODS:
             obs = replay(locks[j], method=method)
             t = per_copy(obs, n, 1)[0]
             d[method] = (t[j - 1] - LOCK_T) if (j - 1) in t else None
@@ -179,8 +192,8 @@ def main() -> None:
     res2: dict[str, Any] = {}
     for j in range(1, 7):
         row = [f"joint{j}"]
-        for method in ("lsq", "paper"):
-            obs = replay(locks[j], copies=seeds, method=method, measurement_noise=1e-3, rng=100 + j)
+        for method in METHODS:
+            obs = replay(locks[j], copies=seeds, method=method, noise=1e-3, seed=100 + j)
             dets = per_copy(obs, n, seeds)
             delays = [c[j - 1] - LOCK_T for c in dets if (j - 1) in c]
             fas = sum(1 for c in dets for i, t in c.items() if i != j - 1 and t < c.get(j - 1, 1e9))
@@ -199,8 +212,8 @@ def main() -> None:
     rows = []
     res3: dict[str, Any] = {}
     for noise, gate_noise in ((1e-3, 1e-3), (3e-3, 3e-3), (3e-3, 1e-3)):
-        for method in ("lsq", "paper") if noise == gate_noise else ("lsq",):
-            obs = replay(stream, copies=seeds, method=method, noise=gate_noise, measurement_noise=noise, rng=7)
+        for method in METHODS if noise == gate_noise else METHODS[:1]:
+            obs = replay(stream, copies=seeds, method=method, lsq=LsqConfig(noise=gate_noise), noise=noise, seed=7)
             dets = per_copy(obs, n, seeds)
             first = [min(c.values()) for c in dets if c]
             flagged = sum(len(c) for c in dets)
@@ -229,12 +242,12 @@ def main() -> None:
         row = [f"{k1:g}", f"{k2:g}", f"{k2 / k1:.2f}"]
         dl: dict[str, Any] = {}
         for j in range(1, 6):
-            obs = replay(locks[j], copies=seeds, method="paper", k1=k1, k2=k2, measurement_noise=1e-3, rng=j)
+            obs = replay(locks[j], copies=seeds, method="paper", paper=PaperConfig(k1=k1, k2=k2), noise=1e-3, seed=j)
             dets = per_copy(obs, n, seeds)
             delays = [c[j - 1] - LOCK_T for c in dets if (j - 1) in c]
             dl[f"joint{j}"] = float(np.median(delays)) if len(delays) * 2 > seeds else None
             row.append(fmt(dl[f"joint{j}"]))
-        obs = replay(short, copies=seeds, method="paper", k1=k1, k2=k2, measurement_noise=1e-3, rng=3)
+        obs = replay(short, copies=seeds, method="paper", paper=PaperConfig(k1=k1, k2=k2), noise=1e-3, seed=3)
         drift = obs.sigma_paper.reshape(seeds, n)[:, :6]
         rate = float(np.mean(np.log(1.0 / np.clip(drift, 1e-9, None)))) / short.t[-1]
         dets = per_copy(obs, n, seeds)
@@ -254,7 +267,7 @@ def main() -> None:
     res5: dict[str, Any] = {}
     for j in range(1, 6):
         obs_cols: list[float] = []
-        o = FaultObserver("paper", fault_threshold=1e-6, healthy_threshold=0.9)  # never locks: free decay
+        o = FaultObserver("paper", verdicts=NEVER_LOCK)  # never locks: free decay
         o.reset(_Stack(n, 1), DT)  # type: ignore[arg-type]
         qp = ftik.FaultSetQP.trusted(np.zeros((3, n)), np.zeros(3), np.full(n, -1e3), np.full(n, 1e3))
         rec = locks[j]
@@ -276,10 +289,11 @@ def main() -> None:
     for j, factor in ((1, 0.5), (2, 0.3), (3, 0.5), (5, 0.5)):
         row = [f"joint{j}", f"{factor:g}"]
         for noise in (0.0, 1e-3):
-            for method in ("lsq", "paper"):
+            for method in METHODS:
                 tr = simulate(robot, path, [LossOfEffectiveness(f"joint{j}", 2.0, factor=factor)],
                               dt=DT, duration=2.5, q0=THETA0, aware=False,
-                              observer=FaultObserver(method, measurement_noise=noise, rng=1))  # type: ignore[arg-type]
+                              observer=FaultObserver(method),
+                              plant=ftik.Plant(measurement_noise=noise, seed=1))
                 est = tr.meta["sigma_final"][f"joint{j}"]
                 det = tr.meta["detection_time_s"].get(f"joint{j}")
                 res5[f"loe:{method}:joint{j}:{factor}:{noise:g}"] = {"estimate": est, "detected_s": det}
@@ -335,7 +349,7 @@ def main() -> None:
     # Fig. 4 analogue of the paper's observer alone: its verdicts kept out of the loop (threshold
     # ~0), so sigma3 decays freely while the unaware controller keeps commanding joint 3.
     pd = run_scenario("paper-detection", duration=2.0,
-                      observer=FaultObserver("paper", fault_threshold=1e-6, healthy_threshold=0.9))
+                      observer=FaultObserver("paper", verdicts=NEVER_LOCK))
     plots.plot_observer(pd, out / "paper_detection_observer_paper_open_loop.png")
     (out / "observer_study.json").write_text(json.dumps(results, indent=2, default=float) + "\n")
     print(f"\nfigures and JSON in {out}/ ; wall time {time.perf_counter() - wall0:.0f} s")
