@@ -12,8 +12,8 @@ Euler network) and each problem set, in one process:
 
 Printed per set and variant: steps (median, p99, max), solve time of exactly ``solver.solve(qp)``
 with ``time.perf_counter_ns`` (median, p99, max) [µs], the p99/median ratio, the count of
-answers that are not "optimal" or fail the §7 check (``bad``) and of runs over 5000 steps. The variants take turns on every problem
-(``interleave``), so that load from other processes on the machine hits them alike; medians and
+answers that are not "optimal" or fail the §7 check (``bad``) and of runs over 5000 steps. The
+variants take turns on every problem, so that load from other processes on the machine hits them alike; medians and
 ratios measured in this one process are what to compare, absolute µs are machine-dependent.
 
 Run: ``python benchmarks/pdnn_methods.py [--duration 30] [--methods newton,euler] [--sets circle,random,hard]``

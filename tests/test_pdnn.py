@@ -3,6 +3,8 @@ locked joints, options."""
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pytest
 
@@ -128,17 +130,24 @@ def slowly_changing_sequence(ticks: int = 200) -> list[ftik.FaultSetQP]:
     return out
 
 
-def test_warm_start_cuts_iterations() -> None:
+@pytest.mark.parametrize("method", ["euler", "newton"])
+def test_warm_start_cuts_iterations(method: str) -> None:
     seq = slowly_changing_sequence()
-    warm, cold = ftik.Solver("pdnn"), ftik.Solver("pdnn", warm_start=False)
+    warm, cold = ftik.Solver("pdnn", method=method), ftik.Solver("pdnn", warm_start=False, method=method)
     it_warm, it_cold = [], []
     for qp in seq:
         a, b = warm.solve(qp), cold.solve(qp)
         assert a.status == b.status == "optimal"
         assert np.max(np.abs(a.x - b.x)) <= 1e-8
-        it_warm.append(a.iterations)
-        it_cold.append(b.iterations)
+        it_warm.append(int(a.iterations or 0))
+        it_cold.append(int(b.iterations or 0))
     assert it_warm[0] == it_cold[0]  # the first call has nothing to start from
+    if method == "newton":
+        # no bound but the lock is active here: one Newton step solves every tick, warm or cold
+        assert max(it_warm[1:]) <= max(it_cold[1:]) <= 2
+        warm.reset()
+        assert warm.solve(seq[-1]).iterations == it_cold[-1]
+        return
     # linear convergence: iterations ~ log(initial error / tol), and a warm start shrinks the
     # initial error from O(|u|) to O(change per tick); measured 652 vs 873 here
     assert max(it_warm[1:]) < min(it_cold[1:])
@@ -171,7 +180,7 @@ def test_infeasible_problem_is_never_reported_optimal() -> None:
     assert sol.status != "optimal"
     assert sol.status == "infeasible" and sol.fallback and not sol.feasible
     # the Farkas certificate stops the run long before the cap ...
-    assert sol.raw_status == "infeasible" and sol.iterations < 1000
+    assert sol.raw_status == "infeasible" and (sol.iterations or 0) < 1000
     # ... and without it the network runs to the cap, still not "optimal"
     plain = ftik.solve(qp, "pdnn", detect_infeasible=False, max_iter=5000)
     assert plain.raw_status == "max_iter" and plain.iterations == 5000
@@ -203,12 +212,15 @@ def test_non_converged_state_is_not_reused() -> None:
     assert sol.status == "optimal" and not sol.info["warm_started"]
 
 
-def test_iteration_cap_on_a_feasible_problem_is_not_optimal() -> None:
-    sol = ftik.solve(PROBLEMS[0], "pdnn", max_iter=3)
-    assert sol.raw_status == "max_iter" and sol.iterations == 3
+@pytest.mark.parametrize(("method", "index", "cap"), [("euler", 0, 3), ("newton", 18, 1)])
+def test_iteration_cap_on_a_feasible_problem_is_not_optimal(method: str, index: int, cap: int) -> None:
+    # newton solves PROBLEMS[0] in 2 steps (and with 1 step the face polish already recovers the
+    # optimum there): its cap needs a problem whose face the first step does not find
+    sol = ftik.solve(PROBLEMS[index], "pdnn", max_iter=cap, method=method)
+    assert sol.raw_status == "max_iter" and sol.iterations == cap
     assert not sol.found and sol.status != "optimal"
     with pytest.raises(ftik.SolverFailed):
-        ftik.solve(PROBLEMS[0], "pdnn", max_iter=3, strict=True)
+        ftik.solve(PROBLEMS[index], "pdnn", max_iter=cap, strict=True, method=method)
 
 
 def test_kernel_reports_divergence_beyond_the_stability_bound() -> None:
@@ -233,9 +245,9 @@ def test_info_and_tolerances() -> None:
 @pytest.mark.parametrize(
     "options",
     [{"eps": 0.0}, {"eps": -1e-4}, {"k": 0.0}, {"tol": 0.0}, {"max_iter": 0}, {"max_iter": 2.5},
-     {"step": 1.0}, {"step": 0.0}, {"eps": float("nan")}],
+     {"step": 1.0}, {"step": 0.0}, {"eps": float("nan")}, {"method": "rk4"}],
 )
-def test_bad_options_raise_invalid_input(options: dict[str, float]) -> None:
+def test_bad_options_raise_invalid_input(options: dict[str, Any]) -> None:
     with pytest.raises(ftik.InvalidInput):
         ftik.Solver("pdnn", **options)
 
@@ -255,7 +267,7 @@ def test_iiwa_ticks_agree_with_exact_and_converge_fast(iiwa: ftik.Robot) -> None
         a, b = pdnn.solve(qp), exact.solve(qp)
         assert a.status == "optimal" and np.max(np.abs(a.x - b.x)) <= 1e-6
         assert a.x[6] == 0.0 and (i < 100 or a.x[2] == 0.0)
-        iters.append(a.iterations)
+        iters.append(int(a.iterations or 0))
         q = q + 1e-3 * b.x
     assert np.median(iters[1:]) < 300  # SPEC §3: ~150 warm-started steps per tick
 

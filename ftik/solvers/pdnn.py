@@ -89,6 +89,14 @@ TOLERANCE = 1e-10
 MAX_ITER = 100_000
 #: Default step as a fraction of the explicit-Euler stability bound.
 STEP = 0.88
+#: Default step cap of the preconditioned network (measured worst case: module doc).
+NEWTON_MAX_ITER = 200
+#: Tikhonov floor of the preconditioner, relative to ``trace(J_U J_U^T) / k``.
+MU_REL = 1e-13
+#: A Jacobian column shorter than this fraction of the longest is treated as exactly zero.
+DEAD_REL = 1e-12
+#: Steps without halving the residual after which the face polish is tried.
+STALL_STEPS = 5
 
 _OPTIMAL, _MAX_ITER, _DIVERGED, _INFEASIBLE = 0, 1, 2, 3
 _STATUS = {_OPTIMAL: "optimal", _MAX_ITER: "max_iter", _DIVERGED: "diverged", _INFEASIBLE: "infeasible"}
@@ -290,6 +298,310 @@ def _certifies_infeasible(jac: Array, v: Array, lo: Array, hi: Array, g: Array) 
     return lhs - gv > CERTIFICATE_MARGIN * scale and scale > 0.0
 
 
+@nb.njit(cache=True)
+def _slope(
+    jac: Array, v: Array, lo: Array, hi: Array, z: Array, c: Array, d: Array, t: float
+) -> float:  # pragma: no cover - compiled
+    r"""``phi'(t) = d^T (J u(t) - v)`` with ``u_j(t) = clip(z_j + t c_j, lo_j, hi_j)``: the derivative
+    of the dual ``q`` along the ray ``lambda + t d`` (piecewise linear, non-increasing in ``t``)."""
+    m, n = jac.shape
+    f = 0.0
+    for i in range(m):
+        f -= d[i] * v[i]
+    for j in range(n):
+        y = z[j] + t * c[j]
+        if y < lo[j]:
+            y = lo[j]
+        elif y > hi[j]:
+            y = hi[j]
+        a = 0.0
+        for i in range(m):
+            a += jac[i, j] * d[i]
+        f += a * y
+    return f
+
+
+@nb.njit(cache=True)
+def _exact_line_search(
+    jac: Array, v: Array, lo: Array, hi: Array, z: Array, c: Array, d: Array
+) -> tuple[float, bool]:  # pragma: no cover - compiled
+    r"""Maximise the concave piecewise-quadratic ``phi(t) = q(lambda + t d)`` over ``t >= 0``.
+
+    ``phi'`` is piecewise linear with breakpoints where some ``z_j + t c_j`` crosses ``lo_j`` or
+    ``hi_j`` (at most ``2n``); walk them in increasing order until ``phi'`` changes sign, then
+    interpolate linearly (exact on that segment). Returns ``(t, unbounded)``: ``unbounded`` when
+    ``phi' > 0`` beyond the last breakpoint, where every joint that moves is clipped and ``phi``
+    grows linearly for ever (``d`` is then a Farkas direction, see :func:`_certifies_infeasible`);
+    ``t`` is then the last breakpoint (0 if none).
+    """
+    n = z.shape[0]
+    t0 = 0.0
+    f0 = _slope(jac, v, lo, hi, z, c, d, 0.0)
+    if not f0 > 0.0:  # no ascent left along d (rounding floor): stay
+        return 0.0, False
+    for _ in range(2 * n + 1):
+        t1 = math.inf
+        for j in range(n):
+            cj = c[j]
+            if cj != 0.0 and lo[j] < hi[j]:
+                b = (lo[j] - z[j]) / cj
+                if t0 < b < t1:
+                    t1 = b
+                b = (hi[j] - z[j]) / cj
+                if t0 < b < t1:
+                    t1 = b
+        if t1 == math.inf:
+            return t0, True
+        f1 = _slope(jac, v, lo, hi, z, c, d, t1)
+        if f1 <= 0.0:
+            return t0 + (t1 - t0) * (f0 / (f0 - f1)), False
+        t0, f0 = t1, f1
+    return t0, False  # not reached: at most 2n breakpoints
+
+
+@nb.njit(cache=True)
+def _polish_face(
+    jac: Array, v: Array, lo: Array, hi: Array, z: Array, dead_tol: float, tol: float, u: Array
+) -> bool:  # pragma: no cover - compiled
+    r"""Primal recovery on the face the network identified: joints with ``z_j`` outside
+    ``(lo_j, hi_j)`` (and locked or dead ones) at ``clip(z_j)``, the others the minimum-norm
+    least-squares solution of ``J_F u_F = v - J_A u_A`` (LAPACK ``gelsd``, backward stable: no
+    ``|lambda|`` rounding). On the right face this is ``P(-J^T lambda*)`` evaluated stably.
+    Writes ``u`` and returns True only if the result is inside the box and
+    ``max|J u - v| <= tol``; else ``u`` is left unchanged."""
+    m, n = jac.shape
+    free = np.zeros(n, dtype=np.bool_)
+    nf = 0
+    r = v.copy()
+    x = np.empty(n)
+    for j in range(n):
+        if lo[j] < z[j] < hi[j] and _col_norm2(jac, j) > dead_tol:
+            free[j] = True
+            nf += 1
+        else:
+            x[j] = min(max(z[j], lo[j]), hi[j])
+            for i in range(m):
+                r[i] -= jac[i, j] * x[j]
+    if nf > 0:
+        jf = np.empty((m, nf))
+        c = 0
+        for j in range(n):
+            if free[j]:
+                jf[:, c] = jac[:, j]
+                c += 1
+        sol = np.linalg.lstsq(jf, r, 1e-14)[0]
+        c = 0
+        for j in range(n):
+            if free[j]:
+                if not lo[j] <= sol[c] <= hi[j]:
+                    return False
+                x[j] = sol[c]
+                c += 1
+    for i in range(m):
+        e = -v[i]
+        for j in range(n):
+            e += jac[i, j] * x[j]
+        if not abs(e) <= tol:
+            return False
+    u[:] = x
+    return True
+
+
+@nb.njit(cache=True, inline="always")
+def _col_norm2(jac: Array, j: int) -> float:  # pragma: no cover - compiled
+    s = 0.0
+    for i in range(jac.shape[0]):
+        s += jac[i, j] * jac[i, j]
+    return s
+
+
+@nb.njit(cache=True)
+def pdnn_solve_kernel(
+    jac: Array,
+    v: Array,
+    lo: Array,
+    hi: Array,
+    u: Array,
+    lam: Array,
+    k: float = 1.0,
+    tol: float = TOLERANCE,
+    max_iter: int = NEWTON_MAX_ITER,
+    certify: bool = True,
+) -> tuple[int, int, float, float, bool]:  # pragma: no cover - compiled
+    r"""The free-set preconditioned PDNN (module doc, "Preconditioned network") to its fixed point.
+
+    Callable from other ``numba.njit`` code (and from Python); allocates only small scratch
+    arrays. ``jac``, ``v``, ``lo``, ``hi`` are only read (read-only arrays are accepted).
+
+    Args:
+        jac: ``J`` (m, n) [m/rad], C-contiguous float64.
+        v: ``v_d`` (m,) [m/s].
+        lo, hi: The box (n,) [rad/s], ``lo <= hi`` (``lo == hi``: a locked joint).
+        u: (n,) output: the projected point ``u = P_Omega(-J^T lambda / k)`` at the final
+            ``lambda`` (in the box exactly; locked joints exactly at their bound). Its input value
+            is not read: given ``lambda`` the fast ``u``-subsystem's equilibrium is computed
+            exactly.
+        lam: (m,) in/out: the warm ``lambda`` of (7) on input (zeros for a cold start), the final
+            one on output (the multiplier of :mod:`ftik.solvers.exact` is ``lam / k``).
+        k: The network's ``k`` (> 0).
+        tol: Stop when ``max|J u - v| <= tol`` [m/s] and the duality gap
+            ``-lambda^T (J u - v) / k <= tol`` (then ``|u|^2 <= |u*|^2 + 2 tol``).
+        max_iter: Cap on steps (each step: one preconditioned Euler step with exact line search).
+        certify: Stop with code 3 when a Farkas certificate proves ``J u = v`` unreachable in
+            the box (tested on ``g = J u - v`` every step, and on an unbounded search ray).
+
+    Returns:
+        ``(code, steps, residual, tau, polished)``: ``code`` 0 optimal, 1 step cap hit (or no
+        progress left), 2 non-finite state, 3 infeasible (certified); ``steps`` the number of
+        ``lambda`` updates; ``residual`` the final ``max|J u - v|`` [m/s]; ``tau`` the fast time
+        travelled, ``sum_k t_k``; ``polished`` whether ``u`` came from the face polish. On
+        ``code != 0`` the caller should not reuse ``(u, lam)`` as a warm start.
+    """
+    m, n = jac.shape
+    ik = 1.0 / k
+    z = np.empty(n)
+    c = np.empty(n)
+    g = np.empty(m)
+    d = np.empty(m)
+    gram = np.empty((m, m))
+    # Tikhonov floor of the preconditioner, relative to the unlocked Gram's trace: it keeps the
+    # Cholesky factorisation defined on a rank-deficient free set (< m free joints or a
+    # singular arm) and is far below sigma_min^2 of any free set the §7 accuracy test covers.
+    tr = 0.0
+    cmax = 0.0
+    for j in range(n):
+        cn = 0.0
+        for i in range(m):
+            cn += jac[i, j] * jac[i, j]
+        cmax = max(cmax, cn)
+        if lo[j] < hi[j]:
+            tr += cn
+    mu = MU_REL * tr * ik
+    # A column below DEAD_REL of the largest (the position Jacobian of a joint whose axis passes
+    # through the end effector is ~1e-17, rounding of the kinematics) moves J u by less than
+    # rounding: its u_j = clip(-J_j^T lambda / k) is rounding noise times |lambda|, which is huge
+    # near a singular pose. Such a joint is held at clip(0) (its value at the exact optimum up
+    # to that rounding) and left out of the free set.
+    dead_tol = DEAD_REL * DEAD_REL * cmax
+    steps = 0
+    tau = 0.0
+    code = _MAX_ITER
+    polished = False
+    best = math.inf
+    since = 0
+    while True:
+        # u-half-step: the u-subsystem's equilibrium for the current lambda, u = P(-J^T lam / k)
+        # (for k = 1 exactly one explicit Euler step of (7) with unit step), and g = J u - v.
+        for i in range(m):
+            g[i] = -v[i]
+        for j in range(n):
+            s = 0.0
+            for i in range(m):
+                s += jac[i, j] * lam[i]
+            zj = -s * ik
+            if lo[j] < hi[j] and _col_norm2(jac, j) <= dead_tol:
+                zj = 0.0
+            z[j] = zj
+            uj = min(max(zj, lo[j]), hi[j])
+            u[j] = uj
+            for i in range(m):
+                g[i] += jac[i, j] * uj
+        re = 0.0
+        gap = 0.0
+        for i in range(m):
+            re = max(re, abs(g[i]))
+            gap -= lam[i] * g[i]
+        gap *= ik
+        if not (math.isfinite(re) and math.isfinite(gap)):
+            code = _DIVERGED
+            break
+        if re <= tol and gap <= tol:
+            code = _OPTIMAL
+            break
+        # Stall guard: near a singular free set the multiplier can be huge, and z = -J^T lam / k
+        # then carries |lam| * 1e-16 of rounding that no further step removes. When the residual
+        # has not halved in STALL_STEPS steps, recover u on the identified face stably.
+        if re < 0.5 * best:
+            best = re
+            since = 0
+        else:
+            since += 1
+        if since >= STALL_STEPS or steps >= max_iter:
+            since = 0
+            if _polish_face(jac, v, lo, hi, z, dead_tol, tol, u):
+                code = _OPTIMAL
+                polished = True
+                break
+        if steps >= max_iter:
+            break
+        if certify and _certifies_infeasible(jac, v, lo, hi, g):
+            code = _INFEASIBLE
+            break
+        if mu == 0.0:  # nothing can move (every joint locked, or J_U = 0) and g != 0: stuck
+            break
+        # lambda-step direction: (J_F J_F^T / k + mu I)^{-1} g on the current free set F, by a
+        # Cholesky factorisation in place (lower triangle of gram).
+        for a in range(m):
+            for b in range(a + 1):
+                s = mu if a == b else 0.0
+                for j in range(n):
+                    if lo[j] < z[j] < hi[j]:
+                        s += jac[a, j] * jac[b, j] * ik
+                gram[a, b] = s
+        for a in range(m):
+            for b in range(a + 1):
+                s = gram[a, b]
+                for p in range(b):
+                    s -= gram[a, p] * gram[b, p]
+                if a == b:
+                    gram[a, a] = math.sqrt(max(s, mu))  # SPD by construction; guard rounding
+                else:
+                    gram[a, b] = s / gram[b, b]
+        for a in range(m):  # forward substitution L y = g
+            s = g[a]
+            for p in range(a):
+                s -= gram[a, p] * d[p]
+            d[a] = s / gram[a, a]
+        for a in range(m - 1, -1, -1):  # back substitution L^T d = y
+            s = d[a]
+            for p in range(a + 1, m):
+                s -= gram[p, a] * d[p]
+            d[a] = s / gram[a, a]
+        for j in range(n):
+            s = 0.0
+            for i in range(m):
+                s += jac[i, j] * d[i]
+            c[j] = -s * ik
+        t, unbounded = _exact_line_search(jac, v, lo, hi, z, c, d)
+        if unbounded:
+            if _certifies_infeasible(jac, v, lo, hi, d):
+                if certify:
+                    code = _INFEASIBLE
+                    break
+                # the network's own behaviour on an infeasible problem: lambda runs away
+                t = max(t, 1.0)
+            # else q grows along d by rounding only (no certificate): stop at the last breakpoint
+            # (t0 below), where q is within rounding of its supremum on the ray, rather than
+            # throwing lambda to infinity, which would drown the free joints' z in rounding
+        if t == 0.0:  # no ascent left in floating point: last resort, the face polish
+            if _polish_face(jac, v, lo, hi, z, dead_tol, tol, u):
+                code = _OPTIMAL
+                polished = True
+            break
+        for i in range(m):
+            lam[i] += t * d[i]
+        tau += t
+        steps += 1
+    if polished:
+        re = 0.0
+        for i in range(m):
+            e = -v[i]
+            for j in range(n):
+                e += jac[i, j] * u[j]
+            re = max(re, abs(e))
+    return code, steps, re, tau, polished
+
+
 def _readonly_c(a: Array) -> Array:
     """The array as read-only C-contiguous float64 (one numba specialisation for all calls)."""
     if a.flags.c_contiguous and not a.flags.writeable and a.dtype == np.float64:
@@ -311,26 +623,33 @@ def warmup() -> float:
     return time.perf_counter() - t0
 
 
+#: Names of the integrators of (7) that :class:`PdnnBackend` offers (``method=``).
+METHODS = ("newton", "euler")
+
+
 class PdnnBackend:
     """The PDNN (7) run in fast time to its fixed point, warm-started tick to tick.
 
     Args:
         eps: The network's time constant ``epsilon`` [s] (> 0). It does not change the fixed
-            point or the fast-time trajectory; it converts iterations into the analog
-            network's settling time ``info["network_time_s"] = eps * h * iterations``.
+            point or the fast-time trajectory; it converts fast time into the analog
+            network's settling time ``info["network_time_s"] = eps * tau``.
         k: The network's gain ``k`` (> 0).
         tol: KKT residual tolerance of (8), absolute [rad/s and m/s] (> 0).
-        max_iter: Cap on fast-time Euler steps (>= 1).
+        max_iter: Cap on steps (>= 1); default 200 for ``"newton"``, 100 000 for ``"euler"``.
         warm_start: Start each call from the previous converged ``(u, lambda)`` (the state is
             dropped after a non-converged call or when the problem's shape changes, and the warm
             ``u`` is clipped into the new box).
-        step: Euler step as a fraction of the stability bound, in (0, 1).
+        step: Euler step as a fraction of the stability bound, in (0, 1) (``"euler"`` only).
         detect_infeasible: Stop early with status ``"infeasible"`` when the Farkas certificate
             (module doc) proves that ``J u = v_d`` is out of the box's reach.
+        method: ``"newton"`` (default): the free-set preconditioned network, explicit Euler with
+            exact line search (:func:`pdnn_solve_kernel`); ``"euler"``: the paper's plain
+            network, explicit Euler with a fixed step (:func:`pdnn_kernel`).
 
     Raises:
-        InvalidInput: a non-positive ``eps``, ``k``, ``tol``, a ``max_iter < 1`` or ``step``
-            outside (0, 1).
+        InvalidInput: a non-positive ``eps``, ``k``, ``tol``, a ``max_iter < 1``, ``step``
+            outside (0, 1) or an unknown ``method``.
     """
 
     def __init__(
@@ -338,14 +657,20 @@ class PdnnBackend:
         eps: float = 1e-4,
         k: float = 1.0,
         tol: float = TOLERANCE,
-        max_iter: int = MAX_ITER,
+        max_iter: int | None = None,
         warm_start: bool = True,
         step: float = STEP,
         detect_infeasible: bool = True,
+        method: str = "newton",
     ) -> None:
+        if method not in METHODS:
+            raise InvalidInput(f"method must be one of {METHODS}, got {method!r}")
+        self.method = method
         self.eps = positive(eps, "eps")
         self.k = positive(k, "k")
         tol_f = positive(tol, "tol")
+        if max_iter is None:
+            max_iter = NEWTON_MAX_ITER if method == "newton" else MAX_ITER
         if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 1:
             raise InvalidInput(f"max_iter must be an integer >= 1, got {max_iter!r}")
         self.max_iter = int(max_iter)
@@ -373,38 +698,43 @@ class PdnnBackend:
             and prev_u.shape == (n,)
             and prev_lam.shape == (m,)
         )
-        if warm and prev_u is not None and prev_lam is not None:
-            u0, lam0 = prev_u, prev_lam  # the kernel projects u0 into the new box
-        else:
+        if not (warm and prev_u is not None and prev_lam is not None):
             warm = False
-            u0, lam0 = np.zeros(n), np.zeros(m)
-        u, w, lam, it, rp, re, code, h = pdnn_kernel(
-            jac,
-            v,
-            lo,
-            hi,
-            u0,
-            lam0,
-            self.k,
-            self.step,
-            self.tolerances["kkt_tol"],
-            self.max_iter,
-            self.detect_infeasible,
-        )
+            prev_u, prev_lam = np.zeros(n), np.zeros(m)
+        tol = self.tolerances["kkt_tol"]
+        info: dict[str, object]
+        if self.method == "newton":
+            u, lam = np.empty(n), prev_lam.copy()  # the kernel writes both (warm state stays intact)
+            code, it, re, tau, polished = pdnn_solve_kernel(
+                jac, v, lo, hi, u, lam, self.k, tol, self.max_iter, self.detect_infeasible
+            )
+            w, rp = u, 0.0  # u = P(-J^T lam / k) exactly: the projection residual is 0 (or polished)
+            info = {"polished": bool(polished)}
+        else:
+            # the kernel projects u0 into the new box
+            u, w, lam, it, rp, re, code, h = pdnn_kernel(
+                jac, v, lo, hi, prev_u, prev_lam, self.k, self.step, tol, self.max_iter, self.detect_infeasible
+            )
+            tau = h * it
+            info = {}
         status = _STATUS[int(code)]
         if status == "optimal" and self.warm_start:
             self._u, self._lam = u, lam
         else:
             self._u = self._lam = None
-        info = {
-            "iterations": int(it),
-            "residual_projection": float(rp),
-            "residual_equality": float(re),
-            "step": float(h),
-            "network_time_s": float(self.eps * h * it),
-            "warm_started": warm,
-            "lambda_raw": lam,
-        }
+        info.update(
+            {
+                "method": self.method,
+                "iterations": int(it),
+                "residual_projection": float(rp),
+                "residual_equality": float(re),
+                # newton: the mean lambda-step (exact line search); euler: the fixed step h
+                "step": float(tau / it) if it else 0.0,
+                "network_time_s": float(self.eps * tau),
+                "warm_started": warm,
+                "lambda_raw": lam,
+            }
+        )
         x = w if status != "diverged" else None
         return RawResult(x, status, int(it), lam if self.k == 1.0 else lam / self.k, info)
 
