@@ -12,8 +12,97 @@ J^T lambda) = u`` and ``J u = v_d``. For any ``k > 0`` the fixed point ``u`` is 
 (6) and ``lambda / k`` its multiplier in the convention of :mod:`ftik.solvers.exact`
 (``u = clip(-J^T lambda_exact, u_lo, u_hi)``).
 
-Integration (a deliberate choice, SPEC §3)
-------------------------------------------
+Two integrators of the same network (``method=``)
+------------------------------------------------
+``"newton"`` (default): the free-set preconditioned network below, a few steps per tick on every
+problem met so far (SPEC §3, "Conditioning"). ``"euler"``: the paper's network (7) as it stands,
+explicit Euler with a fixed step (section "Plain Euler"), kept selectable for comparison: its step
+count grows like ``kappa(J_F)^2`` and it cannot finish near-singular problems.
+
+Preconditioned network (``method="newton"``)
+--------------------------------------------
+With ``F(lambda) = {j : lo_j < z_j < hi_j}``, ``z = -J^T lambda / k``, the free joints, and
+``M(lambda) = J_F J_F^T / k + mu I`` (``mu = MU_REL trace(J_U J_U^T) / k``, ``MU_REL = 1e-13``),
+
+.. math::
+
+    \epsilon \dot u = -u + P_\Omega(u - k u - J^T\lambda), \qquad
+    \epsilon \dot\lambda = M(\lambda)^{-1} (J u - v_d).                    \tag{7'}
+
+*Same fixed point.* The ``u``-equation is that of (7). ``M`` is symmetric positive definite
+(``mu > 0``), so ``M^{-1} g = 0`` iff ``g = J u - v_d = 0``: the equilibria of (7') are exactly
+those of (7), the KKT points (8) of (6), whatever ``mu`` and the free set are. Only the path
+and the speed differ.
+
+*Lyapunov function.* Given ``lambda``, the ``u``-subsystem's equilibrium is
+``u(lambda) = P_Omega(-J^T lambda / k)`` (a projection is a fixed point of
+``u -> P(u - k(u + J^T lambda / k))`` iff it minimises ``(k/2)|u|^2 + lambda^T J u`` on the box).
+The dual ``q(lambda) = min_box (k/2)|u|^2 + lambda^T (J u - v_d)`` is concave, C^1 and piecewise
+quadratic (one piece per clip pattern), with ``grad q = J u(lambda) - v_d = g``. On the slow
+manifold ``u = u(lambda)``, ``dq/dtau = g^T M^{-1} g >= 0``: (7') is a preconditioned gradient
+ascent of ``q``, and ``-dg/dlambda = J_F J_F^T / k`` on a piece, so with ``mu -> 0`` a unit step
+along ``M^{-1} g`` is the semismooth Newton step for ``g(lambda) = 0`` (``exact``'s iteration).
+
+*Integration* (one "step" = one update of ``lambda``; semi-implicit Euler in fast time):
+
+1. ``u``-half-step: ``u = P_Omega(-J^T lambda / k)``, the ``u``-subsystem's equilibrium; for
+   ``k = 1`` this is exactly one explicit Euler step of the ``u``-equation with unit step
+   (``u + 1 * (P(u - u - J^T lambda) - u)``). Then ``g = J u - v_d``.
+2. ``lambda``-step: ``lambda += t_k d`` with ``d = M^{-1} g`` (Cholesky of the m×m ``M`` on the
+   current free set) and ``t_k`` from an *exact line search*: ``t_k = argmax_{t >= 0}
+   q(lambda + t d)``. ``phi'(t) = d^T (J u(lambda + t d) - v_d)`` is piecewise linear and
+   non-increasing with at most ``2n`` breakpoints (a joint's ``z_j`` crossing a bound); they are
+   walked in order and the root is interpolated exactly. On the right free set ``t_k = 1``.
+   The fast time travelled is ``tau = sum_k t_k`` (``info["network_time_s"] = eps * tau``).
+
+*Why the number of steps is bounded.* (a) Every step maximises ``q`` along an ascent direction
+(``d^T g = g^T M^{-1} g > 0``), so ``q(lambda_k)`` increases monotonically; ``M`` is uniformly
+positive definite and bounded (``mu I <= M <= (trace / k + mu) I``), so the directions are
+gradient-related and, with exact line search, every limit point of ``lambda_k`` maximises ``q``
+(Bertsekas, Nonlinear Programming, Prop. 1.2.1). (b) ``q`` is a single quadratic ``Q_F`` on each
+piece; if the current piece's closure contains a dual optimum ``lambda*`` and ``J_F`` has full
+row rank, ``lambda*`` maximises ``Q_F``, the Newton ray from any point of the piece passes
+through it, and the exact line search lands on it in **one step** (up to the relative
+perturbation ``k mu / sigma_min(J_F)^2``). (c) If ``J_F`` on the optimum's free
+set has full row rank (the generic case; then ``lambda*`` is unique and, by (a), ``lambda_k ->
+lambda*``), a neighbourhood of ``lambda*`` meets only the finitely many polyhedral pieces whose
+closure contains it, so (b) ends the run after finitely many steps (one more step absorbs the
+``mu`` perturbation). In practice the exact line search crosses all breakpoints between the warm
+start and the optimal pattern at once. Where ``J_F`` is rank-deficient at the optimum,
+``lambda*`` is not unique and may be huge; the face polish below ends the run. Measured
+(``benchmarks/pdnn_methods.py``): paper circle warm median 1 step, max 2; ``random_iiwa_qps``
+cold max 3; ``hard_iiwa_qps`` cold median 2, p99 12, max 51. The cap ``NEWTON_MAX_ITER = 200``
+turns anything beyond into status ``"max_iter"`` (never a false ``"optimal"``).
+
+*Floating-point safeguards* (each keeps the fixed point; none fires on a well-posed problem):
+
+- ``mu`` keeps ``M`` invertible when fewer than ``m`` joints are free or the arm is singular;
+  the exact line search then moves along the (near-)null direction only up to the breakpoints
+  that matter.
+- A column of ``J`` shorter than ``DEAD_REL = 1e-12`` of the longest (the position Jacobian of a
+  joint whose axis passes through the end effector is ~1e-17, rounding of the kinematics) moves
+  ``J u`` by less than rounding; its ``z_j`` would be that rounding times ``|lambda|``. Such a
+  joint is held at ``clip(0)``, its value at the optimum up to that rounding.
+- A search ray on which ``phi'`` stays positive past the last breakpoint is a Farkas direction:
+  with the certificate below the run ends ``"infeasible"``; without it (a rounding-level slope on
+  a feasible problem) the step stops at the last breakpoint instead of throwing ``lambda`` away.
+- Near a singular free set ``lambda*`` can be ~1e10, and ``z = -J^T lambda / k`` then carries
+  ``|lambda| * 1e-16`` of rounding that no step removes. When the residual has not halved in
+  ``STALL_STEPS = 5`` steps (or at the cap, or when no ascent is left), ``u`` is recovered on the
+  identified face: joints with ``z_j`` outside their box at ``clip(z_j)``, the others the
+  minimum-norm least-squares solution of ``J_F u_F = v_d - J_A u_A`` (LAPACK, backward stable),
+  accepted only if it is inside the box and meets ``max|J u - v_d| <= tol``
+  (``info["polished"]``). On the optimal face this is ``P(-J^T lambda*)`` evaluated stably.
+
+*Stopping rule.* ``max|g| <= tol`` and the duality gap ``-lambda^T g / k <= tol``. By weak
+duality ``(k/2)|u|^2 + lambda^T g = q(lambda) <= (k/2)|u*|^2``, so then ``|u|^2 <= |u*|^2 +
+2 tol``: the returned ``u`` is within ``2 tol`` of the optimal cost, not merely feasible. ``u`` is
+in the box exactly (locked joints exactly 0) and ``P(u - k u - J^T lambda) = u`` holds exactly.
+
+The compiled core is :func:`pdnn_solve_kernel` (njit, callable from other njit code).
+
+Plain Euler (``method="euler"``, the paper's network)
+------------------------------------------------------
 As a solver the network runs in its own *fast time* ``tau = t / eps``, where (7) reads
 ``du/dtau = -u + P(...)``, ``dlambda/dtau = J u - v_d``: ``eps`` drops out of the trajectory's
 shape and of its fixed point and only sets the real-time constant (the analog network would
@@ -45,29 +134,30 @@ and more than 10^7 for a nearly singular free set, where the cap ``max_iter`` en
 status ``"max_iter"`` (never a silently wrong ``"optimal"``). One step is one fused pass over the
 joints (~18 ns for 3×7 with ``m = 3`` unrolled).
 
-Stopping rule (the KKT residual of (8))
----------------------------------------
-Stop at the first iterate with ``max(max|u - w|, max|J u - v_d|) <= tol`` (both absolute, in
-rad/s and m/s), where ``w = P_Omega((1-k)u - J^T lambda)``. The backend returns ``w``, the
-*projected* point: it lies in the box exactly, so locked joints (``lower == upper``) are exactly
-their bound value (0), and ``max|J w - v_d| <= tol (1 + ||J||_inf)``. With ``k = 1`` the
-projection equation holds exactly at ``(w, lambda)``. The default ``tol = 1e-10`` keeps ``w``
-within 1e-6 of the exact optimum on the iiwa's problems and on random well-posed ones (the error
-is about ``tol / sigma_min^2`` of the free Jacobian).
+Its stopping rule (the KKT residual of (8)): stop at the first iterate with ``max(max|u - w|,
+max|J u - v_d|) <= tol`` (both absolute, in rad/s and m/s), where ``w = P_Omega((1-k)u - J^T
+lambda)``. The backend returns ``w``, the *projected* point: it lies in the box exactly, so
+locked joints (``lower == upper``) are exactly their bound value (0), and ``max|J w - v_d| <=
+tol (1 + ||J||_inf)``. With ``k = 1`` the projection equation holds exactly at ``(w, lambda)``.
+The default ``tol = 1e-10`` keeps ``w`` within 1e-6 of the exact optimum on the iiwa's problems
+and on random well-posed ones (the error is about ``tol / sigma_min^2`` of the free Jacobian).
 
-Statuses: ``"optimal"`` (residual below ``tol``), ``"max_iter"`` (the cap was hit),
+Statuses and infeasibility (both methods)
+-----------------------------------------
+``"optimal"`` (stopping rule met), ``"max_iter"`` (the cap was hit),
 ``"infeasible"``, ``"diverged"`` (a non-finite state). On an infeasible problem (7) never
 converges: ``lambda`` grows without bound while ``u`` settles at ``argmin_box g^T J u`` with
 ``g = J u - v_d`` the shortfall. Rather than spend the whole cap, the loop tests a Farkas
-certificate every 32 steps (``detect_infeasible``, on by default): if
+certificate (``detect_infeasible``, on by default; every 32 steps for ``"euler"``, every step and
+on every unbounded search ray for ``"newton"``): if
 ``sum_j min(c_j lo_j, c_j hi_j) > g^T v_d`` for ``c = J^T g`` (by a relative margin 1e-9), no point
 of the box meets ``J u = v_d``, and the run stops with ``"infeasible"``. This is a stopping test
 only — it does not alter the trajectory — and it can never fire on a feasible problem. Either way
 the status is not ``"optimal"`` and the registry substitutes the least-squares fallback. A
 non-converged state is not kept for warm starting.
 
-The loop is compiled by numba with ``cache=True``; the first call compiles it (or loads it from
-the cache). Call :func:`warmup` to pay that cost up front and measure it.
+The loops are compiled by numba with ``cache=True``; the first call compiles them (or loads
+them from the cache). Call :func:`warmup` to pay that cost up front and measure it.
 """
 
 from __future__ import annotations
