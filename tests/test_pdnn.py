@@ -5,11 +5,14 @@ from __future__ import annotations
 
 from typing import Any
 
+import numba as nb
 import numpy as np
 import pytest
+import qp_problems
+from qp_problems import check_answer, hard_iiwa_qps, random_iiwa_qps, reference_optimum
 
 import ftik
-from ftik.solvers.pdnn import PdnnBackend, pdnn_kernel, warmup
+from ftik.solvers.pdnn import PdnnBackend, pdnn_kernel, pdnn_solve_kernel, warmup
 
 
 def conditioned_feasible_qps(count: int, seed: int) -> list[ftik.FaultSetQP]:
@@ -288,3 +291,143 @@ def test_generic_task_dimension_agrees_with_exact(m: int) -> None:
         assert sol.x[0] == 0.0
     big = qp.with_target(10 * np.sum(np.abs(jac), axis=1))
     assert ftik.solve(big, "pdnn").raw_status == "infeasible"
+
+
+# --------------------------------------------------------------------------------------------
+# The preconditioned network (method="newton", the default) on the generator sets of issue 13
+
+#: Steps the default method may take on any generated problem (measured worst case: 51, on a
+#: hard problem whose optimum has 2 free joints for 3 task rows; the cap is NEWTON_MAX_ITER).
+STEP_BOUND = 100
+
+
+def exact_residual_reference(qp: ftik.FaultSetQP) -> np.ndarray:
+    """The smallest ``|u|^2`` among ``reference_optimum``'s candidates that meet ``J u = v`` to
+    1e-14 (relative: rounding) instead of 1e-9.
+
+    ``reference_optimum`` accepts candidates with ``|J u - v|`` up to 1e-9 (1 + |v|); near a
+    singular pose ``|lambda*|`` is 1e3..1e6, and a candidate that uses that slack (clarabel's
+    interior point, or ``exact``) reaches ``|u|^2`` below the true optimum by up to
+    ``2 |lambda*| |J u - v|``, more than ``check_answer``'s 1e-9 margin (hard problem 193:
+    clarabel, ``|J u - v| = 5.6e-13``, ``|u|^2`` 1.45e-9 below daqp's and quadprog's). Then no exact-residual answer
+    (daqp, quadprog, this one) can pass against it; this reference keeps the comparison fair.
+    """
+    cands = [qp_problems._WITNESS[id(qp)]] if id(qp) in qp_problems._WITNESS else []
+    for name in ("exact", "daqp-native", "quadprog", "clarabel"):
+        try:
+            x = np.clip(ftik.solve(qp, name).x, qp.lower, qp.upper)
+        except ftik.FtikError:
+            continue
+        cands += [x, qp_problems._polish(qp, x)]
+    lim = 1e-14 * (1.0 + float(np.max(np.abs(qp.target_velocity))))
+    ok = [x for x in cands if qp.equality_residual(x) <= lim and qp.bound_violation(x) <= 1e-12]
+    assert ok
+    return min(ok, key=lambda x: float(x @ x))
+
+
+def assert_correct(qp: ftik.FaultSetQP, x: np.ndarray) -> bool:
+    """``check_answer`` against ``reference_optimum``; where that fails, the failure must be the
+    reference's slack (see :func:`exact_residual_reference`): ``x`` passes against the
+    exact-residual reference, and that reference itself fails against ``reference_optimum``.
+    Returns whether the second case applied."""
+    msg = check_answer(qp, x, reference_optimum(qp))
+    if msg is None:
+        return False
+    strict = exact_residual_reference(qp)
+    assert check_answer(qp, x, strict) is None, msg
+    assert check_answer(qp, strict, reference_optimum(qp)) is not None, msg  # nobody exact could pass
+    return True
+
+
+@pytest.mark.parametrize(("name", "count", "slack_cases"), [("random", 150, 0), ("hard", 300, 10)])
+def test_default_method_solves_every_generated_problem(name: str, count: int, slack_cases: int) -> None:
+    qps = random_iiwa_qps() if name == "random" else hard_iiwa_qps()
+    assert len(qps) == count
+    solver = ftik.Solver("pdnn")
+    slack = 0
+    for qp in qps:
+        solver.reset()
+        sol = solver.solve(qp)
+        assert sol.status == "optimal" and sol.raw_status == "optimal", sol.info
+        assert 0 < (sol.iterations or 0) <= STEP_BOUND
+        assert sol.bound_violation == 0.0 and np.all(sol.x[qp.locked] == 0.0)
+        slack += assert_correct(qp, sol.x)
+    # measured: 0 of 150 and 10 of 300 answers equal the exact-residual optimum (daqp, quadprog)
+    # but not reference_optimum's slack-using candidate
+    assert slack <= slack_cases
+
+
+def test_default_method_warm_chained_across_unrelated_problems() -> None:
+    """A controller's warm start from a very different previous tick must not hurt: chain the
+    hard set through one warm solver."""
+    solver = ftik.Solver("pdnn")
+    for qp in hard_iiwa_qps():
+        sol = solver.solve(qp)
+        assert sol.status == "optimal" and (sol.iterations or 0) <= STEP_BOUND
+        assert_correct(qp, sol.x)
+
+
+def test_default_method_never_calls_an_infeasible_problem_optimal() -> None:
+    fired = 0
+    qps = random_iiwa_qps()[:60] + hard_iiwa_qps()[:90]
+    for i, qp in enumerate(qps):
+        rng = np.random.default_rng(i)
+        reach = np.sum(np.abs(qp.jacobian) * np.maximum(np.abs(qp.lower), qp.upper), axis=1)
+        for scale in (1.01, 1.5, 10.0):  # a target just beyond, and far beyond, the box's reach
+            direction = rng.normal(size=qp.m)
+            target = scale * reach * np.sign(direction)
+            big = qp.with_target(target)
+            sol = ftik.solve(big, "pdnn")
+            assert sol.status == "infeasible" and sol.fallback and not sol.feasible
+            assert sol.raw_status != "optimal"
+            fired += sol.raw_status == "infeasible"
+    assert fired >= 0.95 * 3 * len(qps)  # the certificate, not the cap, ends nearly every run
+
+
+def test_euler_and_newton_reach_the_same_fixed_point() -> None:
+    for qp in PROBLEMS[:80]:
+        if free_sigma_min(qp, ftik.solve(qp, "exact").x) < SIGMA_MIN:
+            continue
+        e = ftik.solve(qp, "pdnn", method="euler")
+        n = ftik.solve(qp, "pdnn", method="newton")
+        assert e.status == n.status == "optimal"
+        assert e.info["method"] == "euler" and n.info["method"] == "newton"
+        assert np.max(np.abs(e.x - n.x)) <= 1e-8
+        assert e.dual is not None and n.dual is not None
+        assert np.max(np.abs(e.dual - n.dual)) <= 1e-6 * (1 + np.max(np.abs(n.dual)))
+        assert (n.iterations or 0) <= 10 < (e.iterations or 0)
+
+
+@nb.njit
+def _fused_tick(jac: np.ndarray, v: np.ndarray, lo: np.ndarray, hi: np.ndarray, u: np.ndarray,
+                lam: np.ndarray) -> tuple[int, int]:
+    code, steps, _, _, _ = pdnn_solve_kernel(jac, v, lo, hi, u, lam)
+    return code, steps
+
+
+def test_kernel_is_callable_from_njit_with_read_only_inputs_and_warm_state() -> None:
+    qp = PROBLEMS[3]  # FaultSetQP arrays are read-only
+    assert not qp.jacobian.flags.writeable
+    u, lam = np.full(7, np.nan), np.zeros(3)  # u's input value is not read
+    code, steps = _fused_tick(qp.jacobian, qp.target_velocity, qp.lower, qp.upper, u, lam)
+    assert code == 0 and steps >= 1
+    ref = ftik.solve(qp, "exact")
+    assert np.max(np.abs(u - ref.x)) <= 1e-9
+    assert ref.dual is not None and np.max(np.abs(lam - ref.dual)) <= 1e-6
+    # warm: the same problem again needs no step, a slightly changed one at most two
+    assert _fused_tick(qp.jacobian, qp.target_velocity, qp.lower, qp.upper, u, lam) == (0, 0)
+    v2 = qp.target_velocity * 1.01
+    code, steps = _fused_tick(qp.jacobian, v2, qp.lower, qp.upper, u, lam)
+    assert code == 0 and steps <= 2
+    assert np.max(np.abs(qp.jacobian @ u - v2)) <= 1e-10
+    # and from Python with every option given
+    code, steps, res, tau, polished = pdnn_solve_kernel(
+        qp.jacobian, qp.target_velocity, qp.lower, qp.upper, u, lam, 1.0, 1e-10, 200, True
+    )
+    assert code == 0 and res <= 1e-10 and not polished and tau >= 0.0
+
+
+def test_face_polish_is_reported_and_only_on_hard_problems() -> None:
+    polished = [ftik.solve(qp, "pdnn").info["polished"] for qp in hard_iiwa_qps()]
+    assert 0 < sum(polished) <= 10  # measured 5 of 300
+    assert not any(ftik.solve(qp, "pdnn").info["polished"] for qp in random_iiwa_qps())
