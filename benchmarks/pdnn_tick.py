@@ -6,9 +6,12 @@ exact solver, 1 kHz, ``v = dr_d/dt + Kp (r_d - r)`` (Kp = 20 s^-1) and the box o
 :func:`ftik.velocity_bounds` (beta = 2 s^-1). Every backend then solves the same QPs in order with
 one :class:`ftik.Solver` each (so warm starts are what a controller gets), each backend in its
 own pass (``--interleave``: taking turns on every QP), each call timed with
-``time.perf_counter_ns`` around exactly ``solver.solve(qp)``. ``pdnn .run`` is the backend alone
-(without the registry's per-call residual checks), ``pdnn kernel`` the bare numba loop, timed
-the same way around ``pdnn_kernel(...)`` (warm state carried by hand).
+``time.perf_counter_ns`` around exactly ``solver.solve(qp)``. ``pdnn`` is the default
+(preconditioned, ``method="newton"``) network, ``pdnn:euler`` the paper's plain Euler network
+(``Solver("pdnn", method="euler")``). ``pdnn .run`` is the default backend alone (without the
+registry's per-call residual checks); ``pdnn kernel`` / ``euler kernel`` the bare numba loops,
+timed the same way around ``pdnn_solve_kernel(...)`` / ``pdnn_kernel(...)`` (warm state carried by
+hand).
 
 numba compile time is reported apart: a fresh interpreter with an empty ``NUMBA_CACHE_DIR``
 (true compile) and the in-process first call (a cache load when the cache is warm).
@@ -29,11 +32,16 @@ import time
 import numpy as np
 
 import ftik
-from ftik.solvers.pdnn import PdnnBackend, pdnn_kernel, warmup
+from ftik.solvers.pdnn import PdnnBackend, pdnn_kernel, pdnn_solve_kernel, warmup
 
 THETA0 = 1.5 * np.array([np.pi / 8, np.pi / 6, 0.0, -np.pi / 3, 0.0, -np.pi / 8, np.pi / 6])
 FAULTS = {2: 5.0, 4: 10.0, 6: 0.0}
-SOLVERS = ["exact", "pdnn", "daqp", "daqp-native", "quadprog", "osqp"]
+SOLVERS = ["exact", "pdnn", "pdnn:euler", "daqp", "daqp-native", "quadprog", "osqp"]
+
+
+def make_solver(name: str) -> ftik.Solver:
+    """``ftik.Solver(name)``; ``"pdnn:euler"`` is the pdnn backend with ``method="euler"``."""
+    return ftik.Solver("pdnn", method="euler") if name == "pdnn:euler" else ftik.Solver(name)
 
 
 def circle_sequence(ticks: int, dt: float = 1e-3, kp: float = 20.0) -> list[ftik.FaultSetQP]:
@@ -66,7 +74,7 @@ def time_solvers(
     one solver: warm caches). With ``interleave`` the backends take turns on each QP, so that a
     change of machine load during the run hits them alike (caches are then colder for all).
     """
-    solvers = {name: ftik.Solver(name) for name in names}
+    solvers = {name: make_solver(name) for name in names}
     for solver in solvers.values():
         solver.solve(qps[0])  # import / first-call costs out of the timings
         solver.reset()
@@ -102,9 +110,35 @@ def time_backend_run(qps: list[ftik.FaultSetQP]) -> np.ndarray:
     return times
 
 
-def time_kernel(qps: list[ftik.FaultSetQP]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per-call times [ns] and iteration counts of the bare PDNN kernel, warm-started by hand."""
+def time_newton_kernel(qps: list[ftik.FaultSetQP]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per-call wall, CPU times [ns] and step counts of the bare default kernel, warm by hand."""
     be = PdnnBackend()
+    tol, k, cap, certify = be.tolerances["kkt_tol"], be.k, be.max_iter, be.detect_infeasible
+    m, n = qps[0].m, qps[0].n
+    u, lam = np.empty(n), np.zeros(m)
+    times = np.empty(len(qps), dtype=np.int64)
+    cpu = np.empty(len(qps), dtype=np.int64)
+    iters = np.empty(len(qps), dtype=np.int64)
+    qp = qps[0]  # compile / load this exact signature before timing
+    pdnn_solve_kernel(qp.jacobian, qp.target_velocity, qp.lower, qp.upper, u, lam.copy(), k, tol, cap, certify)
+    for i, qp in enumerate(qps):
+        c0 = time.process_time_ns()
+        t0 = time.perf_counter_ns()
+        code, it, _, _, _ = pdnn_solve_kernel(
+            qp.jacobian, qp.target_velocity, qp.lower, qp.upper, u, lam, k, tol, cap, certify
+        )
+        t1 = time.perf_counter_ns()
+        cpu[i] = time.process_time_ns() - c0
+        times[i] = t1 - t0
+        iters[i] = it
+        if code != 0:
+            lam[:] = 0.0
+    return times, cpu, iters
+
+
+def time_kernel(qps: list[ftik.FaultSetQP]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per-call times [ns] and iteration counts of the bare Euler kernel, warm-started by hand."""
+    be = PdnnBackend(method="euler")
     tol, k, step, cap = be.tolerances["kkt_tol"], be.k, be.step, be.max_iter
     m, n = qps[0].m, qps[0].n
     u, lam = np.zeros(n), np.zeros(m)
@@ -162,6 +196,7 @@ def main() -> None:
         names.insert(0, "exact")
     results = time_solvers(names, qps, args.interleave)
     ktimes, kcpu, kiters = time_kernel(qps)
+    ntimes, ncpu, niters = time_newton_kernel(qps)
     rtimes = time_backend_run(qps)
     ref = results["exact"][2]
 
@@ -172,9 +207,11 @@ def main() -> None:
         rows.append((name, np.median(times) / 1e3, np.percentile(times, 99) / 1e3, np.median(cpu) / 1e3, dev, bad))
     rows.append(("pdnn .run", np.median(rtimes) / 1e3, np.percentile(rtimes, 99) / 1e3, float("nan"),
                  float("nan"), 0))
-    rows.append(("pdnn kernel", np.median(ktimes) / 1e3, np.percentile(ktimes, 99) / 1e3, np.median(kcpu) / 1e3,
+    rows.append(("pdnn kernel", np.median(ntimes) / 1e3, np.percentile(ntimes, 99) / 1e3, np.median(ncpu) / 1e3,
                  float("nan"), 0))
-    fastest_qp = min(r[1] for r in rows if not r[0].startswith("pdnn"))
+    rows.append(("euler kernel", np.median(ktimes) / 1e3, np.percentile(ktimes, 99) / 1e3, np.median(kcpu) / 1e3,
+                 float("nan"), 0))
+    fastest_qp = min(r[1] for r in rows if not r[0].startswith(("pdnn", "euler")))
     print(f"\n{'solver':12s} {'median µs':>10s} {'p99 µs':>9s} {'x fastest':>9s} {'cpu med µs':>10s} "
           f"{'max |x - exact|':>16s} {'not optimal':>11s}")
     for name, med, p99, cpu_med, dev, bad in rows:
@@ -183,7 +220,9 @@ def main() -> None:
         print(f"{name:12s} {med:10.1f} {p99:9.1f} {med / fastest_qp:9.2f} {cpu_s:>10s} {dev_s:>16s} {bad:11d}")
     print("(wall time with time.perf_counter_ns; 'cpu' is process_time_ns around the same call, less "
           "sensitive to other load on the machine)")
-    print(f"\npdnn kernel iterations per tick (warm): median {np.median(kiters):.0f}, "
+    print(f"\npdnn (newton) kernel steps per tick (warm): median {np.median(niters):.0f}, "
+          f"p99 {np.percentile(niters, 99):.0f}, max {niters.max()}")
+    print(f"euler kernel iterations per tick (warm): median {np.median(kiters):.0f}, "
           f"p99 {np.percentile(kiters, 99):.0f}, max {kiters.max()}; "
           f"ns per iteration (call overhead included) {np.median(ktimes / np.maximum(kiters, 1)):.1f}")
     print(f"fastest QP backend median: {fastest_qp:.1f} µs")
