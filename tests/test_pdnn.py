@@ -215,7 +215,7 @@ def test_non_converged_state_is_not_reused() -> None:
     assert sol.status == "optimal" and not sol.info["warm_started"]
 
 
-@pytest.mark.parametrize(("method", "index", "cap"), [("euler", 0, 3), ("newton", 18, 1)])
+@pytest.mark.parametrize(("method", "index", "cap"), [("euler", 0, 3), ("newton", 13, 1)])
 def test_iteration_cap_on_a_feasible_problem_is_not_optimal(method: str, index: int, cap: int) -> None:
     # newton solves PROBLEMS[0] in 2 steps (and with 1 step the face polish already recovers the
     # optimum there): its cap needs a problem whose face the first step does not find
@@ -296,9 +296,9 @@ def test_generic_task_dimension_agrees_with_exact(m: int) -> None:
 # --------------------------------------------------------------------------------------------
 # The preconditioned network (method="newton", the default) on the generator sets of issue 13
 
-#: Steps the default method may take on any generated problem (measured worst case: 51, on a
-#: hard problem whose optimum has 2 free joints for 3 task rows; the cap is NEWTON_MAX_ITER).
-STEP_BOUND = 100
+#: Steps the default method may take on any generated problem (measured worst case: 18, on a
+#: hard problem near a singular pose; the cap is NEWTON_MAX_ITER = 200).
+STEP_BOUND = 50
 
 
 def exact_residual_reference(qp: ftik.FaultSetQP) -> np.ndarray:
@@ -429,5 +429,5 @@ def test_kernel_is_callable_from_njit_with_read_only_inputs_and_warm_state() -> 
 
 def test_face_polish_is_reported_and_only_on_hard_problems() -> None:
     polished = [ftik.solve(qp, "pdnn").info["polished"] for qp in hard_iiwa_qps()]
-    assert 0 < sum(polished) <= 10  # measured 5 of 300
+    assert 0 < sum(polished) <= 25  # measured 14 of 300
     assert not any(ftik.solve(qp, "pdnn").info["polished"] for qp in random_iiwa_qps())

@@ -71,7 +71,7 @@ closure contains it, so (b) ends the run after finitely many steps (one more ste
 start and the optimal pattern at once. Where ``J_F`` is rank-deficient at the optimum,
 ``lambda*`` is not unique and may be huge; the face polish below ends the run. Measured
 (``benchmarks/pdnn_methods.py``): paper circle warm median 1 step, max 2; ``random_iiwa_qps``
-cold max 3; ``hard_iiwa_qps`` cold median 2, p99 12, max 51. The cap ``NEWTON_MAX_ITER = 200``
+cold max 3; ``hard_iiwa_qps`` cold median 2, p99 12, max 18. The cap ``NEWTON_MAX_ITER = 200``
 turns anything beyond into status ``"max_iter"`` (never a false ``"optimal"``).
 
 *Floating-point safeguards* (each keeps the fixed point; none fires on a well-posed problem):
@@ -88,11 +88,14 @@ turns anything beyond into status ``"max_iter"`` (never a false ``"optimal"``).
   a feasible problem) the step stops at the last breakpoint instead of throwing ``lambda`` away.
 - Near a singular free set ``lambda*`` can be ~1e10, and ``z = -J^T lambda / k`` then carries
   ``|lambda| * 1e-16`` of rounding that no step removes. When the residual has not halved in
-  ``STALL_STEPS = 5`` steps (or at the cap, or when no ascent is left), ``u`` is recovered on the
-  identified face: joints with ``z_j`` outside their box at ``clip(z_j)``, the others the
-  minimum-norm least-squares solution of ``J_F u_F = v_d - J_A u_A`` (LAPACK, backward stable),
-  accepted only if it is inside the box and meets ``max|J u - v_d| <= tol``
-  (``info["polished"]``). On the optimal face this is ``P(-J^T lambda*)`` evaluated stably.
+  ``STALL_STEPS = 3`` steps (or at the cap, or when no ascent is left), ``u`` is recovered on
+  the identified face: joints with ``z_j`` outside their box at ``clip(z_j)``, the others the
+  minimum-norm least-squares solution of ``J_F u_F = v_d - J_A u_A`` (LAPACK, backward stable).
+  It is accepted only as a verified KKT point: inside the box, ``max|J u - v_d| <= tol``, and a
+  multiplier ``lambda'`` (``lambda`` corrected by the minimum-norm ``delta`` that reproduces
+  ``u_F``) for which every bound joint lies beyond its bound (``info["polished"]``, see
+  :func:`_polish_face`). The check is what makes it safe: tried after *every* step it still
+  returns the optimum on all 450 generated problems (measured), a wrong face is rejected.
 
 *Stopping rule.* ``max|g| <= tol`` and the duality gap ``-lambda^T g / k <= tol``. By weak
 duality ``(k/2)|u|^2 + lambda^T g = q(lambda) <= (k/2)|u*|^2``, so then ``|u|^2 <= |u*|^2 +
@@ -167,11 +170,14 @@ import time
 
 import numba as nb
 import numpy as np
+from numpy.typing import NDArray
 
 from .._validate import positive
 from ..exceptions import InvalidInput
 from ..qp import FaultSetQP
 from .base import Array, RawResult
+
+BoolArray = NDArray[np.bool_]
 
 #: Default KKT residual tolerance [rad/s, m/s].
 TOLERANCE = 1e-10
@@ -185,8 +191,13 @@ NEWTON_MAX_ITER = 200
 MU_REL = 1e-13
 #: A Jacobian column shorter than this fraction of the longest is treated as exactly zero.
 DEAD_REL = 1e-12
+#: Relative singular-value cut-off of the least-squares solves in the face polish.
+POLISH_RCOND = 1e-14
+#: A shifted multiplier in the face polish is accepted while ``|lambda'^T (J x - v)| / k`` is at
+#: most this times ``tol``: then ``|x|^2 <= |u*|^2 + 10 tol`` (1e-9, the SPEC §7 margin).
+POLISH_GAP_FACTOR = 5.0
 #: Steps without halving the residual after which the face polish is tried.
-STALL_STEPS = 5
+STALL_STEPS = 3
 
 _OPTIMAL, _MAX_ITER, _DIVERGED, _INFEASIBLE = 0, 1, 2, 3
 _STATUS = {_OPTIMAL: "optimal", _MAX_ITER: "max_iter", _DIVERGED: "diverged", _INFEASIBLE: "infeasible"}
@@ -449,50 +460,186 @@ def _exact_line_search(
     return t0, False  # not reached: at most 2n breakpoints
 
 
+@nb.njit(cache=True, inline="always")
+def _sign_violation(xj: float, lo: float, hi: float, skip: bool, zj: float, slack: float) -> float:  # pragma: no cover
+    """How far a joint held at a bound is from satisfying its KKT sign (> 0: violated)."""
+    if skip or lo == hi:
+        return 0.0
+    if xj == lo:
+        return zj - lo - slack
+    return hi - slack - zj
+
+
+@nb.njit(cache=True)
+def _null_vector(jac: Array, free: BoolArray) -> Array:  # pragma: no cover - compiled
+    """The unit vector spanning the null space of ``J_F^T`` if that space is one-dimensional
+    (singular values below 1e-14 of the largest count as zero), else an empty array."""
+    m, n = jac.shape
+    nf = 0
+    for j in range(n):
+        nf += free[j]
+    jf = np.zeros((m, max(nf, 1)))
+    c = 0
+    for j in range(n):
+        if free[j]:
+            jf[:, c] = jac[:, j]
+            c += 1
+    uu, sv, _ = np.linalg.svd(jf)
+    rank = 0
+    for i in range(sv.shape[0]):
+        if sv[i] > 1e-14 * sv[0]:
+            rank += 1
+    if nf == 0 or rank != m - 1:
+        return np.empty(0)
+    return uu[:, m - 1].copy()
+
+
 @nb.njit(cache=True)
 def _polish_face(
-    jac: Array, v: Array, lo: Array, hi: Array, z: Array, dead_tol: float, tol: float, u: Array
+    jac: Array, v: Array, lo: Array, hi: Array, z: Array, lam: Array, k: float, dead: BoolArray, tol: float, u: Array
 ) -> bool:  # pragma: no cover - compiled
-    r"""Primal recovery on the face the network identified: joints with ``z_j`` outside
-    ``(lo_j, hi_j)`` (and locked or dead ones) at ``clip(z_j)``, the others the minimum-norm
-    least-squares solution of ``J_F u_F = v - J_A u_A`` (LAPACK ``gelsd``, backward stable: no
-    ``|lambda|`` rounding). On the right face this is ``P(-J^T lambda*)`` evaluated stably.
-    Writes ``u`` and returns True only if the result is inside the box and
-    ``max|J u - v| <= tol``; else ``u`` is left unchanged."""
+    r"""Primal recovery on the face the network identified, verified by the KKT conditions (8).
+
+    Joints with ``z_j`` outside ``(lo_j, hi_j)`` (and locked or dead ones) are held at
+    ``clip(z_j)`` (the set A), the others (F) take the minimum-norm least-squares solution of
+    ``J_F u_F = v - J_A u_A`` (LAPACK ``gelsd``, backward stable: no ``|lambda|`` rounding). On the
+    optimal face this is ``P(-J^T lambda*)`` evaluated stably. Accepted only if
+
+    * ``u_F`` is inside its box and ``max|J u - v| <= tol``, and
+    * the multiplier is consistent: with ``delta`` the minimum-norm least-squares solution of
+      ``J_F^T delta = u_F - z_F`` (which must hold, to rounding) and ``z' = z + J^T delta`` (= ``-J^T lambda' / k`` for
+      ``lambda' = lambda - k delta``), every joint of A that is not locked or dead lies beyond its
+      bound, ``z'_j <= lo_j`` at ``lo`` and ``z'_j >= hi_j`` at ``hi`` (to rounding of ``z``).
+      Then ``u = P(-J^T lambda' / k)`` up to that rounding: a KKT point, the optimum.
+
+    Writes ``u`` and returns True on acceptance; else ``u`` is left unchanged.
+    """
     m, n = jac.shape
     free = np.zeros(n, dtype=np.bool_)
-    nf = 0
-    r = v.copy()
     x = np.empty(n)
     for j in range(n):
-        if lo[j] < z[j] < hi[j] and _col_norm2(jac, j) > dead_tol:
-            free[j] = True
-            nf += 1
-        else:
-            x[j] = min(max(z[j], lo[j]), hi[j])
-            for i in range(m):
-                r[i] -= jac[i, j] * x[j]
-    if nf > 0:
+        free[j] = lo[j] < z[j] < hi[j] and not dead[j]
+        x[j] = min(max(z[j], lo[j]), hi[j])
+    delta = np.zeros(m)
+    # A free joint whose least-squares value leaves its box sits on the bound at the optimum
+    # (z_j within rounding of it, a degenerate joint): hold it there and solve again. Each pass
+    # fixes at least one joint, so at most n passes; the KKT check below rejects a wrong face.
+    for _ in range(n + 1):
+        nf = 0
+        for j in range(n):
+            nf += free[j]
+        r = v.copy()
+        for j in range(n):
+            if not free[j]:
+                for i in range(m):
+                    r[i] -= jac[i, j] * x[j]
+        if nf == 0:
+            break
         jf = np.empty((m, nf))
         c = 0
         for j in range(n):
             if free[j]:
                 jf[:, c] = jac[:, j]
                 c += 1
-        sol = np.linalg.lstsq(jf, r, 1e-14)[0]
+        sol = np.linalg.lstsq(jf, r, POLISH_RCOND)[0]
+        moved = False
         c = 0
         for j in range(n):
             if free[j]:
-                if not lo[j] <= sol[c] <= hi[j]:
-                    return False
-                x[j] = sol[c]
+                if sol[c] < lo[j] or sol[c] > hi[j]:
+                    x[j] = lo[j] if sol[c] < lo[j] else hi[j]
+                    free[j] = False
+                    moved = True
+                else:
+                    x[j] = sol[c]
                 c += 1
+        if moved:
+            continue
+        dz = np.empty(nf)
+        c = 0
+        for j in range(n):
+            if free[j]:
+                dz[c] = x[j] - z[j]
+                c += 1
+        # minimum-norm correction; the checks below (not this solve) decide acceptance
+        delta[:] = np.linalg.lstsq(np.ascontiguousarray(jf.T), dz, POLISH_RCOND)[0]
+        break
     for i in range(m):
         e = -v[i]
         for j in range(n):
             e += jac[i, j] * x[j]
         if not abs(e) <= tol:
             return False
+    # KKT sign check at z' = z + J^T delta; where J_F^T has a one-dimensional null space (rank
+    # m - 1: an elbow or wrist straight) the multiplier is free along its null vector w, and the
+    # check asks for one shift s with every bound joint beyond its bound at z' - s J^T w.
+    zp = np.empty(n)
+    slack = np.empty(n)
+    ok = True
+    for j in range(n):
+        zj = z[j]
+        sl = 1e-9  # plus the rounding that |lambda| puts into z_j
+        for i in range(m):
+            zj += jac[i, j] * delta[i]
+            sl += 8e-16 * abs(jac[i, j] * lam[i]) / k
+        zp[j], slack[j] = zj, sl
+        if free[j] and not abs(zj - x[j]) <= sl:  # x_F = -J_F^T lambda' / k must hold: no KKT point
+            return False
+        if _sign_violation(x[j], lo[j], hi[j], free[j] or dead[j], zj, sl) > 0.0:
+            ok = False
+    if not ok:
+        w = _null_vector(jac, free)
+        if w.shape[0] == 0:
+            return False
+        s_lo, s_hi = -math.inf, math.inf
+        for j in range(n):
+            if free[j] or dead[j] or lo[j] == hi[j]:
+                continue
+            a = 0.0
+            for i in range(m):
+                a += jac[i, j] * w[i]
+            # at lo: zp_j - s a <= lo_j + slack; at hi: zp_j - s a >= hi_j - slack
+            if x[j] == lo[j]:
+                b, sign = zp[j] - lo[j] - slack[j], 1.0  # need s a >= b
+            else:
+                b, sign = hi[j] - slack[j] - zp[j], -1.0  # need s a <= -b, i.e. -s a >= b
+            a *= sign
+            if a > 0.0:
+                s_lo = max(s_lo, b / a)
+            elif a < 0.0:
+                s_hi = min(s_hi, b / a)
+            elif b > 0.0:
+                return False
+        if not s_lo <= s_hi:
+            return False
+        shift = min(max(0.0, s_lo), s_hi)  # the smallest shift that satisfies every sign
+        # Re-verify at the explicit multiplier lambda' = lambda - k delta + k shift w: with a
+        # large shift the rounding of J_F^T w (assumed 0 above) could otherwise fake the check.
+        lamp = np.empty(m)
+        for i in range(m):
+            lamp[i] = lam[i] - k * delta[i] + k * shift * w[i]
+        gap = 0.0
+        for i in range(m):
+            e = -v[i]
+            for j in range(n):
+                e += jac[i, j] * x[j]
+            gap += abs(lamp[i] * e)
+        # lambda'^T (J x - v) bounds (k/2)|x|^2 - (k/2)|u*|^2 once the KKT signs hold at lambda'
+        if not gap / k <= POLISH_GAP_FACTOR * tol:
+            return False
+        for j in range(n):
+            zj = 0.0
+            sl = 1e-9
+            for i in range(m):
+                zj -= jac[i, j] * lamp[i] / k
+                sl += 8e-16 * abs(jac[i, j] * lamp[i]) / k
+            if dead[j] or lo[j] == hi[j]:
+                continue
+            sl *= 2.0  # the shift may sit on the boundary of the first check's slack
+            if free[j] and not abs(zj - x[j]) <= sl:
+                return False
+            if not free[j] and _sign_violation(x[j], lo[j], hi[j], False, zj, sl) > 0.0:
+                return False
     u[:] = x
     return True
 
@@ -573,6 +720,9 @@ def pdnn_solve_kernel(
     # near a singular pose. Such a joint is held at clip(0) (its value at the exact optimum up
     # to that rounding) and left out of the free set.
     dead_tol = DEAD_REL * DEAD_REL * cmax
+    dead = np.zeros(n, dtype=np.bool_)
+    for j in range(n):
+        dead[j] = lo[j] < hi[j] and _col_norm2(jac, j) <= dead_tol
     steps = 0
     tau = 0.0
     code = _MAX_ITER
@@ -589,7 +739,7 @@ def pdnn_solve_kernel(
             for i in range(m):
                 s += jac[i, j] * lam[i]
             zj = -s * ik
-            if lo[j] < hi[j] and _col_norm2(jac, j) <= dead_tol:
+            if dead[j]:
                 zj = 0.0
             z[j] = zj
             uj = min(max(zj, lo[j]), hi[j])
@@ -618,7 +768,7 @@ def pdnn_solve_kernel(
             since += 1
         if since >= STALL_STEPS or steps >= max_iter:
             since = 0
-            if _polish_face(jac, v, lo, hi, z, dead_tol, tol, u):
+            if _polish_face(jac, v, lo, hi, z, lam, k, dead, tol, u):
                 code = _OPTIMAL
                 polished = True
                 break
@@ -635,7 +785,7 @@ def pdnn_solve_kernel(
             for b in range(a + 1):
                 s = mu if a == b else 0.0
                 for j in range(n):
-                    if lo[j] < z[j] < hi[j]:
+                    if lo[j] < z[j] < hi[j] and not dead[j]:
                         s += jac[a, j] * jac[b, j] * ik
                 gram[a, b] = s
         for a in range(m):
@@ -661,7 +811,7 @@ def pdnn_solve_kernel(
             s = 0.0
             for i in range(m):
                 s += jac[i, j] * d[i]
-            c[j] = -s * ik
+            c[j] = 0.0 if dead[j] else -s * ik  # a dead joint's z stays 0 along the ray too
         t, unbounded = _exact_line_search(jac, v, lo, hi, z, c, d)
         if unbounded:
             if _certifies_infeasible(jac, v, lo, hi, d):
@@ -674,7 +824,7 @@ def pdnn_solve_kernel(
             # (t0 below), where q is within rounding of its supremum on the ray, rather than
             # throwing lambda to infinity, which would drown the free joints' z in rounding
         if t == 0.0:  # no ascent left in floating point: last resort, the face polish
-            if _polish_face(jac, v, lo, hi, z, dead_tol, tol, u):
+            if _polish_face(jac, v, lo, hi, z, lam, k, dead, tol, u):
                 code = _OPTIMAL
                 polished = True
             break
