@@ -90,12 +90,16 @@ turns anything beyond into status ``"max_iter"`` (never a false ``"optimal"``).
   ``|lambda| * 1e-16`` of rounding that no step removes. When the residual has not halved in
   ``STALL_STEPS = 3`` steps (or at the cap, or when no ascent is left), ``u`` is recovered on
   the identified face: joints with ``z_j`` outside their box at ``clip(z_j)``, the others the
-  minimum-norm least-squares solution of ``J_F u_F = v_d - J_A u_A`` (LAPACK, backward stable).
-  It is accepted only as a verified KKT point: inside the box, ``max|J u - v_d| <= tol``, and a
-  multiplier ``lambda'`` (``lambda`` corrected by the minimum-norm ``delta`` that reproduces
-  ``u_F``) for which every bound joint lies beyond its bound (``info["polished"]``, see
-  :func:`_polish_face`). The check is what makes it safe: tried after *every* step it still
-  returns the optimum on all 450 generated problems (measured), a wrong face is rejected.
+  minimum-norm least-squares solution of ``J_F u_F = v_d - J_A u_A`` (LAPACK, backward stable; a
+  free joint that this puts outside its box is held at the bound and the solve repeated). It is
+  accepted only as a verified KKT point: inside the box, ``max|J u - v_d| <= tol``, and an
+  explicit multiplier ``lambda'`` (``lambda`` corrected by the minimum-norm ``delta`` that
+  reproduces ``u_F``, plus, when ``J_F^T`` has a one-dimensional null space, the smallest shift
+  along it that puts every bound joint beyond its bound) at which ``u = P(-J^T lambda' / k)``
+  holds to rounding and ``|lambda'^T (J u - v_d)| / k <= 5 tol`` (so ``|u|^2 <= |u*|^2 + 10
+  tol``); ``info["polished"]``, :func:`_polish_face`. The check is what makes it safe: tried
+  after *every* step it still returns the optimum on all 450 generated problems, cold and
+  warm-chained (measured); a wrong face is rejected.
 
 *Stopping rule.* ``max|g| <= tol`` and the duality gap ``-lambda^T g / k <= tol``. By weak
 duality ``(k/2)|u|^2 + lambda^T g = q(lambda) <= (k/2)|u*|^2``, so then ``|u|^2 <= |u*|^2 +
