@@ -357,11 +357,16 @@ def test_default_method_solves_every_generated_problem(name: str, count: int, sl
     assert slack <= slack_cases
 
 
-def test_default_method_warm_chained_across_unrelated_problems() -> None:
+@pytest.mark.parametrize("shuffle", [False, True])
+def test_default_method_warm_chained_across_unrelated_problems(shuffle: bool) -> None:
     """A controller's warm start from a very different previous tick must not hurt: chain the
-    hard set through one warm solver."""
+    generated problems through one warm solver, in order and shuffled (the shuffled chain needs
+    the restart from lambda = 0 on two problems)."""
+    qps = hard_iiwa_qps() + random_iiwa_qps()
+    order = np.random.default_rng(5).permutation(len(qps)) if shuffle else np.arange(len(qps))
     solver = ftik.Solver("pdnn")
-    for qp in hard_iiwa_qps():
+    for i in order:
+        qp = qps[int(i)]
         sol = solver.solve(qp)
         assert sol.status == "optimal" and (sol.iterations or 0) <= STEP_BOUND
         assert_correct(qp, sol.x)

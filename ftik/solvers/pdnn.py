@@ -101,6 +101,10 @@ turns anything beyond into status ``"max_iter"`` (never a false ``"optimal"``).
   after *every* step it still returns the optimum on all 450 generated problems, cold and
   warm-chained (measured); a wrong face is rejected.
 
+- If that polish fails and the run was warm-started, ``lambda`` restarts once from 0 (the
+  fixed point does not depend on the start): a warm start from an unrelated tick can leave
+  ``lambda`` on a rounding plateau that a cold start never meets.
+
 *Stopping rule.* ``max|g| <= tol`` and the duality gap ``-lambda^T g / k <= tol``. By weak
 duality ``(k/2)|u|^2 + lambda^T g = q(lambda) <= (k/2)|u*|^2``, so then ``|u|^2 <= |u*|^2 +
 2 tol``: the returned ``u`` is within ``2 tol`` of the optimal cost, not merely feasible. ``u`` is
@@ -731,6 +735,10 @@ def pdnn_solve_kernel(
     tau = 0.0
     code = _MAX_ITER
     polished = False
+    restarted = True  # a restart from lambda = 0 only helps a warm start (below)
+    for i in range(m):
+        if lam[i] != 0.0:
+            restarted = False
     best = math.inf
     since = 0
     while True:
@@ -776,6 +784,14 @@ def pdnn_solve_kernel(
                 code = _OPTIMAL
                 polished = True
                 break
+            if not restarted and steps < max_iter:
+                # A warm start from an unrelated tick can leave lambda where the rounding
+                # floor is far above tol: restart once from lambda = 0 (same fixed point)
+                restarted = True
+                best = math.inf
+                for i in range(m):
+                    lam[i] = 0.0
+                continue
         if steps >= max_iter:
             break
         if certify and _certifies_infeasible(jac, v, lo, hi, g):
