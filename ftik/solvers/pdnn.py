@@ -71,7 +71,7 @@ closure contains it, so (b) ends the run after finitely many steps (one more ste
 start and the optimal pattern at once. Where ``J_F`` is rank-deficient at the optimum,
 ``lambda*`` is not unique and may be huge; the face polish below ends the run. Measured
 (``benchmarks/pdnn_methods.py``): paper circle warm median 1 step, max 2; ``random_iiwa_qps``
-cold max 3; ``hard_iiwa_qps`` cold median 2, p99 12, max 18. The cap ``NEWTON_MAX_ITER = 200``
+cold max 3; ``hard_iiwa_qps`` cold median 2, p99 8, max 18. The cap ``NEWTON_MAX_ITER = 200``
 turns anything beyond into status ``"max_iter"`` (never a false ``"optimal"``).
 
 *Floating-point safeguards* (each keeps the fixed point; none fires on a well-posed problem):
