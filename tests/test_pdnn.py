@@ -3,11 +3,16 @@ locked joints, options."""
 
 from __future__ import annotations
 
+from typing import Any
+
+import numba as nb
 import numpy as np
 import pytest
+import qp_problems
+from qp_problems import check_answer, hard_iiwa_qps, random_iiwa_qps, reference_optimum
 
 import ftik
-from ftik.solvers.pdnn import PdnnBackend, pdnn_kernel, warmup
+from ftik.solvers.pdnn import PdnnBackend, pdnn_kernel, pdnn_solve_kernel, warmup
 
 
 def conditioned_feasible_qps(count: int, seed: int) -> list[ftik.FaultSetQP]:
@@ -128,17 +133,24 @@ def slowly_changing_sequence(ticks: int = 200) -> list[ftik.FaultSetQP]:
     return out
 
 
-def test_warm_start_cuts_iterations() -> None:
+@pytest.mark.parametrize("method", ["euler", "newton"])
+def test_warm_start_cuts_iterations(method: str) -> None:
     seq = slowly_changing_sequence()
-    warm, cold = ftik.Solver("pdnn"), ftik.Solver("pdnn", warm_start=False)
+    warm, cold = ftik.Solver("pdnn", method=method), ftik.Solver("pdnn", warm_start=False, method=method)
     it_warm, it_cold = [], []
     for qp in seq:
         a, b = warm.solve(qp), cold.solve(qp)
         assert a.status == b.status == "optimal"
         assert np.max(np.abs(a.x - b.x)) <= 1e-8
-        it_warm.append(a.iterations)
-        it_cold.append(b.iterations)
+        it_warm.append(int(a.iterations or 0))
+        it_cold.append(int(b.iterations or 0))
     assert it_warm[0] == it_cold[0]  # the first call has nothing to start from
+    if method == "newton":
+        # no bound but the lock is active here: one Newton step solves every tick, warm or cold
+        assert max(it_warm[1:]) <= max(it_cold[1:]) <= 2
+        warm.reset()
+        assert warm.solve(seq[-1]).iterations == it_cold[-1]
+        return
     # linear convergence: iterations ~ log(initial error / tol), and a warm start shrinks the
     # initial error from O(|u|) to O(change per tick); measured 652 vs 873 here
     assert max(it_warm[1:]) < min(it_cold[1:])
@@ -171,7 +183,7 @@ def test_infeasible_problem_is_never_reported_optimal() -> None:
     assert sol.status != "optimal"
     assert sol.status == "infeasible" and sol.fallback and not sol.feasible
     # the Farkas certificate stops the run long before the cap ...
-    assert sol.raw_status == "infeasible" and sol.iterations < 1000
+    assert sol.raw_status == "infeasible" and (sol.iterations or 0) < 1000
     # ... and without it the network runs to the cap, still not "optimal"
     plain = ftik.solve(qp, "pdnn", detect_infeasible=False, max_iter=5000)
     assert plain.raw_status == "max_iter" and plain.iterations == 5000
@@ -203,12 +215,15 @@ def test_non_converged_state_is_not_reused() -> None:
     assert sol.status == "optimal" and not sol.info["warm_started"]
 
 
-def test_iteration_cap_on_a_feasible_problem_is_not_optimal() -> None:
-    sol = ftik.solve(PROBLEMS[0], "pdnn", max_iter=3)
-    assert sol.raw_status == "max_iter" and sol.iterations == 3
+@pytest.mark.parametrize(("method", "index", "cap"), [("euler", 0, 3), ("newton", 13, 1)])
+def test_iteration_cap_on_a_feasible_problem_is_not_optimal(method: str, index: int, cap: int) -> None:
+    # newton solves PROBLEMS[0] in 2 steps (and with 1 step the face polish already recovers the
+    # optimum there): its cap needs a problem whose face the first step does not find
+    sol = ftik.solve(PROBLEMS[index], "pdnn", max_iter=cap, method=method)
+    assert sol.raw_status == "max_iter" and sol.iterations == cap
     assert not sol.found and sol.status != "optimal"
     with pytest.raises(ftik.SolverFailed):
-        ftik.solve(PROBLEMS[0], "pdnn", max_iter=3, strict=True)
+        ftik.solve(PROBLEMS[index], "pdnn", max_iter=cap, strict=True, method=method)
 
 
 def test_kernel_reports_divergence_beyond_the_stability_bound() -> None:
@@ -233,9 +248,9 @@ def test_info_and_tolerances() -> None:
 @pytest.mark.parametrize(
     "options",
     [{"eps": 0.0}, {"eps": -1e-4}, {"k": 0.0}, {"tol": 0.0}, {"max_iter": 0}, {"max_iter": 2.5},
-     {"step": 1.0}, {"step": 0.0}, {"eps": float("nan")}],
+     {"step": 1.0}, {"step": 0.0}, {"eps": float("nan")}, {"method": "rk4"}],
 )
-def test_bad_options_raise_invalid_input(options: dict[str, float]) -> None:
+def test_bad_options_raise_invalid_input(options: dict[str, Any]) -> None:
     with pytest.raises(ftik.InvalidInput):
         ftik.Solver("pdnn", **options)
 
@@ -255,7 +270,7 @@ def test_iiwa_ticks_agree_with_exact_and_converge_fast(iiwa: ftik.Robot) -> None
         a, b = pdnn.solve(qp), exact.solve(qp)
         assert a.status == "optimal" and np.max(np.abs(a.x - b.x)) <= 1e-6
         assert a.x[6] == 0.0 and (i < 100 or a.x[2] == 0.0)
-        iters.append(a.iterations)
+        iters.append(int(a.iterations or 0))
         q = q + 1e-3 * b.x
     assert np.median(iters[1:]) < 300  # SPEC §3: ~150 warm-started steps per tick
 
@@ -276,3 +291,148 @@ def test_generic_task_dimension_agrees_with_exact(m: int) -> None:
         assert sol.x[0] == 0.0
     big = qp.with_target(10 * np.sum(np.abs(jac), axis=1))
     assert ftik.solve(big, "pdnn").raw_status == "infeasible"
+
+
+# --------------------------------------------------------------------------------------------
+# The preconditioned network (method="newton", the default) on the generator sets of issue 13
+
+#: Steps the default method may take on any generated problem (measured worst case: 18, on a
+#: hard problem near a singular pose; the cap is NEWTON_MAX_ITER = 200).
+STEP_BOUND = 50
+
+
+def exact_residual_reference(qp: ftik.FaultSetQP) -> np.ndarray:
+    """The smallest ``|u|^2`` among ``reference_optimum``'s candidates that meet ``J u = v`` to
+    1e-14 (relative: rounding) instead of 1e-9.
+
+    ``reference_optimum`` accepts candidates with ``|J u - v|`` up to 1e-9 (1 + |v|); near a
+    singular pose ``|lambda*|`` is 1e3..1e6, and a candidate that uses that slack (clarabel's
+    interior point, or ``exact``) reaches ``|u|^2`` below the true optimum by up to
+    ``2 |lambda*| |J u - v|``, more than ``check_answer``'s 1e-9 margin (hard problem 193:
+    clarabel, ``|J u - v| = 5.6e-13``, ``|u|^2`` 1.45e-9 below daqp's and quadprog's). Then no exact-residual answer
+    (daqp, quadprog, this one) can pass against it; this reference keeps the comparison fair.
+    """
+    cands = [qp_problems._WITNESS[id(qp)]] if id(qp) in qp_problems._WITNESS else []
+    for name in ("exact", "daqp-native", "quadprog", "clarabel"):
+        try:
+            x = np.clip(ftik.solve(qp, name).x, qp.lower, qp.upper)
+        except ftik.FtikError:
+            continue
+        cands += [x, qp_problems._polish(qp, x)]
+    lim = 1e-14 * (1.0 + float(np.max(np.abs(qp.target_velocity))))
+    ok = [x for x in cands if qp.equality_residual(x) <= lim and qp.bound_violation(x) <= 1e-12]
+    assert ok
+    return min(ok, key=lambda x: float(x @ x))
+
+
+def assert_correct(qp: ftik.FaultSetQP, x: np.ndarray) -> bool:
+    """``check_answer`` against ``reference_optimum``; where that fails, the failure must be the
+    reference's slack (see :func:`exact_residual_reference`): ``x`` passes against the
+    exact-residual reference, and that reference itself fails against ``reference_optimum``.
+    Returns whether the second case applied."""
+    msg = check_answer(qp, x, reference_optimum(qp))
+    if msg is None:
+        return False
+    strict = exact_residual_reference(qp)
+    assert check_answer(qp, x, strict) is None, msg
+    assert check_answer(qp, strict, reference_optimum(qp)) is not None, msg  # nobody exact could pass
+    return True
+
+
+@pytest.mark.parametrize(("name", "count", "slack_cases"), [("random", 150, 0), ("hard", 300, 10)])
+def test_default_method_solves_every_generated_problem(name: str, count: int, slack_cases: int) -> None:
+    qps = random_iiwa_qps() if name == "random" else hard_iiwa_qps()
+    assert len(qps) == count
+    solver = ftik.Solver("pdnn")
+    slack = 0
+    for qp in qps:
+        solver.reset()
+        sol = solver.solve(qp)
+        assert sol.status == "optimal" and sol.raw_status == "optimal", sol.info
+        assert 0 < (sol.iterations or 0) <= STEP_BOUND
+        assert sol.bound_violation == 0.0 and np.all(sol.x[qp.locked] == 0.0)
+        slack += assert_correct(qp, sol.x)
+    # measured: 0 of 150 and 10 of 300 answers equal the exact-residual optimum (daqp, quadprog)
+    # but not reference_optimum's slack-using candidate
+    assert slack <= slack_cases
+
+
+@pytest.mark.parametrize("shuffle", [False, True])
+def test_default_method_warm_chained_across_unrelated_problems(shuffle: bool) -> None:
+    """A controller's warm start from a very different previous tick must not hurt: chain the
+    generated problems through one warm solver, in order and shuffled (the shuffled chain needs
+    the restart from lambda = 0 on two problems)."""
+    qps = hard_iiwa_qps() + random_iiwa_qps()
+    order = np.random.default_rng(5).permutation(len(qps)) if shuffle else np.arange(len(qps))
+    solver = ftik.Solver("pdnn")
+    for i in order:
+        qp = qps[int(i)]
+        sol = solver.solve(qp)
+        assert sol.status == "optimal" and (sol.iterations or 0) <= STEP_BOUND
+        assert_correct(qp, sol.x)
+
+
+def test_default_method_never_calls_an_infeasible_problem_optimal() -> None:
+    fired = 0
+    qps = random_iiwa_qps()[:60] + hard_iiwa_qps()[:90]
+    for i, qp in enumerate(qps):
+        rng = np.random.default_rng(i)
+        reach = np.sum(np.abs(qp.jacobian) * np.maximum(np.abs(qp.lower), qp.upper), axis=1)
+        for scale in (1.01, 1.5, 10.0):  # a target just beyond, and far beyond, the box's reach
+            direction = rng.normal(size=qp.m)
+            target = scale * reach * np.sign(direction)
+            big = qp.with_target(target)
+            sol = ftik.solve(big, "pdnn")
+            assert sol.status == "infeasible" and sol.fallback and not sol.feasible
+            assert sol.raw_status != "optimal"
+            fired += sol.raw_status == "infeasible"
+    assert fired >= 0.95 * 3 * len(qps)  # the certificate, not the cap, ends nearly every run
+
+
+def test_euler_and_newton_reach_the_same_fixed_point() -> None:
+    for qp in PROBLEMS[:80]:
+        if free_sigma_min(qp, ftik.solve(qp, "exact").x) < SIGMA_MIN:
+            continue
+        e = ftik.solve(qp, "pdnn", method="euler")
+        n = ftik.solve(qp, "pdnn", method="newton")
+        assert e.status == n.status == "optimal"
+        assert e.info["method"] == "euler" and n.info["method"] == "newton"
+        assert np.max(np.abs(e.x - n.x)) <= 1e-8
+        assert e.dual is not None and n.dual is not None
+        assert np.max(np.abs(e.dual - n.dual)) <= 1e-6 * (1 + np.max(np.abs(n.dual)))
+        assert (n.iterations or 0) <= 10 < (e.iterations or 0)
+
+
+@nb.njit
+def _fused_tick(jac: np.ndarray, v: np.ndarray, lo: np.ndarray, hi: np.ndarray, u: np.ndarray,
+                lam: np.ndarray) -> tuple[int, int]:
+    code, steps, _, _, _ = pdnn_solve_kernel(jac, v, lo, hi, u, lam)
+    return code, steps
+
+
+def test_kernel_is_callable_from_njit_with_read_only_inputs_and_warm_state() -> None:
+    qp = PROBLEMS[3]  # FaultSetQP arrays are read-only
+    assert not qp.jacobian.flags.writeable
+    u, lam = np.full(7, np.nan), np.zeros(3)  # u's input value is not read
+    code, steps = _fused_tick(qp.jacobian, qp.target_velocity, qp.lower, qp.upper, u, lam)
+    assert code == 0 and steps >= 1
+    ref = ftik.solve(qp, "exact")
+    assert np.max(np.abs(u - ref.x)) <= 1e-9
+    assert ref.dual is not None and np.max(np.abs(lam - ref.dual)) <= 1e-6
+    # warm: the same problem again needs no step, a slightly changed one at most two
+    assert _fused_tick(qp.jacobian, qp.target_velocity, qp.lower, qp.upper, u, lam) == (0, 0)
+    v2 = qp.target_velocity * 1.01
+    code, steps = _fused_tick(qp.jacobian, v2, qp.lower, qp.upper, u, lam)
+    assert code == 0 and steps <= 2
+    assert np.max(np.abs(qp.jacobian @ u - v2)) <= 1e-10
+    # and from Python with every option given
+    code, steps, res, tau, polished = pdnn_solve_kernel(
+        qp.jacobian, qp.target_velocity, qp.lower, qp.upper, u, lam, 1.0, 1e-10, 200, True
+    )
+    assert code == 0 and res <= 1e-10 and not polished and tau >= 0.0
+
+
+def test_face_polish_is_reported_and_only_on_hard_problems() -> None:
+    polished = [ftik.solve(qp, "pdnn").info["polished"] for qp in hard_iiwa_qps()]
+    assert 0 < sum(polished) <= 25  # measured 14 of 300
+    assert not any(ftik.solve(qp, "pdnn").info["polished"] for qp in random_iiwa_qps())
