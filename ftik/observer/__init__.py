@@ -1,0 +1,256 @@
+r"""Joint fault observer (13), fault detection (Algorithm 1) with statuses, and active probing.
+
+:class:`FaultObserver` runs beside the controller in :func:`ftik.simulate` and composes four
+parts, each configured by a small frozen dataclass:
+
+- :mod:`ftik.observer.estimators` — two estimators of the per-joint effectiveness
+  :math:`\sigma_i` (1 healthy, 0 locked) behind one interface (:class:`Estimator`): the paper's
+  observer (13) (:class:`PaperEstimator`, :class:`PaperConfig`, :func:`paper_observer_step`) and
+  a windowed least-squares estimate (:class:`LsqEstimator`, :class:`LsqConfig`). Both run at
+  every control tick; ``method`` chooses which one decides the verdicts.
+- :mod:`ftik.observer.verdicts` — Algorithm 1 with statuses ``unexcited`` / ``healthy`` /
+  ``faulty`` (:class:`VerdictMachine`, :class:`VerdictConfig`): thresholds with hysteresis,
+  ``confirm`` ticks, ``faulty`` final, a stale ``healthy`` lapsing to ``unexcited``.
+- :mod:`ftik.observer.probing` — null-space probing of unexcited joints (:class:`Prober`,
+  :class:`ProbeConfig`).
+- :mod:`ftik.observer.base` — the :class:`Observer` protocol :func:`ftik.simulate` talks to.
+
+Measurement noise is the plant's (``ftik.simulate(..., plant=ftik.Plant(measurement_noise=...,
+seed=...))``): the observer sees the measured joint velocity it is given.
+
+Why ``"lsq"`` decides by default (measured on the paper's circle, benchmarks/observer_study.py):
+both detect a lock of a well-commanded joint in 12–40 ms, but (13) needs time
+:math:`\propto k_1\epsilon/(k_2 u^2)` (joint 5 at 3.7 mrad/s: 3.2 s to cross 0.7, 7.5 s to 0.5,
+against 15 ms), reads a partial loss of effectiveness as a lock, and under measurement noise
+:math:`\nu` its healthy estimates drift down at :math:`\approx k_2\nu^2/(k_1\epsilon)`
+(1e-3 rad/s: 0.0093/s, a false alarm at 0.7 after ~38 s). Detection speed and noise drift both
+scale with :math:`k_2/k_1`, so the gains cannot buy one without the other. The paper's estimate
+is still computed and recorded (``paper_sigma{i}`` columns, ``sigma_final_paper``).
+
+A verdict reached in :meth:`FaultObserver.update` at tick time ``t`` uses the measurement of the
+interval ``[t, t + dt]``; its time is recorded as ``t + dt``, the instant it is physically known,
+and :func:`ftik.simulate` locks the joint from tick ``t + dt`` on.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .._validate import positive
+from ..exceptions import InvalidInput
+from ..qp import FaultSetQP
+from ..robot import Robot
+from .base import Observer
+from .estimators import (
+    Bracket,
+    Estimator,
+    LsqConfig,
+    LsqEstimator,
+    PaperConfig,
+    PaperEstimator,
+    paper_observer_step,
+)
+from .probing import Probe, ProbeConfig, Prober
+from .verdicts import STATUS_CODES, Status, VerdictConfig, VerdictMachine
+
+Array = NDArray[np.float64]
+
+Method = Literal["paper", "lsq"]
+
+__all__ = [
+    "STATUS_CODES",
+    "Bracket",
+    "Estimator",
+    "FaultObserver",
+    "LsqConfig",
+    "LsqEstimator",
+    "Method",
+    "Observer",
+    "PaperConfig",
+    "PaperEstimator",
+    "Probe",
+    "ProbeConfig",
+    "Prober",
+    "Status",
+    "VerdictConfig",
+    "VerdictMachine",
+    "paper_observer_step",
+]
+
+
+class FaultObserver:
+    """Fault observer for :func:`ftik.simulate` (implements :class:`Observer`).
+
+    Args:
+        method: Which estimate decides the verdicts: ``"lsq"`` (default; windowed least squares)
+            or ``"paper"`` (the observer (13)). Both are computed and recorded either way.
+        paper: Parameters of the paper's observer (13); default :class:`PaperConfig()`.
+        lsq: Parameters of the least-squares estimator; default :class:`LsqConfig()`.
+        verdicts: Thresholds, confirmation and lapse of the verdicts; default
+            :class:`VerdictConfig()`.
+        probing: Probe unexcited joints with these parameters; ``None`` (default) for no
+            probing unless ``probe`` is set.
+        probe: Shorthand for ``probing=ProbeConfig()`` (ignored when ``probing`` is given).
+
+    Attributes:
+        paper, lsq: The two estimators (:class:`PaperEstimator`, :class:`LsqEstimator`).
+        deciding: The one named by ``method``.
+        verdicts: The :class:`VerdictMachine`.
+        prober: The :class:`Prober`, or ``None`` without probing.
+
+    Raises:
+        InvalidInput: an unknown method or a config of the wrong type (the configs check their
+            own ranges).
+    """
+
+    def __init__(
+        self,
+        method: Method = "lsq",
+        *,
+        paper: PaperConfig | None = None,
+        lsq: LsqConfig | None = None,
+        verdicts: VerdictConfig | None = None,
+        probing: ProbeConfig | None = None,
+        probe: bool = False,
+    ) -> None:
+        if method not in ("paper", "lsq"):
+            raise InvalidInput(f"method must be 'paper' or 'lsq', got {method!r}")
+        for value, kind, name in ((paper, PaperConfig, "paper"), (lsq, LsqConfig, "lsq"),
+                                  (verdicts, VerdictConfig, "verdicts"), (probing, ProbeConfig, "probing")):
+            if value is not None and not isinstance(value, kind):
+                raise InvalidInput(f"{name} must be a {kind.__name__} or None, got {value!r}")
+        self.method: Method = method
+        self.verdicts = VerdictMachine(verdicts)
+        self.paper = PaperEstimator(paper, self.verdicts.config.fault_threshold)
+        self.lsq = LsqEstimator(lsq)
+        self.deciding: Estimator = self.lsq if method == "lsq" else self.paper
+        if probing is None and probe:
+            probing = ProbeConfig()
+        self.prober = None if probing is None else Prober(probing)
+        self.n = 0
+        self.dt = 0.0
+        self.t = 0.0
+        self._y = np.zeros(0)
+
+    # ----------------------------------------------------------------- views
+
+    @property
+    def status(self) -> list[Status]:
+        """Current status per joint."""
+        return self.verdicts.status
+
+    @property
+    def detection_time(self) -> dict[int, float]:
+        """{joint index: time first judged faulty [s]}."""
+        return self.verdicts.detection_time
+
+    @property
+    def sigma_paper(self) -> Array:
+        """The paper observer's estimate (n,) [-]."""
+        return self.paper.sigma
+
+    @property
+    def sigma_lsq(self) -> Array:
+        """The least-squares estimate (n,) [-] (NaN until the joint is first excited)."""
+        return self.lsq.sigma
+
+    # ----------------------------------------------------------------- protocol
+
+    def reset(self, robot: Robot, dt: float) -> None:
+        """Start a run on ``robot`` with control period ``dt`` [s]."""
+        self.dt = positive(dt, "dt")
+        n = self.n = robot.nq
+        self.paper.reset(n, self.dt)
+        self.lsq.reset(n, self.dt)
+        self.verdicts.reset(n)
+        if self.prober is not None:
+            self.prober.reset(robot)
+        self._y = np.zeros(n)
+        self.t = 0.0
+
+    def update(self, t: float, qp: FaultSetQP, command: Array, measured: Array, error: Array) -> None:
+        """One tick: ``command`` (n,) sent [rad/s] (probe included), ``measured`` (n,) joint
+        velocity [rad/s] over ``[t, t + dt]``, ``error`` (3,) = ``r - r_d`` [m]; ``qp`` gives
+        ``J`` and the box Omega."""
+        self.t = t
+        u = np.asarray(command, dtype=float)
+        y = self._y = np.asarray(measured, dtype=float)
+        lower, upper = np.asarray(qp.lower), np.asarray(qp.upper)
+        self.paper.update(u, y, lower, upper, jacobian=qp.jacobian, error=error)
+        self.lsq.update(u, y, lower, upper)
+        t_known = t + self.dt
+        self.verdicts.update(t_known, self.deciding.sigma, self.deciding.excited)
+        if self.prober is not None:
+            self.prober.finish(t_known, self.verdicts.status)
+
+    def faulty_joints(self) -> list[int]:
+        """0-based indices of the joints judged faulty so far."""
+        return self.verdicts.faulty_joints()
+
+    def probe(self, t: float, qp: FaultSetQP, command: Array) -> Array:
+        """``command`` (n,) [rad/s] plus the probing motion of this tick (unchanged if none)."""
+        if self.prober is None:
+            return command
+        return self.prober.probe(t, qp, command, self.verdicts.status)
+
+    def columns(self) -> dict[str, float]:
+        """Per-tick values: ``sigma{i}`` (the estimate deciding the verdicts; the least-squares
+        one is NaN until the joint is first excited), ``west_err{i}`` = measured - w of (13)
+        [rad/s], the other estimate (``paper_sigma{i}`` or ``lsq_sigma{i}``) and ``status{i}``
+        (0 unexcited, 1 healthy, 2 faulty)."""
+        lsq = self.method == "lsq"
+        main, other = (self.lsq.sigma, self.paper.sigma) if lsq else (self.paper.sigma, self.lsq.sigma)
+        other_name = "paper_sigma" if lsq else "lsq_sigma"
+        err = self._y - self.paper.w
+        status = self.verdicts.status
+        out: dict[str, float] = {}
+        for i in range(self.n):
+            out[f"sigma{i + 1}"] = float(main[i])
+        for i in range(self.n):
+            out[f"west_err{i + 1}"] = float(err[i])
+        for i in range(self.n):
+            out[f"{other_name}{i + 1}"] = float(other[i])
+        for i in range(self.n):
+            out[f"status{i + 1}"] = STATUS_CODES[status[i]]
+        return out
+
+    def report(self, robot: Robot) -> dict[str, Any]:
+        """End-of-run verdicts (JSON-serialisable) merged into ``Trajectory.meta``.
+
+        Keys: ``joint_status`` {name: status}; ``detection_time_s`` {name: time first judged
+        faulty [s]}; ``sigma_final`` {name: estimate of the deciding method, ``None`` if never
+        estimated}; ``observer`` (method, ``params`` per config, both final estimates, verdict
+        history, first-excitation times, probes).
+        """
+        names = list(robot.joint_names)
+        v = self.verdicts
+
+        def fin(a: Array) -> dict[str, float | None]:
+            return {names[i]: (float(a[i]) if np.isfinite(a[i]) else None) for i in range(self.n)}
+
+        probing = None if self.prober is None else asdict(self.prober.config)
+        if probing is not None and probing["joints"] is not None:
+            probing["joints"] = list(probing["joints"])
+        return {
+            "joint_status": {names[i]: v.status[i] for i in range(self.n)},
+            "detection_time_s": {names[i]: round(t, 12) for i, t in sorted(v.detection_time.items())},
+            "sigma_final": fin(self.deciding.sigma),
+            "observer": {
+                "method": self.method,
+                "params": {
+                    "paper": asdict(self.paper.config),
+                    "lsq": asdict(self.lsq.config),
+                    "verdicts": asdict(v.config),
+                    "probing": probing,
+                },
+                "sigma_final_paper": fin(self.paper.sigma),
+                "sigma_final_lsq": fin(self.lsq.sigma),
+                "verdicts": {names[i]: [[round(t, 12), s] for t, s in v.history[i]] for i in range(self.n)},
+                "first_excited_s": {names[i]: round(t, 12) for i, t in sorted(v.first_excited.items())},
+                "probes": [] if self.prober is None else self.prober.report(names),
+            },
+        }
