@@ -112,21 +112,38 @@ def _write_api() -> None:
         title = f"``{module}``"
         lines = [title, "=" * len(title), "", f".. automodule:: {module}"]
         if module == "ftik":
-            lines += ["", "The public API: everything ``import ftik`` exports (``ftik.__all__``). The",
-                      "other pages of this section document each module where it is defined.", ""]
+            lines += [
+                "",
+                "The public API: everything ``import ftik`` exports (``ftik.__all__``). The",
+                "other pages of this section document each module where it is defined.",
+                "",
+            ]
         else:
             lines.append("   :ignore-module-all:")  # each object on its defining module's page
             skip = _reexported(module)
             if skip:
                 lines.append(f"   :exclude-members: {', '.join(skip)}")
-                lines += ["", "Also here, documented on the :doc:`ftik` page: "
-                          + ", ".join(f":class:`ftik.{n}`" if inspect.isclass(getattr(ftik, n))
-                                      else f":func:`ftik.{n}`" for n in skip) + ".", ""]
+                lines += [
+                    "",
+                    "Also here, documented on the :doc:`ftik` page: "
+                    + ", ".join(
+                        f":class:`ftik.{n}`" if inspect.isclass(getattr(ftik, n)) else f":func:`ftik.{n}`" for n in skip
+                    )
+                    + ".",
+                    "",
+                ]
         pages[module] = "\n".join(lines) + "\n"
-    index = ["API reference", "=============", "",
-             "Generated from the docstrings. :doc:`ftik` is the public API; the other pages are the",
-             "modules (objects that ``ftik`` re-exports are documented on the :doc:`ftik` page only).",
-             "", ".. toctree::", "   :maxdepth: 1", ""] + [f"   {m}" for m in modules]
+    index = [
+        "API reference",
+        "=============",
+        "",
+        "Generated from the docstrings. :doc:`ftik` is the public API; the other pages are the",
+        "modules (objects that ``ftik`` re-exports are documented on the :doc:`ftik` page only).",
+        "",
+        ".. toctree::",
+        "   :maxdepth: 1",
+        "",
+    ] + [f"   {m}" for m in modules]
     pages["index"] = "\n".join(index) + "\n"
     for stale in API.glob("*.rst"):
         if stale.stem not in pages:
@@ -144,8 +161,11 @@ def _skip_foreign(app, what, name, obj, skip, options):  # noqa: ANN001, ANN202 
     """Skip members a module merely imports from another library (rich's columns in the CLI...):
     their annotations refer to names ftik's docs cannot resolve."""
     module = getattr(obj, "__module__", None)
-    if what == "module" and isinstance(module, str) and not module.startswith("ftik") and (
-        inspect.isclass(obj) or inspect.isfunction(obj)
+    if (
+        what == "module"
+        and isinstance(module, str)
+        and not module.startswith("ftik")
+        and (inspect.isclass(obj) or inspect.isfunction(obj))
     ):
         return True
     return None

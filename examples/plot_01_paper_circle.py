@@ -35,6 +35,8 @@ for fault in traj.meta["faults"]:
     ax.axvline(fault["time_s"], color="0.5", ls="--", lw=0.8)
 ax.set(xlabel="t [s]", ylabel="joint angle [rad]", title="paper-circle: joint angles")
 ax.legend(ncol=4, fontsize=8)
+plt.show()
+
 
 # %%
 # Path and tracking error (the paper's Fig. 3)
@@ -46,3 +48,4 @@ top.set(xlabel="x [m]", ylabel="y [m]", title="top view", aspect="equal")
 top.legend(fontsize=8)
 err.semilogy(traj.t, np.maximum(traj.position_error, 1e-16))
 err.set(xlabel="t [s]", ylabel="|r - r_d| [m]", title="end-effector error")
+plt.show()

@@ -42,6 +42,8 @@ for i, name in enumerate(traj.joint_names, start=1):
 ax.axhline(0.7, color="0.5", ls=":", lw=0.8)
 ax.set(xlabel="t [s]", ylabel="estimated effectiveness σ", title="observer: least-squares σ", ylim=(-0.1, 1.2))
 ax.legend(ncol=4, fontsize=8)
+plt.show()
+
 
 # %%
 # The end effector does not notice the probe
@@ -51,3 +53,4 @@ ax.semilogy(traj.t, traj.position_error + 1e-16)
 for probe in traj.meta["observer"]["probes"]:
     ax.axvspan(probe["start_s"], probe["end_s"], color="C1", alpha=0.3)
 ax.set(xlabel="t [s]", ylabel="|r - r_d| [m]", title="tracking error (probe window shaded)")
+plt.show()

@@ -41,8 +41,9 @@ for name in ftik.available_solvers():
         times.append(time.perf_counter() - t0)
     dev = float(np.max(np.abs(sol.x - reference.x)))
     rows.append((name, 1e6 * float(np.median(times)), dev, sol.equality_residual, sol.status))
-    print(f"{name:16s} {rows[-1][1]:8.1f} µs  |u - u*| = {dev:.1e}  "
-          f"|Ju - v| = {sol.equality_residual:.1e}  {sol.status}")
+    print(
+        f"{name:16s} {rows[-1][1]:8.1f} µs  |u - u*| = {dev:.1e}  |Ju - v| = {sol.equality_residual:.1e}  {sol.status}"
+    )
 
 # %%
 # Locked joints are exactly zero in every answer, and every backend agrees with the reference
@@ -55,3 +56,4 @@ left.set(xscale="log", xlabel="solve time [µs] (median of 50)", title="time per
 right.barh(names, [max(r[2], 1e-17) for r in rows], color=["C3" if n == "pdnn" else "C0" for n in names])
 right.set(xscale="log", xlabel="max |u - u*| [rad/s]", title="distance to the exact optimum")
 right.tick_params(labelleft=False)
+plt.show()

@@ -42,8 +42,9 @@ robot, q0 = ftik.load_robot("iiwa7"), ftik.scenarios.THETA0
 path = ftik.Circle(robot.position(q0), radius=0.2, duration=30.0)
 faults = [ftik.JointLock("joint3", 0.5)]
 runs = {
-    "observer on": ftik.simulate(robot, path, faults, DampedPinv(robot), duration=2.0, q0=q0,
-                                 aware=False, observer=ftik.FaultObserver()),
+    "observer on": ftik.simulate(
+        robot, path, faults, DampedPinv(robot), duration=2.0, q0=q0, aware=False, observer=ftik.FaultObserver()
+    ),
     "no observer": ftik.simulate(robot, path, faults, DampedPinv(robot), duration=2.0, q0=q0, aware=False),
 }
 observed = runs["observer on"].meta
@@ -60,3 +61,4 @@ for label, traj in runs.items():
 ax.axvline(0.5, color="0.5", ls="--", lw=0.8)
 ax.set(xlabel="t [s]", ylabel="|r - r_d| [m]", title="damped pseudoinverse, joint 3 locks at 0.5 s")
 ax.legend()
+plt.show()

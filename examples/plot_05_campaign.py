@@ -31,8 +31,10 @@ if __name__ == "__main__":
     result = tiny_campaign()
     for row in result.rows:
         arm = "observer" if row.observer else "aware   "
-        print(f"{row.path:6s} {arm} locked {row.lock_set}: max error {row.max_error_m:.2e} m, "
-              f"fallback ticks {row.fallback_ticks}, {row.wall_time_s:.2f} s")
+        print(
+            f"{row.path:6s} {arm} locked {row.lock_set}: max error {row.max_error_m:.2e} m, "
+            f"fallback ticks {row.fallback_ticks}, {row.wall_time_s:.2f} s"
+        )
     print(f"{len(result.rows)} runs in {result.wall_time_s:.1f} s on {result.scheduler}")
 
 # %%
@@ -44,3 +46,4 @@ if __name__ == "__main__":
     fig, ax = plt.subplots(figsize=(7, 3.5), constrained_layout=True)
     ax.bar(labels, [r.max_error_m for r in result.rows], color=["C1" if r.observer else "C0" for r in result.rows])
     ax.set(yscale="log", ylabel="max EE error [m]", title="joint 3 locked at 0 s, dt = 50 ms, 1 s")
+    plt.show()

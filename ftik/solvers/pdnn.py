@@ -13,7 +13,7 @@ J^T lambda) = u`` and ``J u = v_d``. For any ``k > 0`` the fixed point ``u`` is 
 (``u = clip(-J^T lambda_exact, u_lo, u_hi)``).
 
 Two integrators of the same network (``method=``)
-------------------------------------------------
+-------------------------------------------------
 ``"newton"`` (default): the free-set preconditioned network below, a few steps per tick on every
 problem met so far (SPEC §3, "Conditioning"). ``"euler"``: the paper's network (7) as it stands,
 explicit Euler with a fixed step (section "Plain Euler"), kept selectable for comparison: its step
