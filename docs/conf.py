@@ -171,5 +171,40 @@ def _skip_foreign(app, what, name, obj, skip, options):  # noqa: ANN001, ANN202 
     return None
 
 
+def _lookup(dotted: str) -> object | None:
+    """The object a dotted name refers to (module prefix imported, the rest by attribute)."""
+    parts = dotted.split(".")
+    for i in range(len(parts), 0, -1):
+        try:
+            obj: object = importlib.import_module(".".join(parts[:i]))
+        except ImportError:
+            continue
+        try:
+            for attr in parts[i:]:
+                obj = getattr(obj, attr)
+        except AttributeError:
+            return None
+        return obj
+    return None
+
+
+def _resolve_reexport(app, env, node, contnode):  # noqa: ANN001, ANN202 - Sphinx event signature
+    """Resolve a reference to a re-exported name (``ftik.tools.campaign.RunSpec``,
+    ``ftik.qp.fault_box`` written where the object is documented under another name) through
+    the object's defining module, so docstrings may name objects as users import them."""
+    if node.get("refdomain") != "py" or not str(node.get("reftarget", "")).startswith("ftik."):
+        return None
+    obj = _lookup(node["reftarget"])
+    module, qualname = getattr(obj, "__module__", None), getattr(obj, "__qualname__", None)
+    if not isinstance(module, str) or not isinstance(qualname, str):
+        return None
+    domain = env.get_domain("py")
+    for target in (f"{module}.{qualname}", f"ftik.{qualname}"):
+        if target != node["reftarget"] and target in domain.objects:
+            return domain.resolve_xref(env, node["refdoc"], app.builder, node["reftype"], target, node, contnode)
+    return None
+
+
 def setup(app):  # noqa: ANN001, ANN201
     app.connect("autodoc-skip-member", _skip_foreign)
+    app.connect("missing-reference", _resolve_reexport)

@@ -169,7 +169,7 @@ def run_scenario(
         robot: Defaults to the iiwa7; other arms start from :data:`HOME` unless ``q0`` is given.
         duration: Simulate only this long [s]; default the scenario's (the path is unchanged).
         aware: Override whether the controller knows the faults.
-        observer: A fault observer to run (see :class:`ftik.simulation.Observer`); scenarios with
+        observer: A fault observer to run (see :class:`ftik.observer.base.Observer`); scenarios with
             ``observer=True`` get a default :class:`ftik.observer.FaultObserver`.
         probe: Let that default observer probe unexcited joints (null-space motion).
         q0: Initial joint angles [rad]; default the scenario's (iiwa) or :data:`HOME`.

@@ -214,6 +214,7 @@ def cmd_view(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``ftik`` argument parser with its subcommands (the docs' CLI page is generated from it)."""
     p = argparse.ArgumentParser(prog="ftik", description="Fault-tolerant inverse kinematics of redundant arms")
     sub = p.add_subparsers(dest="command", required=True)
     r = sub.add_parser("run", help="run a scenario, print its result, write CSV/JSON/PNG")
