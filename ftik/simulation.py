@@ -18,7 +18,7 @@ from .controllers import Controller, QPController, Step
 from .exceptions import InfeasibleTicksWarning, InvalidInput
 from .faults import FaultSchedule, JointFault, KnownFaults, known_faults
 from .observer.base import Observer
-from .paths import Path
+from .paths import Path, sample_positions
 from .plant import Plant
 from .qp import FaultSetQP, fault_box
 from .robot import Robot
@@ -136,7 +136,8 @@ def simulate(
     T = n_ticks + 1
     t_arr: Array = np.arange(T, dtype=np.float64) * dt
     qs, qd, qd_cmd = np.zeros((T, n)), np.zeros((T, n)), np.zeros((T, n))
-    xs, xds = np.zeros((T, 3)), np.zeros((T, 3))
+    xs = np.zeros((T, 3))
+    xds = sample_positions(path, t_arr)  # r_d at every tick, vectorised where the path allows
     status = np.empty(T, dtype=object)
     solve_t, fallback, iters = np.zeros(T), np.zeros(T, dtype=bool), np.full(T, -1, dtype=np.int64)
     cols: dict[str, Array] = {}  # extra per-tick columns, preallocated on first sight
@@ -171,7 +172,7 @@ def simulate(
                 record(name, k, value)
         status[k], fallback[k], iters[k] = step.status, step.fallback, step.iterations
         solve_t[k] = step.solve_time_s if step.solve_time_s == step.solve_time_s else elapsed
-        r_d = path.position(t)
+        r_d = xds[k]
         qp: FaultSetQP | None = None
         if observer is not None:
             qp = step.qp
@@ -180,7 +181,7 @@ def simulate(
                 qp = FaultSetQP.trusted(robot.jacobian(q_read), path.velocity(t), lower, upper)
             command = observer.probe(t, qp, command)
         q_next, actual, measured = plant.advance(q, state, command)
-        qs[k], qd[k], qd_cmd[k], xs[k], xds[k] = q, actual, command, pos, r_d
+        qs[k], qd[k], qd_cmd[k], xs[k] = q, actual, command, pos
         if observer is not None:
             assert qp is not None
             observer.update(t, qp, command, measured, pos - r_d)

@@ -46,6 +46,7 @@ from ..paths import Path, sample_positions
 from ..qp import FaultSetQP, Solution, command_for, fault_box
 from ..robot import Robot
 from ..solvers import Solver
+from ..solvers.base import RawResult
 from .base import Step
 
 Array = NDArray[np.float64]
@@ -118,7 +119,9 @@ class QPController:
             self.accel_limit = acc
         self._u_prev = np.zeros(robot.nq)
         #: The backend's compiled tick (target, box and solve in one call), where it has one.
-        self._fused = getattr(self.solver.backend, "fused_tick", None) if type(self.solver) is Solver else None
+        _load_fallback_kernels()
+        backend: Any = self.solver.backend
+        self._fused = backend.fused_tick if type(self.solver) is Solver and getattr(backend, "fused", False) else None
         self._limits = np.ascontiguousarray(np.vstack([robot.q_min, robot.q_max, robot.qd_max]))
         self.path: Path | None = None
         self._rd_k0 = 0  # samples of r_d(k dt + dt) for k in [k0, k0 + len)
@@ -244,17 +247,19 @@ class QPController:
         r_next = self._target_position(t)
         clock = time.perf_counter
         t0 = clock()
-        u, target, lower, upper, ok, it, eq, bound, lam = fused(
+        u, target, lower, upper, code, it, eq, bound, lam = fused(
             q, position, jac, r_next, self.dt, self.beta, self._limits, known.mask
         )
         elapsed = clock() - t0
         qp = FaultSetQP.trusted(jac, target, lower, upper)
         solver = self.solver
-        if ok:
+        if code == 0:
             sol = Solution(
                 u, True, solver.name, "optimal", elapsed, eq, bound, True, False,
-                it, lam, "optimal", elapsed, solver._tolerances, {},
+                it, lam, "optimal", elapsed, solver.tolerances_view, {},
             )  # fmt: skip
+        elif code == 1:  # certified infeasible: straight to the fallback, no second solve
+            sol = solver.resolve(qp, RawResult(None, "infeasible", it, lam), t0, elapsed)
         else:
             sol = solver.solve(qp)
         self._u_prev = sol.x
@@ -273,3 +278,19 @@ def acceleration_box(lower: Array, upper: Array, u_prev: Array, dv: Array) -> tu
         lo = np.where(empty, np.where(above, upper, lower), lo)
         hi = np.where(empty, np.where(above, upper, lower), hi)
     return lo, hi, int(empty.sum())
+
+
+_FALLBACK_LOADED = False
+
+
+def _load_fallback_kernels() -> None:
+    """Load the compiled least-squares fallback once per process, at the first controller, so
+    that a run's first infeasible tick does not pay numba's cache load (~0.1 s; a compile, on a
+    fresh machine, is paid here too)."""
+    global _FALLBACK_LOADED
+    if not _FALLBACK_LOADED:
+        from ..solvers.fallback import least_squares_motion
+
+        jac = np.eye(3, 7)
+        least_squares_motion(FaultSetQP.trusted(jac, np.full(3, 2.0), -np.ones(7), np.ones(7)))
+        _FALLBACK_LOADED = True

@@ -41,7 +41,15 @@ def _pdnn(**options: Any) -> Backend:
     return PdnnBackend(**options)
 
 
-register(BackendSpec("pdnn", _pdnn, ("numba",), "numba", "primal-dual neural network (7), numba fast-time Euler"))
+register(
+    BackendSpec(
+        "pdnn",
+        _pdnn,
+        ("numba",),
+        "numba",
+        "primal-dual neural network (7), free-set preconditioned (method='euler': the plain network)",
+    )
+)
 register(
     BackendSpec("proxqp-native", ProxqpNative, ("proxsuite",), "proxsuite", "persistent ProxQP dense QP, warm-started")
 )

@@ -7,13 +7,13 @@ import numba as nb
 import numpy as np
 from numpy.typing import NDArray
 
-from ..qp import FaultSetQP, box_kernel
+from ..qp import FaultSetQP, position_tick_qp
 from ._residuals import accept
 from .base import Array, RawResult
-from .exact import OPTIMAL, STATUS, TOLERANCE, dual_newton_kernel
+from .exact import INFEASIBLE, OPTIMAL, STATUS, TOLERANCE, dual_newton_kernel
 
-#: Relative acceptance of a fused tick's answer (as the registry's ``ACCEPT_TOLERANCE``).
-_ACCEPT = 1e-6
+#: Relative acceptance of a fused tick's answer (the registry's ``ACCEPT_TOLERANCE``).
+ACCEPT = 1e-6
 
 
 @nb.njit(cache=True, nogil=True)
@@ -29,26 +29,22 @@ def exact_tick(
     lam: Array,
     tol: float,
     max_iter: int,
-) -> tuple[Array, Array, Array, Array, bool, int, float, float]:  # pragma: no cover - compiled
+) -> tuple[Array, Array, Array, Array, int, int, float, float]:  # pragma: no cover - compiled
     """One position tick after FK+J, compiled: the task velocity ``(r_next - pos) / dt``, the
     box of SPEC §2 (``limits`` rows ``q_min, q_max, qd_max``; ``mask`` locked joints), the exact
     solve warm-started from ``lam`` (in/out) and the registry's acceptance check.
 
     Returns:
-        ``(u, target, lower, upper, ok, iterations, equality_residual, bound_violation)``; new
-        arrays every call (a recorded tick keeps its own).
+        ``(u, target, lower, upper, code, iterations, equality_residual, bound_violation)``;
+        ``code`` 0: ``u`` is the checked optimum, 1: certified infeasible, 2: anything else (the
+        caller solves the QP the usual way). New arrays every call (a recorded tick keeps its own).
     """
-    m, n = jac.shape
-    target = np.empty(m)
-    for i in range(m):
-        target[i] = (r_next[i] - pos[i]) / dt
-    lower = np.empty(n)
-    upper = np.empty(n)
-    box_kernel(q, beta, limits[0], limits[1], limits[2], mask, lower, upper)
-    u = np.empty(n)
+    target, lower, upper = position_tick_qp(q, pos, r_next, dt, beta, limits, mask)
+    u = np.empty(q.shape[0])
     code, it = dual_newton_kernel(jac, target, lower, upper, lam, u, tol, max_iter)
-    eq, bound, ok = accept(jac, target, lower, upper, u, _ACCEPT)
-    return u, target, lower, upper, code == OPTIMAL and ok, it, eq, bound
+    eq, bound, ok = accept(jac, target, lower, upper, u, ACCEPT)
+    out = 0 if code == OPTIMAL and ok else (1 if code == INFEASIBLE else 2)
+    return u, target, lower, upper, out, it, eq, bound
 
 
 class ExactBackend:
@@ -61,6 +57,8 @@ class ExactBackend:
         self.warm_start = bool(warm_start)
         self._tol = float(tol)
         self._lam: Array | None = None  # multiplier of the last optimal solve (m,)
+        #: :meth:`fused_tick` serves this backend (see :class:`ftik.QPController`).
+        self.fused = True
 
     def run(self, qp: FaultSetQP) -> RawResult:
         # a FaultSetQP's arrays are float64 already; numba takes any layout (a C-contiguous
@@ -82,18 +80,18 @@ class ExactBackend:
     def fused_tick(
         self, q: Array, pos: Array, jac: Array, r_next: Array, dt: float, beta: float, limits: Array,
         mask: NDArray[np.bool_],
-    ) -> tuple[Array, Array, Array, Array, bool, int, float, float, Array]:
+    ) -> tuple[Array, Array, Array, Array, int, int, float, float, Array]:
         """:func:`exact_tick` with this backend's warm start; on success the multiplier is kept
-        for the next tick (on failure nothing changes: the caller solves the QP the usual way,
-        with the warm/cold retry and the fallback)."""
+        for the next tick (otherwise nothing changes: the caller goes to the fallback on a
+        certified infeasible tick, or solves the QP the usual way, warm/cold retry included)."""
         m = jac.shape[0]
         lam = self._lam.copy() if self.warm_start and self._lam is not None and self._lam.shape[0] == m else np.zeros(m)
-        u, target, lower, upper, ok, it, eq, bound = exact_tick(
+        u, target, lower, upper, code, it, eq, bound = exact_tick(
             q, pos, jac, r_next, dt, beta, limits, mask, lam, self._tol, self.max_iter
         )
-        if ok:
+        if code == 0:
             self._lam = lam
-        return u, target, lower, upper, ok, it, eq, bound, lam
+        return u, target, lower, upper, code, it, eq, bound, lam
 
     def reset(self) -> None:
         self._lam = None

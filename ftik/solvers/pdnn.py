@@ -182,8 +182,10 @@ from numpy.typing import NDArray
 
 from .._validate import positive
 from ..exceptions import InvalidInput
-from ..qp import FaultSetQP
+from ..qp import FaultSetQP, position_tick_qp
+from ._residuals import accept
 from .base import Array, RawResult
+from .exact_backend import ACCEPT
 
 BoolArray = NDArray[np.bool_]
 
@@ -887,6 +889,34 @@ def warmup() -> float:
 METHODS = ("newton", "euler")
 
 
+@nb.njit(cache=True, nogil=True)
+def pdnn_tick(
+    q: Array,
+    pos: Array,
+    jac: Array,
+    r_next: Array,
+    dt: float,
+    beta: float,
+    limits: Array,
+    mask: NDArray[np.bool_],
+    lam: Array,
+    k: float,
+    tol: float,
+    max_iter: int,
+    certify: bool,
+) -> tuple[Array, Array, Array, Array, int, int, float, float]:  # pragma: no cover - compiled
+    """One position tick after FK+J, compiled: :func:`ftik.qp.position_tick_qp`, then
+    :func:`pdnn_solve_kernel` warm from ``lam`` (in/out) and the registry's acceptance check.
+    Returns ``(u, target, lower, upper, code, steps, equality_residual, bound_violation)``,
+    ``code`` as :func:`ftik.solvers.exact_backend.exact_tick`'s."""
+    target, lower, upper = position_tick_qp(q, pos, r_next, dt, beta, limits, mask)
+    u = np.empty(q.shape[0])
+    code, steps, _, _, _ = pdnn_solve_kernel(jac, target, lower, upper, u, lam, k, tol, max_iter, certify)
+    eq, bound, ok = accept(jac, target, lower, upper, u, ACCEPT)
+    out = 0 if code == _OPTIMAL and ok else (1 if code == _INFEASIBLE else 2)
+    return u, target, lower, upper, out, steps, eq, bound
+
+
 class PdnnBackend:
     """The PDNN (7) run in fast time to its fixed point, warm-started tick to tick.
 
@@ -940,6 +970,8 @@ class PdnnBackend:
         self.warm_start = bool(warm_start)
         self.detect_infeasible = bool(detect_infeasible)
         self.tolerances = {"kkt_tol": tol_f, "max_iter": float(self.max_iter)}
+        #: Whether :meth:`fused_tick` serves this backend (the preconditioned network only).
+        self.fused = method == "newton"
         self._u: Array | None = None
         self._lam: Array | None = None
 
@@ -997,6 +1029,25 @@ class PdnnBackend:
         )
         x = w if status != "diverged" else None
         return RawResult(x, status, int(it), lam if self.k == 1.0 else lam / self.k, info)
+
+    def fused_tick(
+        self, q: Array, pos: Array, jac: Array, r_next: Array, dt: float, beta: float, limits: Array,
+        mask: NDArray[np.bool_],
+    ) -> tuple[Array, Array, Array, Array, int, int, float, float, Array]:
+        """:func:`pdnn_tick` with this backend's warm state (``"newton"`` only: for
+        ``"euler"`` the caller takes the usual path); the state is kept only on success."""
+        m = jac.shape[0]
+        prev = self._lam
+        lam = prev.copy() if self.warm_start and prev is not None and prev.shape == (m,) else np.zeros(m)
+        u, target, lower, upper, code, it, eq, bound = pdnn_tick(
+            q, pos, jac, r_next, dt, beta, limits, mask, lam, self.k, self.tolerances["kkt_tol"], self.max_iter,
+            self.detect_infeasible,
+        )
+        if code == 0 and self.warm_start:
+            self._u, self._lam = u, lam
+        elif code == 1:
+            self._u = self._lam = None  # as run() does after a non-optimal call
+        return u, target, lower, upper, code, it, eq, bound, lam if self.k == 1.0 else lam / self.k
 
     def reset(self) -> None:
         """Forget the warm-start state."""

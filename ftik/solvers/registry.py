@@ -132,6 +132,11 @@ class Solver:
         """Tolerances the backend runs with."""
         return dict(self._tolerances)
 
+    @property
+    def tolerances_view(self) -> dict[str, float]:
+        """The same dict every :class:`Solution` of this solver shares (read it, don't write)."""
+        return self._tolerances
+
     def reset(self) -> None:
         """Forget warm-start state (the backend's and the fallback's)."""
         self.backend.reset()
@@ -176,11 +181,16 @@ class Solver:
                 x, True, self.name, "optimal", clock() - t0, eq, bound, True, False,
                 raw.iterations, raw.dual, "optimal", t1 - t0, self._tolerances, raw.info,
             )  # fmt: skip
-        return self._unusual(qp, raw, t0, t1 - t0)
+        return self.resolve(qp, raw, t0, t1 - t0)
 
-    def _unusual(self, qp: FaultSetQP, raw: RawResult, t0: float, backend_s: float) -> Solution:
-        """A tick whose backend answer is not a checked optimum: rejected answers, backend
-        failures and infeasible problems (least-squares fallback, SPEC §2)."""
+    def resolve(self, qp: FaultSetQP, raw: RawResult, t0: float, backend_s: float) -> Solution:
+        """Finish a tick whose backend answer is not a checked optimum: rejected answers,
+        backend failures and infeasible problems (least-squares fallback, SPEC §2).
+
+        Args:
+            qp: The problem. raw: The backend's answer. t0: ``time.perf_counter()`` at the start
+                of the tick's solve [s]. backend_s: The backend's own time [s].
+        """
         info = raw.info
         if raw.status == "optimal":
             info["rejected"] = "backend said optimal but its x misses J u = v_d or the box by more than 1e-6"
