@@ -10,7 +10,10 @@ the run, one of joints 1, 3, 5 locks at a random time in the first half, and one
 6 loses effectiveness (factor 0.5–0.9) in the second half. The fault-aware controller
 (default) knows them; ``--observer`` runs the unaware controller with a
 :class:`ftik.observer.FaultObserver` instead. A lock that leaves the circle unreachable shows as
-fallback ticks (reported, not an error).
+fallback ticks (reported, not an error). ``--noise SIGMA`` runs a plant with white Gaussian
+measurement noise of SIGMA [rad/s] on the joint velocity the observer reads
+(``ftik.Plant(measurement_noise=SIGMA, seed=seed)``); with ``--observer`` the run then also
+reports false alarms: joints never faulted that the observer judged ``faulty`` at any tick.
 
 Figures: per-minute max / RMS EE error [m] and fallback ticks; wall time; RSS [MB] before the
 run, its peak during the run (sampled ~100 times through ``progress``), after the trajectory is
@@ -18,7 +21,7 @@ dropped, and the bytes the trajectory itself holds. A separate leak check repeat
 ``--leak-runs`` times under ``tracemalloc`` and reports the Python-heap growth from the second
 run to the last (the first run warms caches), which for no leak is ~0.
 
-Run: ``python benchmarks/soak.py [--minutes 10] [--dt 1e-3] [--seed 0] [--observer]
+Run: ``python benchmarks/soak.py [--minutes 10] [--dt 1e-3] [--seed 0] [--observer] [--noise 1e-3]
 [--leak-runs 5 --leak-seconds 20] [--out soak.json]``
 """
 
@@ -124,14 +127,31 @@ def error_growth(minutes: list[dict[str, float]]) -> dict[str, float]:
 
 
 def _observer() -> Any:
-    from ftik.observer import FaultObserver
+    # defaults only: the observer's constructor is being reshaped (noise now lives in the Plant)
+    return ftik.FaultObserver(probe=False)
 
-    return FaultObserver(probe=False)
+
+def _plant(noise: float, seed: int) -> ftik.Plant | None:
+    """The ideal plant (``None``) without noise, else one with ``noise`` [rad/s] measurement noise."""
+    return ftik.Plant(measurement_noise=noise, seed=seed) if noise > 0.0 else None
+
+
+def detection(traj: ftik.Trajectory, robot: ftik.Robot, faults: list[JointFault]) -> dict[str, Any]:
+    """Observer verdicts against the schedule: joints judged ``faulty`` at any tick, and the false
+    alarms among them (joints with no fault in ``faults``). Empty without an observer."""
+    n = robot.nq
+    if f"status{n}" not in traj.columns:
+        return {}
+    faulted = {robot.joint_index(f.joint) for f in faults}
+    flagged = [j for j in range(n) if np.any(traj.columns[f"status{j + 1}"] == 2.0)]
+    false = [robot.joint_names[j] for j in flagged if j not in faulted]
+    return {"flagged": [robot.joint_names[j] for j in flagged], "false_alarms": false,
+            "n_false_alarms": len(false)}
 
 
 def soak(minutes: float = 10.0, dt: float = 1e-3, seed: int = 0, observer: bool = False,
-         robot: ftik.Robot | None = None) -> dict[str, Any]:
-    """One long run; returns its figures (JSON-ready)."""
+         robot: ftik.Robot | None = None, noise: float = 0.0) -> dict[str, Any]:
+    """One long run; returns its figures (JSON-ready). ``noise``: measurement noise [rad/s]."""
     robot = robot or ftik.load_robot("iiwa7")
     duration = 60.0 * minutes
     path = repeated_circle(robot.position(THETA0), duration)
@@ -145,7 +165,8 @@ def soak(minutes: float = 10.0, dt: float = 1e-3, seed: int = 0, observer: bool 
 
     t0 = time.perf_counter()
     traj = ftik.simulate(robot, path, faults, dt=dt, q0=THETA0, aware=not observer,
-                         observer=_observer() if observer else None, progress=sample)
+                         observer=_observer() if observer else None, progress=sample,
+                         plant=_plant(noise, seed))
     wall = time.perf_counter() - t0
     peak[0] = max(peak[0], rss_mb())
     s = traj.summary()
@@ -153,13 +174,13 @@ def soak(minutes: float = 10.0, dt: float = 1e-3, seed: int = 0, observer: bool 
     finite = bool(all(np.all(np.isfinite(a)) for a in (traj.q, traj.qd, traj.x)))
     margin = float(np.min(np.minimum(traj.q - robot.q_min, robot.q_max - traj.q)))
     result: dict[str, Any] = {
-        "minutes": minutes, "dt": dt, "ticks": s["ticks"], "seed": seed, "observer": observer,
+        "minutes": minutes, "dt": dt, "ticks": s["ticks"], "seed": seed, "observer": observer, "noise": noise,
         "faults": s["faults"], "wall_time_s": wall, "us_per_tick": 1e6 * wall / s["ticks"],
         "max_error_m": s["max_position_error_m"], "rms_error_m": s["rms_position_error_m"],
         "fallback_ticks": s["fallback_ticks"], "failed_ticks": s["failed_ticks"], "finite": finite,
         "min_joint_limit_margin_rad": margin, "per_minute": mins, "growth": error_growth(mins),
         "drift": joint_drift(traj),
-        "joint_status": s.get("joint_status"), "trajectory_mb": trajectory_mb(traj),
+        "joint_status": s.get("joint_status"), "detection": detection(traj, robot, faults), "trajectory_mb": trajectory_mb(traj),
         "rss_before_mb": rss0, "rss_peak_mb": peak[0],
     }
     del traj
@@ -169,7 +190,7 @@ def soak(minutes: float = 10.0, dt: float = 1e-3, seed: int = 0, observer: bool 
 
 
 def leak_check(runs: int = 5, seconds: float = 20.0, dt: float = 1e-3, seed: int = 0, observer: bool = False,
-               robot: ftik.Robot | None = None) -> dict[str, Any]:
+               robot: ftik.Robot | None = None, noise: float = 0.0) -> dict[str, Any]:
     """Repeat a ``seconds`` run ``runs`` times under tracemalloc, dropping each trajectory; report
     the traced Python heap [MB] and RSS [MB] after each run."""
     robot = robot or ftik.load_robot("iiwa7")
@@ -180,7 +201,7 @@ def leak_check(runs: int = 5, seconds: float = 20.0, dt: float = 1e-3, seed: int
     try:
         for _ in range(runs):
             traj = ftik.simulate(robot, path, faults, dt=dt, q0=THETA0, aware=not observer,
-                                 observer=_observer() if observer else None)
+                                 observer=_observer() if observer else None, plant=_plant(noise, seed))
             del traj
             gc.collect()
             heap.append(tracemalloc.get_traced_memory()[0] / 1e6)
@@ -197,15 +218,18 @@ def main() -> None:
     ap.add_argument("--dt", type=float, default=1e-3, help="control period [s]")
     ap.add_argument("--seed", type=int, default=0, help="fault schedule seed")
     ap.add_argument("--observer", action="store_true", help="unaware controller + fault observer")
+    ap.add_argument("--noise", type=float, default=0.0, help="measurement noise on joint velocity [rad/s]")
     ap.add_argument("--leak-runs", type=int, default=5, help="repetitions of the leak check (0: skip)")
     ap.add_argument("--leak-seconds", type=float, default=20.0, help="simulated time per leak-check run [s]")
     ap.add_argument("--out", default=None, help="write the figures as JSON here")
     args = ap.parse_args()
-    res: dict[str, Any] = {"soak": soak(args.minutes, args.dt, args.seed, args.observer)}
+    res: dict[str, Any] = {"soak": soak(args.minutes, args.dt, args.seed, args.observer, noise=args.noise)}
     if args.leak_runs > 0:
-        res["leak"] = leak_check(args.leak_runs, args.leak_seconds, args.dt, args.seed, args.observer)
+        res["leak"] = leak_check(args.leak_runs, args.leak_seconds, args.dt, args.seed, args.observer,
+                                 noise=args.noise)
     s = res["soak"]
     print(f"soak: {s['minutes']:g} min at dt={s['dt']:g} s ({s['ticks']} ticks), observer={s['observer']}, "
+          f"noise={s['noise']:g} rad/s, "
           f"seed {s['seed']}: faults {[(f['joint'], f['kind'], round(f['time_s'], 1)) for f in s['faults']]}")
     print(f"  wall {s['wall_time_s']:.1f} s ({s['us_per_tick']:.0f} us/tick); max error {s['max_error_m']:.3e} m, "
           f"rms {s['rms_error_m']:.3e} m; fallback ticks {s['fallback_ticks']}, failed {s['failed_ticks']}; "
@@ -217,6 +241,10 @@ def main() -> None:
           f"log10 slope {s['growth']['log10_slope_per_minute']:+.4f} per minute")
     print("  joint drift per turn [mrad/turn] (turn 1 to last): "
           + ", ".join(f"{1e3 * d:+.1f}" for d in s["drift"]["drift_rad_per_turn"]))
+    if s["detection"]:
+        d = s["detection"]
+        print(f"  observer: judged faulty at some tick {d['flagged']}; false alarms {d['n_false_alarms']} "
+              f"{d['false_alarms']}; final {s['joint_status']}")
     print(f"  RSS before {s['rss_before_mb']:.0f} MB, peak {s['rss_peak_mb']:.0f} MB, after {s['rss_after_mb']:.0f} MB;"
           f" trajectory arrays {s['trajectory_mb']:.0f} MB")
     if "leak" in res:
