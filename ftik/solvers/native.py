@@ -36,10 +36,15 @@ from ..qp import FaultSetQP
 from ._residuals import pack_free
 from .base import Array, Eliminator, RawResult, Reduced, Workspace, make_desc
 
-DAQP_TOLERANCES: dict[str, float] = {"primal_tol": 1e-12, "dual_tol": 1e-12}
-PROXQP_TOLERANCES: dict[str, float] = {"eps_abs": 1e-10, "eps_rel": 0.0, "max_iter": 1000}
+# Iteration caps (issue 14, bounded time): DAQP's iter_limit 10^4 -> 10^3 (a 7-variable active
+# set needs < 20); ProxQP's inner cap max_iter_in 1500 -> 100 (1000 outer x 1500 inner spun
+# for seconds on rows of 1e-8 next to 1e4); OSQP's max_iter 1e5 and Clarabel's max_iter 200.
+DAQP_TOLERANCES: dict[str, float] = {"primal_tol": 1e-12, "dual_tol": 1e-12, "iter_limit": 1000}
+PROXQP_TOLERANCES: dict[str, float] = {"eps_abs": 1e-10, "eps_rel": 0.0, "max_iter": 1000, "max_iter_in": 100}
 OSQP_TOLERANCES: dict[str, float] = {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iter": 100000}
-CLARABEL_TOLERANCES: dict[str, float] = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10}
+CLARABEL_TOLERANCES: dict[str, float] = {
+    "tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10, "max_iter": 200
+}  # fmt: skip
 _EQUALITY = 5  # DAQP sense flag: active + immutable
 _ERRORS = (ValueError, RuntimeError, TypeError, ArithmeticError)  # what the libraries raise
 
@@ -75,6 +80,16 @@ class _Native:
     def reset(self) -> None:
         self._elim.reset()
 
+    #: The library's own time-limit option [s], if it has one (``None``: checked after the call).
+    time_option: str | None = None
+
+    def set_time_limit(self, seconds: float) -> None:
+        """Pass a per-solve budget [s] to the library (:class:`ftik.Solver` ``time_limit_s``);
+        solver objects already set up are rebuilt with it."""
+        if self.time_option is not None:
+            self.options[self.time_option] = float(seconds)
+            self._elim.reset()
+
     def __getstate__(self) -> dict[str, Any]:
         """Pickle / deepcopy without the workspaces: library solver objects do not pickle, and
         a copy starts cold (the library modules are imported again on unpickling)."""
@@ -96,6 +111,7 @@ class DaqpNative(_Native):
     equalities; warm active set from the previous tick."""
 
     defaults = DAQP_TOLERANCES
+    time_option = "time_limit"
 
     def __init__(self, warm_start: bool = True, **options: Any) -> None:
         import daqp  # on construction, not per tick (an import statement costs ~1 µs)
@@ -118,7 +134,7 @@ class DaqpNative(_Native):
         model = ws.solver
         if model is None:
             model = self._daqp.Model()
-            model.settings = {k: val for k, val in self.options.items()}
+            model.settings = {k: int(val) if k == "iter_limit" else val for k, val in self.options.items()}
             # DAQP may keep pointers to what it is given: every array passed stays referenced
             v["live"] = v["sense"].copy()
             model.setup(v["H"], v["f"], v["A"], v["bu"], v["bl"], v["live"])
@@ -130,8 +146,9 @@ class DaqpNative(_Native):
             model.update(A=v["A"], bupper=v["bu"], blower=v["bl"], sense=v["live"])
         x, _, flag, info = model.solve()
         ws.cold = flag < 1  # never warm-start from a failed solve's working set
-        if flag < 1:
-            return RawResult(None, "infeasible" if flag == -1 else "failed", info={"exitflag": int(flag)})
+        if flag < 1:  # DAQP exit flags: -1 infeasible, -4 iteration limit, -7 time limit
+            named = {-1: "infeasible", -4: "max_iter", -7: "time_limit"}.get(int(flag), "failed")
+            return RawResult(None, named, info={"exitflag": int(flag)})
         return RawResult(None, "optimal", info["iterations"], info["lam"][ws.nf :], {}, (x, ws.desc))
 
 
@@ -164,7 +181,7 @@ class ProxqpNative(_Native):
         if s is None:
             s = self._proxqp.dense.QP(ws.nf, v["b"].shape[0], 0, True)
             for k, val in self.options.items():
-                setattr(s.settings, k, int(val) if k == "max_iter" else val)
+                setattr(s.settings, k, int(val) if k in ("max_iter", "max_iter_in") else val)
             s.settings.initial_guess = self._warm if self.warm_start else self._cold
             s.init(v["H"], v["g"], v["A"], v["b"], None, None, None, v["l"], v["u"])
             ws.solver = s
@@ -202,6 +219,7 @@ class OsqpNative(_Native):
     ``u = [hi_f, t]``; ``update(Ax, l, u)`` then ``solve`` (OSQP warm-starts itself)."""
 
     defaults = {**OSQP_TOLERANCES, "polishing": True}
+    time_option = "time_limit"
 
     def __init__(self, warm_start: bool = True, **options: Any) -> None:
         import osqp  # on construction, not per tick
@@ -244,7 +262,7 @@ class OsqpNative(_Native):
         res = s.solve(raise_error=False)  # statuses are mapped below (and no warning per call)
         status = res.info.status_val
         if status != 1:  # OSQP_SOLVED
-            named = {3: "infeasible", 7: "max_iter"}.get(int(status), "failed")
+            named = {3: "infeasible", 7: "max_iter", 8: "time_limit"}.get(int(status), "failed")
             return RawResult(None, named, int(res.info.iter), info={"raw": str(res.info.status)})
         return RawResult(None, "optimal", res.info.iter, res.y[ws.nf :].copy(), {}, (res.x, ws.desc))
 
@@ -255,6 +273,7 @@ class ClarabelNative(_Native):
     ``update(A, b)`` then ``solve``."""
 
     defaults = CLARABEL_TOLERANCES
+    time_option = "time_limit"
 
     def __init__(self, warm_start: bool = True, **options: Any) -> None:
         import clarabel  # on construction, not per tick
@@ -285,7 +304,7 @@ class ClarabelNative(_Native):
             settings = clarabel.DefaultSettings()
             settings.verbose = False
             for k, val in self.options.items():
-                setattr(settings, k, val)
+                setattr(settings, k, int(val) if k == "max_iter" else val)
             A = sp.csc_matrix((v["Ax"].copy(), v["rows"], v["ptr"]), shape=(2 * nf + m, nf))
             cones = [clarabel.NonnegativeConeT(nf), clarabel.ZeroConeT(m), clarabel.NonnegativeConeT(nf)]
             s = clarabel.DefaultSolver(sp.eye(nf, format="csc"), np.zeros(nf), A, v["b"].copy(), cones, settings)
@@ -298,6 +317,7 @@ class ClarabelNative(_Native):
             named = {
                 clarabel.SolverStatus.PrimalInfeasible: "infeasible",
                 clarabel.SolverStatus.MaxIterations: "max_iter",
+                clarabel.SolverStatus.MaxTime: "time_limit",
             }.get(sol.status, "failed")
             return RawResult(None, named, int(sol.iterations), info={"raw": str(sol.status)})
         return RawResult(None, "optimal", sol.iterations, np.array(sol.z[nf : nf + m]), {}, (np.array(sol.x), ws.desc))

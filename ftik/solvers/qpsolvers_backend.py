@@ -27,12 +27,18 @@ from .base import RawResult, Reduced
 
 TOLERANCES: dict[str, dict[str, Any]] = {
     "quadprog": {},
-    "daqp": {"primal_tol": 1e-12, "dual_tol": 1e-12},
-    "proxqp": {"eps_abs": 1e-10, "eps_rel": 0.0, "backend": "dense", "max_iter": 1000},
-    "osqp": {"eps_abs": 1e-9, "eps_rel": 1e-9, "polishing": True, "max_iter": 100000},
-    "clarabel": {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10},
+    "daqp": {"primal_tol": 1e-12, "dual_tol": 1e-12, "iter_limit": 1000},
+    "proxqp": {"eps_abs": 1e-10, "eps_rel": 0.0, "backend": "dense", "max_iter": 1000},  # no max_iter_in here
+    "osqp": {"eps_abs": 1e-9, "eps_rel": 1e-9, "polishing": True, "max_iter": 100000, "verbose": False},
+    "clarabel": {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10, "max_iter": 200, "verbose": False},
 }
 _SPARSE = {"osqp", "clarabel"}
+#: Libraries with their own per-solve time limit [s], and its option name.
+TIME_OPTIONS = {"osqp": "time_limit", "clarabel": "time_limit", "daqp": "time_limit"}
+#: Largest magnitude a scaled target may reach: OSQP reads bounds beyond 1e30 as infinite (and
+#: prints "ERROR in validate_data" when l = u = 1e40 becomes l > u); any target that large on a
+#: row scaled up is unreachable anyway, so the scale stops short of it.
+_SCALED_TARGET_MAX = 1e20
 
 
 class QpsolversBackend:
@@ -55,7 +61,7 @@ class QpsolversBackend:
         eye = np.eye(nf)
         # Equality rows scaled to unit max-norm by powers of two (exact, same solution): a row
         # of 1e-30 m/rad otherwise makes ProxQP's equilibration spin for seconds.
-        scale = row_scale(red.jacobian)
+        scale = row_scale(red.jacobian, red.target)
         jac, target = red.jacobian * scale[:, None], red.target * scale
         P: Any = sp.csc_matrix(eye) if self.solver in _SPARSE else eye
         A: Any = sp.csc_matrix(jac) if self.solver in _SPARSE else jac
@@ -75,9 +81,18 @@ class QpsolversBackend:
     def reset(self) -> None:
         pass
 
+    def set_time_limit(self, seconds: float) -> None:
+        """Pass a per-solve budget [s] to libraries that have one (:class:`ftik.Solver`)."""
+        if self.solver in TIME_OPTIONS:
+            self.options[TIME_OPTIONS[self.solver]] = float(seconds)
 
-def row_scale(jac: np.ndarray) -> np.ndarray:
-    """Per-row powers of two ``s`` with ``max_j |s_i J_ij|`` in [0.5, 1) (1 for a zero row)."""
+
+def row_scale(jac: np.ndarray, target: np.ndarray | None = None) -> np.ndarray:
+    """Per-row powers of two ``s`` with ``max_j |s_i J_ij|`` in [0.5, 1) (1 for a zero row),
+    lowered where needed so that ``|s_i target_i| <= 1e20`` (never below 1)."""
     mx = np.abs(jac).max(axis=1)
     _, exp = np.frexp(np.where(mx > 0.0, mx, 1.0))
+    if target is not None:
+        _, texp = np.frexp(np.abs(target) / _SCALED_TARGET_MAX)
+        exp = np.maximum(exp, np.minimum(texp, 0))  # scale up (exp < 0) only as far as allowed
     return np.ldexp(1.0, -exp)

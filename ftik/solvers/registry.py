@@ -93,17 +93,38 @@ class Solver:
         name: Backend name (see :func:`available_solvers`).
         strict: Raise :class:`InfeasibleProblem` / :class:`SolverFailed` instead of returning a
             fallback or a ``found=False`` solution.
+        time_limit_s: Optional budget per solve [s], > 0. Handed to the library where it has
+            its own limit (OSQP ``time_limit``, Clarabel ``time_limit``, DAQP ``time_limit``);
+            for every backend the call's wall time is also checked afterwards. A backend
+            answer that is not a checked optimum within the budget gives ``status ==
+            "time_limit"`` and the least-squares fallback (:class:`SolverFailed` or
+            :class:`InfeasibleProblem` with ``strict``). A checked optimum is kept even if late
+            (``info["over_budget"]``): the time is spent either way. ftik's own checks and the
+            fallback add a bounded few tens of µs on top of the budget.
         **options: Backend options (tolerances, iteration caps, ...).
+
+    A backend never raises through :meth:`solve`: any exception inside it (numpy, LAPACK, the
+    library's own) becomes ``status == "failed"`` with the error text in ``info["error"]``.
     """
 
-    def __init__(self, name: str = "exact", strict: bool = False, **options: Any) -> None:
+    def __init__(
+        self, name: str = "exact", strict: bool = False, time_limit_s: float | None = None, **options: Any
+    ) -> None:
         self.spec = backend_spec(name)
         self.name = name
         self.strict = strict
+        self.time_limit_s = _budget(time_limit_s)
         self.backend = self.spec.factory(**options)
+        self._set_budget()
         self._tolerances = dict(self.backend.tolerances)
         self._checked = (0.0, 0.0)  # residuals of the last plausibility check
         self._fallback = FallbackState()  # warm start of consecutive infeasible ticks
+
+    def _set_budget(self) -> None:
+        """Hand the budget to a backend that has its own time limit (``set_time_limit``)."""
+        setter = getattr(self.backend, "set_time_limit", None)
+        if self.time_limit_s is not None and setter is not None:
+            setter(self.time_limit_s)
 
     @classmethod
     def from_backend(cls, backend: Backend, name: str, *, strict: bool = False, description: str = "") -> Solver:
@@ -121,6 +142,7 @@ class Solver:
         self.spec = BackendSpec(name, lambda **_: backend, (), None, description)
         self.name = name
         self.strict = strict
+        self.time_limit_s = None
         self.backend = backend
         self._tolerances = dict(backend.tolerances)
         self._checked = (0.0, 0.0)
@@ -154,7 +176,10 @@ class Solver:
             raise InvalidInput(f"solve expects a FaultSetQP, got {type(qp).__name__}")
         clock = time.perf_counter
         t0 = clock()
-        raw = self.backend.run(qp)
+        try:  # free when nothing is raised (zero-cost try since Python 3.11)
+            raw = self.backend.run(qp)
+        except Exception as exc:  # noqa: BLE001 - no library error may reach the caller (issue 14)
+            raw = self._raised(exc)
         t1 = clock()
         if raw.status == "optimal":
             x = raw.x
@@ -170,13 +195,27 @@ class Solver:
         else:
             ok, x = False, None
         if ok and x is not None:
+            if self.time_limit_s is not None and t1 - t0 > self.time_limit_s:
+                raw.info["over_budget"] = t1 - t0
             # the usual tick: the backend's answer passed the check; positional fields in the
             # order of Solution's (keywords cost ~0.7 µs more per tick)
             return Solution(
                 x, True, self.name, "optimal", clock() - t0, eq, bound, True, False,
                 raw.iterations, raw.dual, "optimal", t1 - t0, self._tolerances, raw.info,
             )  # fmt: skip
+        if self.time_limit_s is not None and t1 - t0 > self.time_limit_s and raw.status != "infeasible":
+            raw.info["raw_status"] = raw.status
+            raw.status = "time_limit"
         return self._unusual(qp, raw, t0, t1 - t0)
+
+    def _raised(self, exc: Exception) -> RawResult:
+        """A backend exception as a ``"failed"`` result; the backend starts cold next time (no
+        state that saw the exception survives)."""
+        try:
+            self.backend.reset()
+        except Exception:  # noqa: BLE001, S110 - a backend that cannot even reset still answers below
+            pass
+        return RawResult(None, "failed", info={"error": f"{type(exc).__name__}: {exc}"[:300]})
 
     def _unusual(self, qp: FaultSetQP, raw: RawResult, t0: float, backend_s: float) -> Solution:
         """A tick whose backend answer is not a checked optimum: rejected answers, backend
@@ -184,11 +223,23 @@ class Solver:
         info = raw.info
         if raw.status == "optimal":
             info["rejected"] = "backend said optimal but its x misses J u = v_d or the box by more than 1e-6"
-        u_ls, shortfall = least_squares_motion(qp, self._fallback)
+        try:
+            u_ls, shortfall = least_squares_motion(qp, self._fallback)
+        except Exception as exc:  # noqa: BLE001 - never expected; still no escape to the caller
+            self._fallback.reset()
+            info["fallback_error"] = f"{type(exc).__name__}: {exc}"[:300]
+            u_ls, shortfall = np.clip(np.zeros(qp.n), qp.lower, qp.upper), float("nan")
         vmax = float(np.abs(qp.target_velocity).max())
-        if not shortfall <= FEASIBILITY_TOLERANCE * (1.0 + vmax):
+        if shortfall != shortfall:  # NaN: the fallback itself failed
+            x = np.clip(raw.x if raw.x is not None else np.zeros(qp.n), qp.lower, qp.upper)
+            status, found, feasible, fallback = "failed", False, True, False
+        elif not shortfall <= FEASIBILITY_TOLERANCE * (1.0 + vmax):
             x, status, found, feasible, fallback = u_ls, "infeasible", True, False, True
             info["shortfall"] = shortfall
+        elif raw.status == "time_limit":
+            # over budget on a feasible problem: the least-squares motion meets J u = v_d to
+            # FEASIBILITY_TOLERANCE, so it is the optimum, but computed by ftik, not the backend
+            x, status, found, feasible, fallback = u_ls, "time_limit", True, True, True
         elif raw.status == "infeasible":
             # the backend's own tolerance is tighter than ftik's: J u = v_d holds to
             # FEASIBILITY_TOLERANCE, so the lexicographic least-squares motion is the optimum
@@ -216,6 +267,13 @@ class Solver:
             tolerances=self._tolerances,
             info=info,
         )
+        if self.strict and status == "time_limit":
+            raise SolverFailed(
+                f"solver {self.name!r} exceeded its budget of {self.time_limit_s:g} s "
+                f"({backend_s:.3g} s); least-squares fallback computed instead",
+                self.name,
+                qp,
+            )
         if self.strict and fallback:
             raise InfeasibleProblem(
                 f"J u = v_d cannot be met inside the box: best reachable is {sol.equality_residual:.3g} m/s "
@@ -228,14 +286,23 @@ class Solver:
         return sol
 
 
-def solve(qp: FaultSetQP, solver: str = "exact", *, strict: bool = False, **options: Any) -> Solution:
+def solve(
+    qp: FaultSetQP,
+    solver: str = "exact",
+    *,
+    strict: bool = False,
+    time_limit_s: float | None = None,
+    **options: Any,
+) -> Solution:
     """Solve the fault-set QP (6) with one backend.
 
     Args:
         qp: The problem.
         solver: Backend name, one of :func:`available_solvers`.
         strict: If ``True``, raise :class:`ftik.InfeasibleProblem` when ``J u = v_d`` cannot be
-            met in the box, and :class:`ftik.SolverFailed` when the backend fails.
+            met in the box, and :class:`ftik.SolverFailed` when the backend fails or runs over
+            ``time_limit_s``.
+        time_limit_s: Budget of the backend call [s] (see :class:`Solver`); ``None``: none.
         **options: Backend options (e.g. tolerances).
 
     Returns:
@@ -246,4 +313,16 @@ def solve(qp: FaultSetQP, solver: str = "exact", *, strict: bool = False, **opti
         SolverNotFound: unknown solver, or its package is missing (names the pip package).
         InvalidInput: ``qp`` is not a :class:`ftik.FaultSetQP`.
     """
-    return Solver(solver, strict=strict, **options).solve(qp)
+    return Solver(solver, strict=strict, time_limit_s=time_limit_s, **options).solve(qp)
+
+
+def _budget(seconds: float | None) -> float | None:
+    """Validate a per-solve time budget [s]: ``None`` or a finite float > 0."""
+    if seconds is None:
+        return None
+    from .._validate import positive
+
+    return positive(seconds, "time_limit_s")
+
+
+
