@@ -35,6 +35,7 @@ from numpy.typing import NDArray
 from ..qp import FaultSetQP
 from ._residuals import pack_free
 from .base import Array, Eliminator, RawResult, Reduced, Workspace, make_desc
+from .qpsolvers_backend import row_scale
 
 # Iteration caps (issue 14, bounded time): DAQP's iter_limit 10^4 -> 10^3 (a 7-variable active
 # set needs < 20); ProxQP's inner cap max_iter_in 1500 -> 100 (1000 outer x 1500 inner spun
@@ -177,6 +178,12 @@ class ProxqpNative(_Native):
 
     def _solve(self, ws: Workspace, qp: FaultSetQP) -> RawResult:
         v = ws.views
+        # equality rows scaled to unit max-norm by powers of two, in place (the buffer is
+        # rewritten every tick), as in the qpsolvers path: rows of 1e-100 next to 1e3 otherwise
+        # make ProxQP's equilibration spin for seconds (~1 µs per tick)
+        scale = row_scale(v["A"], v["b"])
+        v["A"] *= scale[:, None]
+        v["b"] *= scale
         s = ws.solver
         if s is None:
             s = self._proxqp.dense.QP(ws.nf, v["b"].shape[0], 0, True)
@@ -199,7 +206,7 @@ class ProxqpNative(_Native):
             status = "max_iter" if raw == self._proxqp.QPSolverOutput.PROXQP_MAX_ITER_REACHED else "failed"
             return RawResult(None, status, int(info.iter), info={"raw": str(raw)})
         res = s.results  # x and y are views of ProxQP's memory, valid until the next solve
-        return RawResult(None, "optimal", info.iter, res.y.copy(), {}, (res.x, ws.desc))
+        return RawResult(None, "optimal", info.iter, res.y * scale, {}, (res.x, ws.desc))
 
 
 def _csc_pattern(nf: int, m: int, neg: bool) -> tuple[NDArray[np.int32], NDArray[np.int32]]:

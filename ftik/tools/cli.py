@@ -275,7 +275,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.func(args))
     except FtikError as exc:
-        console.print(f"[red]ftik: error:[/] {exc}")
+        console.print(f"[red]ftik: error:[/] {exc}", soft_wrap=True)  # one line, never wrapped at 80 columns
         return 2
     except KeyboardInterrupt:
         console.print("[red]interrupted[/]")

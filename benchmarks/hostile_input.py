@@ -1,0 +1,534 @@
+"""Hostile input (issue 14): seeded random cases at every public entry point, classified.
+
+Entry points: ``FaultSetQP``, ``build_qp``, ``ftik.solve`` on every available backend, the
+``Robot`` methods (``position``, ``jacobian``, ``kinematics``, ``frame``, ``joint_index``), the
+paths and faults (``Circle``, ``Polyline``, ``square``, ``JointLock``,
+``LossOfEffectiveness``), short ``ftik.simulate`` runs and the CLI (``ftik.tools.cli.main``
+with bad arguments).
+
+Outcome classes per case:
+
+* ``optimal`` / ``infeasible+fallback`` / ``time_limit+fallback`` / ``failed`` — an answer
+  (for a solve: its status; a simulation: its worst tick);
+* ``answered`` — a non-solver call returned (finite output);
+* ``invalid`` — a clear :class:`ftik.FtikError` (``InvalidInput`` ...); for the CLI exit code 2
+  with ``ftik: error:`` or argparse's ``usage:``, no traceback;
+* ``crash`` — any other exception (or a CLI traceback / other exit code).
+
+Flags counted on top (expected 0 everywhere): ``nan`` (non-finite output), ``locked_moved`` (a
+joint with ``lower == upper`` not returned exactly at its bound, or a locked joint moving in a
+simulation), ``printed`` (anything written to file descriptors 1/2 during a library call: C
+solvers print there, not to ``sys.stdout``).
+
+Solve cases are in the documented range of ``FaultSetQP`` (0 or 1e-150 <= |x| <= 1e12):
+magnitudes log-uniform over the whole range, zero and repeated Jacobian rows, locked joints at
+non-zero values, pinned boxes, reachable and unreachable targets. Each backend keeps one
+:class:`ftik.Solver` over all its cases (warm state carried from one hostile problem to the next,
+as in a controller); ``pdnn`` goes through ``ftik.solve`` (a cold solve per call). The solve time
+reported is the wall time of the call, after one warm-up call per backend (imports, numba
+compilation).
+
+Run: ``python benchmarks/hostile_input.py [--scale 1.0] [--seed 0] [--json out.json]``; scale 1
+is the full set (>= 10 000 cases), ``tests/test_hostile.py`` runs a small slice of it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import ctypes
+import io
+import json
+import os
+import sys
+import tempfile
+import time
+import warnings
+from collections import Counter, defaultdict
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+import ftik
+from ftik.qp import MAX_MAGNITUDE, MIN_MAGNITUDE
+from ftik.scenarios import THETA0
+
+Array = NDArray[np.float64]
+
+#: Cases per entry point at ``scale=1`` (solve: per backend).
+FULL_COUNTS = {"FaultSetQP": 2000, "build_qp": 1000, "solve": 600, "Robot": 1200, "paths+faults": 1200,
+               "simulate": 120, "cli": 300}
+NONFINITE = (np.nan, np.inf, -np.inf)
+_LIBC = ctypes.CDLL(None)
+
+
+@dataclass
+class Tally:
+    """Counts of one entry point (or backend)."""
+
+    cases: int = 0
+    outcomes: Counter[str] = field(default_factory=Counter)
+    flags: Counter[str] = field(default_factory=Counter)
+    max_time_s: float = 0.0
+    examples: list[str] = field(default_factory=list)  # first few crashes / flags, for debugging
+
+    def add(self, outcome: str, flags: tuple[str, ...] = (), seconds: float = 0.0, note: str = "") -> None:
+        self.cases += 1
+        self.outcomes[outcome] += 1
+        for f in flags:
+            self.flags[f] += 1
+        self.max_time_s = max(self.max_time_s, seconds)
+        if (outcome == "crash" or flags) and len(self.examples) < 5:
+            self.examples.append(f"{outcome} {flags}: {note}"[:400])
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"cases": self.cases, "outcomes": dict(self.outcomes), "flags": dict(self.flags),
+                "max_time_s": self.max_time_s, "examples": self.examples}
+
+
+class FdCapture:
+    """Capture what C code writes to file descriptors 1 and 2 (one temporary file reused)."""
+
+    def __init__(self) -> None:
+        self._tmp = tempfile.TemporaryFile()
+
+    @contextlib.contextmanager
+    def __call__(self) -> Iterator[list[str]]:
+        out: list[str] = []
+        sys.stdout.flush()
+        sys.stderr.flush()
+        saved = os.dup(1), os.dup(2)
+        self._tmp.seek(0)
+        self._tmp.truncate()
+        os.dup2(self._tmp.fileno(), 1)
+        os.dup2(self._tmp.fileno(), 2)
+        try:
+            yield out
+        finally:
+            sys.stdout.flush()
+            sys.stderr.flush()
+            _LIBC.fflush(None)  # C stdio buffers (printf) before the descriptors go back
+            os.dup2(saved[0], 1)
+            os.dup2(saved[1], 2)
+            os.close(saved[0])
+            os.close(saved[1])
+            self._tmp.seek(0)
+            out.append(self._tmp.read().decode(errors="replace"))
+
+
+# --- generators ---------------------------------------------------------------------------------
+
+
+def in_range(rng: np.random.Generator, shape: tuple[int, ...] | int, zero: float = 0.2) -> Array:
+    """Values in the documented range: 0 with probability ``zero``, else sign * 10**U(-150, 12)
+    (the two edges 1e-150 and 1e12 exactly 5% of the time each)."""
+    mag = 10.0 ** rng.uniform(np.log10(MIN_MAGNITUDE), np.log10(MAX_MAGNITUDE), shape)
+    u = rng.random(shape)
+    mag = np.where(u < 0.05, MIN_MAGNITUDE, np.where(u > 0.95, MAX_MAGNITUDE, mag))
+    val = np.clip(mag, MIN_MAGNITUDE, MAX_MAGNITUDE) * rng.choice([-1.0, 1.0], shape)
+    return np.where(rng.random(shape) < zero, 0.0, val)
+
+
+def sanitize(x: Array) -> Array:
+    """Flush to 0 below 1e-150 and clip to +-1e12: a derived value back into the range."""
+    return np.where(np.abs(x) < MIN_MAGNITUDE, 0.0, np.clip(x, -MAX_MAGNITUDE, MAX_MAGNITUDE))
+
+
+def hostile_qp(rng: np.random.Generator) -> ftik.FaultSetQP:
+    """One in-range QP meant to hurt (module doc)."""
+    n, m = int(rng.integers(1, 9)), int(rng.choice([1, 2, 3, 3, 3, 6]))
+    kind = rng.integers(4)
+    if kind == 0:  # whole range, entry by entry
+        jac = in_range(rng, (m, n))
+    elif kind == 1:  # row scales far apart: rows of 1e-100 next to rows of 1e3
+        jac = rng.uniform(-1, 1, (m, n)) * (10.0 ** rng.uniform(-140, 11, (m, 1)))
+    elif kind == 2:  # physical scale, degenerate structure
+        jac = rng.uniform(-1, 1, (m, n))
+        if m > 1:
+            jac[-1] = jac[0] * rng.choice([1.0, -1.0, 1e-9])
+        jac[rng.integers(m)] = 0.0
+    else:  # near rank-deficient: a tiny perturbation of a rank-1 matrix
+        jac = np.outer(rng.uniform(-1, 1, m), rng.uniform(-1, 1, n)) + in_range(rng, (m, n), 0.5) * 1e-13
+    jac = sanitize(jac)
+    a, b = np.abs(in_range(rng, n, 0.1)), np.abs(in_range(rng, n, 0.1))
+    lo, hi = -a, b
+    one_sided = rng.random(n) < 0.15  # both bounds positive: 0 is outside the box
+    lo[one_sided], hi[one_sided] = np.minimum(a, b)[one_sided], np.maximum(a, b)[one_sided]
+    locked = rng.random(n) < 0.3
+    pin = np.where(rng.random(n) < 0.5, 0.0, in_range(rng, n, 0.0))  # locks at non-zero values too
+    lo[locked] = hi[locked] = pin[locked]
+    if rng.random() < 0.5:  # reachable: J at a point of the box
+        v = jac @ (lo + (hi - lo) * rng.random(n))
+    else:
+        v = in_range(rng, m) * rng.choice([0.0, 1.0])
+    return ftik.FaultSetQP(jac, sanitize(np.nan_to_num(v)), lo, hi)
+
+
+def garbage(rng: np.random.Generator, n: int) -> Any:
+    """Something that is not a valid (n,) float vector, or just barely is."""
+    k = int(rng.integers(12))
+    options: list[Callable[[], Any]] = [
+        lambda: None, lambda: "seven", lambda: [str(i) for i in range(n)], lambda: np.zeros(n + 1),
+        lambda: np.zeros((n, 1)), lambda: np.zeros(n) + 1j, lambda: np.full(n, rng.choice(NONFINITE)),
+        lambda: {"q": 1}, lambda: np.zeros(max(n - 1, 0)), lambda: np.array([object()] * n),
+        lambda: in_range(rng, n) * 1e10, lambda: np.full(n, 1e300),
+    ]
+    return options[k]()
+
+
+def qp_args(rng: np.random.Generator) -> tuple[Any, Any, Any, Any]:
+    """Arguments for ``FaultSetQP``: valid, out of range, non-finite, mis-shaped, mistyped."""
+    n, m = int(rng.integers(1, 9)), int(rng.integers(1, 4))
+    jac, v = in_range(rng, (m, n)), in_range(rng, m)
+    lo, hi = -np.abs(in_range(rng, n)), np.abs(in_range(rng, n))
+    args: list[Any] = [jac, v, lo, hi]
+    for _ in range(int(rng.integers(0, 3))):
+        i = int(rng.integers(4))
+        k = rng.integers(6)
+        a = np.array(args[i], dtype=float) if isinstance(args[i], np.ndarray) else args[i]
+        if k == 0 and isinstance(a, np.ndarray) and a.size:
+            a.flat[rng.integers(a.size)] = rng.choice([*NONFINITE, 1e13, 1e-151, 5e-324, -1e300])
+        elif k == 1 and i >= 2:
+            a = args[5 - i] if i == 2 else args[2]  # swapped bounds: lower > upper
+        elif k == 2:
+            a = garbage(rng, n)
+        elif k == 3:
+            a = [] if rng.random() < 0.5 else np.zeros((0, n))
+        elif k == 4 and isinstance(a, np.ndarray):
+            a = a.astype(np.float32) if rng.random() < 0.5 else a.tolist()
+        args[i] = a
+    return args[0], args[1], args[2], args[3]
+
+
+def joint_ref(rng: np.random.Generator, robot: ftik.Robot) -> Any:
+    """A joint reference: name, index, or nonsense."""
+    pool: list[Any] = [*robot.joint_names, *range(robot.nq), -1, robot.nq, True, 2.0, None, "wrist", "",
+                       np.int64(3), "JOINT1", [1], 1e9]
+    return pool[int(rng.integers(len(pool)))]
+
+
+def q_value(rng: np.random.Generator, robot: ftik.Robot) -> Any:
+    """Joint angles: inside the limits, outside them, huge, or garbage."""
+    k = rng.random()
+    if k < 0.5:
+        return robot.q_min + (robot.q_max - robot.q_min) * rng.random(robot.nq)
+    if k < 0.7:
+        return rng.uniform(-10, 10, robot.nq)
+    return garbage(rng, robot.nq)
+
+
+# --- runners --------------------------------------------------------------------------------
+
+
+def _call(fn: Callable[[], Any], cap: FdCapture) -> tuple[str, Any, float, str, bool]:
+    """Run ``fn`` under fd capture: (class, result, seconds, error text, printed)."""
+    with cap() as out, warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        t0 = time.perf_counter()
+        try:
+            res, cls, err = fn(), "answered", ""
+        except ftik.FtikError as exc:
+            res, cls, err = None, "invalid", str(exc)
+        except Exception as exc:  # noqa: BLE001 - the point: anything else is a crash
+            res, cls, err = None, "crash", f"{type(exc).__name__}: {exc}"
+        dt = time.perf_counter() - t0
+    return cls, res, dt, err, bool(out and out[0].strip())
+
+
+def _finite(obj: Any) -> bool:
+    """Every float in a nested result is finite."""
+    if isinstance(obj, np.ndarray):
+        return obj.dtype.kind not in "fc" or bool(np.all(np.isfinite(obj)))
+    if isinstance(obj, (tuple, list)):
+        return all(_finite(o) for o in obj)
+    if isinstance(obj, float):
+        return bool(np.isfinite(obj))
+    return True
+
+
+def solve_class(sol: ftik.Solution) -> str:
+    """Outcome class of one solution."""
+    if sol.status == "optimal":
+        return "optimal"
+    if sol.fallback:
+        return "time_limit+fallback" if sol.status == "time_limit" else "infeasible+fallback"
+    return "failed"
+
+
+def run_solve(rng: np.random.Generator, count: int, cap: FdCapture, tallies: dict[str, Tally]) -> None:
+    """``count`` hostile in-range QPs on every available backend (the same QPs for each)."""
+    qps = [hostile_qp(rng) for _ in range(count)]
+    # warm-up: feasible, infeasible (fallback kernels), locked and one-row problems compile or
+    # import every path once, so that the max below is a solve's, not a compiler's
+    warm = [ftik.FaultSetQP(np.ones((3, 7)), np.zeros(3), -np.ones(7), np.ones(7)),
+            ftik.FaultSetQP(np.ones((3, 7)), np.ones(3) * 100.0, -np.ones(7), np.ones(7)),
+            ftik.FaultSetQP(np.eye(3, 7), np.ones(3), np.r_[-np.ones(6), 0.5], np.r_[np.ones(6), 0.5]),
+            ftik.FaultSetQP(np.ones((1, 2)), np.ones(1), -np.ones(2), np.ones(2))]
+    for name in ftik.available_solvers():
+        tally = tallies[f"solve[{name}]"] = Tally()
+        solver = ftik.Solver(name)
+        for w in warm:
+            solver.solve(w)
+            ftik.solve(w, name)
+
+        def one(qp: ftik.FaultSetQP, name: str = name, solver: ftik.Solver = solver) -> ftik.Solution:
+            return ftik.solve(qp, name) if name == "pdnn" else solver.solve(qp)  # pdnn: only via ftik.solve
+
+        for k, qp in enumerate(qps):
+            cls, sol, dt, err, printed = _call(lambda qp=qp: one(qp), cap)
+            flags: list[str] = ["printed"] if printed else []
+            if cls == "answered":
+                cls = solve_class(sol)
+                if not np.all(np.isfinite(sol.x)):
+                    flags.append("nan")
+                lk = qp.locked
+                if np.any(sol.x[lk] != qp.lower[lk]):
+                    flags.append("locked_moved")
+                scale = 1.0 + max(float(np.abs(qp.lower).max()), float(np.abs(qp.upper).max()))
+                if not sol.bound_violation <= 1e-7 * scale:
+                    flags.append("out_of_box")
+            elif cls == "invalid":
+                cls = "crash"  # in-range data: InvalidInput is a bug too
+            tally.add(cls, tuple(flags), dt, f"case {k}: {err or (sol.status, sol.info)} {qp!r}")
+
+
+def run_api(rng: np.random.Generator, counts: dict[str, int], cap: FdCapture, tallies: dict[str, Tally],
+            robot: ftik.Robot) -> None:
+    """FaultSetQP, build_qp, Robot methods, paths and faults."""
+    t = tallies["FaultSetQP"] = Tally()
+    for _ in range(counts["FaultSetQP"]):
+        args = qp_args(rng)
+        cls, res, dt, err, printed = _call(lambda a=args: ftik.FaultSetQP(*a), cap)
+        t.add(cls, ("printed",) if printed else (), dt, err)
+    t = tallies["build_qp"] = Tally()
+    for _ in range(counts["build_qp"]):
+        q = q_value(rng, robot)
+        v = in_range(rng, 3) if rng.random() < 0.8 else garbage(rng, 3)
+        locked = [joint_ref(rng, robot) for _ in range(int(rng.integers(0, 4)))]
+        beta = rng.choice([2.0, 0.0, -1.0, np.nan, 1e12, 1e-150])
+        jac = None if rng.random() < 0.7 else (in_range(rng, (3, 7)) if rng.random() < 0.5 else garbage(rng, 7))
+        cls, res, dt, err, printed = _call(lambda: ftik.build_qp(robot, q, v, locked, beta, jac), cap)
+        t.add(cls, ("printed",) if printed else (), dt, err)
+    t = tallies["Robot"] = Tally()
+    methods: list[tuple[str, Callable[[Any], Any]]] = [
+        ("position", robot.position), ("jacobian", robot.jacobian), ("kinematics", robot.kinematics),
+        ("frame", robot.frame), ("joint_index", robot.joint_index),
+    ]
+    for _ in range(counts["Robot"]):
+        name, fn = methods[int(rng.integers(len(methods)))]
+        arg = joint_ref(rng, robot) if name == "joint_index" else q_value(rng, robot)
+        cls, res, dt, err, printed = _call(lambda fn=fn, arg=arg: fn(arg), cap)
+        flags = (["printed"] if printed else []) + (["nan"] if cls == "answered" and not _finite(res) else [])
+        t.add(cls, tuple(flags), dt, f"{name}({arg!r}): {err}")
+    t = tallies["paths+faults"] = Tally()
+    start = robot.position(THETA0)
+    for _ in range(counts["paths+faults"]):
+        fn = _path_or_fault(rng, robot, start)
+        cls, res, dt, err, printed = _call(fn, cap)
+        flags = (["printed"] if printed else []) + (["nan"] if cls == "answered" and not _finite(res) else [])
+        t.add(cls, tuple(flags), dt, err)
+
+
+def _number(rng: np.random.Generator, typical: float) -> Any:
+    """A scalar parameter: typical, scaled, zero, negative, non-finite, huge, or a string."""
+    pool: list[Any] = [typical, typical * 10.0 ** rng.uniform(-6, 6), 0.0, -typical, *NONFINITE, 1e300, "x",
+                       None, typical]
+    return pool[int(rng.integers(len(pool)))]
+
+
+def _path_or_fault(rng: np.random.Generator, robot: ftik.Robot, start: Array) -> Callable[[], Any]:
+    """A constructor call (and an evaluation of the result) with random, often bad, arguments."""
+    k = int(rng.integers(5))
+    st = start + rng.uniform(-0.5, 0.5, 3) if rng.random() < 0.8 else garbage(rng, 3)
+    times = [0.0, float(rng.uniform(0, 40)), -1.0, 1e9]
+
+    def evaluate(path: Any) -> Any:
+        return [np.concatenate([path.position(t), path.velocity(t)]) for t in times]
+
+    if k == 0:
+        plane = str(rng.choice(["xy", "yz", "zx", "xz", "ab", ""]))
+        return lambda: evaluate(ftik.Circle(st, _number(rng, 0.2), _number(rng, 30.0), plane))
+    if k == 1:
+        verts = np.asarray(start) + rng.uniform(-0.3, 0.3, (int(rng.integers(0, 6)), 3))
+        if rng.random() < 0.3 and verts.size:
+            verts[rng.integers(verts.shape[0])] = rng.choice([*NONFINITE, 1e300])
+        if rng.random() < 0.2 and verts.shape[0] > 1:
+            verts[1] = verts[0]  # a zero-length segment
+        return lambda: evaluate(ftik.Polyline(verts, _number(rng, 10.0)))
+    if k == 2:
+        dirs = tuple(str(d) for d in rng.choice(["-x", "-y", "+x", "+y", "+z", "up", ""], 4))
+        return lambda: evaluate(ftik.square(st, _number(rng, 0.2), _number(rng, 30.0), dirs))  # type: ignore[arg-type]
+    if k == 3:
+        return lambda: ftik.JointLock(joint_ref(rng, robot), _number(rng, 5.0))
+    return lambda: ftik.LossOfEffectiveness(joint_ref(rng, robot), _number(rng, 5.0), factor=_number(rng, 0.5))
+
+
+def run_simulate(rng: np.random.Generator, count: int, cap: FdCapture, tally: Tally, robot: ftik.Robot) -> None:
+    """Short closed-loop runs: random faults, reach, dt, backend, observer and noise."""
+    solvers = [s for s in ftik.available_solvers() if s != "pdnn"] + ["pdnn"]
+    for k in range(count):
+        dt = float(10.0 ** rng.uniform(-3, np.log10(0.05)))
+        duration = float(rng.uniform(0.05, 0.4))
+        radius = float(rng.choice([0.05, 0.2, 0.5, 1.5]))
+        path = ftik.Circle(robot.position(THETA0), radius, float(rng.uniform(0.5, 30.0)), str(rng.choice(["xy", "zx"])))
+        faults: list[ftik.JointFault] = []
+        for j in rng.choice(robot.nq, int(rng.integers(0, 8)), replace=False):
+            when = float(rng.uniform(0.0, duration))
+            if rng.random() < 0.7:
+                faults.append(ftik.JointLock(int(j), when))
+            else:
+                faults.append(ftik.LossOfEffectiveness(int(j), when, factor=float(rng.uniform(0.1, 0.9))))
+        solver = solvers[k % len(solvers)]
+        observer = ftik.FaultObserver() if rng.random() < 0.3 else None
+        plant = ftik.Plant(measurement_noise=1e-3, seed=k) if rng.random() < 0.3 else None
+        ctrl = ftik.QPController(robot, solver=solver)
+
+        def run() -> ftik.Trajectory:
+            return ftik.simulate(robot, path, faults, ctrl, q0=THETA0, dt=dt, duration=duration,
+                                 aware=observer is None, observer=observer, plant=plant)
+
+        cls, traj, sec, err, printed = _call(run, cap)
+        flags = ["printed"] if printed else []
+        if cls == "answered":
+            s = traj.summary()
+            cls = "failed" if s["failed_ticks"] else ("infeasible+fallback" if s["fallback_ticks"] else "optimal")
+            if not all(np.all(np.isfinite(a)) for a in (traj.q, traj.qd, traj.x)):
+                flags.append("nan")
+            for f in faults:
+                if f.kind == "lock":
+                    after = traj.t >= f.time_s + dt - 1e-12  # from the first tick after the lock
+                    col = traj.q[after, robot.joint_index(f.joint)]
+                    if col.size and np.any(col != col[0]):
+                        flags.append("locked_moved")
+        tally.add(cls, tuple(flags), sec, f"run {k} [{solver}]: {err}")
+
+
+#: Bad values per CLI option (every generated command line holds at least one).
+CLI_BAD: dict[str, list[str]] = {
+    "--dt": ["nan", "-0.01", "0", "inf", "1e9", "fast", "", "-inf", "1e-300"],
+    "--solver": ["no-such-solver", "", "EXACT"],
+    "--duration": ["nan", "-1", "0", "inf", "x"],
+    "--repeat": ["0", "-3", "two", "1.5"],
+    "--paths": ["triangle", ",", "", "circle,hexagon"],
+    "--max-locked": ["0", "9", "-1", "two"],
+    "--lock-times": ["0,forty", "45", ",", "nan", "-5", "1e9"],
+    "--workers": ["0", "-2", "many"],
+    "--robot": ["no-such-robot", "/nonexistent.urdf"],
+    "--scenario": ["no-such-scenario", ""],
+    "--lock-mode": ["sideways"],
+    "--observer": ["maybe"],
+}
+CLI_OPTIONS = {"run": ["--dt", "--solver", "--robot"], "bench": ["--duration", "--repeat", "--scenario", "--dt"],
+               "campaign": ["--paths", "--max-locked", "--lock-times", "--workers", "--dt", "--duration",
+                            "--lock-mode", "--observer"]}
+
+
+def cli_argv(rng: np.random.Generator, out: Path) -> list[str]:
+    """A command line with at least one bad value."""
+    cmd = str(rng.choice([*CLI_OPTIONS, "run", "run", "view", "bogus", ""]))
+    if cmd == "view":
+        return ["view", str(out / "missing")] + (["--speed", str(rng.choice(["0", "-1", "nan"]))]
+                                                 if rng.random() < 0.5 else [])
+    if cmd not in CLI_OPTIONS:
+        return [cmd] if cmd else []
+    argv = [cmd]
+    if cmd == "run":
+        argv.append(str(rng.choice(["paper-experiment", "paper-circle", "no-such-scenario", ""])))
+    opts = list(rng.choice(CLI_OPTIONS[cmd], int(rng.integers(1, 4)), replace=False))
+    for opt in opts:
+        argv += [opt, str(rng.choice(CLI_BAD[opt]))]
+    if rng.random() < 0.2:
+        argv.append("--no-such-flag")
+    return argv + ["--out", str(out / "o")]
+
+
+def run_cli(rng: np.random.Generator, count: int, tally: Tally) -> None:
+    """``main(argv)`` on bad command lines: exit 2, ``ftik: error:`` or ``usage:``, no traceback."""
+    from ftik.tools.cli import main
+
+    with tempfile.TemporaryDirectory() as tmp:
+        for _ in range(count):
+            argv = cli_argv(rng, Path(tmp))
+            out, err = io.StringIO(), io.StringIO()
+            t0 = time.perf_counter()
+            code: Any
+            with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err), warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                try:
+                    code = main(argv)
+                except SystemExit as exc:
+                    code = exc.code
+                except Exception as exc:  # noqa: BLE001 - a crash of the CLI
+                    code = f"{type(exc).__name__}: {exc}"
+            text = out.getvalue() + err.getvalue()
+            clean = code == 2 and ("ftik: error:" in text or "usage:" in text) and "Traceback" not in text
+            cls = "invalid" if clean else ("answered" if code == 0 else "crash")
+            lines = [ln for ln in out.getvalue().splitlines() if ln.strip()]
+            flags = ("multi_line_error",) if clean and "ftik: error:" in text and len(lines) > 1 else ()
+            tally.add(cls, flags, time.perf_counter() - t0, f"{argv} -> {code!r}: {text[-300:]!r}")
+
+
+def run(scale: float = 1.0, seed: int = 0, parts: tuple[str, ...] | None = None) -> dict[str, Tally]:
+    """Every entry point at ``scale`` times :data:`FULL_COUNTS` (at least 1 case each)."""
+    counts = {k: max(1, round(v * scale)) for k, v in FULL_COUNTS.items()}
+    rng = np.random.default_rng(seed)
+    cap = FdCapture()
+    robot = ftik.load_robot("iiwa7")
+    tallies: dict[str, Tally] = {}
+    want = set(parts or ("api", "solve", "simulate", "cli"))
+    if "api" in want:
+        run_api(np.random.default_rng(rng.integers(2**32)), counts, cap, tallies, robot)
+    if "solve" in want:
+        run_solve(np.random.default_rng(rng.integers(2**32)), counts["solve"], cap, tallies)
+    if "simulate" in want:
+        tallies["simulate"] = Tally()
+        run_simulate(np.random.default_rng(rng.integers(2**32)), counts["simulate"], cap, tallies["simulate"], robot)
+    if "cli" in want:
+        tallies["cli"] = Tally()
+        run_cli(np.random.default_rng(rng.integers(2**32)), counts["cli"], tallies["cli"])
+    return tallies
+
+
+def report(tallies: dict[str, Tally]) -> str:
+    """A table: cases, outcome classes, flags and max time per entry point / backend."""
+    classes = ["optimal", "infeasible+fallback", "time_limit+fallback", "failed", "answered", "invalid", "crash"]
+    head = f"{'entry point':26s} {'cases':>6s} " + " ".join(f"{c[:12]:>12s}" for c in classes) + "   max [ms]  flags"
+    rows = [head]
+    totals: Counter[str] = Counter()
+    flags: Counter[str] = Counter()
+    n = 0
+    for name, t in tallies.items():
+        n += t.cases
+        totals.update(t.outcomes)
+        flags.update(t.flags)
+        rows.append(f"{name:26s} {t.cases:6d} " + " ".join(f"{t.outcomes.get(c, 0):12d}" for c in classes)
+                    + f"   {1e3 * t.max_time_s:8.2f}  {dict(t.flags) or ''}")
+    rows.append(f"{'total':26s} {n:6d} " + " ".join(f"{totals.get(c, 0):12d}" for c in classes)
+                + f"              {dict(flags) or 'no flags'}")
+    return "\n".join(rows)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--scale", type=float, default=1.0, help="fraction of the full case counts")
+    ap.add_argument("--seed", type=int, default=0, help="seed of every generator")
+    ap.add_argument("--parts", default="api,solve,simulate,cli", help="comma-separated subset")
+    ap.add_argument("--json", default=None, help="write the tallies here")
+    args = ap.parse_args()
+    t0 = time.perf_counter()
+    tallies = run(args.scale, args.seed, tuple(args.parts.split(",")))
+    print(report(tallies))
+    print(f"wall {time.perf_counter() - t0:.1f} s, seed {args.seed}, scale {args.scale:g}")
+    for name, t in tallies.items():
+        for ex in t.examples:
+            print(f"  {name}: {ex}")
+    if args.json:
+        Path(args.json).write_text(json.dumps({k: t.as_dict() for k, t in tallies.items()}, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()
