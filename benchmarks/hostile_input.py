@@ -467,8 +467,8 @@ def run_cli(rng: np.random.Generator, count: int, tally: Tally) -> None:
             text = out.getvalue() + err.getvalue()
             clean = code == 2 and ("ftik: error:" in text or "usage:" in text) and "Traceback" not in text
             cls = "invalid" if clean else ("answered" if code == 0 else "crash")
-            lines = [ln for ln in out.getvalue().splitlines() if ln.strip()]
-            flags = ("multi_line_error",) if clean and "ftik: error:" in text and len(lines) > 1 else ()
+            tail = text[text.find("ftik: error:"):].strip() if "ftik: error:" in text else ""
+            flags = ("multi_line_error",) if "\n" in tail else ()  # the message itself: one line
             tally.add(cls, flags, time.perf_counter() - t0, f"{argv} -> {code!r}: {text[-300:]!r}")
 
 

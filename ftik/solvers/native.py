@@ -38,10 +38,11 @@ from .base import Array, Eliminator, RawResult, Reduced, Workspace, make_desc
 from .qpsolvers_backend import row_scale
 
 # Iteration caps (issue 14, bounded time): DAQP's iter_limit 10^4 -> 10^3 (a 7-variable active
-# set needs < 20); ProxQP's inner cap max_iter_in 1500 -> 100 (1000 outer x 1500 inner spun
-# for seconds on rows of 1e-8 next to 1e4); OSQP's max_iter 1e5 and Clarabel's max_iter 200.
+# set needs < 20); ProxQP max_iter 1000 -> 200 outer and max_iter_in 1500 -> 50 inner (1000 x
+# 1500 spun for seconds on redundant rows of 1e-100 next to 1e8; on the iiwa's hard problems the
+# caps turn 3 of 450 answers into "failed"); OSQP's max_iter 1e5 and Clarabel's max_iter 200.
 DAQP_TOLERANCES: dict[str, float] = {"primal_tol": 1e-12, "dual_tol": 1e-12, "iter_limit": 1000}
-PROXQP_TOLERANCES: dict[str, float] = {"eps_abs": 1e-10, "eps_rel": 0.0, "max_iter": 1000, "max_iter_in": 100}
+PROXQP_TOLERANCES: dict[str, float] = {"eps_abs": 1e-10, "eps_rel": 0.0, "max_iter": 200, "max_iter_in": 50}
 OSQP_TOLERANCES: dict[str, float] = {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iter": 100000}
 CLARABEL_TOLERANCES: dict[str, float] = {
     "tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10, "max_iter": 200

@@ -127,7 +127,15 @@ class Solver:
             setter(self.time_limit_s)
 
     @classmethod
-    def from_backend(cls, backend: Backend, name: str, *, strict: bool = False, description: str = "") -> Solver:
+    def from_backend(
+        cls,
+        backend: Backend,
+        name: str,
+        *,
+        strict: bool = False,
+        description: str = "",
+        time_limit_s: float | None = None,
+    ) -> Solver:
         """A :class:`Solver` around a backend instance that is not (or need not be) registered,
         e.g. a user's own backend or a baseline.
 
@@ -137,13 +145,16 @@ class Solver:
             name: Name reported in every :class:`ftik.Solution`.
             strict: As for the constructor.
             description: One line for listings.
+            time_limit_s: As for the constructor (passed on through ``set_time_limit`` if the
+                backend has one).
         """
         self = cls.__new__(cls)
         self.spec = BackendSpec(name, lambda **_: backend, (), None, description)
         self.name = name
         self.strict = strict
-        self.time_limit_s = None
+        self.time_limit_s = _budget(time_limit_s)
         self.backend = backend
+        self._set_budget()
         self._tolerances = dict(backend.tolerances)
         self._checked = (0.0, 0.0)
         self._fallback = FallbackState()

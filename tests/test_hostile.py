@@ -1,0 +1,257 @@
+"""Hostile input and bounded time (issue 14).
+
+Every public entry point gets seeded random input (``benchmarks/hostile_input.py`` generates
+and classifies it; hypothesis properties below add shrinking for the solve path). Expected: no
+exception other than a clear :class:`ftik.FtikError`, no NaN, no locked joint moving (a joint
+with ``lower == upper`` comes back exactly at its bound from every backend), nothing printed to
+file descriptors 1/2 by C solvers, CLI errors as exit code 2 with a one-line message.
+
+Two sizes, both with fixed seeds (hypothesis derandomized, numpy generators seeded):
+
+* default run: a fast slice (~1 200 cases, ~20 s);
+* ``FTIK_HOSTILE_FULL=1``: the full set (>= 10 000 cases; the benchmark's full scale plus
+  2 000 hypothesis examples per backend property). ``python benchmarks/hostile_input.py``
+  prints the same full set as a table of outcome classes and worst solve times.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import sys
+import time
+from pathlib import Path
+from types import ModuleType
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import ftik
+
+FULL = os.environ.get("FTIK_HOSTILE_FULL", "") not in ("", "0")
+SCALE = 1.0 if FULL else 0.04
+EXAMPLES = 2000 if FULL else 25
+BACKENDS = ftik.available_solvers()
+
+
+def _hostile_module() -> ModuleType:
+    path = Path(__file__).resolve().parent.parent / "benchmarks" / "hostile_input.py"
+    spec = importlib.util.spec_from_file_location("ftik_bench_hostile", path)
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+hostile = _hostile_module()
+
+
+def _clean(tally: object, name: str) -> None:
+    t = tally  # a hostile.Tally
+    assert t.cases > 0, name  # type: ignore[attr-defined]
+    assert t.outcomes.get("crash", 0) == 0, (name, t.examples)  # type: ignore[attr-defined]
+    assert not t.flags, (name, dict(t.flags), t.examples)  # type: ignore[attr-defined]
+
+
+@pytest.fixture(scope="module")
+def api_tallies() -> dict[str, object]:
+    return hostile.run(SCALE, seed=0, parts=("api",))
+
+
+@pytest.mark.parametrize("entry", ["FaultSetQP", "build_qp", "Robot", "paths+faults"])
+def test_api_entry_points_never_crash(api_tallies: dict[str, object], entry: str) -> None:
+    _clean(api_tallies[entry], entry)
+    assert api_tallies[entry].outcomes.get("invalid", 0) > 0  # type: ignore[attr-defined]  # bad input was generated
+
+
+@pytest.fixture(scope="module")
+def solve_tallies() -> dict[str, object]:
+    return hostile.run(SCALE, seed=1, parts=("solve",))
+
+
+@pytest.mark.parametrize("solver", BACKENDS)
+def test_every_backend_answers_in_range_hostile_qps(solve_tallies: dict[str, object], solver: str) -> None:
+    """Optimal, infeasible with fallback, or failed (said so): never an exception, a NaN, a
+    moving locked joint or a word on stdout/stderr."""
+    t = solve_tallies[f"solve[{solver}]"]
+    _clean(t, solver)
+    assert set(t.outcomes) <= {"optimal", "infeasible+fallback", "failed"}, t.outcomes  # type: ignore[attr-defined]
+
+
+def test_short_simulations_and_cli() -> None:
+    tallies = hostile.run(SCALE, seed=2, parts=("simulate", "cli"))
+    for name, t in tallies.items():
+        _clean(t, name)
+    assert tallies["cli"].outcomes.get("answered", 0) == 0  # every command line held a bad value
+
+
+# --- hypothesis: in-range QPs on every backend, with shrinking --------------------------------
+
+HYP = settings(max_examples=EXAMPLES, deadline=None, derandomize=True, database=None,
+               suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+
+
+@pytest.mark.parametrize("solver", BACKENDS)
+@HYP
+@given(seed=st.integers(0, 2**32 - 1))
+def test_hostile_qp_property(solver: str, seed: int, capfd: pytest.CaptureFixture[str]) -> None:
+    qp = hostile.hostile_qp(np.random.default_rng(seed))
+    sol = ftik.solve(qp, solver)
+    assert np.all(np.isfinite(sol.x))
+    assert np.array_equal(sol.x[qp.locked], qp.lower[qp.locked])
+    assert sol.status in ("optimal", "infeasible", "max_iter", "failed")
+    out, err = capfd.readouterr()
+    assert out == "" and err == "", (out, err)
+
+
+# --- inputs that used to print or spin --------------------------------------------------------
+
+
+def _tiny_row_qp() -> ftik.FaultSetQP:
+    """A 1e-150 row next to a physical one, a target of 1e11 on it: OSQP (via qpsolvers, rows
+    scaled up) printed ``ERROR in validate_data``; ProxQP spun for seconds."""
+    jac = np.array([[1e-150, 0.0, 3e-150], [1.0, 2.0, 0.5]])
+    return ftik.FaultSetQP(jac, np.array([1e11, 0.3]), -np.ones(3), np.ones(3))
+
+
+def _near_limits_qp() -> ftik.FaultSetQP:
+    jac = np.array([[1e12, -1e-150, 0.0, 7.0], [1e-100, 1e12, 1e-150, 0.0], [0.0, 0.0, 0.0, 1e-150]])
+    return ftik.FaultSetQP(jac, np.array([1e12, -1e-150, 1e-8]), np.array([-1e12, -1e-150, 0.0, 2.0]),
+                           np.array([1e-150, 1e12, 0.0, 2.0]))
+
+
+@pytest.mark.parametrize("make", [_tiny_row_qp, _near_limits_qp])
+@pytest.mark.parametrize("solver", BACKENDS)
+def test_no_solver_output_near_the_range_limits(solver: str, make: object, capfd: pytest.CaptureFixture[str]) -> None:
+    qp = make()  # type: ignore[operator]
+    t0 = time.perf_counter()
+    sol = ftik.solve(qp, solver)
+    assert time.perf_counter() - t0 < 2.0
+    assert np.all(np.isfinite(sol.x)) and np.array_equal(sol.x[qp.locked], qp.lower[qp.locked])
+    out, err = capfd.readouterr()
+    assert out == "" and err == "", (solver, out, err)
+
+
+def test_proxqp_native_no_longer_spins_on_mixed_row_scales() -> None:
+    if "proxqp-native" not in BACKENDS:
+        pytest.skip("proxsuite not installed")
+    jac = np.array([[7.6e-8, -5.9e-30, -9.4e-30, -8.7e-150], [0.0, 7.6e3, 2.6e-8, 3.7]])
+    qp = ftik.FaultSetQP(jac, np.array([1e-29, -9.8e3]), np.array([-7e11, 3.7, -5e3, -9.5]),
+                         np.array([9e8, 3.7, 1.8e8, -9.5]))
+    solver = ftik.Solver("proxqp-native")
+    solver.solve(qp)
+    t0 = time.perf_counter()
+    solver.solve(qp)
+    assert time.perf_counter() - t0 < 0.5  # was ~4 s
+
+
+# --- exceptions become statuses -------------------------------------------------------------
+
+
+class _Raising:
+    tolerances: dict[str, float] = {}
+
+    def __init__(self, exc: Exception) -> None:
+        self.exc = exc
+        self.resets = 0
+
+    def run(self, qp: ftik.FaultSetQP) -> object:
+        raise self.exc
+
+    def reset(self) -> None:
+        self.resets += 1
+
+
+@pytest.mark.parametrize("exc", [np.linalg.LinAlgError("SVD did not converge"), ValueError("x"),
+                                 FloatingPointError("overflow"), MemoryError(), KeyError("k")])
+def test_backend_exception_is_a_failed_status(exc: Exception) -> None:
+    backend = _Raising(exc)
+    solver = ftik.Solver.from_backend(backend, "raising")  # type: ignore[arg-type]
+    feasible = ftik.FaultSetQP(np.ones((1, 2)), [0.5], [-1.0, -1.0], [1.0, 1.0])
+    sol = solver.solve(feasible)
+    assert sol.status == "failed" and not sol.found and type(exc).__name__ in sol.info["error"]
+    assert backend.resets == 1  # no state that saw the exception survives
+    infeasible = feasible.with_target([5.0])
+    sol = solver.solve(infeasible)
+    assert sol.status == "infeasible" and sol.fallback and sol.equality_residual == pytest.approx(3.0)
+    with pytest.raises(ftik.SolverFailed):
+        ftik.Solver.from_backend(_Raising(exc), "raising", strict=True).solve(feasible)  # type: ignore[arg-type]
+
+
+# --- the time budget ------------------------------------------------------------------------
+
+
+class _Slow:
+    """A backend that takes ``seconds`` and then reports a failure (or ``status``)."""
+
+    tolerances: dict[str, float] = {}
+
+    def __init__(self, seconds: float, status: str = "max_iter") -> None:
+        self.seconds, self.status = seconds, status
+        self.limit: float | None = None
+
+    def run(self, qp: ftik.FaultSetQP) -> object:
+        from ftik.solvers.base import RawResult
+
+        time.sleep(self.seconds)
+        return RawResult(np.zeros(qp.n) if self.status == "optimal" else None, self.status)
+
+    def reset(self) -> None:
+        pass
+
+    def set_time_limit(self, seconds: float) -> None:
+        self.limit = seconds
+
+
+def _budgeted(backend: _Slow, budget: float, strict: bool = False) -> ftik.Solver:
+    solver = ftik.Solver.from_backend(backend, "slow", strict=strict, time_limit_s=budget)  # type: ignore[arg-type]
+    assert backend.limit == budget
+    return solver
+
+
+def test_time_budget_validated_and_passed_to_the_library() -> None:
+    for bad in (0.0, -1.0, float("nan"), float("inf"), "soon"):
+        with pytest.raises(ftik.InvalidInput, match="time_limit_s"):
+            ftik.Solver("exact", time_limit_s=bad)  # type: ignore[arg-type]
+    for name, option in (("osqp-native", "time_limit"), ("clarabel-native", "time_limit"), ("daqp-native", "time_limit")):
+        if name in BACKENDS:
+            assert ftik.Solver(name, time_limit_s=2e-3).backend.options[option] == 2e-3
+    for name in ("osqp", "clarabel", "daqp"):
+        if name in BACKENDS:
+            assert ftik.Solver(name, time_limit_s=2e-3).backend.options["time_limit"] == 2e-3
+
+
+def test_time_budget_gives_the_fallback() -> None:
+    feasible = ftik.FaultSetQP(np.ones((1, 2)), [0.5], [-1.0, -1.0], [1.0, 1.0])
+    sol = _budgeted(_Slow(0.02), 0.005).solve(feasible)
+    assert sol.status == "time_limit" and sol.fallback and sol.found
+    np.testing.assert_allclose(sol.x, [0.25, 0.25], atol=1e-12)  # the least-squares motion is the optimum here
+    assert sol.solve_time_s < 0.02 + 0.005  # the sleep plus a bounded fallback
+    infeasible = feasible.with_target([5.0])
+    sol = _budgeted(_Slow(0.02), 0.005).solve(infeasible)
+    assert sol.status == "infeasible" and sol.fallback
+    with pytest.raises(ftik.SolverFailed, match="budget"):
+        _budgeted(_Slow(0.02), 0.005, strict=True).solve(feasible)
+    with pytest.raises(ftik.InfeasibleProblem):
+        _budgeted(_Slow(0.02), 0.005, strict=True).solve(infeasible)
+    # a checked optimum that arrives late is kept (the time is spent either way), and flagged
+    late = _budgeted(_Slow(0.01, "optimal"), 0.005).solve(ftik.FaultSetQP(np.ones((1, 2)), [0.0], [-1.0, -1.0],
+                                                                          [1.0, 1.0]))
+    assert late.status == "optimal" and late.info["over_budget"] > 0.005
+
+
+@pytest.mark.parametrize("solver", BACKENDS)
+def test_time_budget_on_every_backend(solver: str) -> None:
+    qp = _tiny_row_qp()
+    budgeted = ftik.Solver(solver, time_limit_s=5e-3)
+    budgeted.solve(qp)  # warm-up (imports, compilation)
+    t0 = time.perf_counter()
+    sol = budgeted.solve(qp)
+    elapsed = time.perf_counter() - t0
+    assert sol.status in ("optimal", "infeasible", "time_limit", "failed", "max_iter")
+    assert np.all(np.isfinite(sol.x))
+    assert elapsed < 0.5
+    assert ftik.solve(qp, solver, time_limit_s=1.0).status in ("optimal", "infeasible", "failed", "max_iter")
