@@ -44,9 +44,10 @@ import sys
 import tempfile
 import time
 import warnings
-from collections import Counter, defaultdict
+from collections import Counter
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -311,7 +312,7 @@ def run_api(rng: np.random.Generator, counts: dict[str, int], cap: FdCapture, ta
         locked = [joint_ref(rng, robot) for _ in range(int(rng.integers(0, 4)))]
         beta = rng.choice([2.0, 0.0, -1.0, np.nan, 1e12, 1e-150])
         jac = None if rng.random() < 0.7 else (in_range(rng, (3, 7)) if rng.random() < 0.5 else garbage(rng, 7))
-        cls, res, dt, err, printed = _call(lambda: ftik.build_qp(robot, q, v, locked, beta, jac), cap)
+        cls, res, dt, err, printed = _call(partial(ftik.build_qp, robot, q, v, locked, beta, jac), cap)
         t.add(cls, ("printed",) if printed else (), dt, err)
     t = tallies["Robot"] = Tally()
     methods: list[tuple[str, Callable[[Any], Any]]] = [
@@ -387,10 +388,8 @@ def run_simulate(rng: np.random.Generator, count: int, cap: FdCapture, tally: Ta
         plant = ftik.Plant(measurement_noise=1e-3, seed=k) if rng.random() < 0.3 else None
         ctrl = ftik.QPController(robot, solver=solver)
 
-        def run() -> ftik.Trajectory:
-            return ftik.simulate(robot, path, faults, ctrl, q0=THETA0, dt=dt, duration=duration,
-                                 aware=observer is None, observer=observer, plant=plant)
-
+        run = partial(ftik.simulate, robot, path, faults, ctrl, q0=THETA0, dt=dt, duration=duration,
+                      aware=observer is None, observer=observer, plant=plant)
         cls, traj, sec, err, printed = _call(run, cap)
         flags = ["printed"] if printed else []
         if cls == "answered":

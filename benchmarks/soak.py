@@ -180,7 +180,8 @@ def soak(minutes: float = 10.0, dt: float = 1e-3, seed: int = 0, observer: bool 
         "fallback_ticks": s["fallback_ticks"], "failed_ticks": s["failed_ticks"], "finite": finite,
         "min_joint_limit_margin_rad": margin, "per_minute": mins, "growth": error_growth(mins),
         "drift": joint_drift(traj),
-        "joint_status": s.get("joint_status"), "detection": detection(traj, robot, faults), "trajectory_mb": trajectory_mb(traj),
+        "joint_status": s.get("joint_status"), "detection": detection(traj, robot, faults),
+        "trajectory_mb": trajectory_mb(traj),
         "rss_before_mb": rss0, "rss_peak_mb": peak[0],
     }
     del traj

@@ -216,9 +216,9 @@ def test_time_budget_validated_and_passed_to_the_library() -> None:
     for bad in (0.0, -1.0, float("nan"), float("inf"), "soon"):
         with pytest.raises(ftik.InvalidInput, match="time_limit_s"):
             ftik.Solver("exact", time_limit_s=bad)  # type: ignore[arg-type]
-    for name, option in (("osqp-native", "time_limit"), ("clarabel-native", "time_limit"), ("daqp-native", "time_limit")):
+    for name in ("osqp-native", "clarabel-native", "daqp-native"):
         if name in BACKENDS:
-            assert ftik.Solver(name, time_limit_s=2e-3).backend.options[option] == 2e-3
+            assert ftik.Solver(name, time_limit_s=2e-3).backend.options["time_limit"] == 2e-3
     for name in ("osqp", "clarabel", "daqp"):
         if name in BACKENDS:
             assert ftik.Solver(name, time_limit_s=2e-3).backend.options["time_limit"] == 2e-3
@@ -255,3 +255,17 @@ def test_time_budget_on_every_backend(solver: str) -> None:
     assert np.all(np.isfinite(sol.x))
     assert elapsed < 0.5
     assert ftik.solve(qp, solver, time_limit_s=1.0).status in ("optimal", "infeasible", "failed", "max_iter")
+
+
+# --- soak with measurement noise (short form of benchmarks/soak.py --observer --noise) --------
+
+
+def test_short_noisy_soak_with_observer(iiwa: ftik.Robot) -> None:
+    path = Path(__file__).resolve().parent.parent / "benchmarks" / "soak.py"
+    spec = importlib.util.spec_from_file_location("ftik_bench_soak_noise", path)
+    assert spec is not None and spec.loader is not None
+    soak = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(soak)
+    res = soak.soak(minutes=0.5, dt=1e-2, seed=0, observer=True, robot=iiwa, noise=1e-3)
+    assert res["noise"] == 1e-3 and res["finite"] and res["failed_ticks"] == 0
+    assert res["detection"]["n_false_alarms"] == 0, res["detection"]

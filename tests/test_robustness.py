@@ -478,3 +478,16 @@ def test_cli_usage_errors_exit_2(argv: list[str], capsys: pytest.CaptureFixture[
     with pytest.raises(SystemExit) as info:
         main(argv)
     assert info.value.code == 2 and "usage:" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("solver", BACKENDS)
+@settings(max_examples=30, deadline=None, derandomize=True, database=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(qp=degenerate_qps())
+def test_locked_joints_exact_and_silent_on_degenerate_qps(solver: str, qp: ftik.FaultSetQP,
+                                                          capfd: pytest.CaptureFixture[str]) -> None:
+    """Issue 14: a joint with lower == upper comes back exactly at its bound, and no backend
+    writes to file descriptors 1/2 (C solvers print there, not to sys.stdout)."""
+    sol = ftik.solve(qp, solver)
+    assert np.array_equal(sol.x[qp.locked], qp.lower[qp.locked])
+    assert capfd.readouterr() == ("", "")
