@@ -76,19 +76,21 @@ class Tally:
     flags: Counter[str] = field(default_factory=Counter)
     max_time_s: float = 0.0
     examples: list[str] = field(default_factory=list)  # first few crashes / flags, for debugging
+    slowest: str = ""  # the case that took max_time_s
 
     def add(self, outcome: str, flags: tuple[str, ...] = (), seconds: float = 0.0, note: str = "") -> None:
         self.cases += 1
         self.outcomes[outcome] += 1
         for f in flags:
             self.flags[f] += 1
-        self.max_time_s = max(self.max_time_s, seconds)
+        if seconds > self.max_time_s:
+            self.max_time_s, self.slowest = seconds, note[:400]
         if (outcome == "crash" or flags) and len(self.examples) < 5:
             self.examples.append(f"{outcome} {flags}: {note}"[:400])
 
     def as_dict(self) -> dict[str, Any]:
         return {"cases": self.cases, "outcomes": dict(self.outcomes), "flags": dict(self.flags),
-                "max_time_s": self.max_time_s, "examples": self.examples}
+                "max_time_s": self.max_time_s, "examples": self.examples, "slowest": self.slowest}
 
 
 class FdCapture:
@@ -336,7 +338,7 @@ def run_api(rng: np.random.Generator, counts: dict[str, int], cap: FdCapture, ta
 
 def _number(rng: np.random.Generator, typical: float) -> Any:
     """A scalar parameter: typical, scaled, zero, negative, non-finite, huge, or a string."""
-    pool: list[Any] = [typical, typical * 10.0 ** rng.uniform(-6, 6), 0.0, -typical, *NONFINITE, 1e300, "x",
+    pool: list[Any] = [typical, typical * 10.0 ** rng.uniform(-6, 6), 0.0, -typical, *NONFINITE, 1e300, 5e-324, "x",
                        None, typical]
     return pool[int(rng.integers(len(pool)))]
 

@@ -91,6 +91,12 @@ class Circle:
         object.__setattr__(self, "centre", self.start - self.radius * e1)
         if isinstance(self.turns, bool) or not isinstance(self.turns, (int, np.integer)) or self.turns < 1:
             raise InvalidInput(f"turns must be an integer >= 1, got {self.turns!r}")
+        # a subnormal duration (or a huge radius) overflows the angular rate or the speed: the
+        # phase becomes inf and math.cos raises (issue 14)
+        if not math.isfinite(2.0 * math.pi * float(self.turns) / self.duration * self.radius):
+            raise InvalidInput(
+                f"radius {self.radius!r} m over duration {self.duration!r} s overflows the path speed"
+            )
 
     def _phase(self, t: float) -> tuple[float, float]:
         w = 2.0 * np.pi * self.turns / self.duration * (1.0 if self.ccw else -1.0)
@@ -136,6 +142,11 @@ class Polyline:
         seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
         if np.any(seg <= 0.0):
             raise InvalidInput("polyline has repeated consecutive vertices (zero-length segment)")
+        duration = positive(self.duration, "duration")
+        if not (np.all(np.isfinite(seg)) and np.isfinite(seg.sum() / duration)):
+            # vertices ~1e154 m apart overflow the segment lengths (squares), and then the positions
+            # become NaN; a tiny duration overflows the speed (issue 14)
+            raise InvalidInput("polyline segment lengths or speed overflow: vertices or duration out of scale")
         object.__setattr__(self, "vertices", pts)
         object.__setattr__(self, "duration", positive(self.duration, "duration"))
         object.__setattr__(self, "start", pts[0].copy())

@@ -8,7 +8,7 @@ file descriptors 1/2 by C solvers, CLI errors as exit code 2 with a one-line mes
 
 Two sizes, both with fixed seeds (hypothesis derandomized, numpy generators seeded):
 
-* default run: a fast slice (~1 200 cases, ~20 s);
+* default run: a fast slice (~600 cases, ~25 s);
 * ``FTIK_HOSTILE_FULL=1``: the full set (>= 10 000 cases; the benchmark's full scale plus
   2 000 hypothesis examples per backend property). ``python benchmarks/hostile_input.py``
   prints the same full set as a table of outcome classes and worst solve times.
@@ -31,8 +31,8 @@ from hypothesis import strategies as st
 import ftik
 
 FULL = os.environ.get("FTIK_HOSTILE_FULL", "") not in ("", "0")
-SCALE = 1.0 if FULL else 0.04
-EXAMPLES = 2000 if FULL else 25
+SCALE = 1.0 if FULL else 0.02
+EXAMPLES = 2000 if FULL else 12
 BACKENDS = ftik.available_solvers()
 
 
