@@ -38,9 +38,10 @@ from .base import Array, Eliminator, RawResult, Reduced, Workspace, make_desc
 from .qpsolvers_backend import row_scale
 
 # Iteration caps (issue 14, bounded time): DAQP's iter_limit 10^4 -> 10^3 (a 7-variable active
-# set needs < 20); ProxQP max_iter 1000 -> 200 outer and max_iter_in 1500 -> 50 inner (1000 x
-# 1500 spun for seconds on redundant rows of 1e-100 next to 1e8; on the iiwa's hard problems the
-# caps turn 3 of 450 answers into "failed"); OSQP's max_iter 1e5 and Clarabel's max_iter 200.
+# set needs < 20); ProxQP max_iter 1000 -> 200 outer and max_iter_in 1500 -> 50 inner, with its
+# preconditioner off (rows are scaled by powers of two instead): together they spun for seconds
+# on redundant rows of 1e-100 next to 1e8 and on unreachable 1e11 targets; on the iiwa's hard
+# problems this setting fails 38 of 450 (29 before); OSQP's max_iter 1e5, Clarabel's max_iter 200.
 DAQP_TOLERANCES: dict[str, float] = {"primal_tol": 1e-12, "dual_tol": 1e-12, "iter_limit": 1000}
 PROXQP_TOLERANCES: dict[str, float] = {"eps_abs": 1e-10, "eps_rel": 0.0, "max_iter": 200, "max_iter_in": 50}
 OSQP_TOLERANCES: dict[str, float] = {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iter": 100000}
@@ -158,7 +159,9 @@ class ProxqpNative(_Native):
     """ProxQP dense through a persistent ``proxqp.dense.QP`` per free set (box constraints),
     warm-started from the previous result, re-solved cold when that does not converge."""
 
-    defaults = PROXQP_TOLERANCES
+    # the rows are already scaled by powers of two (row_scale); ProxQP's Ruiz equilibration on
+    # top spun for seconds on rows of 1e-100 next to 1e8 (issue 14)
+    defaults = {**PROXQP_TOLERANCES, "compute_preconditioner": False}
 
     def __init__(self, warm_start: bool = True, **options: Any) -> None:
         from proxsuite import proxqp  # on construction, not per tick
@@ -189,9 +192,11 @@ class ProxqpNative(_Native):
         if s is None:
             s = self._proxqp.dense.QP(ws.nf, v["b"].shape[0], 0, True)
             for k, val in self.options.items():
-                setattr(s.settings, k, int(val) if k in ("max_iter", "max_iter_in") else val)
+                if k != "compute_preconditioner":  # an init argument, below
+                    setattr(s.settings, k, int(val) if k in ("max_iter", "max_iter_in") else val)
             s.settings.initial_guess = self._warm if self.warm_start else self._cold
-            s.init(v["H"], v["g"], v["A"], v["b"], None, None, None, v["l"], v["u"])
+            s.init(v["H"], v["g"], v["A"], v["b"], None, None, None, v["l"], v["u"],
+                   compute_preconditioner=bool(self.options.get("compute_preconditioner", False)))
             ws.solver = s
         else:
             s.update(A=v["A"], b=v["b"], l_box=v["l"], u_box=v["u"])

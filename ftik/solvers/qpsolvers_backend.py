@@ -8,9 +8,10 @@ Tolerances (chosen so every backend lands within 1e-6 of ``exact`` on the iiwa's
 quadprog  none to set: Goldfarb–Idnani dual active set, exact up to rounding
 daqp      ``primal_tol=1e-12``, ``dual_tol=1e-12`` (the default primal_tol 1e-6 lets bounds slip),
           ``iter_limit=1000``
-proxqp    ``eps_abs=1e-10``, ``eps_rel=0``, dense backend, ``max_iter=200`` (its default 10000 spins on
-          subnormal data, 1000 still for 40 s on redundant rows of 1e-100 next to 1e8; the functional
-          API qpsolvers calls has no inner-iteration cap and no time limit: use proxqp-native)
+proxqp    ``eps_abs=1e-10``, ``eps_rel=0``, dense backend, ``max_iter=200``, preconditioner off (rows
+          are scaled by powers of two here; Ruiz equilibration on top spun for 40 s on redundant rows
+          of 1e-100 next to 1e8; the functional API qpsolvers calls has no inner-iteration cap and no
+          time limit, so a solve is bounded by these alone)
 osqp      ``eps_abs=1e-9``, ``eps_rel=1e-9``, polishing on, ``max_iter=100000``, verbose off
 clarabel  ``tol_gap_abs=tol_gap_rel=tol_feas=1e-10``, ``max_iter=200``, verbose off
 ========= ===============================================================================
@@ -30,7 +31,8 @@ from .base import RawResult, Reduced
 TOLERANCES: dict[str, dict[str, Any]] = {
     "quadprog": {},
     "daqp": {"primal_tol": 1e-12, "dual_tol": 1e-12, "iter_limit": 1000},
-    "proxqp": {"eps_abs": 1e-10, "eps_rel": 0.0, "backend": "dense", "max_iter": 200},  # no max_iter_in here
+    "proxqp": {"eps_abs": 1e-10, "eps_rel": 0.0, "backend": "dense", "max_iter": 200,
+               "compute_preconditioner": False},  # rows already scaled by row_scale (see proxqp above)
     "osqp": {"eps_abs": 1e-9, "eps_rel": 1e-9, "polishing": True, "max_iter": 100000, "verbose": False},
     "clarabel": {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10, "max_iter": 200, "verbose": False},
 }
