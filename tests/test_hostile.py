@@ -8,9 +8,9 @@ file descriptors 1/2 by C solvers, CLI errors as exit code 2 with a one-line mes
 
 Two sizes, both with fixed seeds (hypothesis derandomized, numpy generators seeded):
 
-* default run: a fast slice (~600 cases, ~25 s);
-* ``FTIK_HOSTILE_FULL=1``: the full set (>= 10 000 cases; the benchmark's full scale plus
-  2 000 hypothesis examples per backend property). ``python benchmarks/hostile_input.py``
+* default run: a fast slice (~1 100 cases and 40 hypothesis examples per backend, ~10 s);
+* ``FTIK_HOSTILE_FULL=1``: the full set (the benchmark's 13 020 cases plus 2 000 hypothesis
+  examples per backend, ~37 000 in all, a few minutes). ``python benchmarks/hostile_input.py``
   prints the same full set as a table of outcome classes and worst solve times.
 """
 
@@ -31,8 +31,8 @@ from hypothesis import strategies as st
 import ftik
 
 FULL = os.environ.get("FTIK_HOSTILE_FULL", "") not in ("", "0")
-SCALE = 1.0 if FULL else 0.02
-EXAMPLES = 2000 if FULL else 12
+SCALE = 1.0 if FULL else 0.05
+EXAMPLES = 2000 if FULL else 40
 BACKENDS = ftik.available_solvers()
 
 
