@@ -192,7 +192,7 @@ def qp_args(rng: np.random.Generator) -> tuple[Any, Any, Any, Any]:
     for _ in range(int(rng.integers(0, 3))):
         i = int(rng.integers(4))
         k = rng.integers(6)
-        a = np.array(args[i], dtype=float) if isinstance(args[i], np.ndarray) else args[i]
+        a = np.array(np.real(args[i]), dtype=float) if isinstance(args[i], np.ndarray) else args[i]
         if k == 0 and isinstance(a, np.ndarray) and a.size:
             a.flat[rng.integers(a.size)] = rng.choice([*NONFINITE, 1e13, 1e-151, 5e-324, -1e300])
         elif k == 1 and i >= 2:
