@@ -6,12 +6,13 @@
    joint drift per turn ``max_j |q_j(kT) - q_j((k-1)T)|`` [rad], tracking error [m], wall time.
    Figure: drift per turn, log scale (``repeatable.png``).
 2. **Smooth degraded mode.** The paper circle with joint 4 locked at 5 s (unreachable from
-   then on), without and with acceleration limits ``--accel`` [rad/s^2] (default 5): max
+   then on), without and with acceleration limits ``--accel`` [rad/s^2] (default 10): max
    commanded acceleration per joint, sign changes of the acceleration per second, max error
    against the unconstrained fallback's. Figure: joint velocities with and without
    (``degraded.png``).
 
-Run: ``python benchmarks/beyond_paper.py [--turns 120] [--dt 1e-3] [--solver pdnn] [--out DIR]``
+Run: ``python benchmarks/beyond_paper.py [--turns 120] [--dt 1e-3] [--solver pdnn] [--parts repeatable,degraded]
+[--out DIR]`` (the 1 h soak of part 1 takes ~8 min of wall time).
 """
 
 from __future__ import annotations
@@ -94,7 +95,8 @@ def main() -> None:
     ap.add_argument("--dt", type=float, default=1e-3)
     ap.add_argument("--solver", default="pdnn")
     ap.add_argument("--rest-gain", type=float, default=0.5)
-    ap.add_argument("--accel", type=float, default=5.0)
+    ap.add_argument("--accel", type=float, default=10.0)
+    ap.add_argument("--parts", default="repeatable,degraded", help="comma-separated: repeatable, degraded")
     ap.add_argument("--out", default="ftik-out/beyond-paper")
     args = ap.parse_args()
     out = Path(args.out)
@@ -102,10 +104,20 @@ def main() -> None:
     robot = ftik.load_robot("iiwa7")
     print(f"command: python benchmarks/beyond_paper.py --turns {args.turns} --dt {args.dt:g} --solver {args.solver} "
           f"--rest-gain {args.rest_gain:g} --accel {args.accel:g}")
-    rep = repeatable(robot, args.turns, args.dt, args.solver, args.rest_gain)
-    deg, trajs = degraded(robot, args.dt, args.solver, args.accel)
-    (out / "beyond_paper.json").write_text(json.dumps({"repeatable": rep, "degraded": deg}, indent=2))
+    parts = set(args.parts.split(","))
+    rep = repeatable(robot, args.turns, args.dt, args.solver, args.rest_gain) if "repeatable" in parts else {}
+    deg, trajs = degraded(robot, args.dt, args.solver, args.accel) if "degraded" in parts else ({}, {})
+    done = {"repeatable": rep, "degraded": deg}
+    (out / f"beyond_paper_{'_'.join(sorted(parts))}.json").write_text(json.dumps(done, indent=2))
 
+    if rep:
+        plot_repeatable(rep, out)
+    if trajs:
+        plot_degraded(trajs, out)
+    print(f"wrote {out}: JSON and figures")
+
+
+def plot_repeatable(rep: dict, out: Path) -> None:
     fig, ax = plt.subplots(figsize=(7, 3.5))
     for label, r in rep.items():
         d = np.maximum(np.asarray(r["drift_per_turn_rad"]), 1e-17)
@@ -115,6 +127,8 @@ def main() -> None:
     fig.tight_layout()
     fig.savefig(out / "repeatable.png", dpi=120)
 
+
+def plot_degraded(trajs: dict, out: Path) -> None:
     fig, axes = plt.subplots(2, 1, figsize=(8, 5.5), sharex=True)
     for ax, (label, traj) in zip(axes, trajs.items()):
         ax.plot(traj.t, traj.qd_cmd, lw=0.7)
@@ -124,7 +138,6 @@ def main() -> None:
     axes[0].legend([f"joint {i}" for i in range(1, 8)], ncol=7, fontsize=7, loc="upper left")
     fig.tight_layout()
     fig.savefig(out / "degraded.png", dpi=120)
-    print(f"wrote {out}/beyond_paper.json, repeatable.png, degraded.png")
 
 
 if __name__ == "__main__":

@@ -147,7 +147,8 @@ class Solution:
         found: ``True`` when ``x`` solves the QP (feasible, optimal to the tolerance) or is the
             fallback of an infeasible problem; ``False`` when the backend failed.
         solver: Backend name.
-        status: ``"optimal"``, ``"infeasible"`` (fallback used), ``"max_iter"``, ``"failed"``.
+        status: ``"optimal"``, ``"infeasible"`` (fallback used), ``"max_iter"``, ``"failed"``,
+            ``"time_limit"`` (the solver's ``time_limit_s`` ran out: ``x`` is the fallback).
         solve_time_s: Wall time of the solve call [s] (the fallback, when used, included).
         equality_residual: ``max |J x - v_d|`` [m/s] against the requested ``v_d``.
         bound_violation: ``max(u_lo - x, x - u_hi, 0)`` [rad/s].

@@ -256,7 +256,8 @@ class QPController:
         if code == 0:
             sol = Solution(
                 u, True, solver.name, "optimal", elapsed, eq, bound, True, False,
-                it, lam, "optimal", elapsed, solver.tolerances_view, {},
+                it, lam, "optimal", elapsed, solver.tolerances_view,
+                {} if solver.time_limit_s is None or elapsed <= solver.time_limit_s else {"over_budget": elapsed},
             )  # fmt: skip
         elif code == 1:  # certified infeasible: straight to the fallback, no second solve
             sol = solver.resolve(qp, RawResult(None, "infeasible", it, lam), t0, elapsed)

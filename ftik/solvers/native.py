@@ -35,11 +35,19 @@ from numpy.typing import NDArray
 from ..qp import FaultSetQP
 from ._residuals import pack_free
 from .base import Array, Eliminator, RawResult, Reduced, Workspace, make_desc
+from .qpsolvers_backend import row_scale
 
-DAQP_TOLERANCES: dict[str, float] = {"primal_tol": 1e-12, "dual_tol": 1e-12}
-PROXQP_TOLERANCES: dict[str, float] = {"eps_abs": 1e-10, "eps_rel": 0.0, "max_iter": 1000}
+# Iteration caps (issue 14, bounded time): DAQP's iter_limit 10^4 -> 10^3 (a 7-variable active
+# set needs < 20); ProxQP max_iter 1000 -> 200 outer and max_iter_in 1500 -> 50 inner, with its
+# preconditioner off (rows are scaled by powers of two instead): together they spun for seconds
+# on redundant rows of 1e-100 next to 1e8 and on unreachable 1e11 targets; on the iiwa's hard
+# problems this setting fails 38 of 450 (29 before); OSQP's max_iter 1e5, Clarabel's max_iter 200.
+DAQP_TOLERANCES: dict[str, float] = {"primal_tol": 1e-12, "dual_tol": 1e-12, "iter_limit": 1000}
+PROXQP_TOLERANCES: dict[str, float] = {"eps_abs": 1e-10, "eps_rel": 0.0, "max_iter": 200, "max_iter_in": 50}
 OSQP_TOLERANCES: dict[str, float] = {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iter": 100000}
-CLARABEL_TOLERANCES: dict[str, float] = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10}
+CLARABEL_TOLERANCES: dict[str, float] = {
+    "tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10, "max_iter": 200
+}  # fmt: skip
 _EQUALITY = 5  # DAQP sense flag: active + immutable
 _ERRORS = (ValueError, RuntimeError, TypeError, ArithmeticError)  # what the libraries raise
 
@@ -75,6 +83,16 @@ class _Native:
     def reset(self) -> None:
         self._elim.reset()
 
+    #: The library's own time-limit option [s], if it has one (``None``: checked after the call).
+    time_option: str | None = None
+
+    def set_time_limit(self, seconds: float) -> None:
+        """Pass a per-solve budget [s] to the library (:class:`ftik.Solver` ``time_limit_s``);
+        solver objects already set up are rebuilt with it."""
+        if self.time_option is not None:
+            self.options[self.time_option] = float(seconds)
+            self._elim.reset()
+
     def __getstate__(self) -> dict[str, Any]:
         """Pickle / deepcopy without the workspaces: library solver objects do not pickle, and
         a copy starts cold (the library modules are imported again on unpickling)."""
@@ -96,6 +114,7 @@ class DaqpNative(_Native):
     equalities; warm active set from the previous tick."""
 
     defaults = DAQP_TOLERANCES
+    time_option = "time_limit"
 
     def __init__(self, warm_start: bool = True, **options: Any) -> None:
         import daqp  # on construction, not per tick (an import statement costs ~1 µs)
@@ -118,7 +137,7 @@ class DaqpNative(_Native):
         model = ws.solver
         if model is None:
             model = self._daqp.Model()
-            model.settings = {k: val for k, val in self.options.items()}
+            model.settings = {k: int(val) if k == "iter_limit" else val for k, val in self.options.items()}
             # DAQP may keep pointers to what it is given: every array passed stays referenced
             v["live"] = v["sense"].copy()
             model.setup(v["H"], v["f"], v["A"], v["bu"], v["bl"], v["live"])
@@ -130,8 +149,9 @@ class DaqpNative(_Native):
             model.update(A=v["A"], bupper=v["bu"], blower=v["bl"], sense=v["live"])
         x, _, flag, info = model.solve()
         ws.cold = flag < 1  # never warm-start from a failed solve's working set
-        if flag < 1:
-            return RawResult(None, "infeasible" if flag == -1 else "failed", info={"exitflag": int(flag)})
+        if flag < 1:  # DAQP exit flags: -1 infeasible, -4 iteration limit, -7 time limit
+            named = {-1: "infeasible", -4: "max_iter", -7: "time_limit"}.get(int(flag), "failed")
+            return RawResult(None, named, info={"exitflag": int(flag)})
         return RawResult(None, "optimal", info["iterations"], info["lam"][ws.nf :], {}, (x, ws.desc))
 
 
@@ -139,7 +159,9 @@ class ProxqpNative(_Native):
     """ProxQP dense through a persistent ``proxqp.dense.QP`` per free set (box constraints),
     warm-started from the previous result, re-solved cold when that does not converge."""
 
-    defaults = PROXQP_TOLERANCES
+    # the rows are already scaled by powers of two (row_scale); ProxQP's Ruiz equilibration on
+    # top spun for seconds on rows of 1e-100 next to 1e8 (issue 14)
+    defaults = {**PROXQP_TOLERANCES, "compute_preconditioner": False}
 
     def __init__(self, warm_start: bool = True, **options: Any) -> None:
         from proxsuite import proxqp  # on construction, not per tick
@@ -160,13 +182,21 @@ class ProxqpNative(_Native):
 
     def _solve(self, ws: Workspace, qp: FaultSetQP) -> RawResult:
         v = ws.views
+        # equality rows scaled to unit max-norm by powers of two, in place (the buffer is
+        # rewritten every tick), as in the qpsolvers path: rows of 1e-100 next to 1e3 otherwise
+        # make ProxQP's equilibration spin for seconds (~1 µs per tick)
+        scale = row_scale(v["A"], v["b"])
+        v["A"] *= scale[:, None]
+        v["b"] *= scale
         s = ws.solver
         if s is None:
             s = self._proxqp.dense.QP(ws.nf, v["b"].shape[0], 0, True)
             for k, val in self.options.items():
-                setattr(s.settings, k, int(val) if k == "max_iter" else val)
+                if k != "compute_preconditioner":  # an init argument, below
+                    setattr(s.settings, k, int(val) if k in ("max_iter", "max_iter_in") else val)
             s.settings.initial_guess = self._warm if self.warm_start else self._cold
-            s.init(v["H"], v["g"], v["A"], v["b"], None, None, None, v["l"], v["u"])
+            s.init(v["H"], v["g"], v["A"], v["b"], None, None, None, v["l"], v["u"],
+                   compute_preconditioner=bool(self.options.get("compute_preconditioner", False)))
             ws.solver = s
         else:
             s.update(A=v["A"], b=v["b"], l_box=v["l"], u_box=v["u"])
@@ -182,7 +212,7 @@ class ProxqpNative(_Native):
             status = "max_iter" if raw == self._proxqp.QPSolverOutput.PROXQP_MAX_ITER_REACHED else "failed"
             return RawResult(None, status, int(info.iter), info={"raw": str(raw)})
         res = s.results  # x and y are views of ProxQP's memory, valid until the next solve
-        return RawResult(None, "optimal", info.iter, res.y.copy(), {}, (res.x, ws.desc))
+        return RawResult(None, "optimal", info.iter, res.y * scale, {}, (res.x, ws.desc))
 
 
 def _csc_pattern(nf: int, m: int, neg: bool) -> tuple[NDArray[np.int32], NDArray[np.int32]]:
@@ -202,6 +232,7 @@ class OsqpNative(_Native):
     ``u = [hi_f, t]``; ``update(Ax, l, u)`` then ``solve`` (OSQP warm-starts itself)."""
 
     defaults = {**OSQP_TOLERANCES, "polishing": True}
+    time_option = "time_limit"
 
     def __init__(self, warm_start: bool = True, **options: Any) -> None:
         import osqp  # on construction, not per tick
@@ -244,7 +275,7 @@ class OsqpNative(_Native):
         res = s.solve(raise_error=False)  # statuses are mapped below (and no warning per call)
         status = res.info.status_val
         if status != 1:  # OSQP_SOLVED
-            named = {3: "infeasible", 7: "max_iter"}.get(int(status), "failed")
+            named = {3: "infeasible", 7: "max_iter", 8: "time_limit"}.get(int(status), "failed")
             return RawResult(None, named, int(res.info.iter), info={"raw": str(res.info.status)})
         return RawResult(None, "optimal", res.info.iter, res.y[ws.nf :].copy(), {}, (res.x, ws.desc))
 
@@ -255,6 +286,7 @@ class ClarabelNative(_Native):
     ``update(A, b)`` then ``solve``."""
 
     defaults = CLARABEL_TOLERANCES
+    time_option = "time_limit"
 
     def __init__(self, warm_start: bool = True, **options: Any) -> None:
         import clarabel  # on construction, not per tick
@@ -285,7 +317,7 @@ class ClarabelNative(_Native):
             settings = clarabel.DefaultSettings()
             settings.verbose = False
             for k, val in self.options.items():
-                setattr(settings, k, val)
+                setattr(settings, k, int(val) if k == "max_iter" else val)
             A = sp.csc_matrix((v["Ax"].copy(), v["rows"], v["ptr"]), shape=(2 * nf + m, nf))
             cones = [clarabel.NonnegativeConeT(nf), clarabel.ZeroConeT(m), clarabel.NonnegativeConeT(nf)]
             s = clarabel.DefaultSolver(sp.eye(nf, format="csc"), np.zeros(nf), A, v["b"].copy(), cones, settings)
@@ -298,6 +330,7 @@ class ClarabelNative(_Native):
             named = {
                 clarabel.SolverStatus.PrimalInfeasible: "infeasible",
                 clarabel.SolverStatus.MaxIterations: "max_iter",
+                clarabel.SolverStatus.MaxTime: "time_limit",
             }.get(sol.status, "failed")
             return RawResult(None, named, int(sol.iterations), info={"raw": str(sol.status)})
         return RawResult(None, "optimal", sol.iterations, np.array(sol.z[nf : nf + m]), {}, (np.array(sol.x), ws.desc))
