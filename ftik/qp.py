@@ -102,10 +102,10 @@ class FaultSetQP:
         (ftik's own controller): the arrays are taken over and made read-only. Public callers use
         the normal constructor."""
         qp = object.__new__(cls)
-        jacobian.flags.writeable = False  # the caller hands them over (and compiled backends skip a copy)
-        target_velocity.flags.writeable = False
-        lower.flags.writeable = False
-        upper.flags.writeable = False
+        jacobian.setflags(write=False)  # the caller hands them over (and compiled backends skip a copy)
+        target_velocity.setflags(write=False)
+        lower.setflags(write=False)
+        upper.setflags(write=False)
         qp.__dict__.update(jacobian=jacobian, target_velocity=target_velocity, lower=lower, upper=upper)
         return qp
 

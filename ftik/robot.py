@@ -131,10 +131,20 @@ class Robot:
     def kinematics_unchecked(self, qv: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """:meth:`kinematics` without input validation, for loops whose ``q`` is a finite float64
         (nq,) array by construction (ftik's own controller)."""
-        pin.computeJointJacobians(self.model, self.data, qv)
-        pin.updateFramePlacement(self.model, self.data, self._fid)
-        jac = pin.getFrameJacobian(self.model, self.data, self._fid, pin.LOCAL_WORLD_ALIGNED)
-        return np.array(self.data.oMf[self._fid].translation), np.ascontiguousarray(jac[:3])
+        # one Pinocchio call (it updates data.oMf[ee] too); the held oMf reference saves the
+        # vector lookup, and J's first three rows of a fresh C-ordered array need no copy
+        jac = pin.computeFrameJacobian(self.model, self.data, qv, self._fid, pin.LOCAL_WORLD_ALIGNED)
+        oMf = self.__dict__.get("_oMf")
+        if oMf is None:
+            oMf = self.__dict__["_oMf"] = self.data.oMf[self._fid]
+        return oMf.translation.copy(), jac[:3]
+
+    def __getstate__(self) -> dict[str, object]:
+        # the cached reference into ``data`` is rebuilt on first use after a copy or unpickle
+        return {k: v for k, v in self.__dict__.items() if k != "_oMf"}
+
+    def __setstate__(self, state: dict[str, object]) -> None:
+        self.__dict__.update(state)
 
     def pose_kinematics(self, q: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         """Position (3,) [m], rotation (3, 3) and 6×nq frame Jacobian (linear rows [m/rad] then
