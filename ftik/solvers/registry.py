@@ -251,7 +251,8 @@ class Solver:
             self._fallback.reset()
             info["fallback_error"] = f"{type(exc).__name__}: {exc}"[:300]
             u_ls, shortfall = np.clip(np.zeros(qp.n), qp.lower, qp.upper), float("nan")
-        vmax = float(np.abs(qp.target_velocity).max())
+        jac, v, lo, hi = qp.jacobian, qp.target_velocity, qp.lower, qp.upper
+        eq, bound, vmax, _ = residuals(jac, v, lo, hi, u_ls)  # compiled: the usual case needs no more
         if shortfall != shortfall:  # NaN: the fallback itself failed
             x = np.clip(raw.x if raw.x is not None else np.zeros(qp.n), qp.lower, qp.upper)
             status, found, feasible, fallback = "failed", False, True, False
@@ -270,25 +271,12 @@ class Solver:
         else:
             x = np.clip(raw.x if raw.x is not None else np.zeros(qp.n), qp.lower, qp.upper)
             status, found, feasible, fallback = "failed", False, True, False
-        eq, bound, _, _ = residuals(qp.jacobian, qp.target_velocity, qp.lower, qp.upper, x)
-        elapsed = time.perf_counter() - t0
+        if x is not u_ls:
+            eq, bound, _, _ = residuals(jac, v, lo, hi, x)
         sol = Solution(
-            x=x,
-            found=found,
-            solver=self.name,
-            status=status,
-            solve_time_s=elapsed,
-            equality_residual=eq,
-            bound_violation=bound,
-            feasible=feasible,
-            fallback=fallback,
-            iterations=raw.iterations,
-            dual=raw.dual,
-            raw_status=raw.status,
-            backend_time_s=backend_s,
-            tolerances=self._tolerances,
-            info=info,
-        )
+            x, found, self.name, status, time.perf_counter() - t0, eq, bound, feasible, fallback,
+            raw.iterations, raw.dual, raw.status, backend_s, self._tolerances, info,
+        )  # fmt: skip  (positional, in Solution's field order: keywords cost ~1 µs)
         if self.strict and status == "time_limit":
             raise SolverFailed(
                 f"solver {self.name!r} exceeded its budget of {self.time_limit_s:g} s "
