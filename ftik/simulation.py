@@ -47,6 +47,22 @@ def _controller(robot: Robot, controller: Controller | str | None) -> Controller
     return controller
 
 
+def weakened(observer: Observer) -> dict[int, float]:
+    """An observer's ``weakened()`` {joint: estimated effectiveness} (optional method; ``{}``)."""
+    get = getattr(observer, "weakened", None)
+    return dict(get()) if callable(get) else {}
+
+
+def _with_weakened(known: KnownFaults, weak: dict[int, float]) -> KnownFaults:
+    """``known`` plus joints an observer reports weakened (the smaller factor wins; locks stay)."""
+    eff = np.ones(known.n) if known.effectiveness is None else known.effectiveness.copy()
+    for j, s in weak.items():
+        eff[j] = min(eff[j], float(s))
+    eff = np.where(known.mask, 0.0, eff)
+    eff.setflags(write=False)
+    return KnownFaults(known.locked, known.mask, eff)
+
+
 def simulate(
     robot: Robot,
     path: Path,
@@ -80,7 +96,8 @@ def simulate(
             case). If ``False`` it plans as if every joint were healthy, unless an observer
             reports them.
         observer: Fault observer run alongside; its ``faulty`` verdicts join what the controller
-            knows from the next tick on, and it may add probing motion to the command.
+            knows from the next tick on (locked; or, if it has a ``weakened()`` method, with the
+            effectiveness it estimates), and it may add probing motion to the command.
         plant: The simulated arm (delay, velocity lag, encoder quantisation, measurement
             noise); default the ideal :class:`ftik.Plant`. The controller reads
             ``plant.sensed(q)``; the trajectory records the true angles and EE positions.
@@ -158,6 +175,9 @@ def simulate(
         known = known_cache.get(key)
         if known is None:  # what the controller knows changes only at fault onsets and verdicts
             known = known_cache[key] = known_faults(state if aware else None, n, observed)
+        weak = weakened(observer) if observer is not None else None
+        if weak:
+            known = _with_weakened(known, weak)
         q_read = q if exact_sensing else plant.sensed(q)
         t0 = clock()
         step = ctrl.step(q_read, t, known)

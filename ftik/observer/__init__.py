@@ -27,6 +27,14 @@ against 15 ms), reads a partial loss of effectiveness as a lock, and under measu
 scale with :math:`k_2/k_1`, so the gains cannot buy one without the other. The paper's estimate
 is still computed and recorded (``paper_sigma{i}`` columns, ``sigma_final_paper``).
 
+What the controller is told (``feedback``): with ``"lock"`` every ``faulty`` joint is locked in
+the QP box. With ``"effectiveness"`` (the default for ``"lsq"``) a ``faulty`` joint is locked
+only once its best estimate (the refined one, :class:`LsqEstimator`) is confidently a lock,
+``estimate + 3 std < lock_below``; until then it is reported weakened with that estimate
+(:meth:`FaultObserver.weakened`), so the controller keeps using it at its reduced effectiveness
+and the estimate keeps refining over the post-onset data (a joint locked in the box is never
+commanded again, so its estimate would stay the 20-tick reading at detection).
+
 A verdict reached in :meth:`FaultObserver.update` at tick time ``t`` uses the measurement of the
 interval ``[t, t + dt]``; its time is recorded as ``t + dt``, the instant it is physically known,
 and :func:`ftik.simulate` locks the joint from tick ``t + dt`` on.
@@ -60,12 +68,14 @@ from .verdicts import STATUS_CODES, Status, VerdictConfig, VerdictMachine
 Array = NDArray[np.float64]
 
 Method = Literal["paper", "lsq"]
+Feedback = Literal["effectiveness", "lock"]
 
 __all__ = [
     "STATUS_CODES",
     "Bracket",
     "Estimator",
     "FaultObserver",
+    "Feedback",
     "LsqConfig",
     "LsqEstimator",
     "Method",
@@ -94,7 +104,13 @@ class FaultObserver:
             :class:`VerdictConfig()`.
         probing: Probe unexcited joints with these parameters; ``None`` (default) for no
             probing unless ``probe`` is set.
-        probe: Shorthand for ``probing=ProbeConfig()`` (ignored when ``probing`` is given).
+        probe: Shorthand for ``probing=ProbeConfig.watching()`` (keep probing joints that go
+            unexcited; ignored when ``probing`` is given).
+        feedback: What a ``faulty`` verdict tells the controller (module doc): ``"lock"`` or
+            ``"effectiveness"``; default ``"effectiveness"`` for ``"lsq"``, ``"lock"`` for
+            ``"paper"`` (its estimate reads a partial loss as a lock).
+        lock_below: With ``"effectiveness"``, a faulty joint is locked once its estimate plus 3
+            standard deviations is below this [-], in (0, 1) (keep it below ``fault_threshold``).
 
     Attributes:
         paper, lsq: The two estimators (:class:`PaperEstimator`, :class:`LsqEstimator`).
@@ -116,9 +132,16 @@ class FaultObserver:
         verdicts: VerdictConfig | None = None,
         probing: ProbeConfig | None = None,
         probe: bool = False,
+        feedback: Feedback | None = None,
+        lock_below: float = 0.1,
     ) -> None:
         if method not in ("paper", "lsq"):
             raise InvalidInput(f"method must be 'paper' or 'lsq', got {method!r}")
+        if feedback is None:
+            feedback = "effectiveness" if method == "lsq" else "lock"
+        if feedback not in ("effectiveness", "lock"):
+            raise InvalidInput(f"feedback must be 'effectiveness' or 'lock', got {feedback!r}")
+        self.feedback: Feedback = feedback
         for value, kind, name in ((paper, PaperConfig, "paper"), (lsq, LsqConfig, "lsq"),
                                   (verdicts, VerdictConfig, "verdicts"), (probing, ProbeConfig, "probing")):
             if value is not None and not isinstance(value, kind):
@@ -128,13 +151,19 @@ class FaultObserver:
         self.paper = PaperEstimator(paper, self.verdicts.config.fault_threshold)
         self.lsq = LsqEstimator(lsq)
         self.deciding: Estimator = self.lsq if method == "lsq" else self.paper
+        self.lock_below = positive(lock_below, "lock_below")
+        if not self.lock_below < 1.0:
+            raise InvalidInput(f"lock_below must be < 1, got {lock_below!r}")
         if probing is None and probe:
-            probing = ProbeConfig()
+            probing = ProbeConfig.watching(confirm=self.verdicts.config.confirm)
         self.prober = None if probing is None else Prober(probing)
         self.n = 0
         self.dt = 0.0
         self.t = 0.0
         self._y = np.zeros(0)
+        self._locked: set[int] = set()
+        self._weak: dict[int, float] = {}
+        self.lock_time: dict[int, float] = {}
 
     # ----------------------------------------------------------------- views
 
@@ -171,6 +200,7 @@ class FaultObserver:
             self.prober.reset(robot)
         self._y = np.zeros(n)
         self.t = 0.0
+        self._locked, self._weak, self.lock_time = set(), {}, {}
 
     def update(self, t: float, qp: FaultSetQP, command: Array, measured: Array, error: Array) -> None:
         """One tick: ``command`` (n,) sent [rad/s] (probe included), ``measured`` (n,) joint
@@ -184,12 +214,43 @@ class FaultObserver:
         self.lsq.update(u, y, lower, upper)
         t_known = t + self.dt
         self.verdicts.update(t_known, self.deciding.sigma, self.deciding.excited)
+        self._feedback(t_known)
         if self.prober is not None:
-            self.prober.finish(t_known, self.verdicts.status)
+            self.prober.finish(t_known, self.verdicts.status, self.deciding.excited)
+
+    def _feedback(self, t_known: float) -> None:
+        """Lock or weaken the joints judged faulty (module doc)."""
+        faulty = [i for i in self.verdicts.faulty_joints() if i not in self._locked]
+        if not faulty:
+            return
+        if self.feedback == "lock":
+            for i in faulty:
+                self._locked.add(i)
+                self.lock_time[i] = t_known
+            return
+        est, std = self.lsq.best()
+        win, win_ok = self.lsq.sigma, self.lsq.excited
+        suu_w = np.einsum("ij,ij->j", self.lsq._u_buf, self.lsq._u_buf)
+        for i in faulty:
+            std_w = self.lsq.config.noise / np.sqrt(suu_w[i]) if win_ok[i] else np.inf
+            sure = (np.isfinite(est[i]) and est[i] + 3.0 * std[i] < self.lock_below) or (
+                win_ok[i] and win[i] + 3.0 * std_w < self.lock_below)
+            if sure or not np.isfinite(est[i]):
+                self._locked.add(i)
+                self.lock_time[i] = t_known
+                self._weak.pop(i, None)
+            else:
+                self._weak[i] = float(min(1.0, max(0.5 * self.lock_below, est[i])))
 
     def faulty_joints(self) -> list[int]:
-        """0-based indices of the joints judged faulty so far."""
-        return self.verdicts.faulty_joints()
+        """0-based indices of the joints to lock in the QP: every ``faulty`` joint with
+        ``feedback="lock"``, else those whose estimate is confidently a lock."""
+        return sorted(self._locked)
+
+    def weakened(self) -> dict[int, float]:
+        """{joint index: estimated effectiveness} of the joints judged faulty but not locked
+        (``feedback="effectiveness"``): the controller plans with these factors."""
+        return dict(self._weak)
 
     def probe(self, t: float, qp: FaultSetQP, command: Array) -> Array:
         """``command`` (n,) [rad/s] plus the probing motion of this tick (unchanged if none)."""
@@ -216,6 +277,9 @@ class FaultObserver:
             out[f"{other_name}{i + 1}"] = float(other[i])
         for i in range(self.n):
             out[f"status{i + 1}"] = STATUS_CODES[status[i]]
+        refined = self.lsq.refined
+        for i in range(self.n):
+            out[f"sigma_refined{i + 1}"] = float(refined[i])
         return out
 
     def report(self, robot: Robot) -> dict[str, Any]:
@@ -223,8 +287,11 @@ class FaultObserver:
 
         Keys: ``joint_status`` {name: status}; ``detection_time_s`` {name: time first judged
         faulty [s]}; ``sigma_final`` {name: estimate of the deciding method, ``None`` if never
-        estimated}; ``observer`` (method, ``params`` per config, both final estimates, verdict
-        history, first-excitation times, probes).
+        estimated; for ``"lsq"`` the refined estimate where it is gated}; ``effectiveness``
+        {name: ``estimate``, ``std`` (noise model), ``ci95`` (half-width from the residuals),
+        ``since_s`` (start of the segment), ``samples``, ``restarts_s`` (detected changes)} from
+        the refined least-squares estimate; ``observer`` (method, ``params`` per config, both final
+        estimates, verdict history, first-excitation times, what the controller was told, probes).
         """
         names = list(robot.joint_names)
         v = self.verdicts
@@ -232,15 +299,33 @@ class FaultObserver:
         def fin(a: Array) -> dict[str, float | None]:
             return {names[i]: (float(a[i]) if np.isfinite(a[i]) else None) for i in range(self.n)}
 
+        lsq = self.lsq
+        best, std = lsq.best()
+        ci = lsq.refined_ci95()
+        deciding = best if self.method == "lsq" else self.deciding.sigma
+
+        def num(x: float) -> float | None:
+            return float(x) if np.isfinite(x) else None
+
+        effectiveness = {
+            names[i]: {"estimate": num(best[i]), "std": num(std[i]), "ci95": num(ci[i]),
+                       "since_s": round(float(lsq.segment_start[i]), 12), "samples": int(lsq._count[i]),
+                       "restarts_s": list(lsq.restarts[i])}
+            for i in range(self.n)
+        }
         probing = None if self.prober is None else asdict(self.prober.config)
         if probing is not None and probing["joints"] is not None:
             probing["joints"] = list(probing["joints"])
         return {
             "joint_status": {names[i]: v.status[i] for i in range(self.n)},
             "detection_time_s": {names[i]: round(t, 12) for i, t in sorted(v.detection_time.items())},
-            "sigma_final": fin(self.deciding.sigma),
+            "sigma_final": fin(deciding),
+            "effectiveness": effectiveness,
             "observer": {
                 "method": self.method,
+                "feedback": self.feedback,
+                "locked_s": {names[i]: round(t, 12) for i, t in sorted(self.lock_time.items())},
+                "weakened": {names[i]: s for i, s in sorted(self._weak.items())},
                 "params": {
                     "paper": asdict(self.paper.config),
                     "lsq": asdict(self.lsq.config),

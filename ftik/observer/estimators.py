@@ -73,7 +73,7 @@ from typing import Literal, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from .._validate import positive
+from .._validate import non_negative, positive
 from ..exceptions import InvalidInput
 from ._checks import count
 
@@ -309,13 +309,26 @@ class PaperEstimator:
 
 @dataclass(frozen=True)
 class LsqConfig:
-    """Parameters of the windowed least-squares estimator.
+    """Parameters of the least-squares estimator.
 
     Attributes:
-        window: Window [ticks], >= 2 (SPEC: 20).
+        window: Window [ticks], >= 2 (SPEC: 20). The windowed estimate decides the verdicts:
+            right for seeing a change, too short to say how large it is.
         noise: Assumed measurement-noise level of the joint velocity [rad/s], > 0; scales the
-            excitation gate ``sum(u^2) >= (gate * noise)^2``.
+            excitation gate ``sum(u^2) >= (gate * noise)^2`` and the refined estimate's
+            lock test.
         gate: Gate factor ``c`` [-], > 0 (SPEC: 12; sigma is then known to about 1/c).
+        delay_ticks: The observer's model of the actuation delay [ticks], >= 0 (the plant's
+            ``delay_ticks``; 0 for the ideal plant).
+        lag_s: The observer's model of the joints' first-order velocity loop [s], >= 0 (the
+            plant's ``lag_s``). The regressor is the command passed through this model (the
+            tick-mean velocity it predicts), so a delayed, lagged plant is not read as a loss.
+        change: Smallest change of sigma the refined estimate watches for [-], > 0: a two-sided
+            CUSUM of the residuals against the refined estimate, tuned to a shift of
+            ``change``, restarts it (from empty) when it exceeds ``threshold``.
+        threshold: CUSUM threshold ``h`` (a log-likelihood ratio) [-], > 0; a healthy joint
+            restarts falsely about every ``exp(h)`` ticks of steady excitation (harmless: the
+            estimate only loses its history).
 
     Raises:
         InvalidInput: any parameter out of range.
@@ -324,16 +337,42 @@ class LsqConfig:
     window: int = 20
     noise: float = 1e-3
     gate: float = 12.0
+    delay_ticks: int = 0
+    lag_s: float = 0.0
+    change: float = 0.05
+    threshold: float = 15.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "window", count(self.window, "window", 2))
         object.__setattr__(self, "noise", positive(self.noise, "noise"))
         object.__setattr__(self, "gate", positive(self.gate, "gate"))
+        object.__setattr__(self, "delay_ticks", count(self.delay_ticks, "delay_ticks", 0))
+        object.__setattr__(self, "lag_s", non_negative(self.lag_s, "lag_s"))
+        object.__setattr__(self, "change", positive(self.change, "change"))
+        object.__setattr__(self, "threshold", positive(self.threshold, "threshold"))
 
 
 class LsqEstimator:
-    """Windowed least squares of ``measured = sigma * command`` per joint, gated by the command's
-    energy in the window (implements :class:`Estimator`)."""
+    r"""Least squares of ``measured = sigma * model(command)`` per joint (implements
+    :class:`Estimator`): a windowed estimate, gated by the regressor's energy in the window,
+    which decides the verdicts, and a *refined* estimate over every tick since the last detected
+    change (recursive least squares without forgetting, restarted on each change).
+
+    ``model`` is the actuator model of :class:`LsqConfig` (``delay_ticks``, ``lag_s``): the
+    tick-mean velocity a healthy joint would have, the identity for the ideal plant.
+
+    Refined estimate: :math:`\hat\sigma^r_i = S_{uy}/S_{uu}` over the segment since the last
+    restart, with standard deviation :math:`\nu/\sqrt{S_{uu}}` (noise model) and a 95 %
+    interval from the residuals, :math:`1.96\, s/\sqrt{S_{uu}}`,
+    :math:`s^2 = (S_{yy} - 2\hat\sigma S_{uy} + \hat\sigma^2 S_{uu})/(N - 1)`. The segment
+    restarts (empty) when a two-sided CUSUM of the tick residuals
+    :math:`r = \dot\theta - \hat\sigma^r u` detects a shift of at least ``change``:
+    :math:`g^\pm \leftarrow \max(0, g^\pm + (\pm\delta u r - \delta^2 u^2/2)/\nu^2)`
+    above ``threshold`` (or when the caller says so, :meth:`restart`). A shift of
+    :math:`\Delta \ge \delta` raises :math:`g` by about
+    :math:`\delta(\Delta - \delta/2) u^2/\nu^2` per tick (joint 2 on the circle, 0.5 loss at 1e-3
+    rad/s noise: a few ticks).
+    """
 
     def __init__(self, config: LsqConfig | None = None) -> None:
         self.config = LsqConfig() if config is None else config
@@ -350,6 +389,37 @@ class LsqEstimator:
         self._gate_sq = (cfg.gate * cfg.noise) ** 2
         self._sigma = np.full(n, np.nan)
         self._excited = np.zeros(n, dtype=bool)
+        self._queue: list[Array] = [np.zeros(n) for _ in range(cfg.delay_ticks)]
+        self._v = np.zeros(n)
+        if cfg.lag_s > 0.0:
+            self._alpha = 1.0 - float(np.exp(-self.dt / cfg.lag_s))
+            self._mean_w = cfg.lag_s * self._alpha / self.dt
+        self.regressor = np.zeros(n)
+        # refined estimate: segment sums since the last restart
+        self._suu = np.zeros(n)
+        self._suy = np.zeros(n)
+        self._syy = np.zeros(n)
+        self._count = np.zeros(n, dtype=np.int64)
+        self.segment_start = np.zeros(n)
+        self._refined = np.full(n, np.nan)
+        self._g_up = np.zeros(n)
+        self._g_dn = np.zeros(n)
+        self.restarts: list[list[float]] = [[] for _ in range(n)]
+        self._t = 0.0
+
+    def model(self, command: Array) -> Array:
+        """Advance the actuator model by one tick of ``command`` (n,) [rad/s]; return the
+        tick-mean velocity it predicts for a healthy joint [rad/s]."""
+        a = np.asarray(command, dtype=float)
+        if self.config.delay_ticks:
+            self._queue.append(a.copy())
+            a = self._queue.pop(0)
+        if self.config.lag_s > 0.0:
+            v0 = self._v
+            mean = a + (v0 - a) * self._mean_w
+            self._v = a + (v0 - a) * (1.0 - self._alpha)
+            a = mean
+        return a
 
     def update(
         self,
@@ -361,15 +431,49 @@ class LsqEstimator:
         jacobian: Array | None = None,
         error: Array | None = None,
     ) -> None:
-        slot = self._tick % self.config.window
-        self._u_buf[slot] = command
-        self._y_buf[slot] = measured
+        cfg = self.config
+        u = self.regressor = self.model(command)
+        y = np.asarray(measured, dtype=float)
+        slot = self._tick % cfg.window
+        self._u_buf[slot] = u
+        self._y_buf[slot] = y
         self._tick += 1
+        self._t = self._tick * self.dt
         suu = np.einsum("ij,ij->j", self._u_buf, self._u_buf)
         suy = np.einsum("ij,ij->j", self._u_buf, self._y_buf)
         gated = suu >= self._gate_sq
         self._sigma = np.where(gated, suy / np.where(gated, suu, 1.0), self._sigma)
         self._excited = gated
+        # refined estimate over the segment
+        self._suu += u * u
+        self._suy += u * y
+        self._syy += y * y
+        self._count += 1
+        seg_prev = np.isfinite(self._refined)
+        if seg_prev.any():  # CUSUM against the refined estimate before this tick
+            d = cfg.change
+            r = y - np.where(seg_prev, self._refined, 0.0) * u
+            inc = d * u * r / cfg.noise**2
+            pen = 0.5 * (d * u / cfg.noise) ** 2
+            self._g_up = np.where(seg_prev, np.maximum(0.0, self._g_up + inc - pen), 0.0)
+            self._g_dn = np.where(seg_prev, np.maximum(0.0, self._g_dn - inc - pen), 0.0)
+        self._suu += u * u
+        self._suy += u * y
+        self._syy += y * y
+        self._count += 1
+        seg = self._suu >= self._gate_sq
+        self._refined = np.where(seg, self._suy / np.where(seg, self._suu, 1.0), np.nan)
+        for i in np.flatnonzero(np.maximum(self._g_up, self._g_dn) > cfg.threshold):
+            self.restart(int(i))
+
+    def restart(self, i: int) -> None:
+        """Start joint ``i``'s refined estimate afresh (a change was detected)."""
+        self._suu[i] = self._suy[i] = self._syy[i] = 0.0
+        self._count[i] = 0
+        self._refined[i] = np.nan
+        self._g_up[i] = self._g_dn[i] = 0.0
+        self.segment_start[i] = self._t
+        self.restarts[i].append(round(self._t, 12))
 
     @property
     def sigma(self) -> Array:
@@ -378,3 +482,36 @@ class LsqEstimator:
     @property
     def excited(self) -> BoolArray:
         return self._excited
+
+    @property
+    def refined(self) -> Array:
+        """Refined estimate (n,) [-] over the segment since the last change; NaN until gated."""
+        return self._refined
+
+    @property
+    def refined_std(self) -> Array:
+        """Standard deviation of :attr:`refined` from the noise model, ``noise / sqrt(S_uu)``
+        (n,) [-]; inf until gated."""
+        seg = self._suu >= self._gate_sq
+        return self.config.noise / np.sqrt(np.where(seg, self._suu, np.inf))
+
+    def refined_ci95(self) -> Array:
+        """Half-width of the 95 % interval of :attr:`refined` from the residuals (n,) [-]; NaN
+        until gated (and with fewer than 3 samples)."""
+        s = self._refined
+        n = self._count
+        res = self._syy - 2.0 * s * self._suy + s * s * self._suu
+        ok = np.isfinite(s) & (n >= 3)
+        var = np.where(ok, np.maximum(res, 0.0) / np.maximum(n - 1, 1), np.nan)
+        return np.where(ok, 1.96 * np.sqrt(var / np.where(ok, self._suu, 1.0)), np.nan)
+
+    def best(self) -> tuple[Array, Array]:
+        """The best estimate now and its standard deviation (n,): the refined one where gated,
+        else the windowed one (NaN, inf where neither)."""
+        cfg = self.config
+        seg = np.isfinite(self._refined)
+        suu_w = np.einsum("ij,ij->j", self._u_buf, self._u_buf)
+        std_w = np.where(self._excited, cfg.noise / np.sqrt(np.where(self._excited, suu_w, 1.0)), np.inf)
+        est = np.where(seg, self._refined, np.where(self._excited, self._sigma, np.nan))
+        std = np.where(seg, self.refined_std, std_w)
+        return est, std
