@@ -49,6 +49,12 @@ Q0_CIRCLE_6D = np.array(
 )
 
 
+#: Feedback gain [1/s] of the realistic-detection scenario (see its description and the README):
+#: with the plant's 6 ms of delay + lag, the loop stays well damped (kp * 6 ms = 0.3) and an
+#: undetected lock's error, ~|J_j u_j| / kp, stays below 1e-4 m for the 20 ms a detection takes.
+REALISTIC_KP = 50.0
+
+
 @dataclass(frozen=True)
 class Scenario:
     """A named run: path, faults and timing.
@@ -64,6 +70,10 @@ class Scenario:
         observer: Whether the scenario runs the fault observer.
         task: ``"position"`` (paper) or ``"pose"`` (6-D, tool orientation held at its start).
         paper_result: What the paper reports, for the result table.
+        plant: Builds the scenario's plant (:class:`ftik.Plant`); ``None`` for the ideal plant
+            (every paper scenario).
+        probe: Whether the scenario's observer probes (the watch policy).
+        controller_options: Options of the named controller, as ``(name, value)`` pairs.
     """
 
     name: str
@@ -77,6 +87,9 @@ class Scenario:
     observer: bool = False
     paper_result: str = ""
     task: str = "position"
+    plant: Callable[[], Plant] | None = None
+    probe: bool = False
+    controller_options: tuple[tuple[str, Any], ...] = ()
 
 
 SCENARIOS: dict[str, Scenario] = {
@@ -131,6 +144,20 @@ SCENARIOS: dict[str, Scenario] = {
             task="pose",
             paper_result="beyond the paper (orientation tracking is its future work)",
         ),
+        Scenario(
+            "realistic-detection",
+            "paper circle with the paper's locks (joint3 at 5 s, joint5 at 10 s, joint7 at 0 s) on the realistic plant "
+            "(1-tick delay, 5 ms velocity loop, 6e-8 rad encoder, 1e-3 rad/s velocity noise); controller unaware, "
+            "fault observer with the plant's actuator model and watch probing; kp = 50 with a lag-aware feed-forward",
+            lambda r0: Circle(r0, 0.2, 30.0, "xy"),
+            (JointLock(2, 5.0), JointLock(4, 10.0), JointLock(6, 0.0)),
+            aware=False,
+            observer=True,
+            probe=True,
+            plant=Plant.realistic,
+            controller_options=(("kp", REALISTIC_KP), ("lead_s", 1e-3), ("lag_s", 5e-3)),
+            paper_result="beyond the paper: EE error <= 1e-4 m, every lock faulty, no false alarm",
+        ),
     )
 }
 
@@ -173,7 +200,8 @@ def run_scenario(
             ``observer=True`` get a default :class:`ftik.observer.FaultObserver`.
         probe: Let that default observer probe unexcited joints (null-space motion).
         q0: Initial joint angles [rad]; default the scenario's (iiwa) or :data:`HOME`.
-        plant, progress, on_tick: As for :func:`ftik.simulate`.
+        plant: The plant; default the scenario's (the ideal plant unless it names one).
+        progress, on_tick: As for :func:`ftik.simulate`.
         **controller_options: Options of the named controller (e.g. solver tolerances).
 
     Raises:
@@ -189,7 +217,13 @@ def run_scenario(
         else:
             raise InvalidInput(f"no default start configuration for robot {robot.name!r}: pass q0=")
     path = sc.make_path(robot.position(q0))
+    if plant is None and sc.plant is not None:
+        plant = sc.plant()
+    probe = probe or sc.probe
     if isinstance(controller, str):
+        if controller not in CONTROLLERS:  # a QP backend: QPController takes the scenario's options
+            for key, value in sc.controller_options:
+                controller_options.setdefault(key, value)
         if sc.task != "position":
             if controller in CONTROLLERS:
                 raise InvalidInput(
@@ -202,7 +236,7 @@ def run_scenario(
     if observer is None and (sc.observer or probe):
         from .observer import FaultObserver
 
-        observer = FaultObserver(probe=probe)
+        observer = FaultObserver(probe=probe) if plant is None else FaultObserver.for_plant(plant, probe=probe)
     return simulate(
         robot,
         path,

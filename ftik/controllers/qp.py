@@ -8,6 +8,22 @@ i.e. the secant feed-forward of the path plus feedback with gain :math:`1/\Delta
 with a zero-order-hold plant the only tracking error left is the second-order kinematic
 remainder. With ``kp`` set, the classical :math:`v = v_d(t) + k_p (r_d(t) - r(q))` is used.
 
+**Lag-aware feed-forward** (``lead_s``, off by default; needs ``kp``): a plant whose joints
+follow the command ``D`` late (an actuation delay plus a first-order velocity loop of time
+constant :math:`\tau` lag a ramp by :math:`D = d\,\Delta t + \tau`, :class:`ftik.Plant`) makes
+the feed-forward of the classical law arrive ``D`` late: on the paper circle (42 mm/s) that is a
+steady error of about ``|v_d| D`` (2.5e-4 m for 1 tick + 5 ms). With ``lead_s = D`` the
+feed-forward is aimed ahead, :math:`v = v_d(t + D) + k_p (r_d(t) - r(q))`, which the joints then
+deliver on time; what is left is the start from rest (the first ``D`` of motion is lost and
+recovered by the feedback at rate ``kp``: 2.2e-4 m on the circle with the realistic plant) and
+the curvature term :math:`|\dot v_d| D^2/2`. ``lag_s`` = :math:`\tau` also passes the
+feed-forward through the lag's inverse, :math:`v_{ff} + \tau\, \dot v_{ff}` (a backward
+difference, from rest at the start of the run), so the velocity loop recovers the start's lost
+motion at once (and stops it on time at the path's end); only the delay's ticks stay lost. With
+the lag inverted, the lead is the delay alone: use ``lead_s = delay_ticks * dt`` and
+``lag_s = lag``, or ``lead_s = delay + lag`` without the inversion (then the start from rest and
+an abrupt stop each cost about ``|v_d| D``).
+
 With ``task="pose"`` the QP tracks the full 6-D pose (beyond the paper, which names it future
 work): the 6×n frame Jacobian, the orientation error :math:`\log_3(R_d R^T)` (base frame,
 ``pin.log3``) divided by ``dt`` as angular velocity, and rows weighted by
@@ -39,7 +55,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from .._validate import as_matrix, as_vector, positive
+from .._validate import as_matrix, as_vector, non_negative, positive
 from ..exceptions import InvalidInput
 from ..faults import KnownFaults
 from ..paths import Path, sample_positions
@@ -69,6 +85,10 @@ class QPController:
             for the paper's minimum-norm objective.
         rest: Rest configuration ``q_rest`` [rad] (n,); default the run's ``q0``.
         accel_limit: Joint acceleration limits [rad/s²], scalar or (n,), > 0; ``None`` for none.
+        lead_s: Aim the feed-forward this far ahead [s], >= 0 (module doc: the plant's delay
+            plus lag); 0 (default) for none; needs ``kp``.
+        lag_s: Invert a first-order joint velocity loop of this time constant in the
+            feed-forward [s], >= 0 (module doc); 0 (default) for none; needs ``kp``.
         dt: Control period [s] until :meth:`reset` sets the run's.
         **solver_options: Options for the backend when ``solver`` is a name.
     """
@@ -86,6 +106,8 @@ class QPController:
         rest_gain: float | None = None,
         rest: Array | None = None,
         accel_limit: float | Array | None = None,
+        lead_s: float = 0.0,
+        lag_s: float = 0.0,
         dt: float = 1e-3,
         **solver_options: Any,
     ) -> None:
@@ -95,6 +117,11 @@ class QPController:
         self.dt = positive(dt, "dt")
         self.beta = positive(beta, "beta")
         self.kp = None if kp is None else positive(kp, "kp")
+        self.lead_s = non_negative(lead_s, "lead_s")
+        self.lag_s = non_negative(lag_s, "lag_s")
+        if (self.lead_s > 0.0 or self.lag_s > 0.0) and self.kp is None:
+            raise InvalidInput("lead_s and lag_s need kp (the feed-forward of the default law is its next target)")
+        self._ff_prev: Array | None = None
         if task not in ("position", "pose"):
             raise InvalidInput(f"task must be 'position' or 'pose', got {task!r}")
         self.task = task
@@ -139,6 +166,8 @@ class QPController:
             out["rest_gain"] = self.rest_gain
         if self.accel_limit is not None:
             out["accel_limit"] = self.accel_limit.tolist()
+        if self.lead_s or self.lag_s:
+            out["lead_s"], out["lag_s"] = self.lead_s, self.lag_s
         return out
 
     def reset(self, path: Path, dt: float, q0: Array) -> None:
@@ -153,6 +182,7 @@ class QPController:
             self.orientation = self.robot.frame(q0)[:3, :3]
         self.rest = np.array(q0, dtype=float) if self._rest_arg is None else self._rest_arg
         self._u_prev = np.zeros(self.robot.nq)
+        self._ff_prev = None
         self._rd_t, self._rd = [], []
         self.solver.reset()
 
@@ -180,7 +210,12 @@ class QPController:
         assert path is not None, "call reset(path, dt, q0) first"
         if self.kp is None:
             return (self._target_position(t) - position) / self.dt
-        return path.velocity(t) + self.kp * (path.position(t) - position)
+        ff = path.velocity(t + self.lead_s)
+        if self.lag_s > 0.0:
+            prev = np.zeros_like(ff) if self._ff_prev is None else self._ff_prev
+            self._ff_prev = ff
+            ff = ff + (self.lag_s / self.dt) * (ff - prev)
+        return ff + self.kp * (path.position(t) - position)
 
     def step(self, q: Array, t: float, known: KnownFaults) -> Step:
         """Compute the joint-velocity command at ``q`` [rad], time ``t`` [s].

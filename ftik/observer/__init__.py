@@ -165,6 +165,16 @@ class FaultObserver:
         self._weak: dict[int, float] = {}
         self.lock_time: dict[int, float] = {}
 
+    @classmethod
+    def for_plant(cls, plant: Any, *, probe: bool = False, noise_floor: float = 1e-3, **kw: Any) -> FaultObserver:
+        """An ``"lsq"`` observer whose actuator model and noise level are ``plant``'s
+        (:class:`ftik.Plant`: ``delay_ticks``, ``lag_s``, ``measurement_noise``; the noise, which
+        scales the gate, is at least ``noise_floor`` [rad/s]); ``probe`` and ``kw`` as for the
+        constructor."""
+        lsq = LsqConfig(noise=max(float(plant.measurement_noise), noise_floor), delay_ticks=int(plant.delay_ticks),
+                        lag_s=float(plant.lag_s))
+        return cls("lsq", lsq=lsq, probe=probe, **kw)
+
     # ----------------------------------------------------------------- views
 
     @property
@@ -213,10 +223,27 @@ class FaultObserver:
         self.paper.update(u, y, lower, upper, jacobian=qp.jacobian, error=error)
         self.lsq.update(u, y, lower, upper)
         t_known = t + self.dt
-        self.verdicts.update(t_known, self.deciding.sigma, self.deciding.excited)
+        sure = None
+        z = self.verdicts.config.sure_z
+        if self.method == "lsq" and z is not None:
+            ref = self.lsq.refined
+            with np.errstate(invalid="ignore"):
+                sure = np.isfinite(ref) & (ref + z * self.lsq.refined_std < self.verdicts.config.fault_threshold)
+        self.verdicts.update(t_known, self.deciding.sigma, self.deciding.excited, sure)
         self._feedback(t_known)
         if self.prober is not None:
-            self.prober.finish(t_known, self.verdicts.status, self.deciding.excited)
+            self.prober.finish(t_known, self._probe_status(), self.deciding.excited)
+
+    def _probe_status(self) -> list[str]:
+        """The statuses the prober sees: a ``faulty`` joint neither locked nor known to 0.01
+        (``feedback="effectiveness"``) is ``pending`` — probed on until it is."""
+        status: list[str] = list(self.verdicts.status)
+        if self._weak:
+            _, std = self.lsq.best()
+            for i in self._weak:
+                if not std[i] < 0.01:
+                    status[i] = "pending"
+        return status
 
     def _feedback(self, t_known: float) -> None:
         """Lock or weaken the joints judged faulty (module doc)."""
@@ -256,7 +283,7 @@ class FaultObserver:
         """``command`` (n,) [rad/s] plus the probing motion of this tick (unchanged if none)."""
         if self.prober is None:
             return command
-        return self.prober.probe(t, qp, command, self.verdicts.status)
+        return self.prober.probe(t, qp, command, self._probe_status())
 
     def columns(self) -> dict[str, float]:
         """Per-tick values: ``sigma{i}`` (the estimate deciding the verdicts; the least-squares

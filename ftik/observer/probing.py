@@ -158,11 +158,16 @@ class Prober:
                     self._run[j] = 0
         for j in list(self._active):
             pr = self._active[j]
-            if status[j] == "faulty" or (not watch and status[j] != "unexcited"):
+            timeout = t_known - pr.start_s >= self.config.duration - 1e-12
+            if status[j] == "pending":  # faulty, neither locked nor known yet (FaultObserver): go on
+                if not timeout:
+                    continue
+                pr.end_s, pr.outcome = t_known, "unresolved"
+            elif status[j] == "faulty" or (not watch and status[j] != "unexcited"):
                 pr.end_s, pr.outcome = t_known, status[j]
             elif watch and self._run[j] >= self.config.confirm and status[j] == "healthy":
                 pr.end_s, pr.outcome = t_known, "healthy"
-            elif t_known - pr.start_s >= self.config.duration - 1e-12:
+            elif timeout:
                 pr.end_s, pr.outcome = t_known, "unresolved"
             else:
                 continue

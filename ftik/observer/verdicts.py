@@ -45,6 +45,12 @@ class VerdictConfig:
         stale_s: A ``healthy`` verdict lapses back to ``unexcited`` after the joint has gone this
             long without excitation [s], > 0 (a joint that locks while quiet must not stay
             "healthy" on the strength of old evidence); ``None`` keeps it for good.
+        sure_z: A joint whose refined estimate lies more than ``sure_z`` standard deviations
+            below ``fault_threshold`` (and whose windowed estimate is excited) is ``faulty`` at
+            once, without ``confirm`` [-], > 0
+            (:meth:`VerdictMachine.update`'s ``sure``; the least-squares observer's refined
+            estimate restarts within a tick or two of a lock, so this cuts the ~17 ms of
+            window fill + confirm to ~3 ms); ``None`` for the confirmed path only.
 
     Raises:
         InvalidInput: any parameter out of range.
@@ -54,6 +60,7 @@ class VerdictConfig:
     healthy_threshold: float = 0.85
     confirm: int = 10
     stale_s: float | None = 5.0
+    sure_z: float | None = 6.0
 
     def __post_init__(self) -> None:
         fault = positive(self.fault_threshold, "fault_threshold")
@@ -68,6 +75,8 @@ class VerdictConfig:
         object.__setattr__(self, "confirm", count(self.confirm, "confirm", 1))
         if self.stale_s is not None:
             object.__setattr__(self, "stale_s", positive(self.stale_s, "stale_s"))
+        if self.sure_z is not None:
+            object.__setattr__(self, "sure_z", positive(self.sure_z, "sure_z"))
 
 
 class VerdictMachine:
@@ -97,9 +106,12 @@ class VerdictMachine:
         self._cand: list[Status | None] = [None] * n
         self._cand_count = [0] * n
 
-    def update(self, t_known: float, sigma: NDArray[np.float64], excited: NDArray[np.bool_]) -> None:
+    def update(self, t_known: float, sigma: NDArray[np.float64], excited: NDArray[np.bool_],
+               sure: NDArray[np.bool_] | None = None) -> None:
         """One tick: ``sigma`` (n,) the deciding estimate [-], ``excited`` (n,) whether it is backed
-        by excitation, both as known at ``t_known`` [s]."""
+        by excitation, both as known at ``t_known`` [s]; ``sure`` (n,) joints whose evidence of a
+        fault is conclusive (``faulty`` now, no ``confirm``, if also ``excited``: every reading
+        needs current excitation). Detection times are kept rounded to 1e-12 s."""
         cfg = self.config
         fault_thr, healthy_thr, confirm, stale_s = (
             cfg.fault_threshold, cfg.healthy_threshold, cfg.confirm, cfg.stale_s
@@ -129,12 +141,17 @@ class VerdictMachine:
             else:
                 self._cand[i], self._cand_count[i] = reading, (1 if reading is not None else 0)
             cur = status[i]
+            if sure is not None and sure[i] and excited[i] and cur != "faulty":
+                status[i] = "faulty"
+                history[i].append((t_known, "faulty"))
+                self.detection_time[i] = round(t_known, 12)
+                continue
             if reading is None or reading == cur or cur == "faulty" or self._cand_count[i] < confirm:
                 continue
             status[i] = reading
             history[i].append((t_known, reading))
             if reading == "faulty":
-                self.detection_time[i] = t_known
+                self.detection_time[i] = round(t_known, 12)
 
     def faulty_joints(self) -> list[int]:
         """0-based indices of the joints judged faulty so far."""
