@@ -145,7 +145,8 @@ class Prober:
                 out = out + self._fit_in_box(out, d * (pr.sign * self.config.speed), lower, upper)
         return out
 
-    def finish(self, t_known: float, status: Sequence[str], excited: Sequence[bool] | None = None) -> None:
+    def finish(self, t_known: float, status: Sequence[str],
+               excited: Sequence[bool] | NDArray[np.bool_] | None = None) -> None:
         """End the probes whose joint is now resolved, or that have run ``duration``; ``excited``
         (n,) whether each joint's estimate was excited this tick (the watch policy's clock)."""
         watch = self.config.watch_s is not None

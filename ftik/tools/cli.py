@@ -8,6 +8,7 @@ import sys
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
@@ -15,6 +16,7 @@ from rich.table import Table
 
 from ftik._validate import positive
 from ftik.exceptions import FtikError, InfeasibleTicksWarning
+from ftik.plant import Plant
 
 console = Console()
 
@@ -59,6 +61,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     sc = get_scenario(args.scenario)
     if args.dt is not None:
         positive(args.dt, "--dt")  # refuse before creating the output directory
+    plant = make_plant(args)  # refuse bad plant options before creating the output directory
+    options = controller_options(args, plant, args.dt if args.dt is not None else sc.dt)
     robot = load_robot(args.robot, ee_frame=args.ee_frame)
     out = prepare_out_dir(Path(args.out or f"ftik-out/{sc.name}"), args.force)
     with progress_bar() as bar:
@@ -77,6 +81,8 @@ def cmd_run(args: argparse.Namespace) -> int:
                 progress=report,
                 aware=False if args.unaware else None,
                 probe=args.probe,
+                plant=plant,
+                **options,
             )
     traj.to_csv(out / "trajectory.csv")
     traj.write_summary(out / "summary.json")
@@ -110,6 +116,39 @@ def cmd_run(args: argparse.Namespace) -> int:
             "with these faults); the least-squares-feasible motion was used there."
         )
     return 0
+
+
+#: ``--plant`` choices: the ideal plant (the paper's) and :meth:`ftik.Plant.realistic`.
+PLANTS = ("ideal", "realistic")
+
+
+def make_plant(args: argparse.Namespace) -> Plant | None:
+    """The plant of ``ftik run``: ``None`` (the scenario's own; ideal for the paper's scenarios)
+    unless ``--plant`` or a plant option is given; options override the chosen base plant."""
+    over = {k: v for k, v in (("delay_ticks", args.delay_ticks), ("lag_s", args.lag),
+                              ("encoder_resolution", args.encoder_resolution),
+                              ("measurement_noise", args.noise)) if v is not None}
+    if args.plant is None and not over:
+        return None
+    base = Plant.realistic(seed=args.seed) if args.plant == "realistic" else Plant(seed=args.seed)
+    fields = {"measurement_noise": base.measurement_noise, "delay_ticks": base.delay_ticks, "lag_s": base.lag_s,
+              "encoder_resolution": base.encoder_resolution, **over}
+    return Plant(seed=args.seed, **fields)
+
+
+def controller_options(args: argparse.Namespace, plant: Plant | None, dt: float) -> dict[str, Any]:
+    """QPController options from ``--kp`` and ``--lag-aware`` (which aims the feed-forward past
+    the plant's delay and inverts its lag, ftik.controllers.qp; default kp 50 there)."""
+    out: dict[str, Any] = {}
+    if args.kp is not None:
+        out["kp"] = positive(args.kp, "--kp")
+    if args.lag_aware:
+        if plant is None:
+            raise FtikError("--lag-aware needs a plant with a delay or lag (--plant realistic, --delay-ticks, --lag)")
+        out.setdefault("kp", 50.0)
+        out["lead_s"] = float(plant.delay_ticks) * dt
+        out["lag_s"] = float(plant.lag_s)
+    return out
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
@@ -228,6 +267,19 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument(
         "--probe", action="store_true", help="run the fault observer and probe unexcited joints with null-space motion"
     )
+    r.add_argument("--plant", choices=PLANTS, default=None,
+                   help="simulated arm: ideal (the paper's: command applied at once, exact sensors) or realistic "
+                   "(1-tick delay, 5 ms velocity loop, 6e-8 rad encoder, 1e-3 rad/s velocity noise); "
+                   "default the scenario's (ideal except realistic-detection)")
+    r.add_argument("--delay-ticks", type=int, default=None, help="plant: actuation delay [ticks] (overrides --plant)")
+    r.add_argument("--lag", type=float, default=None, help="plant: joint velocity-loop time constant [s]")
+    r.add_argument("--encoder-resolution", type=float, default=None, help="plant: angle quantisation [rad]")
+    r.add_argument("--noise", type=float, default=None, help="plant: velocity measurement noise [rad/s]")
+    r.add_argument("--seed", type=int, default=0, help="plant: noise seed (default 0)")
+    r.add_argument("--kp", type=float, default=None,
+                   help="QP controller feedback gain [1/s] (default: aim at the next target, 1/dt)")
+    r.add_argument("--lag-aware", action="store_true",
+                   help="QP controller: feed-forward aimed past the plant's delay, lag inverted (kp 50 unless --kp)")
     r.set_defaults(func=cmd_run)
     b = sub.add_parser("bench", help="PDNN against the QP solvers: accuracy and timing on identical problems")
     from ftik.tools.bench import add_arguments as bench_arguments
