@@ -64,9 +64,11 @@ def late(robot: ftik.Robot, dt: float, out: Path) -> dict[str, Any]:
                              "probes": len(tr.meta["observer"]["probes"]),
                              "max_error_m": float(tr.position_error.max())}
             res[f"joint{joint}@{t_lock:g}"] = row
-            print(f"joint{joint} locks at {t_lock:g} s: " + "; ".join(
-                f"{k}: delay {'-' if v['delay_s'] is None else f'{v[chr(100) + 'elay_s'] * 1e3:.0f} ms'}"
-                f", max err {v['max_error_m']:.1e} m" for k, v in row.items()), flush=True)
+            parts = []
+            for k, v in row.items():
+                d = "not detected" if v["delay_s"] is None else f"{v['delay_s'] * 1e3:.0f} ms"
+                parts.append(f"{k}: delay {d}, max err {v['max_error_m']:.1e} m")
+            print(f"joint{joint} locks at {t_lock:g} s: " + "; ".join(parts), flush=True)
     free = {}
     for name, obs in (("none", None), ("watch", FaultObserver(probe=True))):
         free[name] = simulate(robot, path, [], dt=dt, duration=30.0, q0=THETA0, aware=False, observer=obs)
