@@ -232,7 +232,11 @@ class FaultObserver:
         self.verdicts.update(t_known, self.deciding.sigma, self.deciding.excited, sure)
         self._feedback(t_known)
         if self.prober is not None:
-            self.prober.finish(t_known, self._probe_status(), self.deciding.excited)
+            # the watch clock: excited *now* (this tick's regressor at the rms level that gates the
+            # window), not "the window is still gated", which lags by the window (0.2 s at 10 ms)
+            lsq = self.lsq
+            now = lsq.regressor**2 * lsq.config.window >= (lsq.config.gate * lsq.config.noise) ** 2
+            self.prober.finish(t_known, self._probe_status(), now)
 
     def _probe_status(self) -> list[str]:
         """The statuses the prober sees: a ``faulty`` joint neither locked nor known to 0.01

@@ -167,7 +167,8 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     except ValueError as exc:
         raise InvalidInput(f"--lock-times must be comma-separated seconds, got {args.lock_times!r}") from exc
     paths = [p.strip() for p in args.paths.split(",") if p.strip()]
-    campaign.build_grid(paths, args.max_locked, times, args.lock_mode, args.dt, args.duration, args.observer)
+    campaign.build_grid(paths, args.max_locked, times, args.lock_mode, args.dt, args.duration, args.observer,
+                        probe=args.probe)
     if args.workers < 1:
         raise InvalidInput(f"--workers must be >= 1, got {args.workers}")
     out = prepare_out_dir(Path(args.out or "ftik-out/campaign"), args.force)
@@ -181,6 +182,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
             args.dt,
             args.duration,
             args.observer,
+            probe=args.probe,
             scheduler=args.scheduler,
             n_workers=args.workers,
             progress=lambda done, total, _row: bar.update(task, completed=done, total=total),
@@ -305,6 +307,8 @@ def build_parser() -> argparse.ArgumentParser:
         default="both",
         help="arms: aware controller (off), unaware + fault observer (on), or both",
     )
+    c.add_argument("--probe", action="store_true",
+                   help="observer arm: probe joints that go unexcited (null-space motion), so quiet locks are found")
     c.add_argument("--scheduler", default=None, help="Dask scheduler address (default: a local cluster)")
     c.add_argument("--workers", type=int, default=2, help="workers of the local cluster")
     c.add_argument("--out", default=None, help="output directory (default ./ftik-out/campaign)")

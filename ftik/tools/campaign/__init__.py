@@ -17,7 +17,8 @@ The grid (issue 7) is
 - **arms**: ``observer=False`` — the controller knows the faults (``aware=True``, the paper's
   fault-tolerant planning); ``observer=True`` — the controller does not know them
   (``aware=False``) and a :class:`ftik.observer.FaultObserver` feeds its verdicts back into the
-  QP box.
+  QP box; with ``probe=True`` (``ftik campaign --probe``) it also probes joints that go
+  unexcited (the watch policy), so locks of quiet joints are found too.
 
 Every run is a pure function of a small :class:`RunSpec` (:func:`run_one`), which loads the robot
 inside the worker; the runs are mapped onto a Dask cluster: a ``distributed.LocalCluster`` on
@@ -112,6 +113,7 @@ def run_campaign(
     observer: ObserverArms = "both",
     solver: str = "exact",
     observer_method: str = "lsq",
+    probe: bool = False,
     scheduler: str | None = None,
     n_workers: int = 2,
     progress: Callable[[int, int, RunRow], None] | None = None,
@@ -121,8 +123,8 @@ def run_campaign(
     """Run the fault campaign on Dask and return its rows.
 
     Args:
-        paths, max_locked, lock_times, lock_mode, dt, duration, observer, solver, observer_method:
-            The grid, see :func:`build_grid` (dt [s], duration [s], lock times [s]).
+        paths, max_locked, lock_times, lock_mode, dt, duration, observer, solver, observer_method,
+            probe: The grid, see :func:`build_grid` (dt [s], duration [s], lock times [s]).
         scheduler: Address of a running Dask scheduler (``"tcp://host:8786"``); ``None`` starts a
             ``distributed.LocalCluster`` of ``n_workers`` processes with 1 thread each.
         n_workers: Workers of the local cluster (ignored with ``scheduler``).
@@ -136,14 +138,14 @@ def run_campaign(
     """
     if specs is None:
         specs = build_grid(paths, max_locked, lock_times, lock_mode, dt, duration, observer, solver,
-                           observer_method=observer_method)
+                           observer_method=observer_method, probe=probe)
     spec_list = list(specs)
     if isinstance(n_workers, bool) or not isinstance(n_workers, int) or n_workers < 1:
         raise InvalidInput(f"n_workers must be a positive integer, got {n_workers!r}")
     config = {
         "paths": list(paths), "max_locked": max_locked, "lock_times_s": [float(t) for t in lock_times],
         "lock_mode": lock_mode, "dt": dt, "duration_s": duration, "observer_arms": observer, "solver": solver,
-        "observer_method": observer_method,
+        "observer_method": observer_method, "probe": probe,
         "runs": len(spec_list),
     }
     timeout = positive(connect_timeout_s, "connect_timeout_s")

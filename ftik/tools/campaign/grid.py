@@ -55,6 +55,8 @@ class RunSpec:
         robot: Robot name for :func:`ftik.load_robot` (loaded inside the worker).
         observer_method: The observer's deciding estimate, ``"lsq"`` or ``"paper"``
             (:class:`ftik.observer.FaultObserver`).
+        probe: Observer arm: probe joints that go unexcited (``FaultObserver(probe=True)``, the
+            watch policy), so locks of quiet joints are found too.
     """
 
     path: str
@@ -66,6 +68,7 @@ class RunSpec:
     solver: str = "exact"
     robot: str = "iiwa7"
     observer_method: str = "lsq"
+    probe: bool = False
 
     @property
     def label(self) -> str:
@@ -111,6 +114,7 @@ def build_grid(
     solver: str = "exact",
     robot: Robot | None = None,
     observer_method: str = "lsq",
+    probe: bool = False,
 ) -> list[RunSpec]:
     """The campaign's runs, validated before any worker starts.
 
@@ -125,6 +129,7 @@ def build_grid(
         solver: QP backend name.
         robot: For the joint names; default the iiwa7.
         observer_method: ``"lsq"`` or ``"paper"`` (see :class:`ftik.observer.FaultObserver`).
+        probe: Let the observer arm probe unexcited joints (:class:`RunSpec`).
 
     Raises:
         InvalidInput: unknown path, mode or arm; ``max_locked`` out of range; bad times or dt.
@@ -185,5 +190,5 @@ def build_grid(
                     locked = tuple(robot.joint_names[i] for i in idx)
                     times_k = timing(len(idx))
                     specs.append(RunSpec(name, locked, times_k, arm, dt, duration, solver, robot.name,
-                                         observer_method))
+                                         observer_method, bool(probe) and arm))
     return specs

@@ -49,8 +49,8 @@ class RunRow:
     """One run of the campaign (what :func:`ftik.tools.campaign.run_one` returns).
 
     Attributes:
-        path, locked, lock_times_s, observer, dt, duration_s, solver, observer_method: The run's
-            :class:`RunSpec` (joint names, lock times [s], dt [s], duration [s]).
+        path, locked, lock_times_s, observer, dt, duration_s, solver, observer_method, probe: The
+            run's :class:`RunSpec` (joint names, lock times [s], dt [s], duration [s]).
         ticks: Simulated ticks.
         max_error_m, rms_error_m, final_error_m: End-effector position error [m].
         fallback_ticks: Ticks whose task was unreachable (least-squares fallback).
@@ -72,6 +72,7 @@ class RunRow:
     duration_s: float
     solver: str
     observer_method: str | None
+    probe: bool = False
     ticks: int | None = None
     max_error_m: float | None = None
     rms_error_m: float | None = None
@@ -89,7 +90,7 @@ class RunRow:
     def of(cls, spec: RunSpec) -> RunRow:
         """An empty row for ``spec`` (filled by the run)."""
         return cls(spec.path, spec.locked, spec.lock_times_s, spec.observer, spec.dt, spec.duration_s, spec.solver,
-                   spec.observer_method if spec.observer else None)
+                   spec.observer_method if spec.observer else None, spec.probe)
 
     @property
     def lock_set(self) -> str:
@@ -117,7 +118,8 @@ class RunRow:
             "path": self.path, "locked": list(self.locked), "lock_set": self.lock_set, "n_locked": self.n_locked,
             "lock_times_s": list(self.lock_times_s), "observer": self.observer, "aware": self.aware,
             "dt": self.dt, "duration_s": self.duration_s, "solver": self.solver,
-            "observer_method": self.observer_method, "ticks": self.ticks, "max_error_m": self.max_error_m,
+            "observer_method": self.observer_method, "probe": self.probe, "ticks": self.ticks,
+            "max_error_m": self.max_error_m,
             "rms_error_m": self.rms_error_m, "final_error_m": self.final_error_m,
             "fallback_ticks": self.fallback_ticks, "feasible": self.feasible,
             "first_fallback_s": self.first_fallback_s, "min_sigma_reduced": self.min_sigma_reduced,

@@ -115,7 +115,7 @@ def run_one(spec: RunSpec) -> RunRow:
         path = cast(EEPath, PATHS[spec.path](robot.position(THETA0)))
         obs = None
         if spec.observer:
-            obs = FaultObserver(spec.observer_method, probe=False)  # type: ignore[arg-type]
+            obs = FaultObserver(spec.observer_method, probe=spec.probe)  # type: ignore[arg-type]
         with warnings.catch_warnings():  # infeasible runs are what the campaign looks for
             warnings.simplefilter("ignore", InfeasibleTicksWarning)
             ctrl = make_controller(spec.solver, robot, beta=BETA)
