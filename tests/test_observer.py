@@ -467,3 +467,126 @@ def test_plant_noise_is_what_the_observer_sees(iiwa: ftik.Robot, circle: Circle)
         got = np.array([traj.columns[f"sigma{i}"][k] for i in range(1, 8)])
         assert np.array_equal(obs.sigma_lsq, got, equal_nan=True)
     assert obs.detection_time == {2: traj.meta["detection_time_s"]["joint3"]}
+
+
+# --------------------------------------------------------------------------- issue 15: find every fault
+
+
+@pytest.mark.parametrize("joint", [6, 7])
+def test_late_lock_of_an_unexcited_joint_found_by_watch_probing(iiwa: ftik.Robot, circle: Circle,
+                                                                joint: int) -> None:
+    """Joints 6 and 7 are below the gate on the circle (joint 7 always: zero Jacobian column).
+    Probed once near the start, a later lock is never seen; the watch policy finds it within
+    0.3 s (measured at 1 kHz: joint 6 ~ 0.13 s, joint 7 ~ 0.12 s worst case, lock time dependent)."""
+    t_lock = 1.3
+    faults = [JointLock(f"joint{joint}", t_lock)]
+    once = run(iiwa, circle, faults, t_lock + 0.35, FaultObserver(probing=ProbeConfig()))
+    assert once.meta["joint_status"][f"joint{joint}"] != "faulty"
+    watch = run(iiwa, circle, faults, t_lock + 0.35, FaultObserver(probe=True))
+    delay = _detection(watch, joint) - t_lock  # also: no other joint flagged
+    assert 0.0 < delay <= 0.3
+    assert watch.position_error.max() <= 1e-4
+    probes = watch.meta["observer"]["probes"]
+    assert sum(p["joint"] == f"joint{joint}" for p in probes) >= 3  # probed again and again
+    assert np.all(watch.q[watch.t >= t_lock, joint - 1] == watch.q[watch.t >= t_lock][0, joint - 1])
+
+
+def test_watch_probing_moves_the_ee_by_at_most_1e_4_m(iiwa: ftik.Robot, circle: Circle) -> None:
+    """Fault-free circle, 2 s: watch probing keeps joints 6 and 7 watched (many probes, alternating
+    direction so they do not drift) and moves the EE by far less than 1e-4 m against the same run
+    without probing (measured 1.6e-9 m)."""
+    plain = run(iiwa, circle, [], 2.0, FaultObserver())
+    probed = run(iiwa, circle, [], 2.0, FaultObserver(probe=True))
+    assert np.linalg.norm(probed.x - plain.x, axis=1).max() <= 1e-4
+    assert probed.position_error.max() <= 1e-4
+    assert "faulty" not in probed.meta["joint_status"].values()
+    probes = probed.meta["observer"]["probes"]
+    assert sum(p["joint"] == "joint7" for p in probes) >= 5
+    assert abs(probed.q[-1, 6] - THETA0[6]) <= 0.02 * 0.1  # alternating probes: no drift
+    assert probed.meta["joint_status"]["joint7"] == "healthy"  # watched, not "unexcited"
+
+
+def test_watch_prober_unit(iiwa: ftik.Robot) -> None:
+    """Re-probes after watch_s without excitation, skips a joint natural motion excites, and
+    alternates the direction."""
+    obs = FaultObserver(probing=ProbeConfig.watching(watch_s=0.02, delay=0.0, joints=["joint7", "joint1"]))
+    obs.reset(iiwa, DT)
+    qp = ftik.build_qp(iiwa, THETA0, np.zeros(3))
+    signs = []
+    for k in range(200):
+        t = k * DT
+        u = np.zeros(7)
+        u[0] = 0.05  # joint 1 moves by itself
+        cmd = obs.probe(t, qp, u)
+        if cmd[6] != 0.0:
+            signs.append(np.sign(cmd[6]))
+        obs.update(t, qp, cmd, cmd, np.zeros(3))
+    assert obs.prober is not None
+    probes = obs.prober.report(iiwa.joint_names)
+    assert {p["joint"] for p in probes} == {"joint7"}  # joint 1 is excited by its own motion
+    assert len(probes) >= 4
+    changes = np.flatnonzero(np.diff(signs))
+    assert changes.size >= 3  # direction alternates between probes
+    with pytest.raises(ftik.InvalidInput):
+        ProbeConfig(watch_s=0.0)
+
+
+@pytest.mark.parametrize("factor", [0.2, 0.5, 0.9])
+def test_loss_of_effectiveness_refined_to_0_01_within_2_s(iiwa: ftik.Robot, circle: Circle, factor: float) -> None:
+    """Joint 2 loses effectiveness at 1 s, 1e-3 rad/s noise: the refined estimate (restarted by the
+    CUSUM at the onset, fed back as effectiveness so the joint keeps moving) is within 0.01 of
+    the truth 2 s later (measured: within 0.003), with a 95 % interval in the report that covers
+    it. A 0.9 factor is above the healthy threshold (no verdict) but still estimated."""
+    traj = run(iiwa, circle, [LossOfEffectiveness("joint2", 1.0, factor=factor)], 3.0, FaultObserver(),
+               plant=ftik.Plant(measurement_noise=1e-3, seed=2))
+    eff = traj.meta["effectiveness"]["joint2"]
+    assert abs(eff["estimate"] - factor) <= 0.01
+    assert abs(traj.columns["sigma_refined2"][-1] - factor) <= 0.01
+    assert 0.0 < eff["ci95"] < 0.01 and abs(eff["estimate"] - factor) <= 2 * eff["ci95"]
+    assert 1.0 <= eff["since_s"] <= 1.1 and eff["restarts_s"]  # restarted at the onset
+    assert "faulty" not in [v for k, v in traj.meta["joint_status"].items() if k != "joint2"]
+    if factor < 0.7:
+        assert traj.meta["joint_status"]["joint2"] == "faulty"
+        assert traj.meta["detection_time_s"]["joint2"] - 1.0 <= 0.02
+        assert traj.meta["observer"]["weakened"]["joint2"] == pytest.approx(factor, abs=0.01)
+        assert traj.position_error[traj.t > 1.1].max() < 1e-6  # the controller plans with it
+    if factor != 0.5:
+        return
+    # feedback="lock" (the old behaviour): the joint is locked at detection, never commanded again
+    # (its estimate stays the 20-tick reading), and with joint 2 locked the circle becomes
+    # unreachable from ~2.56 s (fallback ticks) where the weakened joint still tracks it.
+    assert traj.fallback.sum() == 0
+    with pytest.warns(ftik.InfeasibleTicksWarning):
+        lock = run(iiwa, circle, [LossOfEffectiveness("joint2", 1.0, factor=factor)], 3.0,
+                   FaultObserver(feedback="lock"), plant=ftik.Plant(measurement_noise=1e-3, seed=2))
+    assert np.all(lock.qd_cmd[lock.t > lock.meta["detection_time_s"]["joint2"] + 0.002, 1] == 0.0)
+    assert lock.fallback.sum() > 100
+
+
+def test_realistic_plant_run_without_false_alarms() -> None:
+    """realistic-detection (delay, lag, encoder, 1e-3 rad/s noise; unaware controller, kp = 50 with
+    the lag-aware feed-forward; observer with the plant's actuator model and watch probing),
+    first 6 s: joint 7 (locked from 0) and joint 3 (at 5 s) found, nothing else flagged, EE
+    error <= 1e-4 m (measured 6.0e-5 m: the delayed first tick; 7.9e-5 m around the joint-3 lock)."""
+    traj = run_scenario("realistic-detection", duration=6.0)
+    st, det = traj.meta["joint_status"], traj.meta["detection_time_s"]
+    assert st["joint3"] == "faulty" and st["joint7"] == "faulty"
+    assert [k for k, v in st.items() if v == "faulty"] == ["joint3", "joint7"]
+    assert det["joint3"] - 5.0 <= 0.02 and det["joint7"] <= 0.1 + 0.05
+    assert traj.position_error.max() <= 1e-4
+    assert traj.fallback.sum() == 0
+    assert traj.meta["plant"]["delay_ticks"] == 1 and traj.meta["kp"] == 50.0
+
+
+def test_actuator_model_keeps_a_lagged_plant_from_reading_as_a_loss(iiwa: ftik.Robot, circle: Circle) -> None:
+    """On the realistic plant without faults, the observer without the actuator model reads the
+    lag as a loss of effectiveness; with the plant's model (FaultObserver.for_plant) it reads 1."""
+    plant = ftik.Plant.realistic(seed=4)
+    ctrl = ftik.QPController(iiwa, "exact", kp=50.0, lead_s=1e-3, lag_s=5e-3)
+    good = simulate(iiwa, circle, [], ctrl, dt=DT, duration=1.0, q0=THETA0, aware=False,
+                    observer=FaultObserver.for_plant(plant, probe=True), plant=plant)
+    assert "faulty" not in good.meta["joint_status"].values()
+    est = [good.meta["effectiveness"][f"joint{i}"]["estimate"] for i in (1, 2, 3, 4)]
+    assert np.abs(np.asarray(est) - 1.0).max() < 0.02
+    with pytest.raises(ftik.InvalidInput):
+        ftik.QPController(iiwa, "exact", lead_s=1e-3)  # the lag-aware feed-forward needs kp
