@@ -180,3 +180,18 @@ def test_summary_classifies_lock_sets() -> None:
     assert f["tolerated"] == ["1"] and f["infeasible_at_every_lock_time"] == ["2", "1+2", "1+6"]
     assert f["depends_on_lock_time"] == {"6": {"infeasible_at_s": ["0"], "tolerated_at_s": ["10"]}}
     assert f["minimal_infeasible"] == ["2", "6"]  # 1+2 and 1+6 contain an infeasible single
+
+
+def test_run_one_with_probing_finds_a_quiet_lock() -> None:
+    """Joint 7 (zero Jacobian column, never commanded) locked at 1 s: unexcited without probing,
+    faulty with the watch probing (``ftik campaign --probe``)."""
+    base = RunSpec("circle", ("joint7",), (1.0,), True, dt=1e-2, duration_s=2.0)
+    plain = run_one(base)
+    probed = run_one(RunSpec("circle", ("joint7",), (1.0,), True, dt=1e-2, duration_s=2.0, probe=True))
+    assert plain.detection is not None and plain.detection.n_unexcited_locked == 1
+    assert probed.detection is not None and probed.detection.n_detected == 1
+    assert probed.detection.n_false_alarms == 0 and probed.to_dict()["probe"] is True
+    delay = probed.detection.delay_s["joint7"]
+    assert delay is not None and 0.0 < delay <= 0.3
+    assert all(s.probe for s in build_grid(("circle",), 1, (0.0,), observer="on", probe=True))
+    assert not any(s.probe for s in build_grid(("circle",), 1, (0.0,), observer="off", probe=True))

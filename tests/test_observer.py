@@ -590,3 +590,27 @@ def test_actuator_model_keeps_a_lagged_plant_from_reading_as_a_loss(iiwa: ftik.R
     assert np.abs(np.asarray(est) - 1.0).max() < 0.02
     with pytest.raises(ftik.InvalidInput):
         ftik.QPController(iiwa, "exact", lead_s=1e-3)  # the lag-aware feed-forward needs kp
+
+
+def test_cli_run_plant_options(tmp_path: pytest.TempPathFactory, capsys: pytest.CaptureFixture[str]) -> None:
+    """`ftik run --plant realistic` (and per-option overrides) reaches the simulation; the ideal
+    plant stays the default of the paper's scenarios."""
+    import argparse
+
+    from ftik.tools.cli import main, make_plant
+
+    def ns(**kw: object) -> argparse.Namespace:
+        base = {"plant": None, "delay_ticks": None, "lag": None, "encoder_resolution": None, "noise": None, "seed": 0}
+        return argparse.Namespace(**{**base, **kw})
+
+    assert make_plant(ns()) is None  # the scenario's own plant (ideal for the paper's)
+    real = make_plant(ns(plant="realistic", lag=2e-3))
+    assert real is not None and real.delay_ticks == 1 and real.lag_s == 2e-3 and real.measurement_noise == 1e-3
+    only = make_plant(ns(delay_ticks=2))
+    assert only is not None and only.delay_ticks == 2 and only.lag_s == 0.0 and only.measurement_noise == 0.0
+    out = tmp_path / "run"  # type: ignore[operator]
+    assert main(["run", "paper-experiment", "--plant", "realistic", "--lag-aware", "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["plant"]["delay_ticks"] == 1 and summary["kp"] == 5.0  # min(50, 0.5 / dt), dt = 0.1 s
+    assert main(["run", "paper-experiment", "--lag-aware", "--out", str(tmp_path / "bad")]) == 2  # type: ignore[operator]
+    assert "--lag-aware needs a plant" in capsys.readouterr().out

@@ -86,6 +86,12 @@ def cmd_run(args: argparse.Namespace) -> int:
             )
     traj.to_csv(out / "trajectory.csv")
     traj.write_summary(out / "summary.json")
+    extra = {k: traj.meta[k] for k in ("plant", "kp", "lead_s", "lag_s", "effectiveness") if k in traj.meta}
+    if extra:  # the plant and feedback of a non-default run, and the observer's effectiveness estimates
+        import json
+
+        summary_path = out / "summary.json"
+        summary_path.write_text(json.dumps({**json.loads(summary_path.read_text()), **extra}, indent=2) + "\n")
     files = [
         out / "trajectory.csv",
         out / "summary.json",
@@ -106,6 +112,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     table.add_row("infeasible ticks", f"{s['fallback_ticks']} of {s['ticks']} (least-squares fallback)")
     table.add_row("solve time", f"median {s['median_solve_us']:.1f} µs, p99 {s['p99_solve_us']:.1f} µs")
     table.add_row("wall time", f"{s['wall_time_s']:.2f} s")
+    if "plant" in traj.meta:
+        table.add_row("plant", ", ".join(f"{k} {v:g}" for k, v in traj.meta["plant"].items()))
     if "joint_status" in s:
         table.add_row("joint status", ", ".join(f"{k}: {v}" for k, v in s["joint_status"].items()))
     table.add_row("files", "\n".join(str(f) for f in files))
@@ -138,14 +146,14 @@ def make_plant(args: argparse.Namespace) -> Plant | None:
 
 def controller_options(args: argparse.Namespace, plant: Plant | None, dt: float) -> dict[str, Any]:
     """QPController options from ``--kp`` and ``--lag-aware`` (which aims the feed-forward past
-    the plant's delay and inverts its lag, ftik.controllers.qp; default kp 50 there)."""
+    the plant's delay and inverts its lag, ftik.controllers.qp; default kp min(50, 0.5/dt) there)."""
     out: dict[str, Any] = {}
     if args.kp is not None:
         out["kp"] = positive(args.kp, "--kp")
     if args.lag_aware:
         if plant is None:
             raise FtikError("--lag-aware needs a plant with a delay or lag (--plant realistic, --delay-ticks, --lag)")
-        out.setdefault("kp", 50.0)
+        out.setdefault("kp", min(50.0, 0.5 / dt))  # kp dt <= 0.5: well damped at coarse periods
         out["lead_s"] = float(plant.delay_ticks) * dt
         out["lag_s"] = float(plant.lag_s)
     return out
@@ -281,7 +289,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--kp", type=float, default=None,
                    help="QP controller feedback gain [1/s] (default: aim at the next target, 1/dt)")
     r.add_argument("--lag-aware", action="store_true",
-                   help="QP controller: feed-forward aimed past the plant's delay, lag inverted (kp 50 unless --kp)")
+                   help="QP controller: feed-forward aimed past the plant's delay, lag inverted "
+                   "(kp min(50, 0.5/dt) unless --kp)")
     r.set_defaults(func=cmd_run)
     b = sub.add_parser("bench", help="PDNN against the QP solvers: accuracy and timing on identical problems")
     from ftik.tools.bench import add_arguments as bench_arguments
