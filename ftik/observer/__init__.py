@@ -260,12 +260,10 @@ class FaultObserver:
                 self.lock_time[i] = t_known
             return
         est, std = self.lsq.best()
-        win, win_ok = self.lsq.sigma, self.lsq.excited
-        suu_w = np.einsum("ij,ij->j", self.lsq._u_buf, self.lsq._u_buf)
+        win, win_ok, win_std = self.lsq.sigma, self.lsq.excited, self.lsq.window_std()
         for i in faulty:
-            std_w = self.lsq.config.noise / np.sqrt(suu_w[i]) if win_ok[i] else np.inf
             sure = (np.isfinite(est[i]) and est[i] + 3.0 * std[i] < self.lock_below) or (
-                win_ok[i] and win[i] + 3.0 * std_w < self.lock_below)
+                win_ok[i] and win[i] + 3.0 * win_std[i] < self.lock_below)
             if sure or not np.isfinite(est[i]):
                 self._locked.add(i)
                 self.lock_time[i] = t_known
@@ -340,7 +338,7 @@ class FaultObserver:
 
         effectiveness = {
             names[i]: {"estimate": num(best[i]), "std": num(std[i]), "ci95": num(ci[i]),
-                       "since_s": round(float(lsq.segment_start[i]), 12), "samples": int(lsq._count[i]),
+                       "since_s": round(float(lsq.segment_start[i]), 12), "samples": int(lsq.samples[i]),
                        "restarts_s": list(lsq.restarts[i])}
             for i in range(self.n)
         }

@@ -26,7 +26,11 @@ class Observer(Protocol):
         ...
 
     def faulty_joints(self) -> list[int]:
-        """Joints judged faulty so far (locked in the QP box from the next tick on)."""
+        """Joints judged faulty so far (locked in the QP box from the next tick on).
+
+        An observer may also have ``weakened() -> dict[int, float]``: joints judged faulty but
+        not locked, with their estimated effectiveness; :func:`ftik.simulate` then tells the
+        controller those factors (optional, not part of the protocol's required methods)."""
         ...
 
     def probe(self, t: float, qp: FaultSetQP, command: Array) -> Array:

@@ -505,13 +505,22 @@ class LsqEstimator:
         var = np.where(ok, np.maximum(res, 0.0) / np.maximum(n - 1, 1), np.nan)
         return np.where(ok, 1.96 * np.sqrt(var / np.where(ok, self._suu, 1.0)), np.nan)
 
+    @property
+    def samples(self) -> NDArray[np.int64]:
+        """Ticks in each joint's refined-estimate segment (n,)."""
+        return self._count
+
+    def window_std(self) -> Array:
+        """Standard deviation of the windowed estimate from the noise model (n,) [-]; inf where
+        the window is not gated."""
+        suu = np.einsum("ij,ij->j", self._u_buf, self._u_buf)
+        return np.where(self._excited, self.config.noise / np.sqrt(np.where(self._excited, suu, 1.0)), np.inf)
+
     def best(self) -> tuple[Array, Array]:
         """The best estimate now and its standard deviation (n,): the refined one where gated,
         else the windowed one (NaN, inf where neither)."""
-        cfg = self.config
         seg = np.isfinite(self._refined)
-        suu_w = np.einsum("ij,ij->j", self._u_buf, self._u_buf)
-        std_w = np.where(self._excited, cfg.noise / np.sqrt(np.where(self._excited, suu_w, 1.0)), np.inf)
+        std_w = self.window_std()
         est = np.where(seg, self._refined, np.where(self._excited, self._sigma, np.nan))
         std = np.where(seg, self.refined_std, std_w)
         return est, std
