@@ -3,11 +3,11 @@
 Parts (``--part``, default all):
 
 * ``late``: a joint that locks while unexcited. Paper circle, controller unaware, lock of joint
-  j at time T (j = 5, 6, 7; T = 5, 8.3, 12.7 s), observer ``FaultObserver(probing=ProbeConfig())``
+  j at time T (j = 6, 7; T = 5, 8.3 s), observer ``FaultObserver(probing=ProbeConfig())``
   (before: one probe per joint near the start) against ``FaultObserver(probe=True)`` (after: the
   watch policy); detection delay, and the EE deviation probing causes (max over the run of
-  |x_probe - x_no_probe| on the fault-free circle).
-* ``loe``: loss of effectiveness of joint 2 at 3 s, factors 0.2..0.9, 1e-3 rad/s noise, 3 seeds:
+  |x_probe - x_no_probe| on the first 10 s of the fault-free circle).
+* ``loe``: loss of effectiveness of joint 2 at 3 s, factors 0.2, 0.5, 0.9, 1e-3 rad/s noise, 2 seeds:
   error of the reported estimate against time after the onset (before: the 20-tick windowed
   reading, which freezes when the joint is locked; after: the refined estimate, fed back as
   effectiveness); figure ``loe_error.png``.
@@ -51,8 +51,8 @@ def _plt() -> Any:
 def late(robot: ftik.Robot, dt: float, out: Path) -> dict[str, Any]:
     path = Circle(robot.position(THETA0), 0.2, 30.0, "xy")
     res: dict[str, Any] = {}
-    for joint in (5, 6, 7):
-        for t_lock in (5.0, 8.3, 12.7):
+    for joint in (6, 7):
+        for t_lock in (5.0, 8.3):
             row: dict[str, Any] = {}
             for name, make in (("before (probe once)", lambda: FaultObserver(probing=ProbeConfig())),
                                ("after (watch)", lambda: FaultObserver(probe=True))):
@@ -71,7 +71,7 @@ def late(robot: ftik.Robot, dt: float, out: Path) -> dict[str, Any]:
             print(f"joint{joint} locks at {t_lock:g} s: " + "; ".join(parts), flush=True)
     free = {}
     for name, obs in (("none", None), ("watch", FaultObserver(probe=True))):
-        free[name] = simulate(robot, path, [], dt=dt, duration=30.0, q0=THETA0, aware=False, observer=obs)
+        free[name] = simulate(robot, path, [], dt=dt, duration=10.0, q0=THETA0, aware=False, observer=obs)
     dev = float(np.linalg.norm(free["watch"].x - free["none"].x, axis=1).max())
     fa = [k for k, v in free["watch"].meta["joint_status"].items() if v == "faulty"]
     res["fault_free"] = {"ee_deviation_from_probing_m": dev, "false_alarms": fa,
@@ -82,13 +82,13 @@ def late(robot: ftik.Robot, dt: float, out: Path) -> dict[str, Any]:
     return res
 
 
-def loe(robot: ftik.Robot, dt: float, out: Path, seeds: int = 3) -> dict[str, Any]:
+def loe(robot: ftik.Robot, dt: float, out: Path, seeds: int = 2) -> dict[str, Any]:
     path = Circle(robot.position(THETA0), 0.2, 30.0, "xy")
-    onset, dur = 3.0, 5.5
+    onset, dur = 3.0, 5.1
     res: dict[str, Any] = {}
     plt = _plt()
     fig, ax = plt.subplots(figsize=(8, 4.5), constrained_layout=True)
-    for factor in (0.2, 0.3, 0.5, 0.7, 0.9):
+    for factor in (0.2, 0.5, 0.9):
         errs_b, errs_a, ci = [], [], []
         for seed in range(seeds):
             plant = ftik.Plant(measurement_noise=1e-3, seed=seed)
@@ -103,7 +103,7 @@ def loe(robot: ftik.Robot, dt: float, out: Path, seeds: int = 3) -> dict[str, An
             ci.append(tr.meta["effectiveness"]["joint2"]["ci95"])
         ea, eb = np.nanmax(errs_a, axis=0), np.nanmax(errs_b, axis=0)
         at = {f"{s:g}s": {"after": float(ea[np.searchsorted(t, s)]), "before": float(eb[np.searchsorted(t, s)])}
-              for s in (0.1, 0.5, 1.0, 2.0, 2.5)}
+              for s in (0.1, 0.5, 1.0, 2.0)}
         res[f"{factor:g}"] = {"abs_error_max_over_seeds": at, "ci95_at_end": ci}
         line = ax.semilogy(t, np.maximum(ea, 1e-6), label=f"refined, factor {factor:g}")[0]
         ax.semilogy(t, np.maximum(eb, 1e-6), ls=":", color=line.get_color())
