@@ -105,19 +105,21 @@ class VerdictMachine:
         self._last_excited: dict[int, float] = {}
         self._cand: list[Status | None] = [None] * n
         self._cand_count = [0] * n
+        self._run = [0] * n  # consecutive excited ticks
 
     def update(self, t_known: float, sigma: NDArray[np.float64], excited: NDArray[np.bool_],
                sure: NDArray[np.bool_] | None = None) -> None:
         """One tick: ``sigma`` (n,) the deciding estimate [-], ``excited`` (n,) whether it is backed
         by excitation, both as known at ``t_known`` [s]; ``sure`` (n,) joints whose evidence of a
-        fault is conclusive (``faulty`` now, no ``confirm``, if also ``excited``: every reading
-        needs current excitation). Detection times are kept rounded to 1e-12 s."""
+        fault is conclusive (``faulty`` now, no ``confirm``, once also ``excited`` for 2 ticks
+        in a row: every reading needs current excitation). Detection times are kept rounded to 1e-12 s."""
         cfg = self.config
         fault_thr, healthy_thr, confirm, stale_s = (
             cfg.fault_threshold, cfg.healthy_threshold, cfg.confirm, cfg.stale_s
         )
         status, history = self.status, self.history
         for i in range(self.n):
+            self._run[i] = self._run[i] + 1 if excited[i] else 0
             if excited[i]:
                 self._last_excited[i] = t_known
                 if i not in self.first_excited:
@@ -141,7 +143,7 @@ class VerdictMachine:
             else:
                 self._cand[i], self._cand_count[i] = reading, (1 if reading is not None else 0)
             cur = status[i]
-            if sure is not None and sure[i] and excited[i] and cur != "faulty":
+            if sure is not None and sure[i] and self._run[i] >= 2 and cur != "faulty":
                 status[i] = "faulty"
                 history[i].append((t_known, "faulty"))
                 self.detection_time[i] = round(t_known, 12)

@@ -50,50 +50,59 @@ def summarize(
     }
     for path in config.get("paths", sorted({r.path for r in rows})):
         aware = [r for r in ok if r.path == path and not r.observer]
-        if not aware:
-            continue
-        by_set: dict[str, list[RunRow]] = {}
-        for r in aware:
-            by_set.setdefault(r.lock_set, []).append(r)
-        tolerated = [s for s, rs in by_set.items() if all(r.feasible for r in rs)]
-        infeasible = {s: [times_key(r) for r in rs if not r.feasible] for s, rs in by_set.items()
-                      if not all(r.feasible for r in rs)}
-        bad_sets = [frozenset(s.split("+")) for s in infeasible]
-        minimal = [s for s in infeasible
-                   if not any(b < frozenset(s.split("+")) for b in bad_sets)]
-        feas_err = [r.max_error_m for r in aware if r.feasible and r.max_error_m is not None]
-        always = [s for s, rs in by_set.items() if not any(r.feasible for r in rs)]
-        depends = {s: {"infeasible_at_s": infeasible[s], "tolerated_at_s": [times_key(r) for r in rs if r.feasible]}
-                   for s, rs in by_set.items() if s in infeasible and s not in always}
-        out["feasibility"][path] = {
-            "tolerated": tolerated, "infeasible": infeasible, "minimal_infeasible": minimal,
-            "infeasible_at_every_lock_time": always, "depends_on_lock_time": depends,
-            "n_tolerated": len(tolerated), "n_infeasible": len(infeasible),
-            "max_error_feasible_runs_m": max(feas_err) if feas_err else None,
-            "min_sigma_reduced_tolerated": min((r.min_sigma_reduced for r in aware
-                                                if r.feasible and r.min_sigma_reduced is not None), default=None),
-        }
+        if aware:
+            out["feasibility"][path] = _feasibility(aware)
         watched = [r for r in ok if r.path == path and r.observer]
         if watched:
-            delays = [d for r in watched for j in r.locked if (d := _detection(r).delay_s.get(j)) is not None]
-            feas = {(r.lock_set, times_key(r)): r.feasible for r in aware}
-            agree = [r for r in watched if feas.get((r.lock_set, times_key(r))) is not None]
-            errs = [r.max_error_m for r in watched if r.feasible and r.max_error_m is not None]
-            out["observer"][path] = {
-                "runs": len(watched), "locked_joints": sum(r.n_locked for r in watched),
-                "feasible_runs": sum(1 for r in watched if r.feasible),
-                "infeasible_only_with_observer": [f"{r.lock_set}@{times_key(r)}" for r in agree
-                                                  if feas[(r.lock_set, times_key(r))] and not r.feasible],
-                "missed_locks": [f"{r.lock_set}@{times_key(r)}: {j} judged {_detection(r).status.get(j)}"
-                                 for r in watched for j in r.locked
-                                 if _detection(r).status.get(j) not in ("faulty", "unexcited")],
-                "detected": sum(_detection(r).n_detected for r in watched),
-                "unexcited_locked": sum(_detection(r).n_unexcited_locked for r in watched),
-                "missed": sum(_detection(r).n_missed for r in watched),
-                "false_alarms": sum(_detection(r).n_false_alarms for r in watched),
-                "median_delay_s": float(np.median(delays)) if delays else None,
-                "max_delay_s": float(np.max(delays)) if delays else None,
-                "max_error_feasible_runs_m": max(errs, default=None),
-                "median_error_feasible_runs_m": float(np.median(errs)) if errs else None,
-            }
+            out["observer"][path] = _observer(watched, aware)
     return out
+
+
+def _feasibility(aware: list[RunRow]) -> dict[str, Any]:
+    """Tolerated and infeasible lock sets from one path's aware runs."""
+    by_set: dict[str, list[RunRow]] = {}
+    for r in aware:
+        by_set.setdefault(r.lock_set, []).append(r)
+    tolerated = [s for s, rs in by_set.items() if all(r.feasible for r in rs)]
+    infeasible = {s: [times_key(r) for r in rs if not r.feasible] for s, rs in by_set.items()
+                  if not all(r.feasible for r in rs)}
+    bad_sets = [frozenset(s.split("+")) for s in infeasible]
+    minimal = [s for s in infeasible
+               if not any(b < frozenset(s.split("+")) for b in bad_sets)]
+    feas_err = [r.max_error_m for r in aware if r.feasible and r.max_error_m is not None]
+    always = [s for s, rs in by_set.items() if not any(r.feasible for r in rs)]
+    depends = {s: {"infeasible_at_s": infeasible[s], "tolerated_at_s": [times_key(r) for r in rs if r.feasible]}
+               for s, rs in by_set.items() if s in infeasible and s not in always}
+    return {
+        "tolerated": tolerated, "infeasible": infeasible, "minimal_infeasible": minimal,
+        "infeasible_at_every_lock_time": always, "depends_on_lock_time": depends,
+        "n_tolerated": len(tolerated), "n_infeasible": len(infeasible),
+        "max_error_feasible_runs_m": max(feas_err) if feas_err else None,
+        "min_sigma_reduced_tolerated": min((r.min_sigma_reduced for r in aware
+                                            if r.feasible and r.min_sigma_reduced is not None), default=None),
+    }
+
+
+def _observer(watched: list[RunRow], aware: list[RunRow]) -> dict[str, Any]:
+    """The observer arm's detections on one path (feasibility compared with the aware arm, if run)."""
+    delays = [d for r in watched for j in r.locked if (d := _detection(r).delay_s.get(j)) is not None]
+    feas = {(r.lock_set, times_key(r)): r.feasible for r in aware}
+    agree = [r for r in watched if feas.get((r.lock_set, times_key(r))) is not None]
+    errs = [r.max_error_m for r in watched if r.feasible and r.max_error_m is not None]
+    return {
+        "runs": len(watched), "locked_joints": sum(r.n_locked for r in watched),
+        "feasible_runs": sum(1 for r in watched if r.feasible),
+        "infeasible_only_with_observer": [f"{r.lock_set}@{times_key(r)}" for r in agree
+                                          if feas[(r.lock_set, times_key(r))] and not r.feasible],
+        "missed_locks": [f"{r.lock_set}@{times_key(r)}: {j} judged {_detection(r).status.get(j)}"
+                         for r in watched for j in r.locked
+                         if _detection(r).status.get(j) not in ("faulty", "unexcited")],
+        "detected": sum(_detection(r).n_detected for r in watched),
+        "unexcited_locked": sum(_detection(r).n_unexcited_locked for r in watched),
+        "missed": sum(_detection(r).n_missed for r in watched),
+        "false_alarms": sum(_detection(r).n_false_alarms for r in watched),
+        "median_delay_s": float(np.median(delays)) if delays else None,
+        "max_delay_s": float(np.max(delays)) if delays else None,
+        "max_error_feasible_runs_m": max(errs, default=None),
+        "median_error_feasible_runs_m": float(np.median(errs)) if errs else None,
+    }
