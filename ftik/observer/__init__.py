@@ -12,7 +12,8 @@ parts, each configured by a small frozen dataclass:
   ``faulty`` (:class:`VerdictMachine`, :class:`VerdictConfig`): thresholds with hysteresis,
   ``confirm`` ticks, ``faulty`` final, a stale ``healthy`` lapsing to ``unexcited``.
 - :mod:`ftik.observer.probing` — null-space probing of unexcited joints (:class:`Prober`,
-  :class:`ProbeConfig`).
+  :class:`ProbeConfig`): once per joint, or (``probe=True``, :meth:`ProbeConfig.watching`) a
+  policy that keeps watching and re-probes any joint that goes unexcited.
 - :mod:`ftik.observer.base` — the :class:`Observer` protocol :func:`ftik.simulate` talks to.
 
 Measurement noise is the plant's (``ftik.simulate(..., plant=ftik.Plant(measurement_noise=...,
@@ -26,6 +27,16 @@ against 15 ms), reads a partial loss of effectiveness as a lock, and under measu
 (1e-3 rad/s: 0.0093/s, a false alarm at 0.7 after ~38 s). Detection speed and noise drift both
 scale with :math:`k_2/k_1`, so the gains cannot buy one without the other. The paper's estimate
 is still computed and recorded (``paper_sigma{i}`` columns, ``sigma_final_paper``).
+
+Issue 15, measured (benchmarks/detection_study.py, paper circle, 1 kHz, unaware controller):
+joints 6 and 7 locked at 5 or 8.3 s are never found with one probe per joint, and found after
+14-122 ms with the watch policy, which moves the EE by 3.5e-10 m on the fault-free circle; a 0.2
+/ 0.5 / 0.9 loss of joint 2 at 1e-3 rad/s noise is read to 0.0009 / 0.0025 / 0.0037 two seconds
+after the onset by the refined estimate (the windowed reading, locked at detection: 0.035 /
+0.050); ``ftik campaign --paths circle --observer on --probe`` (10 ms) finds all 462 locks
+(median 20 ms, max 0.21 s), no false alarm; a 10-min realistic-plant run (realistic-detection
+setting, 20 turns) keeps the EE within 7.8e-5 m, finds the three locks after 2 / 17 / 105 ms and
+raises no false alarm.
 
 What the controller is told (``feedback``): with ``"lock"`` every ``faulty`` joint is locked in
 the QP box. With ``"effectiveness"`` (the default for ``"lsq"``) a ``faulty`` joint is locked
