@@ -12,7 +12,8 @@ parts, each configured by a small frozen dataclass:
   ``faulty`` (:class:`VerdictMachine`, :class:`VerdictConfig`): thresholds with hysteresis,
   ``confirm`` ticks, ``faulty`` final, a stale ``healthy`` lapsing to ``unexcited``.
 - :mod:`ftik.observer.probing` — null-space probing of unexcited joints (:class:`Prober`,
-  :class:`ProbeConfig`).
+  :class:`ProbeConfig`): once per joint, or (``probe=True``, :meth:`ProbeConfig.watching`) a
+  policy that keeps watching and re-probes any joint that goes unexcited.
 - :mod:`ftik.observer.base` — the :class:`Observer` protocol :func:`ftik.simulate` talks to.
 
 Measurement noise is the plant's (``ftik.simulate(..., plant=ftik.Plant(measurement_noise=...,
@@ -26,6 +27,24 @@ against 15 ms), reads a partial loss of effectiveness as a lock, and under measu
 (1e-3 rad/s: 0.0093/s, a false alarm at 0.7 after ~38 s). Detection speed and noise drift both
 scale with :math:`k_2/k_1`, so the gains cannot buy one without the other. The paper's estimate
 is still computed and recorded (``paper_sigma{i}`` columns, ``sigma_final_paper``).
+
+Issue 15, measured (benchmarks/detection_study.py, paper circle, 1 kHz, unaware controller):
+joints 6 and 7 locked at 5 or 8.3 s are never found with one probe per joint, and found after
+14-122 ms with the watch policy, which moves the EE by 3.5e-10 m on the fault-free circle; a 0.2
+/ 0.5 / 0.9 loss of joint 2 at 1e-3 rad/s noise is read to 0.0009 / 0.0025 / 0.0037 two seconds
+after the onset by the refined estimate (the windowed reading, locked at detection: 0.035 /
+0.050); ``ftik campaign --paths circle --observer on --probe`` (10 ms) finds all 462 locks
+(median 20 ms, max 0.21 s), no false alarm; a 10-min realistic-plant run (realistic-detection
+setting, 20 turns) keeps the EE within 7.8e-5 m, finds the three locks after 2 / 17 / 105 ms and
+raises no false alarm.
+
+What the controller is told (``feedback``): with ``"lock"`` every ``faulty`` joint is locked in
+the QP box. With ``"effectiveness"`` (the default for ``"lsq"``) a ``faulty`` joint is locked
+only once its best estimate (the refined one, :class:`LsqEstimator`) is confidently a lock,
+``estimate + 3 std < lock_below``; until then it is reported weakened with that estimate
+(:meth:`FaultObserver.weakened`), so the controller keeps using it at its reduced effectiveness
+and the estimate keeps refining over the post-onset data (a joint locked in the box is never
+commanded again, so its estimate would stay the 20-tick reading at detection).
 
 A verdict reached in :meth:`FaultObserver.update` at tick time ``t`` uses the measurement of the
 interval ``[t, t + dt]``; its time is recorded as ``t + dt``, the instant it is physically known,
@@ -60,12 +79,14 @@ from .verdicts import STATUS_CODES, Status, VerdictConfig, VerdictMachine
 Array = NDArray[np.float64]
 
 Method = Literal["paper", "lsq"]
+Feedback = Literal["effectiveness", "lock"]
 
 __all__ = [
     "STATUS_CODES",
     "Bracket",
     "Estimator",
     "FaultObserver",
+    "Feedback",
     "LsqConfig",
     "LsqEstimator",
     "Method",
@@ -94,7 +115,13 @@ class FaultObserver:
             :class:`VerdictConfig()`.
         probing: Probe unexcited joints with these parameters; ``None`` (default) for no
             probing unless ``probe`` is set.
-        probe: Shorthand for ``probing=ProbeConfig()`` (ignored when ``probing`` is given).
+        probe: Shorthand for ``probing=ProbeConfig.watching()`` (keep probing joints that go
+            unexcited; ignored when ``probing`` is given).
+        feedback: What a ``faulty`` verdict tells the controller (module doc): ``"lock"`` or
+            ``"effectiveness"``; default ``"effectiveness"`` for ``"lsq"``, ``"lock"`` for
+            ``"paper"`` (its estimate reads a partial loss as a lock).
+        lock_below: With ``"effectiveness"``, a faulty joint is locked once its estimate plus 3
+            standard deviations is below this [-], in (0, 1) (keep it below ``fault_threshold``).
 
     Attributes:
         paper, lsq: The two estimators (:class:`PaperEstimator`, :class:`LsqEstimator`).
@@ -116,9 +143,16 @@ class FaultObserver:
         verdicts: VerdictConfig | None = None,
         probing: ProbeConfig | None = None,
         probe: bool = False,
+        feedback: Feedback | None = None,
+        lock_below: float = 0.1,
     ) -> None:
         if method not in ("paper", "lsq"):
             raise InvalidInput(f"method must be 'paper' or 'lsq', got {method!r}")
+        if feedback is None:
+            feedback = "effectiveness" if method == "lsq" else "lock"
+        if feedback not in ("effectiveness", "lock"):
+            raise InvalidInput(f"feedback must be 'effectiveness' or 'lock', got {feedback!r}")
+        self.feedback: Feedback = feedback
         for value, kind, name in ((paper, PaperConfig, "paper"), (lsq, LsqConfig, "lsq"),
                                   (verdicts, VerdictConfig, "verdicts"), (probing, ProbeConfig, "probing")):
             if value is not None and not isinstance(value, kind):
@@ -128,13 +162,29 @@ class FaultObserver:
         self.paper = PaperEstimator(paper, self.verdicts.config.fault_threshold)
         self.lsq = LsqEstimator(lsq)
         self.deciding: Estimator = self.lsq if method == "lsq" else self.paper
+        self.lock_below = positive(lock_below, "lock_below")
+        if not self.lock_below < 1.0:
+            raise InvalidInput(f"lock_below must be < 1, got {lock_below!r}")
         if probing is None and probe:
-            probing = ProbeConfig()
+            probing = ProbeConfig.watching(confirm=self.verdicts.config.confirm)
         self.prober = None if probing is None else Prober(probing)
         self.n = 0
         self.dt = 0.0
         self.t = 0.0
         self._y = np.zeros(0)
+        self._locked: set[int] = set()
+        self._weak: dict[int, float] = {}
+        self.lock_time: dict[int, float] = {}
+
+    @classmethod
+    def for_plant(cls, plant: Any, *, probe: bool = False, noise_floor: float = 1e-3, **kw: Any) -> FaultObserver:
+        """An ``"lsq"`` observer whose actuator model and noise level are ``plant``'s
+        (:class:`ftik.Plant`: ``delay_ticks``, ``lag_s``, ``measurement_noise``; the noise, which
+        scales the gate, is at least ``noise_floor`` [rad/s]); ``probe`` and ``kw`` as for the
+        constructor."""
+        lsq = LsqConfig(noise=max(float(plant.measurement_noise), noise_floor), delay_ticks=int(plant.delay_ticks),
+                        lag_s=float(plant.lag_s))
+        return cls("lsq", lsq=lsq, probe=probe, **kw)
 
     # ----------------------------------------------------------------- views
 
@@ -171,6 +221,7 @@ class FaultObserver:
             self.prober.reset(robot)
         self._y = np.zeros(n)
         self.t = 0.0
+        self._locked, self._weak, self.lock_time = set(), {}, {}
 
     def update(self, t: float, qp: FaultSetQP, command: Array, measured: Array, error: Array) -> None:
         """One tick: ``command`` (n,) sent [rad/s] (probe included), ``measured`` (n,) joint
@@ -183,19 +234,69 @@ class FaultObserver:
         self.paper.update(u, y, lower, upper, jacobian=qp.jacobian, error=error)
         self.lsq.update(u, y, lower, upper)
         t_known = t + self.dt
-        self.verdicts.update(t_known, self.deciding.sigma, self.deciding.excited)
+        sure = None
+        z = self.verdicts.config.sure_z
+        if self.method == "lsq" and z is not None:
+            ref = self.lsq.refined
+            with np.errstate(invalid="ignore"):
+                sure = np.isfinite(ref) & (ref + z * self.lsq.refined_std < self.verdicts.config.fault_threshold)
+        self.verdicts.update(t_known, self.deciding.sigma, self.deciding.excited, sure)
+        self._feedback(t_known)
         if self.prober is not None:
-            self.prober.finish(t_known, self.verdicts.status)
+            # the watch clock: excited *now* (this tick's regressor at the rms level that gates the
+            # window), not "the window is still gated", which lags by the window (0.2 s at 10 ms)
+            lsq = self.lsq
+            now = lsq.regressor**2 * lsq.config.window >= (lsq.config.gate * lsq.config.noise) ** 2
+            self.prober.finish(t_known, self._probe_status(), now)
+
+    def _probe_status(self) -> list[str]:
+        """The statuses the prober sees: a ``faulty`` joint neither locked nor known to 0.01
+        (``feedback="effectiveness"``) is ``pending`` — probed on until it is."""
+        status: list[str] = list(self.verdicts.status)
+        if self._weak:
+            _, std = self.lsq.best()
+            for i in self._weak:
+                if not std[i] < 0.01:
+                    status[i] = "pending"
+        return status
+
+    def _feedback(self, t_known: float) -> None:
+        """Lock or weaken the joints judged faulty (module doc)."""
+        faulty = [i for i in self.verdicts.faulty_joints() if i not in self._locked]
+        if not faulty:
+            return
+        if self.feedback == "lock":
+            for i in faulty:
+                self._locked.add(i)
+                self.lock_time[i] = t_known
+            return
+        est, std = self.lsq.best()
+        win, win_ok, win_std = self.lsq.sigma, self.lsq.excited, self.lsq.window_std()
+        for i in faulty:
+            sure = (np.isfinite(est[i]) and est[i] + 3.0 * std[i] < self.lock_below) or (
+                win_ok[i] and win[i] + 3.0 * win_std[i] < self.lock_below)
+            if sure or not np.isfinite(est[i]):
+                self._locked.add(i)
+                self.lock_time[i] = t_known
+                self._weak.pop(i, None)
+            else:
+                self._weak[i] = float(min(1.0, max(0.5 * self.lock_below, est[i])))
 
     def faulty_joints(self) -> list[int]:
-        """0-based indices of the joints judged faulty so far."""
-        return self.verdicts.faulty_joints()
+        """0-based indices of the joints to lock in the QP: every ``faulty`` joint with
+        ``feedback="lock"``, else those whose estimate is confidently a lock."""
+        return sorted(self._locked)
+
+    def weakened(self) -> dict[int, float]:
+        """{joint index: estimated effectiveness} of the joints judged faulty but not locked
+        (``feedback="effectiveness"``): the controller plans with these factors."""
+        return dict(self._weak)
 
     def probe(self, t: float, qp: FaultSetQP, command: Array) -> Array:
         """``command`` (n,) [rad/s] plus the probing motion of this tick (unchanged if none)."""
         if self.prober is None:
             return command
-        return self.prober.probe(t, qp, command, self.verdicts.status)
+        return self.prober.probe(t, qp, command, self._probe_status())
 
     def columns(self) -> dict[str, float]:
         """Per-tick values: ``sigma{i}`` (the estimate deciding the verdicts; the least-squares
@@ -216,6 +317,9 @@ class FaultObserver:
             out[f"{other_name}{i + 1}"] = float(other[i])
         for i in range(self.n):
             out[f"status{i + 1}"] = STATUS_CODES[status[i]]
+        refined = self.lsq.refined
+        for i in range(self.n):
+            out[f"sigma_refined{i + 1}"] = float(refined[i])
         return out
 
     def report(self, robot: Robot) -> dict[str, Any]:
@@ -223,8 +327,11 @@ class FaultObserver:
 
         Keys: ``joint_status`` {name: status}; ``detection_time_s`` {name: time first judged
         faulty [s]}; ``sigma_final`` {name: estimate of the deciding method, ``None`` if never
-        estimated}; ``observer`` (method, ``params`` per config, both final estimates, verdict
-        history, first-excitation times, probes).
+        estimated; for ``"lsq"`` the refined estimate where it is gated}; ``effectiveness``
+        {name: ``estimate``, ``std`` (noise model), ``ci95`` (half-width from the residuals),
+        ``since_s`` (start of the segment), ``samples``, ``restarts_s`` (detected changes)} from
+        the refined least-squares estimate; ``observer`` (method, ``params`` per config, both final
+        estimates, verdict history, first-excitation times, what the controller was told, probes).
         """
         names = list(robot.joint_names)
         v = self.verdicts
@@ -232,15 +339,33 @@ class FaultObserver:
         def fin(a: Array) -> dict[str, float | None]:
             return {names[i]: (float(a[i]) if np.isfinite(a[i]) else None) for i in range(self.n)}
 
+        lsq = self.lsq
+        best, std = lsq.best()
+        ci = lsq.refined_ci95()
+        deciding = best if self.method == "lsq" else self.deciding.sigma
+
+        def num(x: float) -> float | None:
+            return float(x) if np.isfinite(x) else None
+
+        effectiveness = {
+            names[i]: {"estimate": num(best[i]), "std": num(std[i]), "ci95": num(ci[i]),
+                       "since_s": round(float(lsq.segment_start[i]), 12), "samples": int(lsq.samples[i]),
+                       "restarts_s": list(lsq.restarts[i])}
+            for i in range(self.n)
+        }
         probing = None if self.prober is None else asdict(self.prober.config)
         if probing is not None and probing["joints"] is not None:
             probing["joints"] = list(probing["joints"])
         return {
             "joint_status": {names[i]: v.status[i] for i in range(self.n)},
             "detection_time_s": {names[i]: round(t, 12) for i, t in sorted(v.detection_time.items())},
-            "sigma_final": fin(self.deciding.sigma),
+            "sigma_final": fin(deciding),
+            "effectiveness": effectiveness,
             "observer": {
                 "method": self.method,
+                "feedback": self.feedback,
+                "locked_s": {names[i]: round(t, 12) for i, t in sorted(self.lock_time.items())},
+                "weakened": {names[i]: s for i, s in sorted(self._weak.items())},
                 "params": {
                     "paper": asdict(self.paper.config),
                     "lsq": asdict(self.lsq.config),
