@@ -131,9 +131,13 @@ class Robot:
     def kinematics_unchecked(self, qv: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """:meth:`kinematics` without input validation, for loops whose ``q`` is a finite float64
         (nq,) array by construction (ftik's own controller)."""
-        # one Pinocchio call (it updates data.oMf[ee] too); the held oMf reference saves the
-        # vector lookup, and J's first three rows of a fresh C-ordered array need no copy
-        jac = pin.computeFrameJacobian(self.model, self.data, qv, self._fid, pin.LOCAL_WORLD_ALIGNED)
+        # joint Jacobians, then the frame's: the held oMf reference saves the vector lookup, and
+        # J's first three rows of the fresh C-ordered (6, n) array need no copy. (One
+        # computeFrameJacobian is ~0.5 µs faster but differs by rounding, 2e-16, which flips one
+        # of the near-singular test problems of tests/qp_problems.py for `exact`; see the notes.)
+        pin.computeJointJacobians(self.model, self.data, qv)
+        pin.updateFramePlacement(self.model, self.data, self._fid)
+        jac = pin.getFrameJacobian(self.model, self.data, self._fid, pin.LOCAL_WORLD_ALIGNED)
         oMf = self.__dict__.get("_oMf")
         if oMf is None:
             oMf = self.__dict__["_oMf"] = self.data.oMf[self._fid]
