@@ -88,7 +88,7 @@ from .runners import FloorRunner, Runner, bare_calls, runner_for
 #: Controllers the bench runs beside the registered backends, in table order.
 BENCH_CONTROLLERS = ("pdnn-ode", "pinv", "unaware-qp", "pink")
 #: Simulated time of the default (quick) bench [s]; ``--full`` runs the whole scenario.
-QUICK_DURATION_S = 2.0
+QUICK_DURATION_S = 1.5
 
 Progress = Callable[[str, int, int], None]
 
