@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .controllers import CONTROLLERS, Controller, make_controller
+from .controllers import CONTROLLERS, POSITION_ONLY, Controller, make_controller
 from .exceptions import InvalidInput
 from .faults import JointFault, JointLock
 from .paths import Circle, Path, square
@@ -225,7 +225,7 @@ def run_scenario(
             for key, value in sc.controller_options:
                 controller_options.setdefault(key, value)
         if sc.task != "position":
-            if controller in CONTROLLERS:
+            if controller in POSITION_ONLY:
                 raise InvalidInput(
                     f"scenario {name!r} tracks the 6-D pose; {controller!r} tracks position only: use a QP backend"
                 )

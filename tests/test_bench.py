@@ -350,3 +350,18 @@ def test_bench_defaults_to_a_quick_run_and_full_is_an_option() -> None:
     assert bench.QUICK_DURATION_S <= 5.0
     assert "--full" in bench.command_line("paper-circle", None, 3, None)
     assert "--duration 2" in bench.command_line("paper-circle", None, 3, 2.0)
+
+
+def test_bench_shows_both_pdnn_variants_and_the_beyond_paper_controllers() -> None:
+    """Steps of the preconditioned and the plain network side by side, and the repetitive-motion
+    and acceleration-limited controllers as rows (issues 13 and 16)."""
+    names = ["pdnn", "pdnn-euler", "pdnn-rest", "pdnn-accel"]
+    result = bench.run_bench("paper-circle", names, repeat=1, duration=0.3)
+    recs = {r.solver: r for r in result.records}
+    assert set(recs) == set(names) and all(r.error is None for r in recs.values())
+    euler, newton = recs["pdnn-euler"].median_iterations, recs["pdnn"].median_iterations
+    assert euler is not None and newton is not None and euler > 10 * max(1.0, newton)
+    for n in names:
+        err = recs[n].max_position_error_m
+        # the circle starts at full speed: from rest, 10 rad/s² needs ~10 ms to reach it (7.5e-5 m)
+        assert err is not None and err < (2e-4 if n == "pdnn-accel" else 2e-5), (n, err)

@@ -21,8 +21,13 @@ from .base import Controller, Step
 from .pdnn_ode import PDNN_ODE_GAIN, ClosedLoopPDNN
 from .qp import QPController
 
-#: Controller names of :func:`make_controller` besides the QP backends.
-CONTROLLERS = ("pdnn-ode", "pink", "pinv", "unaware-qp")
+#: Controller names of :func:`make_controller` besides the QP backends. ``pdnn-euler``: the
+#: paper's plain network (7) (``QPController(robot, "pdnn", method="euler")``); ``pdnn-rest``
+#: and ``pdnn-accel``: ``pdnn`` with the repetitive-motion objective (``rest_gain`` 0.5 /s) and
+#: acceleration limits (``accel_limit`` 10 rad/s²) of SPEC §7b.
+CONTROLLERS = ("pdnn-ode", "pink", "pinv", "unaware-qp", "pdnn-euler", "pdnn-rest", "pdnn-accel")
+#: Of those, the ones that track position only (no ``task="pose"``).
+POSITION_ONLY = ("pdnn-ode", "pink")
 
 
 def make_controller(name: str, robot: Robot, **options: Any) -> Controller:
@@ -31,7 +36,8 @@ def make_controller(name: str, robot: Robot, **options: Any) -> Controller:
     Args:
         name: A QP backend (:func:`ftik.available_solvers`: a :class:`QPController` with it),
             ``"pdnn-ode"`` (:class:`ClosedLoopPDNN` with ``gain`` defaulting to
-            :data:`PDNN_ODE_GAIN` ``/ eps``), ``"pink"``, ``"pinv"`` or ``"unaware-qp"``.
+            :data:`PDNN_ODE_GAIN` ``/ eps``), ``"pink"``, ``"pinv"``, ``"unaware-qp"``,
+            ``"pdnn-euler"``, ``"pdnn-rest"`` or ``"pdnn-accel"`` (see :data:`CONTROLLERS`).
         robot: The arm.
         **options: The controller's own options (solver options for a QP backend).
 
@@ -45,6 +51,12 @@ def make_controller(name: str, robot: Robot, **options: Any) -> Controller:
         from .pink import PinkController
 
         return PinkController(robot, **options)
+    if name == "pdnn-euler":
+        return QPController(robot, "pdnn", method="euler", **options)
+    if name == "pdnn-rest":
+        return QPController(robot, "pdnn", rest_gain=options.pop("rest_gain", 0.5), **options)
+    if name == "pdnn-accel":
+        return QPController(robot, "pdnn", accel_limit=options.pop("accel_limit", 10.0), **options)
     if name in ("pinv", "unaware-qp"):
         from .baselines import pinv_controller, unaware_controller
 
@@ -55,4 +67,13 @@ def make_controller(name: str, robot: Robot, **options: Any) -> Controller:
         raise SolverNotFound(f"{exc}; other controllers: {list(CONTROLLERS)}", name, exc.package) from exc
 
 
-__all__ = ["CONTROLLERS", "PDNN_ODE_GAIN", "ClosedLoopPDNN", "Controller", "QPController", "Step", "make_controller"]
+__all__ = [
+    "CONTROLLERS",
+    "PDNN_ODE_GAIN",
+    "POSITION_ONLY",
+    "ClosedLoopPDNN",
+    "Controller",
+    "QPController",
+    "Step",
+    "make_controller",
+]

@@ -86,7 +86,7 @@ from .results import DEVIATION_BOUND, TIMING_NOTES, BenchRecord, BenchResult, St
 from .runners import FloorRunner, Runner, bare_calls, runner_for
 
 #: Controllers the bench runs beside the registered backends, in table order.
-BENCH_CONTROLLERS = ("pdnn-ode", "pinv", "unaware-qp", "pink")
+BENCH_CONTROLLERS = ("pdnn-euler", "pdnn-rest", "pdnn-accel", "pdnn-ode", "pinv", "unaware-qp", "pink")
 #: Simulated time of the default (quick) bench [s]; ``--full`` runs the whole scenario.
 QUICK_DURATION_S = 1.5
 
