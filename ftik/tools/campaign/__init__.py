@@ -123,8 +123,9 @@ def run_campaign(
     """Run the fault campaign on Dask and return its rows.
 
     Args:
-        paths, max_locked, lock_times, lock_mode, dt, duration, observer, solver, observer_method,
-            probe: The grid, see :func:`build_grid` (dt [s], duration [s], lock times [s]).
+        paths, max_locked, lock_times, lock_mode, dt, duration, observer, solver: The grid, see
+            :func:`build_grid` (dt [s], duration [s], lock times [s]).
+        observer_method, probe: The observer arm's estimator and probing (see :func:`build_grid`).
         scheduler: Address of a running Dask scheduler (``"tcp://host:8786"``); ``None`` starts a
             ``distributed.LocalCluster`` of ``n_workers`` processes with 1 thread each.
         n_workers: Workers of the local cluster (ignored with ``scheduler``).
