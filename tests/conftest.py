@@ -2,6 +2,11 @@
 
 from __future__ import annotations
 
+import importlib.util
+import sys
+from pathlib import Path
+from types import ModuleType
+
 import numpy as np
 import pytest
 
@@ -29,3 +34,14 @@ def random_feasible_qps(count: int, seed: int = 0, n: int = 7) -> list[ftik.Faul
         u0 = lo + (hi - lo) * rng.uniform(0.0, 1.0, n)
         out.append(ftik.FaultSetQP(jac, jac @ u0, lo, hi))
     return out
+
+
+def benchmark_module(name: str) -> ModuleType:
+    """Import ``benchmarks/<name>.py`` (not a package) so a test can run its functions."""
+    path = Path(__file__).resolve().parent.parent / "benchmarks" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(f"ftik_bench_{name}", path)
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod
+    spec.loader.exec_module(mod)
+    return mod

@@ -18,10 +18,8 @@ from __future__ import annotations
 
 import importlib.util
 import os
-import sys
 import time
 from pathlib import Path
-from types import ModuleType
 
 import numpy as np
 import pytest
@@ -29,6 +27,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import ftik
+from tests.conftest import benchmark_module
 
 FULL = os.environ.get("FTIK_HOSTILE_FULL", "") not in ("", "0")
 SCALE = 1.0 if FULL else 0.05
@@ -36,17 +35,7 @@ EXAMPLES = 2000 if FULL else 40
 BACKENDS = ftik.available_solvers()
 
 
-def _hostile_module() -> ModuleType:
-    path = Path(__file__).resolve().parent.parent / "benchmarks" / "hostile_input.py"
-    spec = importlib.util.spec_from_file_location("ftik_bench_hostile", path)
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod
-    spec.loader.exec_module(mod)
-    return mod
-
-
-hostile = _hostile_module()
+hostile = benchmark_module("hostile_input")
 
 
 def _clean(tally: object, name: str) -> None:

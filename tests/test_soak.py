@@ -4,28 +4,13 @@ joint limits, with no growth of the tracking error, and leak no memory run over 
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-from pathlib import Path
-from types import ModuleType
-
 import numpy as np
 import pytest
 
 import ftik
+from tests.conftest import benchmark_module
 
-
-def _soak_module() -> ModuleType:
-    path = Path(__file__).resolve().parent.parent / "benchmarks" / "soak.py"
-    spec = importlib.util.spec_from_file_location("ftik_bench_soak", path)
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod
-    spec.loader.exec_module(mod)
-    return mod
-
-
-soak = _soak_module()
+soak = benchmark_module("soak")
 
 
 def test_repeated_circle_is_the_paper_circle_turn_after_turn(iiwa: ftik.Robot) -> None:

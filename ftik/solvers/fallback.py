@@ -444,6 +444,9 @@ def least_squares_motion(qp: FaultSetQP, state: FallbackState | None = None) -> 
     return u, shortfall
 
 
-def is_feasible(shortfall: float, qp: FaultSetQP) -> bool:
-    """Whether a least-squares shortfall [m/s] counts as meeting ``J u = v_d``."""
-    return shortfall <= FEASIBILITY_TOLERANCE * (1.0 + float(np.max(np.abs(qp.target_velocity))))
+def is_feasible(shortfall: float, qp: FaultSetQP, vmax: float | None = None) -> bool:
+    """Whether a least-squares shortfall [m/s] counts as meeting ``J u = v_d``; ``vmax`` is
+    ``max|v_d|`` when the caller has it already (the registry's compiled residuals give it)."""
+    if vmax is None:
+        vmax = float(np.max(np.abs(qp.target_velocity)))
+    return shortfall <= FEASIBILITY_TOLERANCE * (1.0 + vmax)

@@ -18,7 +18,7 @@ from ..exceptions import InfeasibleProblem, SolverFailed, SolverNotFound
 from ..qp import FaultSetQP, Solution
 from ._residuals import accept, expand_accept, residuals
 from .base import Backend, RawResult
-from .fallback import FEASIBILITY_TOLERANCE, FallbackState, least_squares_motion
+from .fallback import FallbackState, is_feasible, least_squares_motion
 
 
 @dataclass(frozen=True)
@@ -256,7 +256,7 @@ class Solver:
         if shortfall != shortfall:  # NaN: the fallback itself failed
             x = np.clip(raw.x if raw.x is not None else np.zeros(qp.n), qp.lower, qp.upper)
             status, found, feasible, fallback = "failed", False, True, False
-        elif not shortfall <= FEASIBILITY_TOLERANCE * (1.0 + vmax):
+        elif not is_feasible(shortfall, qp, vmax):
             x, status, found, feasible, fallback = u_ls, "infeasible", True, False, True
             info["shortfall"] = shortfall
         elif raw.status == "time_limit":
