@@ -206,23 +206,6 @@ def box_kernel(
         upper[j] = min(max(hi, -vmax[j]), vmax[j])
 
 
-@nb.njit(cache=True, nogil=True)
-def position_tick_qp(
-    q: Array, pos: Array, r_next: Array, dt: float, beta: float, limits: Array, mask: NDArray[np.bool_]
-) -> tuple[Array, Array, Array]:  # pragma: no cover - compiled
-    """The paper's position tick's QP data after FK: ``(target, lower, upper)`` with target
-    ``(r_next - pos) / dt`` [m/s] (3,) and the box of :func:`box_kernel` (``limits`` rows
-    ``q_min, q_max, qd_max``, (3, n)); new arrays, for the backends' fused ticks."""
-    n = q.shape[0]
-    target = np.empty(3)
-    for i in range(3):
-        target[i] = (r_next[i] - pos[i]) / dt
-    lower = np.empty(n)
-    upper = np.empty(n)
-    box_kernel(q, beta, limits[0], limits[1], limits[2], mask, lower, upper)
-    return target, lower, upper
-
-
 def fault_box(robot: Robot, q: Array, known: KnownFaults, beta: float) -> tuple[Array, Array]:
     """The box of ``robot`` at ``q`` [rad] given what the controller ``known`` (s): locked joints
     pinned at 0, weakened joints' velocity limits scaled by their effectiveness (the QP then plans

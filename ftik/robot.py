@@ -36,6 +36,9 @@ def robots_dir() -> Path:
     return Path(__file__).resolve().parent.parent / "robots"
 
 
+Array = NDArray[np.float64]
+
+
 @dataclass
 class Robot:
     """A serial arm with a named end-effector frame.
@@ -142,6 +145,17 @@ class Robot:
         if oMf is None:
             oMf = self.__dict__["_oMf"] = self.data.oMf[self._fid]
         return oMf.translation.copy(), jac[:3]
+
+    def joint_jacobian_views(self) -> tuple[Array, Array, Array, Array]:
+        """Views into Pinocchio's ``data`` that ``pin.computeJointJacobians(model, data, q)``
+        refreshes in place, for compiled tick loops (:mod:`ftik.solvers.fused`): the joint
+        Jacobians ``data.J`` (6, nv) (world frame, linear rows then angular), the rotation (3, 3)
+        and translation (3,) [m] of the end effector's parent joint, and (a copy) the end
+        effector's offset in that joint's frame (3,) [m]. Valid as long as this robot's ``data``;
+        read them right after the call (any other kinematics call on this robot overwrites them)."""
+        frame = self.model.frames[self._fid]
+        parent = self.data.oMi[frame.parentJoint]
+        return self.data.J, parent.rotation, parent.translation, np.array(frame.placement.translation)
 
     def __getstate__(self) -> dict[str, object]:
         # the cached reference into ``data`` is rebuilt on first use after a copy or unpickle

@@ -63,6 +63,7 @@ from ..qp import FaultSetQP, Solution, command_for, fault_box
 from ..robot import Robot
 from ..solvers import Solver
 from ..solvers.base import RawResult
+from ..solvers.fused import INFEASIBLE_TICK, FusedKernel, TickLayout, control_constants, target_rows
 from .base import Step
 
 Array = NDArray[np.float64]
@@ -145,15 +146,23 @@ class QPController:
                 raise InvalidInput(f"accel_limit must be finite and > 0, got {accel_limit!r}")
             self.accel_limit = acc
         self._u_prev = np.zeros(robot.nq)
-        #: The backend's compiled tick (target, box and solve in one call), where it has one.
         _load_fallback_kernels()
+        #: The backend's compiled tick (:mod:`ftik.solvers.fused`), for the paper's position task
+        #: (minimum norm, the default law, no acceleration limit) with a plain :class:`Solver`.
         backend: Any = self.solver.backend
-        self._fused = backend.fused_tick if type(self.solver) is Solver and getattr(backend, "fused", False) else None
-        self._limits = np.ascontiguousarray(np.vstack([robot.q_min, robot.q_max, robot.qd_max]))
+        fused: FusedKernel | None = getattr(backend, "fused", None)
+        fusable = kp is None and task == "position" and rest_gain is None and accel_limit is None
+        self._fused = fused if fusable and type(self.solver) is Solver and isinstance(fused, FusedKernel) else None
+        self._n = robot.nq
+        self._out_size = TickLayout(robot.nq).size
+        self._model, self._data = robot.model, robot.data
+        self._views: tuple[Array, Array, Array, Array] | None = None  # Pinocchio's arrays, taken at reset
+        self._ctrl = np.zeros(0)
         self.path: Path | None = None
-        self._rd_k0 = 0  # samples of r_d(k dt + dt) for k in [k0, k0 + len)
-        self._rd_t: list[float] = []
-        self._rd: list[Array] = []
+        self._rd_k0 = 0  # rows of self._rd: r_d(k dt + dt) for k in [k0, k0 + SAMPLE_AHEAD), then a spare
+        self._rd_t: list[float] = [float("nan")] * (self.SAMPLE_AHEAD + 1)  # times of the rows, a NaN last
+        self._rd = np.zeros((self.SAMPLE_AHEAD + 1, 3))  # a view into self._ctrl after reset
+        self._next_row, self._next_tt = 0, float("nan")  # the row of the tick expected next
 
     @property
     def tolerances(self) -> dict[str, float]:
@@ -163,7 +172,11 @@ class QPController:
     def meta(self) -> dict[str, Any]:
         """What a trajectory records about this controller."""
         out: dict[str, Any] = {
-            "solver": self.name, "tolerances": self.tolerances, "beta": self.beta, "kp": self.kp, "task": self.task,
+            "solver": self.name,
+            "tolerances": self.tolerances,
+            "beta": self.beta,
+            "kp": self.kp,
+            "task": self.task,
         }
         if self.rest_gain is not None:
             out["rest_gain"] = self.rest_gain
@@ -186,27 +199,44 @@ class QPController:
         self.rest = np.array(q0, dtype=float) if self._rest_arg is None else self._rest_arg
         self._u_prev = np.zeros(self.robot.nq)
         self._ff_prev = None
-        self._rd_t, self._rd = [], []
+        self._rd_t = [float("nan")] * (self.SAMPLE_AHEAD + 1)
+        self._next_tt = float("nan")
+        robot = self.robot
+        self._model, self._data, self._views = robot.model, robot.data, robot.joint_jacobian_views()
+        self._ctrl = control_constants(
+            self.dt, self.beta, robot.q_min, robot.q_max, robot.qd_max, self._views[3], self.SAMPLE_AHEAD + 1
+        )
+        self._rd = target_rows(self._ctrl, robot.nq)
         self.solver.reset()
 
     #: Ticks of the path sampled ahead at a time (vectorised, see :func:`ftik.paths.sample_positions`).
     SAMPLE_AHEAD = 1024
 
-    def _target_position(self, t: float) -> Array:
-        """``r_d(t + dt)`` [m], from samples taken ahead on the tick grid ``t = k dt``."""
+    def _target_row(self, t: float) -> int:
+        """Row of ``self._rd`` holding ``r_d(t + dt)`` [m]: samples taken ahead on the tick grid
+        ``t = k dt``; off the grid, the spare last row, freshly written. Sets the row expected
+        next (``self._next_row`` for ``t + dt == self._next_tt``)."""
         dt = self.dt
+        tt = t + dt
         k = round(t / dt)
         i = k - self._rd_k0
-        tt = t + dt
-        if not (0 <= i < len(self._rd_t) and self._rd_t[i] == tt):
-            assert self.path is not None
+        if not (0 <= i < self.SAMPLE_AHEAD and self._rd_t[i] == tt):
+            assert self.path is not None, "call reset(path, dt, q0) first"
             times = np.arange(k, k + self.SAMPLE_AHEAD, dtype=np.float64) * dt + dt
             if times[0] != tt:  # off the grid t = k dt: no sampling ahead
-                return self.path.position(tt)
-            self._rd_k0, self._rd_t = k, times.tolist()
-            self._rd = list(sample_positions(self.path, times))
+                self._rd[-1] = self.path.position(tt)
+                self._next_tt = float("nan")
+                return self.SAMPLE_AHEAD
+            self._rd_k0, self._rd_t = k, [*times.tolist(), float("nan")]
+            self._rd[:-1] = sample_positions(self.path, times)
             i = 0
-        return self._rd[i]
+        self._next_row, self._next_tt = i + 1, self._rd_t[i + 1]
+        return i
+
+    def _target_position(self, t: float) -> Array:
+        """``r_d(t + dt)`` [m] (3,)."""
+        return self._rd[self._target_row(t)].copy()
+
     def task_velocity(self, t: float, position: Array) -> Array:
         """Task velocity [m/s] handed to the QP at time ``t``."""
         path = self.path
@@ -227,15 +257,31 @@ class QPController:
         reduced range and the command is divided back (:func:`ftik.qp.command_for`).
         """
         fused = self._fused
-        if (
-            fused is not None
-            and known.effectiveness is None
-            and self.kp is None
-            and self.task == "position"
-            and self.rest_gain is None
-            and self.accel_limit is None
-        ):
-            return self._fused_step(fused, q, t, known)
+        if fused is not None and known.effectiveness is None:
+            # The paper's position tick, fused (the 1 kHz path, written out flat): Pinocchio's
+            # computeJointJacobians, then the backend's compiled tick (ftik.solvers.fused:
+            # kinematics, target, box, solve and check in one call).
+            tt = t + self.dt
+            if tt == self._next_tt:  # the tick after the last one: the next sampled target
+                i = self._next_row
+                self._next_row = i + 1
+                self._next_tt = self._rd_t[i + 1]
+            else:
+                i = self._target_row(t)
+            views = self._views
+            assert views is not None, "call reset(path, dt, q0) first"
+            _joint_jacobians(self._model, self._data, q)
+            out = np.empty(self._out_size)
+            t0 = _clock()
+            code = fused.kernel(q, views[0], views[1], views[2], known.mask, self._ctrl, i, fused.state, out)
+            elapsed = _clock() - t0
+            if code < 0:
+                return self._settle(out, code, t0, elapsed)
+            st = _new_object(TickStep)  # a checked optimum (TickStep.optimal, inlined)
+            n = self._n
+            st.command, st.position, st.status, st.fallback = out[:n], out[n : n + 3], "optimal", False
+            st.solve_time_s, st.iterations, st.columns, st._out, st._owner = elapsed, code, None, out, self
+            return st
         columns = None
         if self.task == "pose":
             assert self.orientation is not None
@@ -272,35 +318,78 @@ class QPController:
             columns,
         )
 
-
-
-    def _fused_step(self, fused: Any, q: Array, t: float, known: KnownFaults) -> Step:
-        """The paper's position tick through the backend's compiled kernel: Pinocchio's FK+J,
-        then target, box, solve and check in one call; a tick the kernel does not certify
-        optimal goes through :meth:`ftik.Solver.solve` (warm/cold retry, fallback) as usual."""
-        position, jac = self.robot.kinematics_unchecked(q)
-        r_next = self._target_position(t)
-        clock = time.perf_counter
-        t0 = clock()
-        u, target, lower, upper, code, it, eq, bound, lam = fused(
-            q, position, jac, r_next, self.dt, self.beta, self._limits, known.mask
-        )
-        elapsed = clock() - t0
-        qp = FaultSetQP.trusted(jac, target, lower, upper)
+    def _settle(self, out: Array, code: int, t0: float, elapsed: float) -> Step:
+        """Finish a fused tick the kernel did not certify optimal: through
+        :meth:`ftik.Solver.solve` (warm/cold retry, fallback) as usual, or straight to the
+        fallback when the backend certified the QP infeasible (no second solve)."""
+        step = TickStep.optimal(out, self, elapsed, 0)
+        qp = step.qp
+        assert qp is not None
         solver = self.solver
-        if code == 0:
-            sol = Solution(
-                u, True, solver.name, "optimal", elapsed, eq, bound, True, False,
-                it, lam, "optimal", elapsed, solver.tolerances_view,
-                {} if solver.time_limit_s is None or elapsed <= solver.time_limit_s else {"over_budget": elapsed},
-            )  # fmt: skip
-        elif code == 1:  # certified infeasible: straight to the fallback, no second solve
-            sol = solver.resolve(qp, RawResult(None, "infeasible", it, lam), t0, elapsed)
+        if code == INFEASIBLE_TICK:
+            sol = solver.resolve(qp, RawResult(None, "infeasible", None, None), t0, elapsed)
         else:
             sol = solver.solve(qp)
-        self._u_prev = sol.x
-        return Step(sol.x, position, qp, sol, sol.status, sol.fallback, sol.solve_time_s,
-                    -1 if sol.iterations is None else sol.iterations)
+        return Step(sol.x, step.position, qp, sol, sol.status, sol.fallback, sol.solve_time_s,
+                    -1 if sol.iterations is None else sol.iterations)  # fmt: skip
+
+
+class TickStep(Step):
+    """A fused tick's :class:`Step`: views into the tick's flat array (:class:`TickLayout`), the
+    :class:`ftik.FaultSetQP` and :class:`ftik.Solution` built on first read (a controller at
+    1 kHz should not pay for objects nobody reads)."""
+
+    __slots__ = ("_out", "_owner", "_qp", "_sol")
+    _out: Array
+    _owner: QPController
+    _qp: FaultSetQP | None
+    _sol: Solution | None
+
+    @classmethod
+    def optimal(cls, out: Array, owner: QPController, elapsed: float, iterations: int) -> TickStep:
+        """The step of a checked optimum in ``out``; ``elapsed`` [s] the kernel's wall time."""
+        self = _new_object(cls)
+        n = owner.robot.nq
+        self.command, self.position, self.status, self.fallback = out[:n], out[n : n + 3], "optimal", False
+        self.solve_time_s, self.iterations, self.columns, self._out, self._owner = elapsed, iterations, None, out, owner
+        return self
+
+    @property
+    def qp(self) -> FaultSetQP | None:
+        qp: FaultSetQP | None = getattr(self, "_qp", _UNBUILT)
+        if qp is _UNBUILT:
+            out, n = self._out, self._owner.robot.nq
+            _, _, jac, tgt, lo, hi, _, _, _ = TickLayout(n).slices()
+            qp = self._qp = FaultSetQP.trusted(out[jac].reshape(3, n), out[tgt], out[lo], out[hi])
+        return qp
+
+    @qp.setter
+    def qp(self, value: FaultSetQP | None) -> None:
+        self._qp = value
+
+    @property
+    def solution(self) -> Solution | None:
+        sol: Solution | None = getattr(self, "_sol", _UNBUILT)
+        if sol is _UNBUILT:
+            out, solver, elapsed = self._out, self._owner.solver, self.solve_time_s
+            _, _, _, _, _, _, dual, ieq, ibound = TickLayout(self._owner.robot.nq).slices()
+            late = solver.time_limit_s is not None and elapsed > solver.time_limit_s
+            sol = self._sol = Solution(
+                self.command, True, solver.name, "optimal", elapsed, float(out[ieq]), float(out[ibound]), True, False,
+                self.iterations, out[dual], "optimal", elapsed, solver.tolerances_view,
+                {"over_budget": elapsed} if late else {},
+            )  # fmt: skip
+        return sol
+
+    @solution.setter
+    def solution(self, value: Solution | None) -> None:
+        self._sol = value
+
+
+_new_object = object.__new__
+_joint_jacobians = pin.computeJointJacobians
+_clock = time.perf_counter
+_UNBUILT: Any = object()
 
 
 def acceleration_box(lower: Array, upper: Array, u_prev: Array, dv: Array) -> tuple[Array, Array, int]:

@@ -7,10 +7,23 @@ import numba as nb
 import numpy as np
 from numpy.typing import NDArray
 
-from ..qp import FaultSetQP, position_tick_qp
+from ..qp import FaultSetQP
 from ._residuals import accept
 from .base import Array, RawResult
 from .exact import INFEASIBLE, OPTIMAL, STATUS, TOLERANCE, dual_newton_kernel
+from .fused import (
+    INFEASIBLE_TICK,
+    OPTIONS,
+    UNSETTLED_TICK,
+    FusedKernel,
+    finish,
+    held_multiplier,
+    hold_multiplier,
+    keep_warm,
+    new_state,
+    tick_qp,
+    warm_start,
+)  # fmt: skip
 
 #: Relative acceptance of a fused tick's answer (the registry's ``ACCEPT_TOLERANCE``).
 ACCEPT = 1e-6
@@ -19,32 +32,28 @@ ACCEPT = 1e-6
 @nb.njit(cache=True, nogil=True)
 def exact_tick(
     q: Array,
-    pos: Array,
-    jac: Array,
-    r_next: Array,
-    dt: float,
-    beta: float,
-    limits: Array,
+    jac6: Array,
+    rot: Array,
+    trans: Array,
     mask: NDArray[np.bool_],
-    lam: Array,
-    tol: float,
-    max_iter: int,
-) -> tuple[Array, Array, Array, Array, int, int, float, float]:  # pragma: no cover - compiled
-    """One position tick after FK+J, compiled: the task velocity ``(r_next - pos) / dt``, the
-    box of SPEC §2 (``limits`` rows ``q_min, q_max, qd_max``; ``mask`` locked joints), the exact
-    solve warm-started from ``lam`` (in/out) and the registry's acceptance check.
-
-    Returns:
-        ``(u, target, lower, upper, code, iterations, equality_residual, bound_violation)``;
-        ``code`` 0: ``u`` is the checked optimum, 1: certified infeasible, 2: anything else (the
-        caller solves the QP the usual way). New arrays every call (a recorded tick keeps its own).
-    """
-    target, lower, upper = position_tick_qp(q, pos, r_next, dt, beta, limits, mask)
-    u = np.empty(q.shape[0])
-    code, it = dual_newton_kernel(jac, target, lower, upper, lam, u, tol, max_iter)
+    ctrl: Array,
+    i: int,
+    state: Array,
+    out: Array,
+) -> int:  # pragma: no cover - compiled
+    """One position tick after Pinocchio's ``computeJointJacobians``, compiled (the contract of
+    :mod:`ftik.solvers.fused`): :func:`ftik.solvers.fused.tick_qp`, the exact solve warm-started
+    from the held multiplier and the registry's acceptance check. ``state`` options: ``tol``,
+    ``max_iter``. The held multiplier changes only on a checked optimum."""
+    u, _, jac, target, lower, upper, lam = tick_qp(q, jac6, rot, trans, mask, ctrl, i, out)
+    warm_start(state, lam)
+    code, it = dual_newton_kernel(jac, target, lower, upper, lam, u, state[OPTIONS], int(state[OPTIONS + 1]))
     eq, bound, ok = accept(jac, target, lower, upper, u, ACCEPT)
-    out = 0 if code == OPTIMAL and ok else (1 if code == INFEASIBLE else 2)
-    return u, target, lower, upper, out, it, eq, bound
+    finish(out, q.shape[0], eq, bound)
+    if code == OPTIMAL and ok:
+        keep_warm(state, lam)
+        return it
+    return INFEASIBLE_TICK if code == INFEASIBLE else UNSETTLED_TICK
 
 
 class ExactBackend:
@@ -56,17 +65,19 @@ class ExactBackend:
         self.max_iter = int(max_iter)
         self.warm_start = bool(warm_start)
         self._tol = float(tol)
-        self._lam: Array | None = None  # multiplier of the last optimal solve (m,)
-        #: :meth:`fused_tick` serves this backend (see :class:`ftik.QPController`).
-        self.fused = True
+        #: The warm-start multiplier and options, shared by :meth:`run` and the fused tick.
+        self._state = new_state(self.warm_start, (self._tol, float(self.max_iter)))
+        #: :func:`exact_tick` serves this backend's position ticks (see :class:`ftik.QPController`).
+        self.fused = FusedKernel(exact_tick, self._state)
 
     def run(self, qp: FaultSetQP) -> RawResult:
         # a FaultSetQP's arrays are float64 already; numba takes any layout (a C-contiguous
         # read-only array is what both constructors give, so one specialisation serves)
         jac, v, lo, hi = qp.jacobian, qp.target_velocity, qp.lower, qp.upper
         m, n = jac.shape
-        warm = self.warm_start and self._lam is not None and self._lam.shape[0] == m
-        lam = self._lam.copy() if warm and self._lam is not None else np.zeros(m)
+        held = held_multiplier(self._state, m)
+        warm = held is not None
+        lam = held if held is not None else np.zeros(m)
         u = np.empty(n)
         code, it = dual_newton_kernel(jac, v, lo, hi, lam, u, self._tol, self.max_iter)
         if code != OPTIMAL and warm:  # a stale warm start must not cost a tick
@@ -74,24 +85,8 @@ class ExactBackend:
             code, it2 = dual_newton_kernel(jac, v, lo, hi, lam, u, self._tol, self.max_iter)
             it += it2
         ok = code == OPTIMAL
-        self._lam = lam if ok else None
+        hold_multiplier(self._state, lam if ok else None)
         return RawResult(u if ok else None, STATUS[code], it, lam)
 
-    def fused_tick(
-        self, q: Array, pos: Array, jac: Array, r_next: Array, dt: float, beta: float, limits: Array,
-        mask: NDArray[np.bool_],
-    ) -> tuple[Array, Array, Array, Array, int, int, float, float, Array]:
-        """:func:`exact_tick` with this backend's warm start; on success the multiplier is kept
-        for the next tick (otherwise nothing changes: the caller goes to the fallback on a
-        certified infeasible tick, or solves the QP the usual way, warm/cold retry included)."""
-        m = jac.shape[0]
-        lam = self._lam.copy() if self.warm_start and self._lam is not None and self._lam.shape[0] == m else np.zeros(m)
-        u, target, lower, upper, code, it, eq, bound = exact_tick(
-            q, pos, jac, r_next, dt, beta, limits, mask, lam, self._tol, self.max_iter
-        )
-        if code == 0:
-            self._lam = lam
-        return u, target, lower, upper, code, it, eq, bound, lam
-
     def reset(self) -> None:
-        self._lam = None
+        hold_multiplier(self._state, None)

@@ -182,10 +182,24 @@ from numpy.typing import NDArray
 
 from .._validate import positive
 from ..exceptions import InvalidInput
-from ..qp import FaultSetQP, position_tick_qp
+from ..qp import FaultSetQP
 from ._residuals import accept
 from .base import Array, RawResult
 from .exact_backend import ACCEPT
+from .fused import (
+    HELD_M,
+    INFEASIBLE_TICK,
+    OPTIONS,
+    UNSETTLED_TICK,
+    FusedKernel,
+    finish,
+    held_multiplier,
+    hold_multiplier,
+    keep_warm,
+    new_state,
+    tick_qp,
+    warm_start,
+)  # fmt: skip
 
 BoolArray = NDArray[np.bool_]
 
@@ -892,29 +906,39 @@ METHODS = ("newton", "euler")
 @nb.njit(cache=True, nogil=True)
 def pdnn_tick(
     q: Array,
-    pos: Array,
-    jac: Array,
-    r_next: Array,
-    dt: float,
-    beta: float,
-    limits: Array,
+    jac6: Array,
+    rot: Array,
+    trans: Array,
     mask: NDArray[np.bool_],
-    lam: Array,
-    k: float,
-    tol: float,
-    max_iter: int,
-    certify: bool,
-) -> tuple[Array, Array, Array, Array, int, int, float, float]:  # pragma: no cover - compiled
-    """One position tick after FK+J, compiled: :func:`ftik.qp.position_tick_qp`, then
-    :func:`pdnn_solve_kernel` warm from ``lam`` (in/out) and the registry's acceptance check.
-    Returns ``(u, target, lower, upper, code, steps, equality_residual, bound_violation)``,
-    ``code`` as :func:`ftik.solvers.exact_backend.exact_tick`'s."""
-    target, lower, upper = position_tick_qp(q, pos, r_next, dt, beta, limits, mask)
-    u = np.empty(q.shape[0])
-    code, steps, _, _, _ = pdnn_solve_kernel(jac, target, lower, upper, u, lam, k, tol, max_iter, certify)
+    ctrl: Array,
+    i: int,
+    state: Array,
+    out: Array,
+) -> int:  # pragma: no cover - compiled
+    """One position tick after Pinocchio's ``computeJointJacobians``, compiled (the contract of
+    :mod:`ftik.solvers.fused`): :func:`ftik.solvers.fused.tick_qp`, then
+    :func:`pdnn_solve_kernel` warm from the held ``lambda`` and the registry's acceptance check.
+    ``state`` options: ``k``, ``tol``, ``max_iter``, ``certify``. The held ``lambda`` is kept on
+    a checked optimum and dropped on a certified infeasible QP (as :meth:`PdnnBackend.run`)."""
+    u, _, jac, target, lower, upper, lam = tick_qp(q, jac6, rot, trans, mask, ctrl, i, out)
+    warm_start(state, lam)
+    k = state[OPTIONS]
+    code, steps, _, _, _ = pdnn_solve_kernel(
+        jac, target, lower, upper, u, lam, k, state[OPTIONS + 1], int(state[OPTIONS + 2]), state[OPTIONS + 3] != 0.0
+    )
     eq, bound, ok = accept(jac, target, lower, upper, u, ACCEPT)
-    out = 0 if code == _OPTIMAL and ok else (1 if code == _INFEASIBLE else 2)
-    return u, target, lower, upper, out, steps, eq, bound
+    finish(out, q.shape[0], eq, bound)
+    if code == _OPTIMAL and ok:
+        keep_warm(state, lam)
+    if k != 1.0:  # the dual written is the multiplier of (6), lambda / k
+        for r in range(3):
+            lam[r] /= k
+    if code == _OPTIMAL and ok:
+        return steps
+    if code == _INFEASIBLE:
+        state[HELD_M] = 0.0
+        return INFEASIBLE_TICK
+    return UNSETTLED_TICK
 
 
 class PdnnBackend:
@@ -970,10 +994,11 @@ class PdnnBackend:
         self.warm_start = bool(warm_start)
         self.detect_infeasible = bool(detect_infeasible)
         self.tolerances = {"kkt_tol": tol_f, "max_iter": float(self.max_iter)}
-        #: Whether :meth:`fused_tick` serves this backend (the preconditioned network only).
-        self.fused = method == "newton"
-        self._u: Array | None = None
-        self._lam: Array | None = None
+        #: The held ``lambda`` and the options, shared by :meth:`run` and the fused tick.
+        self._state = new_state(self.warm_start, (self.k, tol_f, float(self.max_iter), float(self.detect_infeasible)))
+        #: :func:`pdnn_tick` serves this backend's position ticks (the preconditioned network only).
+        self.fused = FusedKernel(pdnn_tick, self._state) if method == "newton" else None
+        self._u: Array | None = None  # the held u, for "euler" (whose u is a state of the network)
 
     def run(self, qp: FaultSetQP) -> RawResult:
         """Run (7) to its fixed point; ``x`` is the projected point ``w`` (in the box exactly)."""
@@ -982,16 +1007,10 @@ class PdnnBackend:
         hi = _readonly_c(qp.upper)
         v = _readonly_c(qp.target_velocity)
         m, n = jac.shape
-        prev_u, prev_lam = self._u, self._lam
-        warm = (
-            self.warm_start
-            and prev_u is not None
-            and prev_lam is not None
-            and prev_u.shape == (n,)
-            and prev_lam.shape == (m,)
-        )
+        prev_lam = held_multiplier(self._state, m)
+        prev_u = self._u if self.method == "euler" else np.zeros(n)
+        warm = prev_lam is not None and prev_u is not None and prev_u.shape == (n,)
         if not (warm and prev_u is not None and prev_lam is not None):
-            warm = False
             prev_u, prev_lam = np.zeros(n), np.zeros(m)
         tol = self.tolerances["kkt_tol"]
         info: dict[str, object]
@@ -1011,9 +1030,11 @@ class PdnnBackend:
             info = {}
         status = _STATUS[int(code)]
         if status == "optimal" and self.warm_start:
-            self._u, self._lam = u, lam
+            self._u = u
+            hold_multiplier(self._state, lam)
         else:
-            self._u = self._lam = None
+            self._u = None
+            hold_multiplier(self._state, None)
         info.update(
             {
                 "method": self.method,
@@ -1030,25 +1051,7 @@ class PdnnBackend:
         x = w if status != "diverged" else None
         return RawResult(x, status, int(it), lam if self.k == 1.0 else lam / self.k, info)
 
-    def fused_tick(
-        self, q: Array, pos: Array, jac: Array, r_next: Array, dt: float, beta: float, limits: Array,
-        mask: NDArray[np.bool_],
-    ) -> tuple[Array, Array, Array, Array, int, int, float, float, Array]:
-        """:func:`pdnn_tick` with this backend's warm state (``"newton"`` only: for
-        ``"euler"`` the caller takes the usual path); the state is kept only on success."""
-        m = jac.shape[0]
-        prev = self._lam
-        lam = prev.copy() if self.warm_start and prev is not None and prev.shape == (m,) else np.zeros(m)
-        u, target, lower, upper, code, it, eq, bound = pdnn_tick(
-            q, pos, jac, r_next, dt, beta, limits, mask, lam, self.k, self.tolerances["kkt_tol"], self.max_iter,
-            self.detect_infeasible,
-        )
-        if code == 0 and self.warm_start:
-            self._u, self._lam = u, lam
-        elif code == 1:
-            self._u = self._lam = None  # as run() does after a non-optimal call
-        return u, target, lower, upper, code, it, eq, bound, lam if self.k == 1.0 else lam / self.k
-
     def reset(self) -> None:
         """Forget the warm-start state."""
-        self._u = self._lam = None
+        self._u = None
+        hold_multiplier(self._state, None)
