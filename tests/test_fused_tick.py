@@ -1,0 +1,86 @@
+"""The fused position tick (ftik.solvers.fused) against the same tick built and solved piece by
+piece through the public API: same QP bit for bit, same answer, shared warm start, lazy results."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import ftik
+from ftik.controllers.qp import TickStep
+from ftik.faults import known_faults
+from ftik.qp import FaultSetQP, fault_box
+from ftik.solvers.fused import HELD_M
+from tests.conftest import THETA0
+
+
+def _piecewise(robot: ftik.Robot, solver: ftik.Solver, path: ftik.Circle, q: np.ndarray, t: float, dt: float,
+               known: ftik.faults.KnownFaults, beta: float) -> tuple[FaultSetQP, ftik.Solution]:  # fmt: skip
+    """The paper's tick written out with the public API: FK + J, target (r_d(t+dt) - r)/dt, box."""
+    pos, jac = robot.kinematics(q)
+    lower, upper = fault_box(robot, q, known, beta)
+    qp = FaultSetQP(jac, (path.position(t + dt) - pos) / dt, lower, upper)
+    return qp, solver.solve(qp)
+
+
+@pytest.mark.parametrize("name", ["pdnn", "exact"])
+def test_fused_tick_is_the_piecewise_tick(iiwa: ftik.Robot, name: str) -> None:
+    dt, beta = 1e-3, 2.0
+    path = ftik.Circle(iiwa.position(THETA0), radius=0.2, duration=30.0)
+    ctrl = ftik.QPController(iiwa, name, beta=beta, dt=dt)
+    assert ctrl._fused is not None  # the paper's position tick takes the fused path
+    ctrl.reset(path, dt, THETA0)
+    ref_solver = ftik.Solver(name)
+    rng = np.random.default_rng(3)
+    q = THETA0.copy()
+    locked = known_faults(None, 7, ())
+    lock3 = known_faults(None, 7, (2,))
+    for k in range(400):
+        t = k * dt
+        known = locked if k < 200 else lock3
+        step = ctrl.step(q, t, known)
+        qp, sol = _piecewise(iiwa, ref_solver, path, q, t, dt, known, beta)
+        assert isinstance(step, TickStep) and step.status == "optimal"
+        assert step.qp is not None and step.solution is not None
+        for a, b in ((step.qp.jacobian, qp.jacobian), (step.qp.target_velocity, qp.target_velocity),
+                     (step.qp.lower, qp.lower), (step.qp.upper, qp.upper), (step.position, iiwa.position(q))):  # fmt: skip
+            np.testing.assert_array_equal(a, b)  # bitwise: the same floating-point operations
+        np.testing.assert_allclose(step.command, sol.x, rtol=0, atol=1e-12)
+        assert step.solution.x is step.command and step.solution.found and not step.solution.fallback
+        assert step.solution.equality_residual == pytest.approx(qp.equality_residual(step.command), abs=1e-15)
+        assert step.iterations == sol.iterations
+        if k >= 200:
+            assert step.command[2] == 0.0  # the locked joint does not move
+        q = q + dt * step.command + 1e-6 * rng.standard_normal(7)  # off the recorded states
+    # one warm start, shared by the fused tick and the backend's run
+    assert ctrl.solver.backend._state[HELD_M] == 3
+
+
+def test_fused_step_results_are_fresh_and_replaceable(iiwa: ftik.Robot) -> None:
+    path = ftik.Circle(iiwa.position(THETA0), radius=0.2, duration=30.0)
+    ctrl = ftik.QPController(iiwa, "pdnn")
+    ctrl.reset(path, 1e-3, THETA0)
+    none = known_faults(None, 7, ())
+    a = ctrl.step(THETA0, 0.0, none)
+    b = ctrl.step(THETA0, 1e-3, none)
+    assert not np.shares_memory(a.command, b.command)  # a recorded tick keeps its own arrays
+    c = dataclasses.replace(a, command=np.zeros(7))
+    assert c.qp is a.qp and c.solution is a.solution and not c.command.any()
+    off = ctrl.step(THETA0, 0.0123456, none)  # off the tick grid: the target is computed on the spot
+    assert off.qp is not None
+    np.testing.assert_array_equal(
+        off.qp.target_velocity, (path.position(0.0123456 + 1e-3) - iiwa.position(THETA0)) / 1e-3
+    )
+
+
+def test_fused_infeasible_tick_goes_to_the_fallback(iiwa: ftik.Robot) -> None:
+    path = ftik.Circle(iiwa.position(THETA0), radius=0.2, duration=30.0)
+    ctrl = ftik.QPController(iiwa, "pdnn")
+    ctrl.reset(path, 1e-3, THETA0)
+    all_but_one = known_faults(None, 7, (0, 1, 2, 3, 4, 5))  # one free joint cannot follow the path
+    step = ctrl.step(THETA0, 0.0, all_but_one)
+    assert step.status == "infeasible" and step.fallback and step.solution is not None
+    assert np.all(step.command[:6] == 0.0)
+    assert ctrl.solver.backend._state[HELD_M] == 0  # a certified infeasible tick drops the warm start
