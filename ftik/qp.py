@@ -157,7 +157,9 @@ class Solution:
         iterations: Iterations used, where the backend reports them.
         dual: Equality multipliers ``lambda`` (m,), where the backend gives them.
         raw_status: What the backend itself reported, before ftik checked its answer
-            (``"optimal"``, ``"infeasible"``, ``"max_iter"``, ``"failed"``).
+            (``"optimal"``, ``"infeasible"``, ``"max_iter"``, ``"failed"``), or ``"skipped"``:
+            a controller tick inside an infeasible stretch, where the fallback's own shortfall
+            certified the QP infeasible without calling the backend (:class:`ftik.QPController`).
         backend_time_s: Wall time of the backend call alone [s] (``solve_time_s`` minus ftik's
             checks and fallback).
         tolerances: Tolerances the backend ran with (part of every published result).

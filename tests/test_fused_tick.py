@@ -44,8 +44,9 @@ def test_fused_tick_is_the_piecewise_tick(iiwa: ftik.Robot, name: str) -> None:
         qp, sol = _piecewise(iiwa, ref_solver, path, q, t, dt, known, beta)
         assert isinstance(step, TickStep) and step.status == "optimal"
         assert step.qp is not None and step.solution is not None
-        for a, b in ((step.qp.jacobian, qp.jacobian), (step.qp.target_velocity, qp.target_velocity),
-                     (step.qp.lower, qp.lower), (step.qp.upper, qp.upper), (step.position, iiwa.position(q))):  # fmt: skip
+        fused = (step.qp.jacobian, step.qp.target_velocity, step.qp.lower, step.qp.upper, step.position)
+        built = (qp.jacobian, qp.target_velocity, qp.lower, qp.upper, iiwa.position(q))
+        for a, b in zip(fused, built, strict=True):
             np.testing.assert_array_equal(a, b)  # bitwise: the same floating-point operations
         np.testing.assert_allclose(step.command, sol.x, rtol=0, atol=1e-12)
         assert step.solution.x is step.command and step.solution.found and not step.solution.fallback

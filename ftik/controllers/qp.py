@@ -163,6 +163,7 @@ class QPController:
         self._rd_t: list[float] = [float("nan")] * (self.SAMPLE_AHEAD + 1)  # times of the rows, a NaN last
         self._rd = np.zeros((self.SAMPLE_AHEAD + 1, 3))  # a view into self._ctrl after reset
         self._next_row, self._next_tt = 0, float("nan")  # the row of the tick expected next
+        self._in_stretch = False  # the last tick was infeasible (a guess for this one, never trusted)
 
     @property
     def tolerances(self) -> dict[str, float]:
@@ -201,6 +202,7 @@ class QPController:
         self._ff_prev = None
         self._rd_t = [float("nan")] * (self.SAMPLE_AHEAD + 1)
         self._next_tt = float("nan")
+        self._in_stretch = False
         robot = self.robot
         self._model, self._data, self._views = robot.model, robot.data, robot.joint_jacobian_views()
         self._ctrl = control_constants(
@@ -272,6 +274,10 @@ class QPController:
             assert views is not None, "call reset(path, dt, q0) first"
             _joint_jacobians(self._model, self._data, q)
             out = np.empty(self._out_size)
+            if self._in_stretch:  # the last tick was infeasible: the fallback first
+                step = self._stretch_tick(q, views, known, i, out)
+                if step is not None:
+                    return step
             t0 = _clock()
             code = fused.kernel(q, views[0], views[1], views[2], known.mask, self._ctrl, i, fused.state, out)
             elapsed = _clock() - t0
@@ -318,14 +324,38 @@ class QPController:
             columns,
         )
 
+    def _stretch_tick(
+        self, q: Array, views: tuple[Array, Array, Array, Array], known: KnownFaults, i: int, out: Array
+    ) -> Step | None:
+        """A tick inside an infeasible stretch (the last tick was infeasible): the fallback
+        alone, in one compiled call that also builds the QP; its shortfall certifies
+        infeasibility, so the backend is not called (``raw_status == "skipped"``). ``None``
+        when the QP has become feasible: the backend then solves it (and the stretch ends)."""
+        t0 = _clock()
+        tick = (q, views[0], views[1], views[2], known.mask, self._ctrl, i)
+        sol = self.solver.fallback_tick(out, self._n, t0, 0.0, tick)
+        if sol is None:
+            self._in_stretch = False
+            return None
+        step = TickStep.optimal(out, self, sol.solve_time_s, -1)
+        step.status, step.fallback, step.solution = "infeasible", True, sol
+        return step
+
     def _settle(self, out: Array, code: int, t0: float, elapsed: float) -> Step:
-        """Finish a fused tick the kernel did not certify optimal: through
-        :meth:`ftik.Solver.solve` (warm/cold retry, fallback) as usual, or straight to the
-        fallback when the backend certified the QP infeasible (no second solve)."""
+        """Finish a fused tick the kernel did not certify optimal: straight to the fallback (one
+        more compiled call) when the backend certified the QP infeasible, else through
+        :meth:`ftik.Solver.solve` (warm/cold retry, fallback) as usual."""
+        solver = self.solver
+        if code == INFEASIBLE_TICK:
+            sol = solver.fallback_tick(out, self._n, t0, elapsed)
+            if sol is not None:
+                self._in_stretch = True  # the next ticks try the fallback first
+                step = TickStep.optimal(out, self, sol.solve_time_s, -1)
+                step.status, step.fallback, step.solution = "infeasible", True, sol
+                return step
         step = TickStep.optimal(out, self, elapsed, 0)
         qp = step.qp
         assert qp is not None
-        solver = self.solver
         if code == INFEASIBLE_TICK:
             sol = solver.resolve(qp, RawResult(None, "infeasible", None, None), t0, elapsed)
         else:

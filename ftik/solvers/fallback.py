@@ -444,9 +444,11 @@ def least_squares_motion(qp: FaultSetQP, state: FallbackState | None = None) -> 
     return u, shortfall
 
 
-def is_feasible(shortfall: float, qp: FaultSetQP, vmax: float | None = None) -> bool:
+def is_feasible(shortfall: float, qp: FaultSetQP | None, vmax: float | None = None) -> bool:
     """Whether a least-squares shortfall [m/s] counts as meeting ``J u = v_d``; ``vmax`` is
-    ``max|v_d|`` when the caller has it already (the registry's compiled residuals give it)."""
+    ``max|v_d|`` when the caller has it already (the registry's compiled residuals give it;
+    then ``qp`` is not read)."""
     if vmax is None:
+        assert qp is not None, "give the QP or its max|v_d|"
         vmax = float(np.max(np.abs(qp.target_velocity)))
     return shortfall <= FEASIBILITY_TOLERANCE * (1.0 + vmax)

@@ -39,6 +39,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..qp import box_kernel
+from ._residuals import residuals
+from .fallback import least_squares_kernel
 
 Array = NDArray[np.float64]
 
@@ -127,6 +129,17 @@ def target_rows(ctrl: Array, n: int) -> Array:
 
 
 @nb.njit(cache=True, nogil=True)
+def tick_views(out: Array, n: int) -> tuple[Array, Array, Array, Array, Array, Array, Array]:  # pragma: no cover
+    """Views of ``out`` (:class:`TickLayout`): ``(u, position, jacobian, target, lower, upper, dual)``."""
+    a = n + 3
+    b = a + 3 * n
+    return (
+        out[:n], out[n:a], out[a:b].reshape((3, n)), out[b : b + 3], out[b + 3 : b + 3 + n],
+        out[b + 3 + n : b + 3 + 2 * n], out[b + 3 + 2 * n : b + 6 + 2 * n],
+    )  # fmt: skip
+
+
+@nb.njit(cache=True, nogil=True)
 def tick_qp(
     q: Array, jac6: Array, rot: Array, trans: Array, mask: NDArray[np.bool_], ctrl: Array, i: int, out: Array
 ) -> tuple[Array, Array, Array, Array, Array, Array, Array]:  # pragma: no cover - compiled
@@ -142,15 +155,7 @@ def tick_qp(
     dt, beta = ctrl[0], ctrl[1]
     off = 2 + 3 * n
     rd = off + 3 + 3 * i
-    u = out[:n]
-    pos = out[n : n + 3]
-    a = n + 3
-    jac = out[a : a + 3 * n].reshape((3, n))
-    b = a + 3 * n
-    target = out[b : b + 3]
-    lower = out[b + 3 : b + 3 + n]
-    upper = out[b + 3 + n : b + 3 + 2 * n]
-    dual = out[b + 3 + 2 * n : b + 6 + 2 * n]
+    u, pos, jac, target, lower, upper, dual = tick_views(out, n)
     for r in range(3):
         pos[r] = trans[r] + (rot[r, 0] * ctrl[off] + rot[r, 1] * ctrl[off + 1] + rot[r, 2] * ctrl[off + 2])
     for j in range(n):
@@ -189,6 +194,31 @@ def finish(out: Array, n: int, eq: float, bound: float) -> None:  # pragma: no c
     k = 6 * n + 9
     out[k] = eq
     out[k + 1] = bound
+
+
+@nb.njit(cache=True, nogil=True)
+def fallback_tick(
+    out: Array, n: int, status: NDArray[np.int8], x: Array, lam: Array, warm: bool
+) -> tuple[int, float, float]:  # pragma: no cover - compiled
+    """The least-squares fallback (:func:`ftik.solvers.fallback.least_squares_kernel`, warm
+    state ``status``, ``x``, ``lam`` in/out) of the QP in ``out``, its motion written as ``u``
+    with its residuals. Returns ``(code, shortfall, max|v_d|)``."""
+    u, _, jac, target, lower, upper, dual = tick_views(out, n)
+    code, shortfall = least_squares_kernel(jac, target, lower, upper, status, x, lam, u, warm)
+    eq, bound, vmax, _ = residuals(jac, target, lower, upper, u)
+    finish(out, n, eq, bound)
+    return code, shortfall, vmax
+
+
+@nb.njit(cache=True, nogil=True)
+def fallback_first_tick(
+    q: Array, jac6: Array, rot: Array, trans: Array, mask: NDArray[np.bool_], ctrl: Array, i: int,
+    out: Array, status: NDArray[np.int8], x: Array, lam: Array, warm: bool,
+) -> tuple[int, float, float]:  # pragma: no cover - compiled
+    """:func:`tick_qp`, then :func:`fallback_tick`, in one call: the tick of an infeasible
+    stretch, where the fallback's shortfall certifies infeasibility without the backend."""
+    tick_qp(q, jac6, rot, trans, mask, ctrl, i, out)
+    return fallback_tick(out, q.shape[0], status, x, lam, warm)
 
 
 @dataclass(frozen=True)

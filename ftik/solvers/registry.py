@@ -17,8 +17,9 @@ import numpy as np
 from ..exceptions import InfeasibleProblem, SolverFailed, SolverNotFound
 from ..qp import FaultSetQP, Solution
 from ._residuals import accept, expand_accept, residuals
-from .base import Backend, RawResult
-from .fallback import FallbackState, is_feasible, least_squares_motion
+from .base import Array, Backend, RawResult
+from .fallback import NONFINITE, FallbackState, is_feasible, least_squares_motion
+from .fused import fallback_first_tick, fallback_tick
 
 
 @dataclass(frozen=True)
@@ -232,6 +233,38 @@ class Solver:
         except Exception:  # noqa: BLE001, S110 - a backend that cannot even reset still answers below
             pass
         return RawResult(None, "failed", info={"error": f"{type(exc).__name__}: {exc}"[:300]})
+
+    def fallback_tick(
+        self, out: Array, n: int, t0: float, backend_s: float, tick: tuple[Any, ...] | None = None
+    ) -> Solution | None:
+        """The least-squares fallback of a fused tick (:mod:`ftik.solvers.fused`) in one
+        compiled call, on the QP in ``out`` (the backend certified it infeasible), or with
+        ``tick`` = the kernel's leading arguments ``(q, jac6, rot, trans, mask, ctrl, i)`` on the
+        QP it builds first (a tick of an infeasible stretch: the backend is not called, the
+        fallback's shortfall certifies infeasibility; ``raw_status == "skipped"``). The motion is
+        written into ``out``'s ``u`` and returned as :meth:`resolve` would (``status ==
+        "infeasible"``). ``None`` where :meth:`resolve` or the backend must decide (``strict``,
+        a shortfall within the feasibility tolerance, a failed fallback); the warm state is then
+        already advanced, so a :meth:`resolve` repeats the same answer."""
+        if self.strict:
+            return None
+        state = self._fallback
+        warm = state.valid and state.status.shape == (n,) and state.lam.shape == (3,)
+        if not warm:
+            state.status, state.x, state.lam = np.zeros(n, dtype=np.int8), np.zeros(n), np.zeros(3)
+        if tick is None:
+            code, shortfall, vmax = fallback_tick(out, n, state.status, state.x, state.lam, warm)
+        else:
+            code, shortfall, vmax = fallback_first_tick(*tick, out, state.status, state.x, state.lam, warm)  # type: ignore[call-arg]  # numba stubs
+        state.valid = code != NONFINITE
+        state.last_code = code
+        if shortfall != shortfall or is_feasible(shortfall, None, vmax):
+            return None
+        raw = "infeasible" if tick is None else "skipped"
+        return Solution(
+            out[:n], True, self.name, "infeasible", time.perf_counter() - t0, float(out[6 * n + 9]),
+            float(out[6 * n + 10]), False, True, None, None, raw, backend_s, self._tolerances, {"shortfall": shortfall},
+        )  # fmt: skip
 
     def resolve(self, qp: FaultSetQP, raw: RawResult, t0: float, backend_s: float) -> Solution:
         """Finish a tick whose backend answer is not a checked optimum: rejected answers,
