@@ -85,3 +85,24 @@ def test_fused_infeasible_tick_goes_to_the_fallback(iiwa: ftik.Robot) -> None:
     assert step.status == "infeasible" and step.fallback and step.solution is not None
     assert np.all(step.command[:6] == 0.0)
     assert ctrl.solver.backend._state[HELD_M] == 0  # a certified infeasible tick drops the warm start
+
+
+def test_an_infeasible_stretch_is_the_fallback_alone_and_ends_when_feasible(iiwa: ftik.Robot) -> None:
+    from ftik.solvers.fallback import least_squares_motion
+
+    path = ftik.Circle(iiwa.position(THETA0), radius=0.2, duration=30.0)
+    ctrl = ftik.QPController(iiwa, "pdnn")
+    ctrl.reset(path, 1e-3, THETA0)
+    all_but_one, none = known_faults(None, 7, (0, 1, 2, 3, 4, 5)), known_faults(None, 7, ())
+    first = ctrl.step(THETA0, 0.0, all_but_one)
+    second = ctrl.step(THETA0, 1e-3, all_but_one)
+    assert first.solution is not None and second.solution is not None and second.qp is not None
+    assert first.solution.raw_status == "infeasible"  # certified by the backend
+    assert second.solution.raw_status == "skipped" and second.status == "infeasible" and second.fallback
+    u_ls, shortfall = least_squares_motion(second.qp)  # cold, through the public function
+    np.testing.assert_allclose(second.command, u_ls, rtol=0, atol=1e-12)
+    assert second.solution.info["shortfall"] == pytest.approx(shortfall, rel=1e-9)
+    again = ctrl.step(THETA0, 2e-3, none)  # reachable again: the backend solves it
+    assert again.status == "optimal" and again.solution is not None and again.solution.raw_status == "optimal"
+    ref = ftik.Solver("exact").solve(again.qp)
+    np.testing.assert_allclose(again.command, ref.x, rtol=0, atol=1e-6)
