@@ -63,7 +63,7 @@ from ..qp import FaultSetQP, Solution, command_for, fault_box
 from ..robot import Robot
 from ..solvers import Solver
 from ..solvers.base import RawResult
-from ..solvers.fused import INFEASIBLE_TICK, FusedKernel, TickLayout, control_constants, target_rows
+from ..solvers.fused import INFEASIBLE_TICK, FusedKernel, TickLayout, build_tick, control_constants, target_rows
 from .base import Step
 
 Array = NDArray[np.float64]
@@ -153,8 +153,11 @@ class QPController:
         fused: FusedKernel | None = getattr(backend, "fused", None)
         fusable = kp is None and task == "position" and rest_gain is None and accel_limit is None
         self._fused = fused if fusable and type(self.solver) is Solver and isinstance(fused, FusedKernel) else None
+        #: Otherwise the paper's position tick still builds its QP in one compiled call.
+        self._built = fusable
         self._n = robot.nq
         self._out_size = TickLayout(robot.nq).size
+        self._slices = TickLayout(robot.nq).slices()
         self._model, self._data = robot.model, robot.data
         self._views: tuple[Array, Array, Array, Array] | None = None  # Pinocchio's arrays, taken at reset
         self._ctrl = np.zeros(0)
@@ -287,7 +290,10 @@ class QPController:
             n = self._n
             st.command, st.position, st.status, st.fallback = out[:n], out[n : n + 3], "optimal", False
             st.solve_time_s, st.iterations, st.columns, st._out, st._owner = elapsed, code, None, out, self
+            st._qp = st._sol = _UNBUILT
             return st
+        if self._built and known.effectiveness is None:
+            return self._built_step(q, t, known)
         columns = None
         if self.task == "pose":
             assert self.orientation is not None
@@ -323,6 +329,24 @@ class QPController:
             -1 if sol.iterations is None else sol.iterations,
             columns,
         )
+
+    def _built_step(self, q: Array, t: float, known: KnownFaults) -> Step:
+        """The paper's position tick for a backend without a fused kernel: Pinocchio's
+        ``computeJointJacobians`` and the QP built in one compiled call
+        (:func:`ftik.solvers.fused.build_tick`, the same QP the fused tick builds), then
+        :meth:`ftik.Solver.solve`."""
+        i = self._target_row(t)
+        views = self._views
+        assert views is not None, "call reset(path, dt, q0) first"
+        _joint_jacobians(self._model, self._data, q)
+        out = np.empty(self._out_size)
+        build_tick(q, views[0], views[1], views[2], known.mask, self._ctrl, i, out)
+        _, _, jac, tgt, lo, hi, _, _, _ = self._slices
+        n = self._n
+        qp = FaultSetQP.trusted(out[jac].reshape(3, n), out[tgt], out[lo], out[hi])
+        sol = self.solver.solve(qp)
+        return Step(sol.x, out[n : n + 3], qp, sol, sol.status, sol.fallback, sol.solve_time_s,
+                    -1 if sol.iterations is None else sol.iterations)  # fmt: skip
 
     def _stretch_tick(
         self, q: Array, views: tuple[Array, Array, Array, Array], known: KnownFaults, i: int, out: Array
@@ -379,18 +403,19 @@ class TickStep(Step):
     def optimal(cls, out: Array, owner: QPController, elapsed: float, iterations: int) -> TickStep:
         """The step of a checked optimum in ``out``; ``elapsed`` [s] the kernel's wall time."""
         self = _new_object(cls)
-        n = owner.robot.nq
+        n = owner._n
         self.command, self.position, self.status, self.fallback = out[:n], out[n : n + 3], "optimal", False
         self.solve_time_s, self.iterations, self.columns, self._out, self._owner = elapsed, iterations, None, out, owner
+        self._qp = self._sol = _UNBUILT
         return self
 
     @property
     def qp(self) -> FaultSetQP | None:
-        qp: FaultSetQP | None = getattr(self, "_qp", _UNBUILT)
+        qp = self._qp
         if qp is _UNBUILT:
-            out, n = self._out, self._owner.robot.nq
-            _, _, jac, tgt, lo, hi, _, _, _ = TickLayout(n).slices()
-            qp = self._qp = FaultSetQP.trusted(out[jac].reshape(3, n), out[tgt], out[lo], out[hi])
+            out, owner = self._out, self._owner
+            _, _, jac, tgt, lo, hi, _, _, _ = owner._slices
+            qp = self._qp = FaultSetQP.trusted(out[jac].reshape(3, owner._n), out[tgt], out[lo], out[hi])
         return qp
 
     @qp.setter
@@ -399,10 +424,10 @@ class TickStep(Step):
 
     @property
     def solution(self) -> Solution | None:
-        sol: Solution | None = getattr(self, "_sol", _UNBUILT)
+        sol = self._sol
         if sol is _UNBUILT:
             out, solver, elapsed = self._out, self._owner.solver, self.solve_time_s
-            _, _, _, _, _, _, dual, ieq, ibound = TickLayout(self._owner.robot.nq).slices()
+            _, _, _, _, _, _, dual, ieq, ibound = self._owner._slices
             late = solver.time_limit_s is not None and elapsed > solver.time_limit_s
             sol = self._sol = Solution(
                 self.command, True, solver.name, "optimal", elapsed, float(out[ieq]), float(out[ibound]), True, False,

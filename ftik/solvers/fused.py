@@ -170,6 +170,14 @@ def tick_qp(
 
 
 @nb.njit(cache=True, nogil=True)
+def build_tick(
+    q: Array, jac6: Array, rot: Array, trans: Array, mask: NDArray[np.bool_], ctrl: Array, i: int, out: Array
+) -> None:  # pragma: no cover - compiled
+    """:func:`tick_qp` alone, called from Python: the tick's QP for a backend without a kernel."""
+    tick_qp(q, jac6, rot, trans, mask, ctrl, i, out)
+
+
+@nb.njit(cache=True, nogil=True)
 def warm_start(state: Array, lam: Array) -> None:  # pragma: no cover - compiled
     """Write the held multiplier into ``lam`` (m,) when it has m rows and the backend
     warm-starts, else zeros."""
