@@ -25,14 +25,14 @@ def _piecewise(robot: ftik.Robot, solver: ftik.Solver, path: ftik.Circle, q: np.
     return qp, solver.solve(qp)
 
 
-@pytest.mark.parametrize("name", ["pdnn", "exact", "quadprog-native"])
+@pytest.mark.parametrize("name", ["pdnn", "exact", "daqp-native"])
 def test_fused_tick_is_the_piecewise_tick(iiwa: ftik.Robot, name: str) -> None:
-    """pdnn and exact: one fused kernel; quadprog-native (no kernel): the QP built in one
+    """pdnn and exact: one fused kernel; daqp-native (no kernel): the QP built in one
     compiled call, then Solver.solve."""
     dt, beta = 1e-3, 2.0
     path = ftik.Circle(iiwa.position(THETA0), radius=0.2, duration=30.0)
     ctrl = ftik.QPController(iiwa, name, beta=beta, dt=dt)
-    fused = name != "quadprog-native"
+    fused = name != "daqp-native"
     assert (ctrl._fused is not None) == fused and ctrl._built  # the paper's position tick is compiled
     ctrl.reset(path, dt, THETA0)
     ref_solver = ftik.Solver(name)
@@ -45,7 +45,7 @@ def test_fused_tick_is_the_piecewise_tick(iiwa: ftik.Robot, name: str) -> None:
         known = locked if k < 200 else lock3
         step = ctrl.step(q, t, known)
         qp, sol = _piecewise(iiwa, ref_solver, path, q, t, dt, known, beta)
-        assert isinstance(step, TickStep) == fused and step.status == "optimal"
+        assert isinstance(step, TickStep) == fused and step.status == "optimal", k
         assert step.qp is not None and step.solution is not None
         ticked = (step.qp.jacobian, step.qp.target_velocity, step.qp.lower, step.qp.upper, step.position)
         built = (qp.jacobian, qp.target_velocity, qp.lower, qp.upper, iiwa.position(q))
@@ -53,10 +53,8 @@ def test_fused_tick_is_the_piecewise_tick(iiwa: ftik.Robot, name: str) -> None:
             np.testing.assert_array_equal(a, b)  # bitwise: the same floating-point operations
         np.testing.assert_allclose(step.command, sol.x, rtol=0, atol=1e-12)
         assert step.solution.x is step.command and step.solution.found and not step.solution.fallback
-        if not fused:
-            continue
         assert step.solution.equality_residual == pytest.approx(qp.equality_residual(step.command), abs=1e-15)
-        assert step.iterations == sol.iterations
+        assert step.iterations == (sol.iterations if sol.iterations is not None else -1)
         if k >= 200:
             assert step.command[2] == 0.0  # the locked joint does not move
         q = q + dt * step.command + 1e-6 * rng.standard_normal(7)  # off the recorded states
