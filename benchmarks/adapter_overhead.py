@@ -24,6 +24,29 @@ clarabel-native clarabel   53.7  56.2  0.96 (before: ``clarabel``)   19.0
 
 The bare calls pass the full QP (a lock as ``lo = hi``); ftik's adapters solve the reduced one,
 which is why some ratios fall below 1.
+
+``proxqp-native`` since the hostile-input work (issue 14), measured 2026-12-16 on the same 2
+shared cores (load average 2.4-4, another session running), ``--duration 3 --passes 2`` (6002
+interleaved pairs), medians / p99 [µs]:
+
+=================== ===================== ============== ============== =====
+proxqp-native       bare call             ftik           bare           ratio
+=================== ===================== ============== ============== =====
+numpy row scaling   ``proxqp``            63.3 / 175     27.4 / 68      2.31
+numpy row scaling   ``proxqp-bounded``    64.8 / 952     33.5 / 73      1.94
+compiled scale_rows ``proxqp``            37.5 / 75      26.9 / 55      1.39
+compiled scale_rows ``proxqp-bounded``    37.5 / 96      31.9 / 69      1.18
+=================== ===================== ============== ============== =====
+
+The 2.3x was not ProxQP's work: the power-of-two row scaling (ten small numpy operations on a
+3 x 6 array, ~17 µs a tick on this machine, more than the ``update`` + ``solve`` glue) now runs
+as one compiled call (:func:`ftik.solvers.qpsolvers_backend.scale_rows`, bitwise the same
+scaled QP). What remains against ``proxqp`` is mostly one ProxQP iteration: the adapter runs
+with the preconditioner off (on, the hostile set's worst solve took 0.6-0.8 s), 3.0 iterations a
+tick on the paper circle against the bare call's 2.0-2.25 with ProxQP's default Ruiz
+equilibration. ``proxqp-bounded`` is the bare call with the adapter's settings (preconditioner
+off; both pass ``max_iter_in = 50``), so its ratio is glue only: the locked-joint elimination,
+the scaling, the answer check and the :class:`ftik.Solution`.
 """
 
 from __future__ import annotations
@@ -37,7 +60,16 @@ import ftik
 from ftik.solvers.bare import BARE_CALLS, FTIK_TO_BARE
 from ftik.tools.bench import record_problems
 
-DEFAULT = ["daqp-native", "quadprog-native", "proxqp-native", "osqp-native", "clarabel-native", "daqp", "quadprog"]
+DEFAULT = [
+    "daqp-native",
+    "quadprog-native",
+    "proxqp-native",
+    "proxqp-native=proxqp-bounded",
+    "osqp-native",
+    "clarabel-native",
+    "daqp",
+    "quadprog",
+]
 
 
 def compare(name: str, bare_name: str, qps: list[ftik.FaultSetQP], passes: int) -> tuple[np.ndarray, np.ndarray, float]:

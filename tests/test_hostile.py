@@ -137,6 +137,33 @@ def test_proxqp_native_no_longer_spins_on_mixed_row_scales() -> None:
     assert time.perf_counter() - t0 < 0.5  # was ~4 s
 
 
+def test_row_scaling_is_exact_powers_of_two_within_limits() -> None:
+    """scale_rows (compiled, in place): row max-norms to [0.5, 1) by powers of two (a zero row
+    0.5), a row scaled up only as far as its target stays <= 1e20 (a zero target, whose
+    exponent is 0, lets it be scaled down only: the rule of the numpy version it replaced); J and
+    the target multiplied exactly."""
+    from ftik.solvers.qpsolvers_backend import scale_rows
+
+    rng = np.random.default_rng(3)
+    for _ in range(500):
+        m, n = rng.integers(1, 5), rng.integers(1, 8)
+        jac = 10.0 ** rng.uniform(-150, 12, (m, n)) * rng.choice([-1.0, 0.0, 1.0], (m, n))
+        target = 10.0 ** rng.uniform(-150, 12, m) * rng.choice([-1.0, 0.0, 1.0], m)
+        a, b, s = jac.copy(), target.copy(), np.full(m, np.nan)
+        scale_rows(a, b, s)
+        mant, _ = np.frexp(s)
+        assert np.all(mant == 0.5)  # powers of two
+        np.testing.assert_array_equal(a, jac * s[:, None])
+        np.testing.assert_array_equal(b, target * s)
+        row = np.abs(a).max(axis=1)
+        zero = row == 0.0
+        assert np.all(s[zero] == 0.5)
+        capped = ~zero & (row < 0.5)  # scaled up less, to keep the target in range
+        assert np.all((row[~zero & ~capped] >= 0.5) & (row[~zero & ~capped] < 1.0))
+        assert np.all((np.abs(b) <= 1e20) | (s <= 1.0))
+        assert np.all(s[capped] >= 1.0) and np.all((np.abs(b[capped]) > 0.5e20) | (b[capped] == 0.0))
+
+
 # --- exceptions become statuses -------------------------------------------------------------
 
 

@@ -116,13 +116,18 @@ def quadprog_solve() -> BareCall:
     return call
 
 
-def proxqp_dense() -> BareCall:
+def proxqp_dense(precondition: bool = True) -> BareCall:
     """``proxsuite.proxqp.dense.QP(n, m, 0, box_constraints=True)``: ``init`` once, then
     ``update(A=J, b=v, l_box=lo, u_box=hi)`` + ``solve()``, warm-started from the previous
     result (``InitialGuess.WARM_START_WITH_PREVIOUS_RESULT``), as ProxQP's docs recommend for a
-    sequence of QPs of the same size. ``H = I``, ``g = 0``. A careful user checks the status:
-    a warm start from a distant problem can end in a false "primal infeasible", so that case is
-    re-solved cold (never triggered on a smooth trajectory)."""
+    sequence of QPs of the same size. ``H = I``, ``g = 0``; every published setting of
+    ``PROXQP_TOLERANCES`` (``eps_abs``, ``eps_rel``, ``max_iter``, ``max_iter_in``). A careful
+    user checks the status: a warm start from a distant problem can end in a false "primal
+    infeasible", so that case is re-solved cold (never triggered on a smooth trajectory).
+
+    ``precondition``: ProxQP's Ruiz equilibration at ``init`` (its default). ftik's adapter runs
+    without it (hostile rows made it spin for seconds), which costs it one more ProxQP iteration
+    on the paper circle; :func:`proxqp_bounded` is this call with the adapter's settings."""
     from proxsuite import proxqp
 
     state: dict[str, Any] = {}
@@ -132,12 +137,21 @@ def proxqp_dense() -> BareCall:
         solver = state.get("qp")
         if solver is None or state["shape"] != (m, n):
             solver = proxqp.dense.QP(n, m, 0, True)
-            tol = BARE_TOLERANCES["proxqp"]
-            solver.settings.eps_abs = tol["eps_abs"]
-            solver.settings.eps_rel = tol["eps_rel"]
-            solver.settings.max_iter = int(tol["max_iter"])
+            for k, v in BARE_TOLERANCES["proxqp"].items():
+                setattr(solver.settings, k, int(v) if k in ("max_iter", "max_iter_in") else v)
             solver.settings.initial_guess = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
-            solver.init(np.eye(n), np.zeros(n), qp.jacobian, qp.target_velocity, None, None, None, qp.lower, qp.upper)
+            solver.init(
+                np.eye(n),
+                np.zeros(n),
+                qp.jacobian,
+                qp.target_velocity,
+                None,
+                None,
+                None,
+                qp.lower,
+                qp.upper,
+                compute_preconditioner=precondition,
+            )
             state.update(qp=solver, shape=(m, n))
         else:
             solver.update(A=qp.jacobian, b=qp.target_velocity, l_box=qp.lower, u_box=qp.upper)
@@ -149,6 +163,12 @@ def proxqp_dense() -> BareCall:
         return np.array(solver.results.x)
 
     return call
+
+
+def proxqp_bounded() -> BareCall:
+    """:func:`proxqp_dense` with the settings ftik's ``proxqp-native`` runs with (preconditioner
+    off): the same-settings comparison of SPEC §7, so that the ratio measures glue only."""
+    return proxqp_dense(precondition=False)
 
 
 def _csc_stack(m: int, n: int, blocks: int) -> Any:
@@ -252,6 +272,7 @@ BARE_CALLS: dict[str, Callable[[], BareCall]] = {
     "daqp-model": daqp_model,
     "quadprog": quadprog_solve,
     "proxqp": proxqp_dense,
+    "proxqp-bounded": proxqp_bounded,
     "osqp": osqp_persistent,
     "clarabel": clarabel_persistent,
 }

@@ -35,7 +35,7 @@ from numpy.typing import NDArray
 from ..qp import FaultSetQP
 from ._residuals import pack_free
 from .base import Array, Eliminator, RawResult, Reduced, Workspace, make_desc
-from .qpsolvers_backend import row_scale
+from .qpsolvers_backend import scale_rows
 
 # Iteration caps (issue 14, bounded time): DAQP's iter_limit 10^4 -> 10^3 (a 7-variable active
 # set needs < 20); ProxQP max_iter 1000 -> 200 outer and max_iter_in 1500 -> 50 inner, with its
@@ -159,7 +159,7 @@ class ProxqpNative(_Native):
     """ProxQP dense through a persistent ``proxqp.dense.QP`` per free set (box constraints),
     warm-started from the previous result, re-solved cold when that does not converge."""
 
-    # the rows are already scaled by powers of two (row_scale); ProxQP's Ruiz equilibration on
+    # the rows are already scaled by powers of two (scale_rows); ProxQP's Ruiz equilibration on
     # top spun for seconds on rows of 1e-100 next to 1e8 (issue 14)
     defaults = {**PROXQP_TOLERANCES, "compute_preconditioner": False}
 
@@ -178,16 +178,15 @@ class ProxqpNative(_Native):
         buf = np.zeros(m * nf + m + 2 * nf)
         desc = make_desc(m, idx, (0, nf, 1), target=b, lower=b + m, upper=b + m + nf)
         views = {"A": buf[:b].reshape(m, nf), "b": buf[b : b + m], "l": buf[b + m : b + m + nf], "u": buf[b + m + nf :]}
-        return Workspace(key, idx, buf, desc, H=np.eye(nf), g=np.zeros(nf), **views)
+        return Workspace(key, idx, buf, desc, H=np.eye(nf), g=np.zeros(nf), scale=np.ones(m), **views)
 
     def _solve(self, ws: Workspace, qp: FaultSetQP) -> RawResult:
         v = ws.views
         # equality rows scaled to unit max-norm by powers of two, in place (the buffer is
         # rewritten every tick), as in the qpsolvers path: rows of 1e-100 next to 1e3 otherwise
-        # make ProxQP's equilibration spin for seconds (~1 µs per tick)
-        scale = row_scale(v["A"], v["b"])
-        v["A"] *= scale[:, None]
-        v["b"] *= scale
+        # make ProxQP spin for seconds (one compiled call, ~0.5 µs)
+        scale = v["scale"]
+        scale_rows(v["A"], v["b"], scale)
         s = ws.solver
         if s is None:
             s = self._proxqp.dense.QP(ws.nf, v["b"].shape[0], 0, True)
@@ -201,17 +200,17 @@ class ProxqpNative(_Native):
         else:
             s.update(A=v["A"], b=v["b"], l_box=v["l"], u_box=v["u"])
         s.solve()
-        info = s.results.info
+        res = s.results  # x and y are views of ProxQP's memory, valid until the next solve
+        info = res.info
         if info.status != self._solved and self.warm_start:
             s.settings.initial_guess = self._cold
             s.solve()
             s.settings.initial_guess = self._warm
-            info = s.results.info
+            info = res.info
         if info.status != self._solved:
             raw = info.status
             status = "max_iter" if raw == self._proxqp.QPSolverOutput.PROXQP_MAX_ITER_REACHED else "failed"
             return RawResult(None, status, int(info.iter), info={"raw": str(raw)})
-        res = s.results  # x and y are views of ProxQP's memory, valid until the next solve
         return RawResult(None, "optimal", info.iter, res.y * scale, {}, (res.x, ws.desc))
 
 

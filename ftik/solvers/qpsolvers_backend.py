@@ -19,11 +19,14 @@ clarabel  ``tol_gap_abs=tol_gap_rel=tol_feas=1e-10``, ``max_iter=200``, verbose 
 
 from __future__ import annotations
 
+import math
 import warnings
 from typing import Any
 
+import numba as nb
 import numpy as np
 import scipy.sparse as sp
+from numpy.typing import NDArray
 
 from ..qp import FaultSetQP
 from .base import RawResult, Reduced
@@ -32,7 +35,7 @@ TOLERANCES: dict[str, dict[str, Any]] = {
     "quadprog": {},
     "daqp": {"primal_tol": 1e-12, "dual_tol": 1e-12, "iter_limit": 1000},
     "proxqp": {"eps_abs": 1e-10, "eps_rel": 0.0, "backend": "dense", "max_iter": 200,
-               "compute_preconditioner": False},  # rows already scaled by row_scale (see proxqp above)
+               "compute_preconditioner": False},  # rows already scaled by scale_rows (see proxqp above)
     "osqp": {"eps_abs": 1e-9, "eps_rel": 1e-9, "polishing": True, "max_iter": 100000, "verbose": False},
     "clarabel": {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10, "max_iter": 200, "verbose": False},
 }
@@ -65,8 +68,9 @@ class QpsolversBackend:
         eye = np.eye(nf)
         # Equality rows scaled to unit max-norm by powers of two (exact, same solution): a row
         # of 1e-30 m/rad otherwise makes ProxQP's equilibration spin for seconds.
-        scale = row_scale(red.jacobian, red.target)
-        jac, target = red.jacobian * scale[:, None], red.target * scale
+        jac, target = np.array(red.jacobian, order="C"), np.array(red.target)  # one compiled layout
+        scale = np.empty(target.shape[0])
+        scale_rows(jac, target, scale)
         P: Any = sp.csc_matrix(eye) if self.solver in _SPARSE else eye
         A: Any = sp.csc_matrix(jac) if self.solver in _SPARSE else jac
         problem = qpsolvers.Problem(P, np.zeros(nf), None, None, A, target, red.lower, red.upper)
@@ -91,12 +95,25 @@ class QpsolversBackend:
             self.options[TIME_OPTIONS[self.solver]] = float(seconds)
 
 
-def row_scale(jac: np.ndarray, target: np.ndarray | None = None) -> np.ndarray:
-    """Per-row powers of two ``s`` with ``max_j |s_i J_ij|`` in [0.5, 1) (1 for a zero row),
-    lowered where needed so that ``|s_i target_i| <= 1e20`` (never below 1)."""
-    mx = np.abs(jac).max(axis=1)
-    _, exp = np.frexp(np.where(mx > 0.0, mx, 1.0))
-    if target is not None:
-        _, texp = np.frexp(np.abs(target) / _SCALED_TARGET_MAX)
-        exp = np.maximum(exp, np.minimum(texp, 0))  # scale up (exp < 0) only as far as allowed
-    return np.ldexp(1.0, -exp)
+@nb.njit(cache=True, nogil=True)
+def scale_rows(
+    jac: NDArray[np.float64], target: NDArray[np.float64], scale: NDArray[np.float64]
+) -> None:  # pragma: no cover - compiled
+    """Scale each row of ``jac`` (m, n) and ``target`` (m,) in place by a power of two ``scale``
+    (m,, written): ``max_j |scale_i J_ij|`` in [0.5, 1) (0.5 for a zero row), lowered where
+    needed so that ``|scale_i target_i| <= 1e20`` (never below 1; a zero target, exponent 0,
+    allows no scaling up). Exact (powers of two), so the QP's solution is unchanged. One compiled
+    call, bitwise the numpy version it replaces, whose ten small array operations cost ~17 µs a
+    tick (half a ProxQP solve)."""
+    m, n = jac.shape
+    for i in range(m):
+        mx = 0.0
+        for j in range(n):
+            mx = max(mx, abs(jac[i, j]))
+        exp = math.frexp(mx)[1] if mx > 0.0 else 1
+        exp = max(exp, min(math.frexp(abs(target[i]) / _SCALED_TARGET_MAX)[1], 0))  # scale up only so far
+        s = math.ldexp(1.0, -exp)
+        scale[i] = s
+        for j in range(n):
+            jac[i, j] *= s
+        target[i] *= s
