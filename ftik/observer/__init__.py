@@ -172,6 +172,7 @@ class FaultObserver:
         self.dt = 0.0
         self.t = 0.0
         self._y = np.zeros(0)
+        self._column_names: list[str] = []  # of columns(), per run (reset)
         self._locked: set[int] = set()
         self._weak: dict[int, float] = {}
         self.lock_time: dict[int, float] = {}
@@ -220,6 +221,9 @@ class FaultObserver:
         if self.prober is not None:
             self.prober.reset(robot)
         self._y = np.zeros(n)
+        other = "paper_sigma" if self.method == "lsq" else "lsq_sigma"
+        self._column_names = [f"{name}{i + 1}" for name in ("sigma", "west_err", other, "status", "sigma_refined")
+                              for i in range(n)]
         self.t = 0.0
         self._locked, self._weak, self.lock_time = set(), {}, {}
 
@@ -237,9 +241,7 @@ class FaultObserver:
         sure = None
         z = self.verdicts.config.sure_z
         if self.method == "lsq" and z is not None:
-            ref = self.lsq.refined
-            with np.errstate(invalid="ignore"):
-                sure = np.isfinite(ref) & (ref + z * self.lsq.refined_std < self.verdicts.config.fault_threshold)
+            sure = self.lsq.confidently_below(self.verdicts.config.fault_threshold, z)
         self.verdicts.update(t_known, self.deciding.sigma, self.deciding.excited, sure)
         self._feedback(t_known)
         if self.prober is not None:
@@ -305,22 +307,10 @@ class FaultObserver:
         (0 unexcited, 1 healthy, 2 faulty)."""
         lsq = self.method == "lsq"
         main, other = (self.lsq.sigma, self.paper.sigma) if lsq else (self.paper.sigma, self.lsq.sigma)
-        other_name = "paper_sigma" if lsq else "lsq_sigma"
         err = self._y - self.paper.w
-        status = self.verdicts.status
-        out: dict[str, float] = {}
-        for i in range(self.n):
-            out[f"sigma{i + 1}"] = float(main[i])
-        for i in range(self.n):
-            out[f"west_err{i + 1}"] = float(err[i])
-        for i in range(self.n):
-            out[f"{other_name}{i + 1}"] = float(other[i])
-        for i in range(self.n):
-            out[f"status{i + 1}"] = STATUS_CODES[status[i]]
-        refined = self.lsq.refined
-        for i in range(self.n):
-            out[f"sigma_refined{i + 1}"] = float(refined[i])
-        return out
+        values: list[float] = [*np.asarray(main).tolist(), *err.tolist(), *np.asarray(other).tolist(),
+                               *(STATUS_CODES[s] for s in self.verdicts.status), *self.lsq.refined.tolist()]
+        return dict(zip(self._column_names, values, strict=True))
 
     def report(self, robot: Robot) -> dict[str, Any]:
         """End-of-run verdicts (JSON-serialisable) merged into ``Trajectory.meta``.

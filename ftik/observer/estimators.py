@@ -76,6 +76,7 @@ from numpy.typing import NDArray
 from .._validate import non_negative, positive
 from ..exceptions import InvalidInput
 from ._checks import count
+from .kernels import NEWTON_MAX_ITER, NEWTON_TOL, confidently_below_kernel, lsq_tick_kernel, paper_tick_kernel
 
 Array = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -141,8 +142,8 @@ def paper_observer_step(
     k2: float = 10.0,
     *,
     sigma_sign: float = 1.0,
-    tol: float = 1e-14,
-    max_iter: int = 50,
+    tol: float = NEWTON_TOL,
+    max_iter: int = NEWTON_MAX_ITER,
 ) -> tuple[Array, Array, Array]:
     r"""One backward-Euler step of the observer (13) (SPEC §5 signs), solved per joint.
 
@@ -287,13 +288,14 @@ class PaperEstimator:
             err = np.asarray(error, dtype=float)
             jac = np.asarray(jacobian)[: err.size]  # position rows (a pose task has 6)
             base = -jac.T @ (err / cfg.eps)
-        h = self.h / cfg.substeps
-        for _ in range(cfg.substeps):
-            self.w, self._sigma, self.g = paper_observer_step(
-                self.w, self._sigma, measured, base, lower, upper, h, cfg.k, cfg.k1, cfg.k2
-            )
-        self.evidence = self._forget * self.evidence + self._evidence_gain * command * command
-        self._excited = self.evidence >= self._evidence_min
+        f64 = np.float64
+        # substeps of paper_observer_step and the evidence, compiled (bitwise the numpy formulas)
+        self.w, self._sigma, self.g, self.evidence, self._excited = paper_tick_kernel(
+            self.w, self._sigma, np.asarray(measured, dtype=f64), np.asarray(base, dtype=f64),
+            np.asarray(command, dtype=f64), np.asarray(lower, dtype=f64), np.asarray(upper, dtype=f64),
+            self.h / cfg.substeps, cfg.k, cfg.k1, cfg.k2, cfg.substeps, self.evidence, self._forget,
+            self._evidence_gain, self._evidence_min,
+        )
 
     @property
     def sigma(self) -> Array:
@@ -433,38 +435,17 @@ class LsqEstimator:
     ) -> None:
         cfg = self.config
         u = self.regressor = self.model(command)
-        y = np.asarray(measured, dtype=float)
+        y = np.asarray(measured, dtype=np.float64)
         slot = self._tick % cfg.window
-        self._u_buf[slot] = u
-        self._y_buf[slot] = y
         self._tick += 1
         self._t = self._tick * self.dt
-        suu = np.einsum("ij,ij->j", self._u_buf, self._u_buf)
-        suy = np.einsum("ij,ij->j", self._u_buf, self._y_buf)
-        gated = suu >= self._gate_sq
-        self._sigma = np.where(gated, suy / np.where(gated, suu, 1.0), self._sigma)
-        self._excited = gated
-        # refined estimate over the segment
-        self._suu += u * u
-        self._suy += u * y
-        self._syy += y * y
-        self._count += 1
-        seg_prev = np.isfinite(self._refined)
-        if seg_prev.any():  # CUSUM against the refined estimate before this tick
-            d = cfg.change
-            r = y - np.where(seg_prev, self._refined, 0.0) * u
-            inc = d * u * r / cfg.noise**2
-            pen = 0.5 * (d * u / cfg.noise) ** 2
-            self._g_up = np.where(seg_prev, np.maximum(0.0, self._g_up + inc - pen), 0.0)
-            self._g_dn = np.where(seg_prev, np.maximum(0.0, self._g_dn - inc - pen), 0.0)
-        self._suu += u * u
-        self._suy += u * y
-        self._syy += y * y
-        self._count += 1
-        seg = self._suu >= self._gate_sq
-        self._refined = np.where(seg, self._suy / np.where(seg, self._suu, 1.0), np.nan)
-        for i in np.flatnonzero(np.maximum(self._g_up, self._g_dn) > cfg.threshold):
-            self.restart(int(i))
+        self._sigma, self._excited, self._refined, over = lsq_tick_kernel(
+            u, y, self._u_buf, self._y_buf, slot, self._sigma, self._suu, self._suy, self._syy, self._count,
+            self._refined, self._g_up, self._g_dn, self._gate_sq, cfg.change, cfg.noise, cfg.noise**2, cfg.threshold,
+        )
+        if over:
+            for i in np.flatnonzero(np.maximum(self._g_up, self._g_dn) > cfg.threshold):
+                self.restart(int(i))
 
     def restart(self, i: int) -> None:
         """Start joint ``i``'s refined estimate afresh (a change was detected)."""
@@ -494,6 +475,11 @@ class LsqEstimator:
         (n,) [-]; inf until gated."""
         seg = self._suu >= self._gate_sq
         return self.config.noise / np.sqrt(np.where(seg, self._suu, np.inf))
+
+    def confidently_below(self, threshold: float, z: float) -> BoolArray:
+        """(n,) joints whose refined estimate is gated and ``refined + z * refined_std <
+        threshold`` [-] (a lock beyond doubt for a small ``threshold``)."""
+        return confidently_below_kernel(self._refined, self._suu, self._gate_sq, self.config.noise, z, threshold)
 
     def refined_ci95(self) -> Array:
         """Half-width of the 95 % interval of :attr:`refined` from the residuals (n,) [-]; NaN

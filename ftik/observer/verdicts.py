@@ -118,9 +118,14 @@ class VerdictMachine:
             cfg.fault_threshold, cfg.healthy_threshold, cfg.confirm, cfg.stale_s
         )
         status, history = self.status, self.history
+        # Python scalars: indexing numpy arrays element by element costs more than this loop's work
+        sigma_l: list[float] = np.asarray(sigma, dtype=np.float64).tolist()
+        excited_l: list[bool] = np.asarray(excited, dtype=np.bool_).tolist()
+        sure_l: list[bool] | None = None if sure is None else np.asarray(sure, dtype=np.bool_).tolist()
         for i in range(self.n):
-            self._run[i] = self._run[i] + 1 if excited[i] else 0
-            if excited[i]:
+            excited_i = excited_l[i]
+            self._run[i] = self._run[i] + 1 if excited_i else 0
+            if excited_i:
                 self._last_excited[i] = t_known
                 if i not in self.first_excited:
                     self.first_excited[i] = t_known
@@ -128,9 +133,9 @@ class VerdictMachine:
                   and t_known - self._last_excited.get(i, 0.0) > stale_s):
                 status[i] = "unexcited"  # old evidence no longer says anything about now
                 history[i].append((t_known, "unexcited"))
-            s = float(sigma[i])
+            s = sigma_l[i]
             reading: Status | None
-            if not excited[i]:
+            if not excited_i:
                 reading = None
             elif s < fault_thr:
                 reading = "faulty"
@@ -143,7 +148,7 @@ class VerdictMachine:
             else:
                 self._cand[i], self._cand_count[i] = reading, (1 if reading is not None else 0)
             cur = status[i]
-            if sure is not None and sure[i] and self._run[i] >= 2 and cur != "faulty":
+            if sure_l is not None and sure_l[i] and self._run[i] >= 2 and cur != "faulty":
                 status[i] = "faulty"
                 history[i].append((t_known, "faulty"))
                 self.detection_time[i] = round(t_known, 12)

@@ -49,7 +49,11 @@ def reduced_sigma_min(robot: Robot, q: Array, locked_at: NDArray[np.bool_]) -> A
     Returns:
         (T,) — 0 where fewer free joints than task rows remain.
     """
-    jac = np.stack([robot.jacobian(qk) for qk in q])
+    q = np.asarray(q, dtype=np.float64)
+    if q.ndim == 2 and q.shape[1] == robot.nq and np.all(np.isfinite(q)):  # checked once, not per tick
+        jac = np.stack([robot.kinematics_unchecked(qk)[1] for qk in q])
+    else:  # robot.jacobian says what is wrong
+        jac = np.stack([robot.jacobian(qk) for qk in q])
     out = np.zeros(q.shape[0])
     masks, inverse = np.unique(locked_at, axis=0, return_inverse=True)
     inverse = np.asarray(inverse).reshape(-1)
@@ -123,7 +127,7 @@ def run_one(spec: RunSpec) -> RunRow:
                             q0=THETA0, aware=not spec.observer, observer=obs)
         err = traj.position_error
         sched = FaultSchedule(spec.faults, robot)
-        locked_at = np.stack([sched.effectiveness(float(t), robot.nq) == 0.0 for t in traj.t])
+        locked_at = np.stack([sched.state(float(t), robot.nq).frozen for t in traj.t])
         sig = reduced_sigma_min(robot, traj.q, locked_at)
         fb = np.flatnonzero(traj.fallback)
         row.ticks = int(traj.t.size)
