@@ -308,8 +308,8 @@ class FaultObserver:
         lsq = self.method == "lsq"
         main, other = (self.lsq.sigma, self.paper.sigma) if lsq else (self.paper.sigma, self.lsq.sigma)
         err = self._y - self.paper.w
-        values: list[float] = [*np.asarray(main).tolist(), *err.tolist(), *np.asarray(other).tolist(),
-                               *(STATUS_CODES[s] for s in self.verdicts.status), *self.lsq.refined.tolist()]
+        codes = [STATUS_CODES[s] for s in self.verdicts.status]
+        values: list[float] = main.tolist() + err.tolist() + other.tolist() + codes + self.lsq.refined.tolist()
         return dict(zip(self._column_names, values, strict=True))
 
     def report(self, robot: Robot) -> dict[str, Any]:
