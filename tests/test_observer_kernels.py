@@ -82,7 +82,8 @@ def test_paper_estimator_is_the_numpy_tick(config: PaperConfig) -> None:
 
 
 class NumpyLsq(LsqEstimator):
-    """The least-squares tick as numpy code (the formula the kernel replaced)."""
+    """The least-squares tick as numpy code (the formula the kernel replaced; its segment sums
+    now taken once per tick, the numpy code took them twice)."""
 
     def update(self, command: Array, measured: Array, lower: Array, upper: Array, *,
                jacobian: Array | None = None, error: Array | None = None) -> None:
@@ -111,10 +112,6 @@ class NumpyLsq(LsqEstimator):
             pen = 0.5 * (d * u / cfg.noise) ** 2
             self._g_up = np.where(seg_prev, np.maximum(0.0, self._g_up + inc - pen), 0.0)
             self._g_dn = np.where(seg_prev, np.maximum(0.0, self._g_dn - inc - pen), 0.0)
-        self._suu += u * u
-        self._suy += u * y
-        self._syy += y * y
-        self._count += 1
         seg = self._suu >= self._gate_sq
         self._refined = np.where(seg, self._suy / np.where(seg, self._suu, 1.0), np.nan)
         for i in np.flatnonzero(np.maximum(self._g_up, self._g_dn) > cfg.threshold):

@@ -474,7 +474,7 @@ class LsqEstimator:
         """Standard deviation of :attr:`refined` from the noise model, ``noise / sqrt(S_uu)``
         (n,) [-]; inf until gated."""
         seg = self._suu >= self._gate_sq
-        return self.config.noise / np.sqrt(np.where(seg, self._suu, np.inf))
+        return np.where(seg, self.config.noise / np.sqrt(np.where(seg, self._suu, 1.0)), np.inf)
 
     def confidently_below(self, threshold: float, z: float) -> BoolArray:
         """(n,) joints whose refined estimate is gated and ``refined + z * refined_std <

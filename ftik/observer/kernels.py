@@ -210,13 +210,6 @@ def lsq_tick_kernel(
     new_refined = np.empty(n)
     over = 0
     for i in range(n):
-        # the segment sums take this tick a second time, as the numpy code always has (so S_uu,
-        # S_uy, S_yy and the count are twice the per-tick sums: the estimate is unchanged, the
-        # gate, std and ci95 are not); kept as is, the kernel changes speed only
-        suu[i] += u[i] * u[i]
-        suy[i] += u[i] * y[i]
-        syy[i] += y[i] * y[i]
-        count[i] += 1
         new_refined[i] = suy[i] / suu[i] if suu[i] >= gate_sq else np.nan
         if g_up[i] == g_up[i] and g_dn[i] == g_dn[i] and max(g_up[i], g_dn[i]) > threshold:
             over += 1  # np.maximum(g_up, g_dn) > threshold: False where either is NaN
