@@ -12,12 +12,13 @@ from ._residuals import accept
 from .base import Array, RawResult
 from .exact import INFEASIBLE, OPTIMAL, STATUS, TOLERANCE, dual_newton_kernel
 from .fused import (
+    HELD_M,
     INFEASIBLE_TICK,
     OPTIONS,
     UNSETTLED_TICK,
+    WARM,
     FusedKernel,
     finish,
-    held_multiplier,
     hold_multiplier,
     keep_warm,
     new_state,
@@ -56,6 +57,30 @@ def exact_tick(
     return INFEASIBLE_TICK if code == INFEASIBLE else UNSETTLED_TICK
 
 
+@nb.njit(cache=True, nogil=True)
+def exact_run(
+    jac: Array, v: Array, lo: Array, hi: Array, state: Array, lam: Array, u: Array
+) -> tuple[int, int]:  # pragma: no cover - compiled
+    """:meth:`ExactBackend.run` compiled: the solve warm-started from the held multiplier (a cold
+    retry when the warm start does not end optimal), the multiplier held on success and dropped
+    otherwise. ``lam`` (m,) and ``u`` (n,) are written. Returns ``(code, iterations)``."""
+    m = jac.shape[0]
+    warm = state[WARM] != 0.0 and state[HELD_M] == m
+    warm_start(state, lam)
+    tol, max_iter = state[OPTIONS], int(state[OPTIONS + 1])
+    code, it = dual_newton_kernel(jac, v, lo, hi, lam, u, tol, max_iter)
+    if code != OPTIMAL and warm:  # a stale warm start must not cost a tick
+        for r in range(m):
+            lam[r] = 0.0
+        code, it2 = dual_newton_kernel(jac, v, lo, hi, lam, u, tol, max_iter)
+        it += it2
+    if code == OPTIMAL:
+        keep_warm(state, lam)
+    else:
+        state[HELD_M] = 0.0
+    return code, it
+
+
 class ExactBackend:
     """Semismooth-Newton reference. Options: ``tol`` [m/s] (relative to 1+|v_d|), ``max_iter``,
     ``warm_start`` (reuse the previous tick's multiplier, default ``True``)."""
@@ -75,18 +100,9 @@ class ExactBackend:
         # read-only array is what both constructors give, so one specialisation serves)
         jac, v, lo, hi = qp.jacobian, qp.target_velocity, qp.lower, qp.upper
         m, n = jac.shape
-        held = held_multiplier(self._state, m)
-        warm = held is not None
-        lam = held if held is not None else np.zeros(m)
-        u = np.empty(n)
-        code, it = dual_newton_kernel(jac, v, lo, hi, lam, u, self._tol, self.max_iter)
-        if code != OPTIMAL and warm:  # a stale warm start must not cost a tick
-            lam[:] = 0.0
-            code, it2 = dual_newton_kernel(jac, v, lo, hi, lam, u, self._tol, self.max_iter)
-            it += it2
-        ok = code == OPTIMAL
-        hold_multiplier(self._state, lam if ok else None)
-        return RawResult(u if ok else None, STATUS[code], it, lam)
+        lam, u = np.empty(m), np.empty(n)
+        code, it = exact_run(jac, v, lo, hi, self._state, lam, u)
+        return RawResult(u if code == OPTIMAL else None, STATUS[code], it, lam)
 
     def reset(self) -> None:
         hold_multiplier(self._state, None)

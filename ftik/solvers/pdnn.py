@@ -191,6 +191,7 @@ from .fused import (
     INFEASIBLE_TICK,
     OPTIONS,
     UNSETTLED_TICK,
+    WARM,
     FusedKernel,
     finish,
     held_multiplier,
@@ -941,6 +942,27 @@ def pdnn_tick(
     return UNSETTLED_TICK
 
 
+@nb.njit(cache=True, nogil=True)
+def pdnn_run(
+    jac: Array, v: Array, lo: Array, hi: Array, u: Array, lam: Array, state: Array
+) -> tuple[int, int, float, float, bool, bool]:  # pragma: no cover - compiled
+    """:func:`pdnn_solve_kernel` from the held ``lambda`` of ``state`` (zeros when none is
+    held), the final ``lambda`` held on an optimum and dropped otherwise (what
+    :meth:`PdnnBackend.run` does for ``"newton"``). ``u``, ``lam`` written. Returns the kernel's
+    ``(code, steps, residual, tau, polished)`` and whether it started warm."""
+    m = jac.shape[0]
+    warm = state[WARM] != 0.0 and state[HELD_M] == m
+    warm_start(state, lam)
+    code, steps, re, tau, polished = pdnn_solve_kernel(
+        jac, v, lo, hi, u, lam, state[OPTIONS], state[OPTIONS + 1], int(state[OPTIONS + 2]), state[OPTIONS + 3] != 0.0
+    )
+    if code == _OPTIMAL:
+        keep_warm(state, lam)
+    else:
+        state[HELD_M] = 0.0
+    return code, steps, re, tau, polished, warm
+
+
 class PdnnBackend:
     """The PDNN (7) run in fast time to its fixed point, warm-started tick to tick.
 
@@ -1007,34 +1029,33 @@ class PdnnBackend:
         hi = _readonly_c(qp.upper)
         v = _readonly_c(qp.target_velocity)
         m, n = jac.shape
-        prev_lam = held_multiplier(self._state, m)
-        prev_u = self._u if self.method == "euler" else np.zeros(n)
-        warm = prev_lam is not None and prev_u is not None and prev_u.shape == (n,)
-        if not (warm and prev_u is not None and prev_lam is not None):
-            prev_u, prev_lam = np.zeros(n), np.zeros(m)
         tol = self.tolerances["kkt_tol"]
         info: dict[str, object]
-        if self.method == "newton":
-            u, lam = np.empty(n), prev_lam.copy()  # the kernel writes both (warm state stays intact)
-            code, it, re, tau, polished = pdnn_solve_kernel(
-                jac, v, lo, hi, u, lam, self.k, tol, self.max_iter, self.detect_infeasible
-            )
+        if self.method == "newton":  # the warm state is read and kept inside the compiled call
+            u, lam = np.empty(n), np.empty(m)
+            code, it, re, tau, polished, warm = pdnn_run(jac, v, lo, hi, u, lam, self._state)
             w, rp = u, 0.0  # u = P(-J^T lam / k) exactly: the projection residual is 0 (or polished)
             info = {"polished": bool(polished)}
+            status = _STATUS[int(code)]
         else:
+            prev_lam = held_multiplier(self._state, m)
+            prev_u = self._u
+            warm = prev_lam is not None and prev_u is not None and prev_u.shape == (n,)
+            if not (warm and prev_u is not None and prev_lam is not None):
+                prev_u, prev_lam = np.zeros(n), np.zeros(m)
             # the kernel projects u0 into the new box
             u, w, lam, it, rp, re, code, h = pdnn_kernel(
                 jac, v, lo, hi, prev_u, prev_lam, self.k, self.step, tol, self.max_iter, self.detect_infeasible
             )
             tau = h * it
             info = {}
-        status = _STATUS[int(code)]
-        if status == "optimal" and self.warm_start:
-            self._u = u
-            hold_multiplier(self._state, lam)
-        else:
-            self._u = None
-            hold_multiplier(self._state, None)
+            status = _STATUS[int(code)]
+            if status == "optimal" and self.warm_start:
+                self._u = u
+                hold_multiplier(self._state, lam)
+            else:
+                self._u = None
+                hold_multiplier(self._state, None)
         info.update(
             {
                 "method": self.method,
