@@ -15,9 +15,9 @@ Feasible QPs: :func:`ftik.tools.bench.record_problems` of ``paper-circle`` (SPEC
   over the chunks' mean per-solve times (robust to the odd descheduling spike).
 
 Infeasible QPs: the paper-circle path with only joint 4 (index 3) locked at 5 s, simulated
-with ``exact`` for ``--lock`` seconds; the QPs are rebuilt by a fresh
-:class:`ftik.controller.Controller` on the recorded states (as ``record_problems`` does) and
-the consecutive ones the fallback handled are kept. (That run becomes infeasible only at
+with ``exact`` for ``--lock`` seconds; the QPs the :class:`ftik.QPController` built in that
+closed loop and handed to the fallback are kept (in tick order, through ``simulate``'s
+``on_tick``). (That run becomes infeasible only at
 t ≈ 12.9 s, when the circle leaves what the six remaining joints can follow inside their box.)
 
 - ``fallback cold``: ``least_squares_motion(qp)``.
@@ -46,10 +46,8 @@ from collections.abc import Callable, Sequence
 
 import numba as nb
 import numpy as np
-from ftik.controller import Controller
 
 import ftik
-from ftik.faults import FaultSchedule
 from ftik.scenarios import get_scenario
 from ftik.solvers import exact as ex
 from ftik.solvers import fallback as fb
@@ -58,21 +56,18 @@ from ftik.tools.bench import record_problems
 
 
 def infeasible_sequence(duration: float) -> list[ftik.FaultSetQP]:
-    """The consecutive fallback QPs of paper-circle with joint index 3 locked at 5 s."""
+    """The fallback QPs of paper-circle with joint index 3 locked at 5 s, in tick order (the QPs
+    the ``exact`` controller built in the closed loop, collected through ``on_tick``)."""
     sc = get_scenario("paper-circle")
     robot = ftik.load_robot("iiwa7")
     path = sc.make_path(robot.position(sc.q0))
-    faults = [ftik.JointLock(3, 5.0)]
-    traj = ftik.simulate(robot, path, faults, solver="exact", dt=sc.dt, duration=duration, q0=sc.q0)
-    schedule = FaultSchedule.of(faults, robot)
-    ctrl = Controller(robot, "exact", dt=sc.dt)
-    out = []
-    first = int(np.flatnonzero(traj.fallback)[0]) if traj.fallback.any() else len(traj.t)
-    for k in range(max(0, first - 5), len(traj.t)):
-        t = float(traj.t[k])
-        res = ctrl.tick(traj.q[k], t, path, schedule.locked(t))
-        if res.solution.fallback:
-            out.append(res.qp)
+    out: list[ftik.FaultSetQP] = []
+
+    def keep(k: int, t: float, q: np.ndarray, known: object, step: ftik.Step) -> None:
+        if step.fallback and step.qp is not None:
+            out.append(step.qp)
+
+    ftik.simulate(robot, path, [ftik.JointLock(3, 5.0)], "exact", dt=sc.dt, duration=duration, q0=sc.q0, on_tick=keep)
     return out
 
 
