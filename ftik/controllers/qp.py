@@ -341,7 +341,7 @@ class QPController:
         _joint_jacobians(self._model, self._data, q)
         out = np.empty(self._out_size)
         build_tick(q, views[0], views[1], views[2], known.mask, self._ctrl, i, out)
-        _, _, jac, tgt, lo, hi, _, _, _ = self._slices
+        _, _, jac, tgt, lo, hi, _, _, _, _ = self._slices
         n = self._n
         qp = FaultSetQP.trusted(out[jac].reshape(3, n), out[tgt], out[lo], out[hi])
         sol = self.solver.solve(qp)
@@ -357,26 +357,19 @@ class QPController:
         when the QP has become feasible: the backend then solves it (and the stretch ends)."""
         t0 = _clock()
         tick = (q, views[0], views[1], views[2], known.mask, self._ctrl, i)
-        sol = self.solver.fallback_tick(out, self._n, t0, 0.0, tick)
-        if sol is None:
+        if not self.solver.fallback_tick(out, self._n, tick):
             self._in_stretch = False
             return None
-        step = TickStep.optimal(out, self, sol.solve_time_s, -1)
-        step.status, step.fallback, step.solution = "infeasible", True, sol
-        return step
+        return TickStep.fallback_of(out, self, _clock() - t0, 0.0, "skipped")
 
     def _settle(self, out: Array, code: int, t0: float, elapsed: float) -> Step:
         """Finish a fused tick the kernel did not certify optimal: straight to the fallback (one
         more compiled call) when the backend certified the QP infeasible, else through
         :meth:`ftik.Solver.solve` (warm/cold retry, fallback) as usual."""
         solver = self.solver
-        if code == INFEASIBLE_TICK:
-            sol = solver.fallback_tick(out, self._n, t0, elapsed)
-            if sol is not None:
-                self._in_stretch = True  # the next ticks try the fallback first
-                step = TickStep.optimal(out, self, sol.solve_time_s, -1)
-                step.status, step.fallback, step.solution = "infeasible", True, sol
-                return step
+        if code == INFEASIBLE_TICK and solver.fallback_tick(out, self._n):
+            self._in_stretch = True  # the next ticks try the fallback first
+            return TickStep.fallback_of(out, self, _clock() - t0, elapsed, "infeasible")
         step = TickStep.optimal(out, self, elapsed, 0)
         qp = step.qp
         assert qp is not None
@@ -393,7 +386,8 @@ class TickStep(Step):
     :class:`ftik.FaultSetQP` and :class:`ftik.Solution` built on first read (a controller at
     1 kHz should not pay for objects nobody reads)."""
 
-    __slots__ = ("_out", "_owner", "_qp", "_sol")
+    __slots__ = ("_out", "_owner", "_qp", "_sol", "_fb")
+    _fb: tuple[float, str]  # a fallback tick's backend time [s] and raw status
     _out: Array
     _owner: QPController
     _qp: FaultSetQP | None
@@ -409,12 +403,20 @@ class TickStep(Step):
         self._qp = self._sol = _UNBUILT
         return self
 
+    @classmethod
+    def fallback_of(cls, out: Array, owner: QPController, solve_s: float, backend_s: float, raw: str) -> TickStep:
+        """The step of a tick the compiled fallback answered (``status == "infeasible"``);
+        ``solve_s`` [s] the tick's solve, ``backend_s`` [s] the backend's part of it."""
+        self = cls.optimal(out, owner, solve_s, -1)
+        self.status, self.fallback, self._fb = "infeasible", True, (backend_s, raw)
+        return self
+
     @property
     def qp(self) -> FaultSetQP | None:
         qp = self._qp
         if qp is _UNBUILT:
             out, owner = self._out, self._owner
-            _, _, jac, tgt, lo, hi, _, _, _ = owner._slices
+            _, _, jac, tgt, lo, hi, _, _, _, _ = owner._slices
             qp = self._qp = FaultSetQP.trusted(out[jac].reshape(3, owner._n), out[tgt], out[lo], out[hi])
         return qp
 
@@ -425,9 +427,13 @@ class TickStep(Step):
     @property
     def solution(self) -> Solution | None:
         sol = self._sol
-        if sol is _UNBUILT:
+        if sol is _UNBUILT and self.fallback:
+            backend_s, raw = self._fb
+            sol = self._sol = self._owner.solver.fallback_solution(self._out, self._owner._n, self.solve_time_s,
+                                                                   backend_s, raw)  # fmt: skip
+        elif sol is _UNBUILT:
             out, solver, elapsed = self._out, self._owner.solver, self.solve_time_s
-            _, _, _, _, _, _, dual, ieq, ibound = self._owner._slices
+            _, _, _, _, _, _, dual, ieq, ibound, _ = self._owner._slices
             late = solver.time_limit_s is not None and elapsed > solver.time_limit_s
             sol = self._sol = Solution(
                 self.command, True, solver.name, "optimal", elapsed, float(out[ieq]), float(out[ibound]), True, False,

@@ -40,7 +40,7 @@ from numpy.typing import NDArray
 
 from ..qp import box_kernel
 from ._residuals import residuals
-from .fallback import least_squares_kernel
+from .fallback import FEASIBILITY_TOLERANCE, least_squares_kernel
 
 Array = NDArray[np.float64]
 
@@ -92,24 +92,25 @@ class TickLayout:
     Entries in order: ``u`` (n,) [rad/s], the end-effector position (3,) [m], the position
     Jacobian (3, n) row-major [m/rad], the target velocity (3,) [m/s], the box ``lower``,
     ``upper`` (n,) each [rad/s], the multiplier (3,), then the equality residual [m/s] and bound
-    violation [rad/s] of ``u``.
+    violation [rad/s] of ``u`` and, on a fallback tick, the fallback's shortfall [m/s].
     """
 
     n: int
 
     @property
     def size(self) -> int:
-        return 6 * self.n + 11
+        return 6 * self.n + 12
 
-    def slices(self) -> tuple[slice, slice, slice, slice, slice, slice, slice, int, int]:
-        """``(u, position, jacobian, target, lower, upper, dual, eq_index, bound_index)``."""
+    def slices(self) -> tuple[slice, slice, slice, slice, slice, slice, slice, int, int, int]:
+        """``(u, position, jacobian, target, lower, upper, dual, eq_index, bound_index,
+        shortfall_index)``."""
         n = self.n
         a = n + 3
         b = a + 3 * n
         c = b + 3
         return (
             slice(0, n), slice(n, a), slice(a, b), slice(b, c), slice(c, c + n), slice(c + n, c + 2 * n),
-            slice(c + 2 * n, c + 2 * n + 3), c + 2 * n + 3, c + 2 * n + 4,
+            slice(c + 2 * n, c + 2 * n + 3), c + 2 * n + 3, c + 2 * n + 4, c + 2 * n + 5,
         )  # fmt: skip
 
 
@@ -207,22 +208,25 @@ def finish(out: Array, n: int, eq: float, bound: float) -> None:  # pragma: no c
 @nb.njit(cache=True, nogil=True)
 def fallback_tick(
     out: Array, n: int, status: NDArray[np.int8], x: Array, lam: Array, warm: bool
-) -> tuple[int, float, float]:  # pragma: no cover - compiled
+) -> tuple[int, bool]:  # pragma: no cover - compiled
     """The least-squares fallback (:func:`ftik.solvers.fallback.least_squares_kernel`, warm
     state ``status``, ``x``, ``lam`` in/out) of the QP in ``out``, its motion written as ``u``
-    with its residuals. Returns ``(code, shortfall, max|v_d|)``."""
-    u, _, jac, target, lower, upper, dual = tick_views(out, n)
+    with its residuals and shortfall. Returns ``(code, infeasible)``: the kernel's code and
+    whether the shortfall is finite and beyond the feasibility tolerance
+    (:func:`ftik.solvers.fallback.is_feasible`), i.e. the fallback certified the QP infeasible."""
+    u, _, jac, target, lower, upper, _ = tick_views(out, n)
     code, shortfall = least_squares_kernel(jac, target, lower, upper, status, x, lam, u, warm)
     eq, bound, vmax, _ = residuals(jac, target, lower, upper, u)
     finish(out, n, eq, bound)
-    return code, shortfall, vmax
+    out[6 * n + 11] = shortfall
+    return code, shortfall == shortfall and shortfall > FEASIBILITY_TOLERANCE * (1.0 + vmax)
 
 
 @nb.njit(cache=True, nogil=True)
 def fallback_first_tick(
     q: Array, jac6: Array, rot: Array, trans: Array, mask: NDArray[np.bool_], ctrl: Array, i: int,
     out: Array, status: NDArray[np.int8], x: Array, lam: Array, warm: bool,
-) -> tuple[int, float, float]:  # pragma: no cover - compiled
+) -> tuple[int, bool]:  # pragma: no cover - compiled
     """:func:`tick_qp`, then :func:`fallback_tick`, in one call: the tick of an infeasible
     stretch, where the fallback's shortfall certifies infeasibility without the backend."""
     tick_qp(q, jac6, rot, trans, mask, ctrl, i, out)

@@ -234,36 +234,37 @@ class Solver:
             pass
         return RawResult(None, "failed", info={"error": f"{type(exc).__name__}: {exc}"[:300]})
 
-    def fallback_tick(
-        self, out: Array, n: int, t0: float, backend_s: float, tick: tuple[Any, ...] | None = None
-    ) -> Solution | None:
+    def fallback_tick(self, out: Array, n: int, tick: tuple[Any, ...] | None = None) -> bool:
         """The least-squares fallback of a fused tick (:mod:`ftik.solvers.fused`) in one
         compiled call, on the QP in ``out`` (the backend certified it infeasible), or with
         ``tick`` = the kernel's leading arguments ``(q, jac6, rot, trans, mask, ctrl, i)`` on the
         QP it builds first (a tick of an infeasible stretch: the backend is not called, the
-        fallback's shortfall certifies infeasibility; ``raw_status == "skipped"``). The motion is
-        written into ``out``'s ``u`` and returned as :meth:`resolve` would (``status ==
-        "infeasible"``). ``None`` where :meth:`resolve` or the backend must decide (``strict``,
-        a shortfall within the feasibility tolerance, a failed fallback); the warm state is then
-        already advanced, so a :meth:`resolve` repeats the same answer."""
+        fallback's shortfall certifies infeasibility). The motion is written into ``out``'s
+        ``u``, with its residuals and shortfall (:meth:`fallback_solution` reads them). Whether
+        the fallback answered: ``False`` where :meth:`resolve` or the backend must decide
+        (``strict``, a shortfall within the feasibility tolerance, a failed fallback); the warm
+        state is then already advanced, so a :meth:`resolve` repeats the same answer."""
         if self.strict:
-            return None
+            return False
         state = self._fallback
-        warm = state.valid and state.status.shape == (n,) and state.lam.shape == (3,)
+        warm = state.valid and state.status.shape[0] == n
         if not warm:
             state.status, state.x, state.lam = np.zeros(n, dtype=np.int8), np.zeros(n), np.zeros(3)
         if tick is None:
-            code, shortfall, vmax = fallback_tick(out, n, state.status, state.x, state.lam, warm)
+            code, infeasible = fallback_tick(out, n, state.status, state.x, state.lam, warm)
         else:
-            code, shortfall, vmax = fallback_first_tick(*tick, out, state.status, state.x, state.lam, warm)  # type: ignore[call-arg]  # numba stubs
+            code, infeasible = fallback_first_tick(*tick, out, state.status, state.x, state.lam, warm)  # type: ignore[call-arg]  # numba stubs
         state.valid = code != NONFINITE
         state.last_code = code
-        if shortfall != shortfall or is_feasible(shortfall, None, vmax):
-            return None
-        raw = "infeasible" if tick is None else "skipped"
+        return bool(infeasible)
+
+    def fallback_solution(self, out: Array, n: int, solve_s: float, backend_s: float, raw_status: str) -> Solution:
+        """The :class:`Solution` of a fused tick :meth:`fallback_tick` answered, from ``out``:
+        what :meth:`resolve` returns for an infeasible QP (``raw_status`` ``"infeasible"``, or
+        ``"skipped"`` inside an infeasible stretch)."""
         return Solution(
-            out[:n], True, self.name, "infeasible", time.perf_counter() - t0, float(out[6 * n + 9]),
-            float(out[6 * n + 10]), False, True, None, None, raw, backend_s, self._tolerances, {"shortfall": shortfall},
+            out[:n], True, self.name, "infeasible", solve_s, float(out[6 * n + 9]), float(out[6 * n + 10]), False,
+            True, None, None, raw_status, backend_s, self._tolerances, {"shortfall": float(out[6 * n + 11])},
         )  # fmt: skip
 
     def resolve(self, qp: FaultSetQP, raw: RawResult, t0: float, backend_s: float) -> Solution:
