@@ -126,9 +126,12 @@ def error_growth(minutes: list[dict[str, float]]) -> dict[str, float]:
     return {"last_over_median": float(mx[-1] / max(float(np.median(mx)), 1e-15)), "log10_slope_per_minute": slope}
 
 
+PROBE = False  # --probe: the watching probe policy (FaultObserver(probe=True))
+
+
 def _observer() -> Any:
-    # defaults only: the observer's constructor is being reshaped (noise now lives in the Plant)
-    return ftik.FaultObserver(probe=False)
+    """The observer of the soak: defaults (effectiveness fed back), probing with ``--probe``."""
+    return ftik.FaultObserver(probe=PROBE)
 
 
 def _plant(noise: float, seed: int) -> ftik.Plant | None:
@@ -156,6 +159,10 @@ def soak(minutes: float = 10.0, dt: float = 1e-3, seed: int = 0, observer: bool 
     duration = 60.0 * minutes
     path = repeated_circle(robot.position(THETA0), duration)
     faults = random_schedule(seed, duration)
+    # a 20-s warm-up of the same schedule first: compiled kernels load on first use (the first
+    # lock, the first probe), and that one-time memory is not what the long run keeps
+    ftik.simulate(robot, path, faults, dt=dt, duration=min(20.0, duration), q0=THETA0, aware=not observer,
+                  observer=_observer() if observer else None, plant=_plant(noise, seed))
     gc.collect()
     rss0 = rss_mb()
     peak = [rss0]
@@ -219,11 +226,14 @@ def main() -> None:
     ap.add_argument("--dt", type=float, default=1e-3, help="control period [s]")
     ap.add_argument("--seed", type=int, default=0, help="fault schedule seed")
     ap.add_argument("--observer", action="store_true", help="unaware controller + fault observer")
+    ap.add_argument("--probe", action="store_true", help="the observer probes quiet joints (watching policy)")
     ap.add_argument("--noise", type=float, default=0.0, help="measurement noise on joint velocity [rad/s]")
     ap.add_argument("--leak-runs", type=int, default=5, help="repetitions of the leak check (0: skip)")
     ap.add_argument("--leak-seconds", type=float, default=20.0, help="simulated time per leak-check run [s]")
     ap.add_argument("--out", default=None, help="write the figures as JSON here")
     args = ap.parse_args()
+    global PROBE
+    PROBE = args.probe
     res: dict[str, Any] = {"soak": soak(args.minutes, args.dt, args.seed, args.observer, noise=args.noise)}
     if args.leak_runs > 0:
         res["leak"] = leak_check(args.leak_runs, args.leak_seconds, args.dt, args.seed, args.observer,
