@@ -16,10 +16,11 @@ measurement noise of SIGMA [rad/s] on the joint velocity the observer reads
 reports false alarms: joints never faulted that the observer judged ``faulty`` at any tick.
 
 Figures: per-minute max / RMS EE error [m] and fallback ticks; wall time; RSS [MB] before the
-run (after a 20-s warm-up run of the same schedule), its peak during the run (sampled ~100 times through ``progress``), after the trajectory is
-dropped, and the bytes the trajectory itself holds. A separate leak check repeats a shorter run
-``--leak-runs`` times under ``tracemalloc`` and reports the Python-heap growth from the second
-run to the last (the first run warms caches), which for no leak is ~0.
+run (after a 20-s warm-up run of the same schedule), its peak during the run (sampled ~100 times
+through ``progress``), after the trajectory is dropped, and the bytes the trajectory itself
+holds. A separate leak check repeats a shorter run ``--leak-runs`` times under ``tracemalloc``
+and reports the Python-heap growth from the second run to the last (the first run warms
+caches), which for no leak is ~0.
 
 Run: ``python benchmarks/soak.py [--minutes 10] [--dt 1e-3] [--seed 0] [--observer [--probe]] [--noise 1e-3]
 [--leak-runs 5 --leak-seconds 20] [--out soak.json]``
