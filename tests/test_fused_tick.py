@@ -109,3 +109,23 @@ def test_an_infeasible_stretch_is_the_fallback_alone_and_ends_when_feasible(iiwa
     assert again.status == "optimal" and again.solution is not None and again.solution.raw_status == "optimal"
     ref = ftik.Solver("exact").solve(again.qp)
     np.testing.assert_allclose(again.command, ref.x, rtol=0, atol=1e-6)
+
+
+def test_a_pickled_controller_ticks_as_the_original(iiwa: ftik.Robot) -> None:
+    """Its views into Pinocchio's data and into its own target array are rebuilt on unpickling
+    (pickled copies of views would go stale: silently wrong commands)."""
+    import copy
+    import pickle
+
+    path = ftik.Circle(iiwa.position(THETA0), radius=0.2, duration=30.0)
+    none = known_faults(None, 7, ())
+    ctrl = ftik.QPController(iiwa, "pdnn")
+    ctrl.reset(path, 1e-3, THETA0)
+    ctrl.step(THETA0, 0.0, none)
+    clones = [pickle.loads(pickle.dumps(ctrl)), copy.deepcopy(ctrl)]
+    q = THETA0 + 0.01
+    for k in range(1, 1100):  # past one block of sampled targets (SAMPLE_AHEAD = 1024)
+        a = ctrl.step(q, k * 1e-3, none)
+        for clone in clones:
+            np.testing.assert_array_equal(clone.step(q, k * 1e-3, none).command, a.command)
+        q = q + 1e-3 * a.command

@@ -168,6 +168,24 @@ class QPController:
         self._next_row, self._next_tt = 0, float("nan")  # the row of the tick expected next
         self._in_stretch = False  # the last tick was infeasible (a guess for this one, never trusted)
 
+    def __getstate__(self) -> dict[str, Any]:
+        # views into Pinocchio's data and into self._ctrl do not survive pickling as views:
+        # they are rebuilt from the robot and the array after unpickling (a copy would go stale)
+        state = dict(self.__dict__)
+        for key in ("_views", "_model", "_data", "_rd"):
+            state.pop(key, None)
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        robot = self.robot
+        self._model, self._data = robot.model, robot.data
+        self._views = robot.joint_jacobian_views() if self.path is not None else None
+        if self._ctrl.size:
+            self._rd = target_rows(self._ctrl, robot.nq)
+        else:
+            self._rd = np.zeros((self.SAMPLE_AHEAD + 1, 3))
+
     @property
     def tolerances(self) -> dict[str, float]:
         """The backend's tolerances."""
