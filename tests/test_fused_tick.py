@@ -129,3 +129,21 @@ def test_a_pickled_controller_ticks_as_the_original(iiwa: ftik.Robot) -> None:
         for clone in clones:
             np.testing.assert_array_equal(clone.step(q, k * 1e-3, none).command, a.command)
         q = q + 1e-3 * a.command
+
+
+@pytest.mark.parametrize("name", ["exact", "pdnn"])
+def test_a_qp_with_more_rows_than_the_state_holds_leaves_the_options_intact(name: str) -> None:
+    """The shared state holds a multiplier of at most MAX_ROWS rows; a larger QP starts cold
+    instead of writing its multiplier over the backend's options (tolerance, iteration cap)."""
+    from ftik.solvers.fused import MAX_ROWS, OPTIONS
+
+    rng = np.random.default_rng(0)
+    solver = ftik.Solver(name)
+    options = solver.backend._state[OPTIONS:].copy()
+    for m in (MAX_ROWS + 1, 3, MAX_ROWS + 3, MAX_ROWS + 1):
+        jac = rng.standard_normal((m, 12))
+        qp = FaultSetQP(jac, 0.1 * rng.standard_normal(m), -5.0 * np.ones(12), 5.0 * np.ones(12))
+        sol = solver.solve(qp)
+        assert sol.status == "optimal" and sol.equality_residual < 1e-9
+        np.testing.assert_array_equal(solver.backend._state[OPTIONS:], options)
+        assert solver.backend._state[HELD_M] == (m if m <= MAX_ROWS else 0)

@@ -50,7 +50,8 @@ HELD_M = 0
 WARM = 1
 #: ``state[LAM:LAM + m]``: the held multiplier (m <= MAX_ROWS).
 LAM = 2
-#: Largest task dimension a backend's state holds a multiplier for (the 6-D pose task).
+#: Largest task dimension a backend's state holds a multiplier for (the 6-D pose task); a QP with
+#: more rows is solved cold.
 MAX_ROWS = 6
 #: First entry of a backend's own options in ``state``.
 OPTIONS = LAM + MAX_ROWS
@@ -190,11 +191,15 @@ def warm_start(state: Array, lam: Array) -> None:  # pragma: no cover - compiled
 
 @nb.njit(cache=True, nogil=True)
 def keep_warm(state: Array, lam: Array) -> None:  # pragma: no cover - compiled
-    """Hold ``lam`` (m,) as the next warm start, when the backend warm-starts."""
-    if state[WARM] != 0.0:
-        for r in range(lam.shape[0]):
-            state[LAM + r] = lam[r]
-        state[HELD_M] = lam.shape[0]
+    """Hold ``lam`` (m,) as the next warm start, when the backend warm-starts and ``m <=
+    MAX_ROWS`` (a larger QP, which no task of ftik builds, then starts cold)."""
+    m = lam.shape[0]
+    if state[WARM] == 0.0 or m > MAX_ROWS:
+        state[HELD_M] = 0.0
+        return
+    for r in range(m):
+        state[LAM + r] = lam[r]
+    state[HELD_M] = m
 
 
 @nb.njit(cache=True, nogil=True)
