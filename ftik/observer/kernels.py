@@ -4,7 +4,7 @@ At n = 7 joints numpy spends its time in per-call overhead (one observer tick wa
 calls), so the estimators' tick runs here as numba loops over the joints. Each kernel performs the
 same floating-point operations in the same order as the numpy formula it replaces (no fastmath,
 so no reassociation or fused multiply-add): results are bitwise those of the numpy code, which
-tests/test_observer.py checks against the reference :func:`ftik.observer.paper_observer_step`
+tests/test_observer_kernels.py checks against the reference :func:`ftik.observer.paper_observer_step`
 and the numpy least-squares tick. The one sum, ``sum_i u_i^2`` over the window, is accumulated
 in window-row order as ``np.einsum("ij,ij->j")`` does for n >= 2 joints (for a single joint
 numpy unrolls that sum, so n = 1 may differ at rounding level).
@@ -131,8 +131,9 @@ def confidently_below_kernel(
     refined: Array, suu: Array, gate_sq: float, noise: float, z: float, threshold: float
 ) -> NDArray[np.bool_]:  # pragma: no cover - compiled
     """``isfinite(refined) & (refined + z * std < threshold)`` (n,) with ``std`` the refined
-    estimate's noise-model standard deviation, ``noise / sqrt(S_uu if S_uu >= gate_sq else inf)``
-    (:attr:`ftik.observer.LsqEstimator.refined_std`)."""
+    estimate's noise-model standard deviation ``noise / sqrt(S_uu)``
+    (:attr:`ftik.observer.LsqEstimator.refined_std`; a joint below the gate ``S_uu >= gate_sq``
+    has a NaN refined estimate, so it is never below)."""
     n = refined.shape[0]
     out = np.empty(n, dtype=np.bool_)
     for i in range(n):

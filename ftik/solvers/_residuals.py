@@ -7,6 +7,12 @@ import numba as nb
 import numpy as np
 from numpy.typing import NDArray
 
+#: A backend's "optimal" answer is checked, not trusted: its equality residual [m/s] (relative to
+#: ``1 + max|v_d|``) and bound violation [rad/s] must both be below this, else the tick goes
+#: through the infeasibility check like a failure (qpsolvers' DAQP once returned "success" with
+#: x = 0 on an infeasible QP). Used by the registry and by the fused ticks alike.
+ACCEPT_TOLERANCE = 1e-6
+
 
 @nb.njit(cache=True, nogil=True)
 def residuals(

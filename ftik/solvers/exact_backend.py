@@ -8,26 +8,20 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..qp import FaultSetQP
-from ._residuals import accept
 from .base import Array, RawResult
 from .exact import INFEASIBLE, OPTIMAL, STATUS, TOLERANCE, dual_newton_kernel
 from .fused import (
-    HELD_M,
     INFEASIBLE_TICK,
     OPTIONS,
     UNSETTLED_TICK,
-    WARM,
     FusedKernel,
-    finish,
-    hold_multiplier,
+    drop_warm,
     keep_warm,
     new_state,
+    settle,
     tick_qp,
     warm_start,
 )  # fmt: skip
-
-#: Relative acceptance of a fused tick's answer (the registry's ``ACCEPT_TOLERANCE``).
-ACCEPT = 1e-6
 
 
 @nb.njit(cache=True, nogil=True)
@@ -49,10 +43,7 @@ def exact_tick(
     u, _, jac, target, lower, upper, lam = tick_qp(q, jac6, rot, trans, mask, ctrl, i, out)
     warm_start(state, lam)
     code, it = dual_newton_kernel(jac, target, lower, upper, lam, u, state[OPTIONS], int(state[OPTIONS + 1]))
-    eq, bound, ok = accept(jac, target, lower, upper, u, ACCEPT)
-    finish(out, q.shape[0], eq, bound)
-    if code == OPTIMAL and ok:
-        keep_warm(state, lam)
+    if settle(out, state, jac, target, lower, upper, u, lam, code == OPTIMAL):
         return it
     return INFEASIBLE_TICK if code == INFEASIBLE else UNSETTLED_TICK
 
@@ -65,8 +56,7 @@ def exact_run(
     retry when the warm start does not end optimal), the multiplier held on success and dropped
     otherwise. ``lam`` (m,) and ``u`` (n,) are written. Returns ``(code, iterations)``."""
     m = jac.shape[0]
-    warm = state[WARM] != 0.0 and state[HELD_M] == m
-    warm_start(state, lam)
+    warm = warm_start(state, lam)
     tol, max_iter = state[OPTIONS], int(state[OPTIONS + 1])
     code, it = dual_newton_kernel(jac, v, lo, hi, lam, u, tol, max_iter)
     if code != OPTIMAL and warm:  # a stale warm start must not cost a tick
@@ -77,7 +67,7 @@ def exact_run(
     if code == OPTIMAL:
         keep_warm(state, lam)
     else:
-        state[HELD_M] = 0.0
+        drop_warm(state)
     return code, it
 
 
@@ -105,4 +95,4 @@ class ExactBackend:
         return RawResult(u if code == OPTIMAL else None, STATUS[code], it, lam)
 
     def reset(self) -> None:
-        hold_multiplier(self._state, None)
+        drop_warm(self._state)

@@ -88,6 +88,19 @@ class FallbackState:
         """Forget the previous tick (the next call is cold)."""
         self.valid = False
 
+    def prepare(self, n: int, m: int) -> bool:
+        """Whether the next call of a problem with ``n`` joints and ``m`` rows starts warm; if
+        not, fresh zeroed fields of those shapes."""
+        warm = self.valid and self.status.shape == (n,) and self.lam.shape == (m,)
+        if not warm:
+            self.status, self.x, self.lam = np.zeros(n, dtype=np.int8), np.zeros(n), np.zeros(m)
+        return warm
+
+    def record(self, code: int) -> None:
+        """Keep a call's kernel code; a non-finite result is no warm start."""
+        self.valid = code != NONFINITE
+        self.last_code = code
+
 
 @nb.njit(cache=True, nogil=True)
 def _lstsq_free(
@@ -429,18 +442,11 @@ def least_squares_motion(qp: FaultSetQP, state: FallbackState | None = None) -> 
     jac, v = as_kernel_array(qp.jacobian), as_kernel_array(qp.target_velocity)
     lo, hi = as_kernel_array(qp.lower), as_kernel_array(qp.upper)
     m, n = jac.shape
-    if state is None:
-        status, x, lam, warm = np.zeros(n, dtype=np.int8), np.zeros(n), np.zeros(m), False
-    else:
-        warm = state.valid and state.status.shape == (n,) and state.lam.shape == (m,)
-        if not warm:
-            state.status, state.x, state.lam = np.zeros(n, dtype=np.int8), np.zeros(n), np.zeros(m)
-        status, x, lam = state.status, state.x, state.lam
+    st = FallbackState() if state is None else state  # a fresh one: a cold start
+    warm = st.prepare(n, m)
     u = np.empty(n)
-    code, shortfall = least_squares_kernel(jac, v, lo, hi, status, x, lam, u, warm)
-    if state is not None:
-        state.valid = code != NONFINITE
-        state.last_code = code
+    code, shortfall = least_squares_kernel(jac, v, lo, hi, st.status, st.x, st.lam, u, warm)
+    st.record(code)
     return u, shortfall
 
 

@@ -39,7 +39,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..qp import box_kernel
-from ._residuals import residuals
+from ._residuals import ACCEPT_TOLERANCE, accept, residuals
 from .fallback import FEASIBILITY_TOLERANCE, least_squares_kernel
 
 Array = NDArray[np.float64]
@@ -70,22 +70,6 @@ def new_state(warm_start: bool, options: tuple[float, ...]) -> Array:
     return state
 
 
-def held_multiplier(state: Array, m: int) -> Array | None:
-    """A copy of the held multiplier when it has ``m`` rows and the backend warm-starts."""
-    if state[WARM] == 0.0 or state[HELD_M] != m:
-        return None
-    return state[LAM : LAM + m].copy()
-
-
-def hold_multiplier(state: Array, lam: Array | None) -> None:
-    """Keep ``lam`` (m,) as the next warm start (when the backend warm-starts), or drop it."""
-    if lam is None or state[WARM] == 0.0 or lam.shape[0] > MAX_ROWS:
-        state[HELD_M] = 0.0
-    else:
-        state[LAM : LAM + lam.shape[0]] = lam
-        state[HELD_M] = lam.shape[0]
-
-
 @dataclass(frozen=True)
 class TickLayout:
     """Where a fused tick's results sit in its flat ``out`` array, for ``n`` joints (m = 3).
@@ -100,7 +84,13 @@ class TickLayout:
 
     @property
     def size(self) -> int:
-        return 6 * self.n + 12
+        return self.scalars + 3
+
+    @property
+    def scalars(self) -> int:
+        """Index of the first scalar (the equality residual; then the bound violation and the
+        shortfall)."""
+        return 6 * self.n + 9
 
     def slices(self) -> tuple[slice, slice, slice, slice, slice, slice, slice, int, int, int]:
         """``(u, position, jacobian, target, lower, upper, dual, eq_index, bound_index,
@@ -111,7 +101,7 @@ class TickLayout:
         c = b + 3
         return (
             slice(0, n), slice(n, a), slice(a, b), slice(b, c), slice(c, c + n), slice(c + n, c + 2 * n),
-            slice(c + 2 * n, c + 2 * n + 3), c + 2 * n + 3, c + 2 * n + 4, c + 2 * n + 5,
+            slice(c + 2 * n, c + 2 * n + 3), self.scalars, self.scalars + 1, self.scalars + 2,
         )  # fmt: skip
 
 
@@ -180,13 +170,14 @@ def build_tick(
 
 
 @nb.njit(cache=True, nogil=True)
-def warm_start(state: Array, lam: Array) -> None:  # pragma: no cover - compiled
+def warm_start(state: Array, lam: Array) -> bool:  # pragma: no cover - compiled
     """Write the held multiplier into ``lam`` (m,) when it has m rows and the backend
-    warm-starts, else zeros."""
+    warm-starts, else zeros; whether it did (a warm start)."""
     m = lam.shape[0]
     held = state[WARM] != 0.0 and state[HELD_M] == m
     for r in range(m):
         lam[r] = state[LAM + r] if held else 0.0
+    return held
 
 
 @nb.njit(cache=True, nogil=True)
@@ -203,11 +194,34 @@ def keep_warm(state: Array, lam: Array) -> None:  # pragma: no cover - compiled
 
 
 @nb.njit(cache=True, nogil=True)
+def drop_warm(state: Array) -> None:  # pragma: no cover - compiled
+    """Forget the held multiplier: the next solve starts cold."""
+    state[HELD_M] = 0.0
+
+
+@nb.njit(cache=True, nogil=True)
 def finish(out: Array, n: int, eq: float, bound: float) -> None:  # pragma: no cover - compiled
-    """Write the residuals of ``u`` into ``out`` (:class:`TickLayout`)."""
+    """Write the residuals of ``u`` into ``out`` (:attr:`TickLayout.scalars`)."""
     k = 6 * n + 9
     out[k] = eq
     out[k + 1] = bound
+
+
+@nb.njit(cache=True, nogil=True)
+def settle(
+    out: Array, state: Array, jac: Array, target: Array, lower: Array, upper: Array, u: Array, lam: Array,
+    optimal: bool,
+) -> bool:  # pragma: no cover - compiled
+    """The end of a tick kernel's solve: the registry's acceptance check of ``u``
+    (:data:`ftik.solvers._residuals.ACCEPT_TOLERANCE`), its residuals written into ``out``, and
+    ``lam`` held for the next tick when the backend said ``optimal`` and the check passed;
+    whether ``u`` is such a checked optimum."""
+    eq, bound, ok = accept(jac, target, lower, upper, u, ACCEPT_TOLERANCE)
+    finish(out, u.shape[0], eq, bound)
+    if optimal and ok:
+        keep_warm(state, lam)
+        return True
+    return False
 
 
 @nb.njit(cache=True, nogil=True)

@@ -183,21 +183,16 @@ from numpy.typing import NDArray
 from .._validate import positive
 from ..exceptions import InvalidInput
 from ..qp import FaultSetQP
-from ._residuals import accept
 from .base import Array, RawResult
-from .exact_backend import ACCEPT
 from .fused import (
-    HELD_M,
     INFEASIBLE_TICK,
     OPTIONS,
     UNSETTLED_TICK,
-    WARM,
     FusedKernel,
-    finish,
-    held_multiplier,
-    hold_multiplier,
+    drop_warm,
     keep_warm,
     new_state,
+    settle,
     tick_qp,
     warm_start,
 )  # fmt: skip
@@ -927,17 +922,14 @@ def pdnn_tick(
     code, steps, _, _, _ = pdnn_solve_kernel(
         jac, target, lower, upper, u, lam, k, state[OPTIONS + 1], int(state[OPTIONS + 2]), state[OPTIONS + 3] != 0.0
     )
-    eq, bound, ok = accept(jac, target, lower, upper, u, ACCEPT)
-    finish(out, q.shape[0], eq, bound)
-    if code == _OPTIMAL and ok:
-        keep_warm(state, lam)
-    if k != 1.0:  # the dual written is the multiplier of (6), lambda / k
+    checked = settle(out, state, jac, target, lower, upper, u, lam, code == _OPTIMAL)
+    if k != 1.0:  # the dual written is the multiplier of (6), lambda / k (the held one stays lambda)
         for r in range(3):
             lam[r] /= k
-    if code == _OPTIMAL and ok:
+    if checked:
         return steps
     if code == _INFEASIBLE:
-        state[HELD_M] = 0.0
+        drop_warm(state)
         return INFEASIBLE_TICK
     return UNSETTLED_TICK
 
@@ -950,16 +942,14 @@ def pdnn_run(
     held), the final ``lambda`` held on an optimum and dropped otherwise (what
     :meth:`PdnnBackend.run` does for ``"newton"``). ``u``, ``lam`` written. Returns the kernel's
     ``(code, steps, residual, tau, polished)`` and whether it started warm."""
-    m = jac.shape[0]
-    warm = state[WARM] != 0.0 and state[HELD_M] == m
-    warm_start(state, lam)
+    warm = warm_start(state, lam)
     code, steps, re, tau, polished = pdnn_solve_kernel(
         jac, v, lo, hi, u, lam, state[OPTIONS], state[OPTIONS + 1], int(state[OPTIONS + 2]), state[OPTIONS + 3] != 0.0
     )
     if code == _OPTIMAL:
         keep_warm(state, lam)
     else:
-        state[HELD_M] = 0.0
+        drop_warm(state)
     return code, steps, re, tau, polished, warm
 
 
@@ -1038,10 +1028,9 @@ class PdnnBackend:
             info = {"polished": bool(polished)}
             status = _STATUS[int(code)]
         else:
-            prev_lam = held_multiplier(self._state, m)
-            prev_u = self._u
-            warm = prev_lam is not None and prev_u is not None and prev_u.shape == (n,)
-            if not (warm and prev_u is not None and prev_lam is not None):
+            prev_lam, prev_u = np.empty(m), self._u
+            warm = warm_start(self._state, prev_lam) and prev_u is not None and prev_u.shape == (n,)
+            if not (warm and prev_u is not None):
                 prev_u, prev_lam = np.zeros(n), np.zeros(m)
             # the kernel projects u0 into the new box
             u, w, lam, it, rp, re, code, h = pdnn_kernel(
@@ -1052,10 +1041,10 @@ class PdnnBackend:
             status = _STATUS[int(code)]
             if status == "optimal" and self.warm_start:
                 self._u = u
-                hold_multiplier(self._state, lam)
+                keep_warm(self._state, lam)
             else:
                 self._u = None
-                hold_multiplier(self._state, None)
+                drop_warm(self._state)
         info.update(
             {
                 "method": self.method,
@@ -1075,4 +1064,4 @@ class PdnnBackend:
     def reset(self) -> None:
         """Forget the warm-start state."""
         self._u = None
-        hold_multiplier(self._state, None)
+        drop_warm(self._state)

@@ -16,10 +16,10 @@ import numpy as np
 
 from ..exceptions import InfeasibleProblem, SolverFailed, SolverNotFound
 from ..qp import FaultSetQP, Solution
-from ._residuals import accept, expand_accept, residuals
+from ._residuals import ACCEPT_TOLERANCE, accept, expand_accept, residuals
 from .base import Array, Backend, RawResult
-from .fallback import NONFINITE, FallbackState, is_feasible, least_squares_motion
-from .fused import fallback_first_tick, fallback_tick
+from .fallback import FallbackState, is_feasible, least_squares_motion
+from .fused import TickLayout, fallback_first_tick, fallback_tick
 
 
 @dataclass(frozen=True)
@@ -47,13 +47,6 @@ class BackendSpec:
 
 _REGISTRY: dict[str, BackendSpec] = {}
 _F64 = np.dtype(np.float64)
-
-#: A backend's "optimal" answer is checked, not trusted: its equality residual [m/s] (relative to
-#: ``1 + max|v_d|``) and bound violation [rad/s] must both be below this, else the tick goes
-#: through the infeasibility check like a failure (qpsolvers' DAQP once returned "success" with
-#: x = 0 on an infeasible QP).
-ACCEPT_TOLERANCE = 1e-6
-
 
 def register(spec: BackendSpec) -> None:
     """Add (or replace) a backend in the registry."""
@@ -247,24 +240,22 @@ class Solver:
         if self.strict:
             return False
         state = self._fallback
-        warm = state.valid and state.status.shape[0] == n
-        if not warm:
-            state.status, state.x, state.lam = np.zeros(n, dtype=np.int8), np.zeros(n), np.zeros(3)
+        warm = state.prepare(n, 3)
         if tick is None:
             code, infeasible = fallback_tick(out, n, state.status, state.x, state.lam, warm)
         else:
             code, infeasible = fallback_first_tick(*tick, out, state.status, state.x, state.lam, warm)  # type: ignore[call-arg]  # numba stubs
-        state.valid = code != NONFINITE
-        state.last_code = code
+        state.record(code)
         return bool(infeasible)
 
     def fallback_solution(self, out: Array, n: int, solve_s: float, backend_s: float, raw_status: str) -> Solution:
         """The :class:`Solution` of a fused tick :meth:`fallback_tick` answered, from ``out``:
         what :meth:`resolve` returns for an infeasible QP (``raw_status`` ``"infeasible"``, or
         ``"skipped"`` inside an infeasible stretch)."""
+        k = TickLayout(n).scalars  # equality residual, bound violation, shortfall
         return Solution(
-            out[:n], True, self.name, "infeasible", solve_s, float(out[6 * n + 9]), float(out[6 * n + 10]), False,
-            True, None, None, raw_status, backend_s, self._tolerances, {"shortfall": float(out[6 * n + 11])},
+            out[:n], True, self.name, "infeasible", solve_s, float(out[k]), float(out[k + 1]), False, True, None,
+            None, raw_status, backend_s, self._tolerances, {"shortfall": float(out[k + 2])},
         )  # fmt: skip
 
     def resolve(self, qp: FaultSetQP, raw: RawResult, t0: float, backend_s: float) -> Solution:
