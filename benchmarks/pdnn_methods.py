@@ -108,7 +108,7 @@ def main() -> None:
     args = ap.parse_args()
     methods = args.methods.split(",")
     sets = args.sets.split(",")
-    from ftik.solvers.pdnn import warmup
+    from ftik.solvers.pdnn_backend import warmup
 
     t = time.perf_counter()
     warmup()

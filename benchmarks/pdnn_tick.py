@@ -32,7 +32,8 @@ import time
 import numpy as np
 
 import ftik
-from ftik.solvers.pdnn import PdnnBackend, pdnn_kernel, pdnn_solve_kernel, warmup
+from ftik.solvers.pdnn import pdnn_kernel, pdnn_solve_kernel
+from ftik.solvers.pdnn_backend import PdnnBackend, warmup
 
 THETA0 = 1.5 * np.array([np.pi / 8, np.pi / 6, 0.0, -np.pi / 3, 0.0, -np.pi / 8, np.pi / 6])
 FAULTS = {2: 5.0, 4: 10.0, 6: 0.0}
@@ -169,7 +170,7 @@ def cold_compile_seconds() -> float:
     """Compile time of the PDNN kernel in a fresh interpreter with an empty numba cache."""
     with tempfile.TemporaryDirectory() as cache:
         env = {**os.environ, "NUMBA_CACHE_DIR": cache}
-        code = "from ftik.solvers.pdnn import warmup; print(warmup())"
+        code = "from ftik.solvers.pdnn_backend import warmup; print(warmup())"
         cmd = [sys.executable, "-c", code]
         out = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
         return float(out.stdout.strip().splitlines()[-1])

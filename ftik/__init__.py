@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
-from . import observer, scenarios  # noqa: I001  (so ftik.observer.FaultObserver works after `import ftik`)
+from . import (  # noqa: I001  (so ftik.observer.FaultObserver works after `import ftik`)
+    _numba_cache,  # noqa: F401, I001  (first: every kernel's cache is keyed by the whole package)
+    observer,
+    scenarios,
+)
 from .controllers import ClosedLoopPDNN, Controller, QPController, Step, make_controller
 from .exceptions import (
     FtikError,

@@ -68,3 +68,10 @@ def non_negative(value: float, name: str) -> float:
     if not np.isfinite(x) or x < 0.0:
         raise InvalidInput(f"{name} must be finite and >= 0, got {value!r}")
     return x
+
+
+def positive_int(value: object, name: str) -> int:
+    """Return ``value`` as an int after checking it is an integer (not a bool) >= 1."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or int(value) < 1:
+        raise InvalidInput(f"{name} must be an integer >= 1, got {value!r}")
+    return int(value)

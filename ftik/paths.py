@@ -120,6 +120,15 @@ class Circle:
         phi = w * np.clip(ts, 0.0, self.duration)
         return self.centre + np.outer(self.radius * np.cos(phi), e1) + np.outer(self.radius * np.sin(phi), e2)
 
+    def velocities(self, ts: Array) -> Array:
+        """``v_d`` at many times [s] (N,) at once, shape (N, 3) [m/s] (vectorised :meth:`velocity`,
+        the same floating-point operations)."""
+        e1, e2 = PLANES[self.plane]
+        w = 2.0 * np.pi * self.turns / self.duration * (1.0 if self.ccw else -1.0)
+        phi = w * np.clip(ts, 0.0, self.duration)
+        wv = np.where((ts >= 0.0) & (ts < self.duration), w, 0.0)
+        return np.outer(-self.radius * wv * np.sin(phi), e1) + np.outer(self.radius * wv * np.cos(phi), e2)
+
 
 @dataclass(frozen=True)
 class Polyline:
@@ -181,6 +190,15 @@ class Polyline:
         d = self.vertices[i + 1] - self.vertices[i]
         return self.vertices[i] + d * ((s - self._cum[i]) / np.linalg.norm(d, axis=1))[:, None]
 
+    def velocities(self, ts: Array) -> Array:
+        """``v_d`` at many times [s] (N,) at once, shape (N, 3) [m/s] (:meth:`velocity` per
+        segment, the same floating-point operations)."""
+        s = self.speed * np.clip(ts, 0.0, self.duration)
+        i = np.minimum(np.searchsorted(self._cum, s, side="right") - 1, len(self._cum) - 2)
+        d = np.diff(self.vertices, axis=0)
+        per_segment = np.array([d[k] / np.linalg.norm(d[k]) * self.speed for k in range(d.shape[0])])
+        return np.where(((ts >= 0.0) & (ts < self.duration))[:, None], per_segment[i], 0.0)
+
 
 def square(
     start: ArrayLike,
@@ -228,6 +246,17 @@ class CallablePath:
             return as_vector(self.dfunc(t), 3, f"path velocity at t={t}")
         h = 1e-6
         return (self.position(t + h) - self.position(max(t - h, 0.0))) / (t + h - max(t - h, 0.0))
+
+
+def sample_velocities(path: Path, ts: Array) -> Array:
+    """``path.velocity`` at the times ``ts`` [s] (N,), shape (N, 3) [m/s]: vectorised where the
+    path offers ``velocities(ts)``, one call per time else."""
+    many = getattr(path, "velocities", None)
+    if callable(many):
+        out = np.asarray(many(ts), dtype=np.float64)
+        if out.shape == (ts.shape[0], 3) and np.isfinite(out).all():
+            return out
+    return np.array([path.velocity(float(t)) for t in ts], dtype=np.float64).reshape(ts.shape[0], 3)
 
 
 def sample_positions(path: Path, ts: Array) -> Array:

@@ -7,7 +7,7 @@ r"""The fault-set QP (6) of Li et al. 2020 and its box :math:`\Omega`.
 ``u`` is the joint velocity [rad/s], ``J`` the (m, n) task Jacobian (m = 3 for position),
 ``v_d`` the desired task velocity [m/s]. The box combines locked joints
 (``u_lo = u_hi = 0``), velocity limits and joint position limits turned into velocity bounds
-with a gain ``beta`` (SPEC §2).
+with a gain ``beta``.
 """
 
 from __future__ import annotations
@@ -77,6 +77,28 @@ class FaultSetQP:
     upper: Array
 
     def __post_init__(self) -> None:
+        jac, v, lo, hi = self.jacobian, self.target_velocity, self.lower, self.upper
+        # the usual case, float64 arrays of the right shapes: checked and copied into one frozen
+        # buffer by one compiled call; anything else (or a failed check) takes the path below,
+        # which names what is wrong
+        if type(jac) is np.ndarray and type(v) is np.ndarray and type(lo) is np.ndarray and type(hi) is np.ndarray:
+            if jac.dtype is _F64 and v.dtype is _F64 and lo.dtype is _F64 and hi.dtype is _F64 and jac.ndim == 2:
+                m, n = jac.shape
+                if m and n and v.shape == (m,) and lo.shape == (n,) and hi.shape == (n,):
+                    buf = np.empty(m * n + m + 2 * n)
+                    if _pack_checked(jac, v, lo, hi, buf):
+                        buf.setflags(write=False)
+                        a, b = m * n, m * n + m
+                        setattr_ = object.__setattr__
+                        setattr_(self, "jacobian", buf[:a].reshape(m, n))
+                        setattr_(self, "target_velocity", buf[a:b])
+                        setattr_(self, "lower", buf[b : b + n])
+                        setattr_(self, "upper", buf[b + n :])
+                        return
+        self._checked()
+
+    def _checked(self) -> None:
+        """Validate with a message naming what is wrong; keep frozen copies."""
         jac = as_matrix(self.jacobian, (None, None), "jacobian")
         m, n = jac.shape
         if m == 0 or n == 0:
@@ -137,6 +159,42 @@ class FaultSetQP:
         return FaultSetQP(self.jacobian, np.asarray(target_velocity), self.lower, self.upper)
 
 
+_F64 = np.dtype(np.float64)
+
+
+@nb.njit(cache=True, nogil=True)
+def _in_range(x: float) -> bool:  # pragma: no cover - compiled
+    a = abs(x)
+    return a == 0.0 or (MIN_MAGNITUDE <= a <= MAX_MAGNITUDE)  # False for NaN and inf
+
+
+@nb.njit(cache=True, nogil=True)
+def _pack_checked(jac: Array, v: Array, lo: Array, hi: Array, buf: Array) -> bool:  # pragma: no cover - compiled
+    """Whether every entry is finite and in the accepted range and ``lo <= hi``; if so the four
+    arrays are copied into ``buf`` (``J`` row-major, ``v``, ``lo``, ``hi``). One call for what
+    :meth:`FaultSetQP._checked` does with numpy (which then names the first bad entry)."""
+    m, n = jac.shape
+    k = 0
+    for i in range(m):
+        for j in range(n):
+            x = jac[i, j]
+            if not _in_range(x):
+                return False
+            buf[k] = x
+            k += 1
+    for i in range(m):
+        if not _in_range(v[i]):
+            return False
+        buf[k] = v[i]
+        k += 1
+    for j in range(n):
+        if not (_in_range(lo[j]) and _in_range(hi[j]) and lo[j] <= hi[j]):
+            return False
+        buf[k + j] = lo[j]
+        buf[k + n + j] = hi[j]
+    return True
+
+
 @dataclass(slots=True)  # not frozen: a frozen init costs ~3 µs per tick
 class Solution:
     """What a backend returns for a :class:`FaultSetQP`.
@@ -190,13 +248,14 @@ def box_kernel(
     q_min: Array,
     q_max: Array,
     vmax: Array,
-    locked: NDArray[np.bool_],
+    locked: NDArray[Any],
     lower: Array,
     upper: Array,
 ) -> None:  # pragma: no cover - compiled
-    """The box of SPEC §2 into ``lower``, ``upper`` (n,): ``clip(beta (q_min - q), -vmax, vmax)``,
-    ``clip(beta (q_max - q), -vmax, vmax)``, 0 where ``locked``. The one implementation of the
-    box (compiled: seven joints, so numpy's per-call overhead would dominate); no validation."""
+    """The box into ``lower``, ``upper`` (n,): ``clip(beta (q_min - q), -vmax, vmax)``,
+    ``clip(beta (q_max - q), -vmax, vmax)``, 0 where ``locked`` (a bool mask, or non-zero
+    floats). The one implementation of the box (compiled: seven joints, so numpy's per-call
+    overhead would dominate); no validation."""
     for j in range(q.shape[0]):
         if locked[j]:
             lower[j] = 0.0
@@ -206,6 +265,37 @@ def box_kernel(
         hi = beta * (q_max[j] - q[j])
         lower[j] = min(max(lo, -vmax[j]), vmax[j])
         upper[j] = min(max(hi, -vmax[j]), vmax[j])
+
+
+@nb.njit(cache=True, nogil=True)
+def accel_window(lower: Array, upper: Array, u_prev: Array, dv: Array) -> int:  # pragma: no cover - compiled
+    """Intersect the box ``[lower, upper]`` (n,, in place) with the acceleration window
+    ``[u_prev - dv, u_prev + dv]`` [rad/s]; where they do not meet (a lock or a position limit
+    just became active) the joint's own bound nearest the window wins. Returns how many joints
+    that was. The one implementation (the controller's tick and :func:`acceleration_box`)."""
+    empty = 0
+    for j in range(lower.shape[0]):
+        lo = max(lower[j], u_prev[j] - dv[j])
+        hi = min(upper[j], u_prev[j] + dv[j])
+        if lo > hi:
+            empty += 1
+            lo = hi = upper[j] if u_prev[j] - dv[j] > upper[j] else lower[j]
+        lower[j], upper[j] = lo, hi
+    return empty
+
+
+def acceleration_box(lower: ArrayLike, upper: ArrayLike, u_prev: ArrayLike, dv: ArrayLike) -> tuple[Array, Array, int]:
+    """``[lower, upper] ∩ [u_prev - dv, u_prev + dv]`` per joint [rad/s] (new arrays), and how
+    many joints had an empty intersection (:func:`accel_window`).
+
+    Raises:
+        InvalidInput: shapes that differ, NaN/inf.
+    """
+    lo = as_vector(lower, None, "lower").copy()
+    n = lo.shape[0]
+    hi = as_vector(upper, n, "upper").copy()
+    count = accel_window(lo, hi, as_vector(u_prev, n, "u_prev"), as_vector(dv, n, "dv"))
+    return lo, hi, int(count)
 
 
 def fault_box(robot: Robot, q: Array, known: KnownFaults, beta: float) -> tuple[Array, Array]:
@@ -236,7 +326,7 @@ def velocity_bounds(
     beta: float = 2.0,
     scale: ArrayLike | None = None,
 ) -> tuple[Array, Array]:
-    r"""The box :math:`\Omega` of SPEC §2 as ``(lower, upper)`` joint-velocity bounds [rad/s].
+    r"""The box :math:`\Omega` as ``(lower, upper)`` joint-velocity bounds [rad/s].
 
     .. math::
 
@@ -302,7 +392,11 @@ def build_qp(
         beta: Position-limit gain [1/s].
         jacobian: Precomputed (3, nq) Jacobian at ``q``; computed if ``None``.
     """
-    idx = robot.joint_indices(list(locked))
-    jac = robot.jacobian(q) if jacobian is None else jacobian
-    lo, hi = velocity_bounds(q, robot.q_min, robot.q_max, robot.qd_max, idx, beta)
-    return FaultSetQP(np.asarray(jac), np.asarray(target_velocity), lo, hi)
+    qv = as_vector(q, robot.nq, "q")
+    b = positive(beta, "beta")
+    mask = np.zeros(robot.nq, dtype=np.bool_)
+    mask[robot.joint_indices(list(locked))] = True
+    jac = robot.kinematics_unchecked(qv)[1] if jacobian is None else np.asarray(jacobian)
+    lower, upper = np.empty(robot.nq), np.empty(robot.nq)
+    box_kernel(qv, b, robot.q_min, robot.q_max, robot.qd_max, mask, lower, upper)  # the robot's limits are valid
+    return FaultSetQP(jac, np.asarray(target_velocity), lower, upper)

@@ -79,6 +79,11 @@ class Robot:
             raise InvalidInput(f"robot {self.name!r} has non-positive velocity limits {self.qd_max}")
 
     @property
+    def frame_id(self) -> int:
+        """Pinocchio's index of the end-effector frame in ``model.frames``."""
+        return int(self._fid)
+
+    @property
     def nq(self) -> int:
         """Number of joints."""
         return int(self.model.nq)
@@ -148,7 +153,7 @@ class Robot:
 
     def joint_jacobian_views(self) -> tuple[Array, Array, Array, Array]:
         """Views into Pinocchio's ``data`` that ``pin.computeJointJacobians(model, data, q)``
-        refreshes in place, for compiled tick loops (:mod:`ftik.solvers.fused`): the joint
+        refreshes in place, for compiled tick loops (:mod:`ftik.solvers.tick`): the joint
         Jacobians ``data.J`` (6, nv) (world frame, linear rows then angular), the rotation (3, 3)
         and translation (3,) [m] of the end effector's parent joint, and (a copy) the end
         effector's offset in that joint's frame (3,) [m]. Valid as long as this robot's ``data``;

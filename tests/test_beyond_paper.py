@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import ftik
-from ftik.controllers.qp import acceleration_box
+from ftik.qp import acceleration_box
 from tests.conftest import THETA0
 
 PAPER_LOCKS = [ftik.JointLock(2, 5.0), ftik.JointLock(4, 10.0), ftik.JointLock(6, 0.0)]

@@ -12,7 +12,8 @@ import qp_problems
 from qp_problems import check_answer, hard_iiwa_qps, random_iiwa_qps, reference_optimum
 
 import ftik
-from ftik.solvers.pdnn import PdnnBackend, pdnn_kernel, pdnn_solve_kernel, warmup
+from ftik.solvers.pdnn import pdnn_kernel, pdnn_solve_kernel
+from ftik.solvers.pdnn_backend import PdnnBackend, warmup
 
 
 def conditioned_feasible_qps(count: int, seed: int) -> list[ftik.FaultSetQP]:
@@ -159,7 +160,9 @@ def test_warm_start_cuts_iterations(method: str) -> None:
     assert warm.solve(seq[-1]).iterations == it_cold[-1]
 
 
-def test_warm_state_survives_shape_changes() -> None:
+def test_each_shape_keeps_its_own_warm_state() -> None:
+    """A QP of another shape starts cold; going back to the first shape resumes its own warm
+    state (one state per shape), and the answer is the cold one."""
     solver = ftik.Solver("pdnn")
     assert solver.solve(PROBLEMS[0]).status == "optimal"
     small = ftik.FaultSetQP(np.eye(2, 5), np.array([0.1, -0.2]), -np.ones(5), np.ones(5))
@@ -167,7 +170,8 @@ def test_warm_state_survives_shape_changes() -> None:
     assert sol.status == "optimal" and not sol.info["warm_started"]
     np.testing.assert_allclose(sol.x, [0.1, -0.2, 0, 0, 0], atol=1e-9)
     sol = solver.solve(PROBLEMS[1])
-    assert sol.status == "optimal" and not sol.info["warm_started"]
+    assert sol.status == "optimal" and sol.info["warm_started"]
+    np.testing.assert_allclose(sol.x, ftik.solve(PROBLEMS[1], "pdnn", warm_start=False).x, rtol=0, atol=1e-9)
 
 
 def infeasible_qp() -> ftik.FaultSetQP:

@@ -51,7 +51,7 @@ Array = NDArray[np.float64]
 BASELINES = ("pinv", "unaware-qp")
 
 
-class PinvBackend:
+class PinvBackend(Backend):
     """Column-removed pseudoinverse ``u_F = pinv(J_F) v_d``, ``u_L = 0``; bounds ignored.
 
     Args:
@@ -78,7 +78,7 @@ class PinvBackend:
         """Stateless."""
 
 
-class FaultUnawareBackend:
+class FaultUnawareBackend(Backend):
     """``exact`` on the box without the locks; the returned ``u`` is what the locked plant does.
 
     Args:

@@ -30,7 +30,7 @@ work): the 6×n frame Jacobian, the orientation error :math:`\log_3(R_d R^T)` (b
 ``diag(w_p I_3, w_o I_3)``. The weights leave a feasible QP's solution unchanged and decide
 the trade-off of the least-squares fallback when the pose cannot be met.
 
-Beyond the paper (SPEC §7b), both off by default so the paper's figures stay:
+Beyond the paper, both off by default so the paper's figures stay:
 
 * **Repetitive motion** (``rest_gain=c`` [1/s]): minimum-norm IK is not cyclic (joints creep by
   mrad per turn of a closed path); the objective :math:`\|u + c (q - q_{rest})\|^2` pulls the
@@ -44,6 +44,14 @@ Beyond the paper (SPEC §7b), both off by default so the paper's figures stay:
   velocity), through every backend and the fallback. Where the intersection is empty (a lock or
   a position limit just became active) the joint's own bound wins, the nearest one to the
   acceleration window, and the tick's ``accel_clamped`` column counts such joints.
+
+**One tick.** Every configuration above runs the same way: ``pin.computeJointJacobians``, then
+one compiled call of the solver's tick (:mod:`ftik.solvers.tick`: task, box, shift, solve,
+settle, finish) on the controller's declared array (:class:`~ftik.solvers.tick.layouts.Ctrl`:
+its constants, what it knows of the faults, its targets sampled ahead) and the solver's state.
+The configuration is data in that array; :meth:`QPController.step` has one path. A backend
+without a compiled solve gets the QP from the same stages and its answer settled by the same
+policy (:meth:`ftik.Solver.tick_function`).
 """
 
 from __future__ import annotations
@@ -58,12 +66,12 @@ from numpy.typing import NDArray
 from .._validate import as_matrix, as_vector, non_negative, positive
 from ..exceptions import InvalidInput
 from ..faults import KnownFaults
-from ..paths import Path, sample_positions
-from ..qp import FaultSetQP, Solution, command_for, fault_box
+from ..paths import Path, sample_positions, sample_velocities
+from ..qp import FaultSetQP, Solution
 from ..robot import Robot
 from ..solvers import Solver
-from ..solvers.base import RawResult
-from ..solvers.fused import INFEASIBLE_TICK, FusedKernel, TickLayout, build_tick, control_constants, target_rows
+from ..solvers.tick.layouts import Ctrl, Out
+from ..solvers.tick.settle import INFEASIBLE, OPTIMAL, STATUS, TIME_LIMIT
 from .base import Step
 
 Array = NDArray[np.float64]
@@ -76,23 +84,28 @@ class QPController:
     Args:
         robot: The arm.
         solver: Backend name or a :class:`ftik.Solver` (keeps warm starts across ticks).
-        beta: Joint-position-limit gain [1/s] of the box (SPEC §2); ``beta * dt < 1`` keeps the
+        beta: Joint-position-limit gain [1/s] of the box, > 0; ``beta * dt < 1`` keeps the
             discrete plant inside its limits (checked at :meth:`reset`).
-        kp: Feedback gain [1/s]; ``None`` aims each tick at the next target (see module doc).
+        kp: Feedback gain [1/s], > 0; ``None`` aims each tick at the next target (module doc).
         task: ``"position"`` (the paper's 3-D task) or ``"pose"`` (6-D, fixed tool orientation).
         orientation: Desired tool orientation (3, 3) for the pose task; ``None`` holds the
             orientation at the start of each run.
-        weights: ``(w_position, w_orientation)`` row weights of the pose task [1, m/rad].
-        rest_gain: Gain ``c`` [1/s] of the repetitive-motion objective (module doc); ``None``
-            for the paper's minimum-norm objective.
+        weights: ``(w_position, w_orientation)`` row weights of the pose task [1, m/rad], > 0.
+        rest_gain: Gain ``c`` [1/s] of the repetitive-motion objective (module doc), > 0;
+            ``None`` for the paper's minimum-norm objective.
         rest: Rest configuration ``q_rest`` [rad] (n,); default the run's ``q0``.
         accel_limit: Joint acceleration limits [rad/s²], scalar or (n,), > 0; ``None`` for none.
         lead_s: Aim the feed-forward this far ahead [s], >= 0 (module doc: the plant's delay
             plus lag); 0 (default) for none; needs ``kp``.
         lag_s: Invert a first-order joint velocity loop of this time constant in the
             feed-forward [s], >= 0 (module doc); 0 (default) for none; needs ``kp``.
-        dt: Control period [s] until :meth:`reset` sets the run's.
+        dt: Control period [s] until :meth:`reset` sets the run's, > 0.
         **solver_options: Options for the backend when ``solver`` is a name.
+
+    Raises:
+        InvalidInput: any option of the wrong type or out of range (named); solver options
+            given with a :class:`ftik.Solver` instance.
+        SolverNotFound: an unknown backend, or its package is missing.
     """
 
     def __init__(
@@ -113,8 +126,17 @@ class QPController:
         dt: float = 1e-3,
         **solver_options: Any,
     ) -> None:
+        if not isinstance(robot, Robot):
+            raise InvalidInput(f"robot must be a ftik.Robot (ftik.load_robot), got {type(robot).__name__}")
+        if isinstance(solver, Solver):
+            if solver_options:
+                raise InvalidInput(f"solver options {sorted(solver_options)} need a solver name, not a Solver")
+            self.solver = solver
+        elif isinstance(solver, str):
+            self.solver = Solver(solver, **solver_options)
+        else:
+            raise InvalidInput(f"solver must be a backend name or a ftik.Solver, got {type(solver).__name__}")
         self.robot = robot
-        self.solver = solver if isinstance(solver, Solver) else Solver(solver, **solver_options)
         self.name = self.solver.name
         self.dt = positive(dt, "dt")
         self.beta = positive(beta, "beta")
@@ -123,10 +145,10 @@ class QPController:
         self.lag_s = non_negative(lag_s, "lag_s")
         if (self.lead_s > 0.0 or self.lag_s > 0.0) and self.kp is None:
             raise InvalidInput("lead_s and lag_s need kp (the feed-forward of the default law is its next target)")
-        self._ff_prev: Array | None = None
         if task not in ("position", "pose"):
             raise InvalidInput(f"task must be 'position' or 'pose', got {task!r}")
         self.task = task
+        self.m = 6 if task == "pose" else 3
         self.orientation: Array | None = None
         self._hold_start = task == "pose" and orientation is None
         if orientation is not None:
@@ -134,6 +156,8 @@ class QPController:
             if not np.allclose(rot.T @ rot, np.eye(3), atol=1e-9) or np.linalg.det(rot) < 0:
                 raise InvalidInput("orientation must be a rotation matrix")
             self.orientation = rot
+        if not isinstance(weights, (tuple, list)) or len(weights) != 2:
+            raise InvalidInput(f"weights must be a pair (w_position, w_orientation), got {weights!r}")
         w_p, w_o = (positive(w, "weight") for w in weights)
         self.row_weights = np.r_[np.full(3, w_p), np.full(3, w_o)]
         self.rest_gain = None if rest_gain is None else positive(rest_gain, "rest_gain")
@@ -141,50 +165,57 @@ class QPController:
         self.rest: Array | None = self._rest_arg
         self.accel_limit: Array | None = None
         if accel_limit is not None:
-            acc = np.broadcast_to(np.asarray(accel_limit, dtype=float), (robot.nq,)).copy()
+            try:
+                acc = np.broadcast_to(np.asarray(accel_limit, dtype=float), (robot.nq,)).copy()
+            except (TypeError, ValueError) as exc:
+                raise InvalidInput(f"accel_limit must be a number or ({robot.nq},) array, got {accel_limit!r}") from exc
             if not np.all(np.isfinite(acc) & (acc > 0.0)):
                 raise InvalidInput(f"accel_limit must be finite and > 0, got {accel_limit!r}")
             self.accel_limit = acc
-        self._u_prev = np.zeros(robot.nq)
-        _load_fallback_kernels()
-        #: The backend's compiled tick (:mod:`ftik.solvers.fused`), for the paper's position task
-        #: (minimum norm, the default law, no acceleration limit) with a plain :class:`Solver`.
-        backend: Any = self.solver.backend
-        fused: FusedKernel | None = getattr(backend, "fused", None)
-        fusable = kp is None and task == "position" and rest_gain is None and accel_limit is None
-        self._fused = fused if fusable and type(self.solver) is Solver and isinstance(fused, FusedKernel) else None
-        #: Otherwise the paper's position tick still builds its QP in one compiled call.
-        self._built = fusable
         self._n = robot.nq
-        self._out_size = TickLayout(robot.nq).size
-        self._slices = TickLayout(robot.nq).slices()
-        self._model, self._data = robot.model, robot.data
-        self._views: tuple[Array, Array, Array, Array] | None = None  # Pinocchio's arrays, taken at reset
-        self._ctrl = np.zeros(0)
+        self._width = 3 if self.kp is None else 6  # a target row: r_d(t + dt), or r_d(t) and v_ff(t + lead)
         self.path: Path | None = None
-        self._rd_k0 = 0  # rows of self._rd: r_d(k dt + dt) for k in [k0, k0 + SAMPLE_AHEAD), then a spare
-        self._rd_t: list[float] = [float("nan")] * (self.SAMPLE_AHEAD + 1)  # times of the rows, a NaN last
-        self._rd = np.zeros((self.SAMPLE_AHEAD + 1, 3))  # a view into self._ctrl after reset
-        self._next_row, self._next_tt = 0, float("nan")  # the row of the tick expected next
-        self._in_stretch = False  # the last tick was infeasible (a guess for this one, never trusted)
+        self._ctrl = np.zeros(0)
+        self._rd = np.zeros((self.SAMPLE_AHEAD + 1, self._width))  # a view into self._ctrl after reset
+        self._rd_k0 = 0  # rows of self._rd: tick k in [k0, k0 + SAMPLE_AHEAD), then a spare
+        self._rd_t: list[float] = [float("nan")] * (self.SAMPLE_AHEAD + 1)  # tick times of the rows
+        self._next_row, self._next_t = 0, float("nan")  # the row of the tick expected next
+        self._known: KnownFaults | None = None
+        self._bind()
+
+    def _bind(self) -> None:
+        """Take the solver's tick and state and Pinocchio's arrays (at construction, reset and
+        unpickling: views are rebuilt, never copied)."""
+        robot = self.robot
+        self._model, self._data = robot.model, robot.data
+        self._views = robot.joint_jacobian_views()
+        self._tick, self._state = self.solver.tick_function(self.m, self._n)
+        head = Out.header(n=self._n, m=self.m)
+        self._out_size = Out.size(n=self._n, m=self.m)
+
+        def span(f: Out) -> slice:
+            o = int(head[3 * f])
+            return slice(o, o + int(head[3 * f + 1] * head[3 * f + 2]))
+
+        self._command, self._position = span(Out.COMMAND), span(Out.POSITION)
+        self._iterations = span(Out.ITERATIONS).start
+        self._status = span(Out.STATUS).start
+        self._clamped = span(Out.CLAMPED).start
+        self._rot_err = span(Out.ROTATION_ERROR)
+        if self._ctrl.size:
+            self._rd = Ctrl.TARGETS.view(self._ctrl)
 
     def __getstate__(self) -> dict[str, Any]:
-        # views into Pinocchio's data and into self._ctrl do not survive pickling as views:
-        # they are rebuilt from the robot and the array after unpickling (a copy would go stale)
+        # views into Pinocchio's data, into self._ctrl and the solver's state do not survive
+        # pickling as views: they are rebuilt after unpickling (a copy would go stale)
         state = dict(self.__dict__)
-        for key in ("_views", "_model", "_data", "_rd"):
+        for key in ("_views", "_model", "_data", "_rd", "_tick", "_state"):
             state.pop(key, None)
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
-        robot = self.robot
-        self._model, self._data = robot.model, robot.data
-        self._views = robot.joint_jacobian_views() if self.path is not None else None
-        if self._ctrl.size:
-            self._rd = target_rows(self._ctrl, robot.nq)
-        else:
-            self._rd = np.zeros((self.SAMPLE_AHEAD + 1, 3))
+        self._bind()
 
     @property
     def tolerances(self) -> dict[str, float]:
@@ -209,233 +240,156 @@ class QPController:
         return out
 
     def reset(self, path: Path, dt: float, q0: Array) -> None:
-        """Start a run: forget warm starts, take the run's ``dt`` [s] (``beta * dt < 1``)."""
+        """Start a run: forget warm starts, take the run's ``dt`` [s] (``beta * dt < 1``) and
+        write the controller's array (:class:`~ftik.solvers.tick.layouts.Ctrl`)."""
         self.dt = positive(dt, "dt")
         if self.beta * self.dt >= 1.0:
             raise InvalidInput(
                 f"beta * dt = {self.beta * self.dt:.3g} must be < 1 to keep the joints inside their limits"
             )
+        robot = self.robot
+        q0 = as_vector(q0, robot.nq, "q0")
         self.path = path
         if self._hold_start:
-            self.orientation = self.robot.frame(q0)[:3, :3]
+            self.orientation = robot.frame(q0)[:3, :3]
         self.rest = np.array(q0, dtype=float) if self._rest_arg is None else self._rest_arg
-        self._u_prev = np.zeros(self.robot.nq)
-        self._ff_prev = None
         self._rd_t = [float("nan")] * (self.SAMPLE_AHEAD + 1)
-        self._next_tt = float("nan")
-        self._in_stretch = False
-        robot = self.robot
-        self._model, self._data, self._views = robot.model, robot.data, robot.joint_jacobian_views()
-        self._ctrl = control_constants(
-            self.dt, self.beta, robot.q_min, robot.q_max, robot.qd_max, self._views[3], self.SAMPLE_AHEAD + 1
-        )
-        self._rd = target_rows(self._ctrl, robot.nq)
+        self._next_t = float("nan")
+        self._known = None
+        ctrl = self._ctrl = Ctrl.new(n=self._n, m=self.m, rows=self.SAMPLE_AHEAD + 1, width=self._width)
+        for field, value in (
+            (Ctrl.DT, self.dt), (Ctrl.BETA, self.beta), (Ctrl.POSE, self.task == "pose"),
+            (Ctrl.KP, self.kp or 0.0), (Ctrl.LAG_S, self.lag_s), (Ctrl.REST_GAIN, self.rest_gain or 0.0),
+            (Ctrl.ACCEL, self.accel_limit is not None),
+        ):  # fmt: skip
+            field.set(ctrl, float(value))
+        placement = robot.model.frames[robot.frame_id].placement
+        for field, array in (
+            (Ctrl.Q_MIN, robot.q_min), (Ctrl.Q_MAX, robot.q_max), (Ctrl.QD_MAX, robot.qd_max),
+            (Ctrl.EE_OFFSET, placement.translation), (Ctrl.EE_ROTATION, placement.rotation),
+            (Ctrl.ORIENTATION, np.eye(3) if self.orientation is None else self.orientation),
+            (Ctrl.ROW_WEIGHTS, self.row_weights[: self.m]), (Ctrl.REST, self.rest), (Ctrl.EFFECTIVENESS, 1.0),
+            (Ctrl.ACCEL_STEP, 0.0 if self.accel_limit is None else self.accel_limit * self.dt),
+        ):  # fmt: skip
+            field.view(ctrl)[...] = array
+        self._bind()
         self.solver.reset()
 
     #: Ticks of the path sampled ahead at a time (vectorised, see :func:`ftik.paths.sample_positions`).
     SAMPLE_AHEAD = 1024
 
     def _target_row(self, t: float) -> int:
-        """Row of ``self._rd`` holding ``r_d(t + dt)`` [m]: samples taken ahead on the tick grid
-        ``t = k dt``; off the grid, the spare last row, freshly written. Sets the row expected
-        next (``self._next_row`` for ``t + dt == self._next_tt``)."""
+        """Row of the controller's targets for the tick at ``t`` [s]: samples taken ahead on the
+        tick grid ``t = k dt``; off the grid, the spare last row, freshly written. Sets the row
+        expected next (``self._next_row`` for ``t + dt == self._next_t``)."""
+        path = self.path
+        if path is None:
+            raise InvalidInput("call reset(path, dt, q0) before step()")
         dt = self.dt
-        tt = t + dt
         k = round(t / dt)
         i = k - self._rd_k0
-        if not (0 <= i < self.SAMPLE_AHEAD and self._rd_t[i] == tt):
-            assert self.path is not None, "call reset(path, dt, q0) first"
-            times = np.arange(k, k + self.SAMPLE_AHEAD, dtype=np.float64) * dt + dt
-            if times[0] != tt:  # off the grid t = k dt: no sampling ahead
-                self._rd[-1] = self.path.position(tt)
-                self._next_tt = float("nan")
+        if not (0 <= i < self.SAMPLE_AHEAD and self._rd_t[i] == t):
+            times = np.arange(k, k + self.SAMPLE_AHEAD, dtype=np.float64) * dt
+            if times[0] != t:  # off the grid t = k dt: no sampling ahead
+                self._rd[-1] = self._targets(np.array([t]))[0]
+                self._next_t = float("nan")
                 return self.SAMPLE_AHEAD
             self._rd_k0, self._rd_t = k, [*times.tolist(), float("nan")]
-            self._rd[:-1] = sample_positions(self.path, times)
+            self._rd[:-1] = self._targets(times)
             i = 0
-        self._next_row, self._next_tt = i + 1, self._rd_t[i + 1]
+        self._next_row, self._next_t = i + 1, self._rd_t[i + 1]
         return i
 
-    def _target_position(self, t: float) -> Array:
-        """``r_d(t + dt)`` [m] (3,)."""
-        return self._rd[self._target_row(t)].copy()
+    def _targets(self, times: Array) -> Array:
+        """Target rows for the ticks at ``times`` [s] (N,): ``r_d(t + dt)`` (N, 3), or with ``kp``
+        ``r_d(t)`` and the feed-forward ``v_d(t + lead)`` (N, 6)."""
+        assert self.path is not None
+        if self.kp is None:
+            return sample_positions(self.path, times + self.dt)
+        return np.hstack([sample_positions(self.path, times), sample_velocities(self.path, times + self.lead_s)])
 
     def task_velocity(self, t: float, position: Array) -> Array:
-        """Task velocity [m/s] handed to the QP at time ``t``."""
-        path = self.path
-        assert path is not None, "call reset(path, dt, q0) first"
+        """Task velocity [m/s] handed to the QP at time ``t`` for the end effector at
+        ``position`` [m] (the position rows of the tick's target; without the lag inversion's
+        memory, which only the tick keeps)."""
+        row = self._targets(np.array([float(t)]))[0]
         if self.kp is None:
-            return (self._target_position(t) - position) / self.dt
-        ff = path.velocity(t + self.lead_s)
-        if self.lag_s > 0.0:
-            prev = np.zeros_like(ff) if self._ff_prev is None else self._ff_prev
-            self._ff_prev = ff
-            ff = ff + (self.lag_s / self.dt) * (ff - prev)
-        return ff + self.kp * (path.position(t) - position)
+            return (row - position) / self.dt
+        return row[3:] + self.kp * (row[:3] - position)
+
+    def _set_known(self, known: KnownFaults) -> None:
+        """Write what the controller knows of the faults into its array."""
+        if not isinstance(known, KnownFaults) or known.mask.shape != (self._n,):
+            raise InvalidInput(f"known must be the KnownFaults of {self._n} joints (ftik.faults.known_faults)")
+        ctrl = self._ctrl
+        Ctrl.MASK.view(ctrl)[:] = known.mask
+        eff = known.effectiveness
+        Ctrl.EFFECTIVENESS.view(ctrl)[:] = 1.0 if eff is None else eff
+        Ctrl.WEAK.set(ctrl, 0.0 if eff is None else 1.0)
+        self._known = known
 
     def step(self, q: Array, t: float, known: KnownFaults) -> Step:
         """Compute the joint-velocity command at ``q`` [rad], time ``t`` [s].
 
-        Weakened joints (``known.effectiveness``): the QP plans the *actual* velocity within the
-        reduced range and the command is divided back (:func:`ftik.qp.command_for`).
+        One Pinocchio call and one compiled call of the solver's tick (module doc). Weakened
+        joints (``known.effectiveness``): the QP plans the *actual* velocity within the reduced
+        range and the command is divided back (:func:`ftik.qp.command_for`).
         """
-        fused = self._fused
-        if fused is not None and known.effectiveness is None:
-            # The paper's position tick, fused (the 1 kHz path, written out flat): Pinocchio's
-            # computeJointJacobians, then the backend's compiled tick (ftik.solvers.fused:
-            # kinematics, target, box, solve and check in one call).
-            tt = t + self.dt
-            if tt == self._next_tt:  # the tick after the last one: the next sampled target
-                i = self._next_row
-                self._next_row = i + 1
-                self._next_tt = self._rd_t[i + 1]
-            else:
-                i = self._target_row(t)
-            views = self._views
-            assert views is not None, "call reset(path, dt, q0) first"
-            _joint_jacobians(self._model, self._data, q)
-            out = np.empty(self._out_size)
-            if self._in_stretch:  # the last tick was infeasible: the fallback first
-                step = self._stretch_tick(q, views, known, i, out)
-                if step is not None:
-                    return step
-            t0 = _clock()
-            code = fused.kernel(q, views[0], views[1], views[2], known.mask, self._ctrl, i, fused.state, out)
-            elapsed = _clock() - t0
-            if code < 0:
-                return self._settle(out, code, t0, elapsed)
-            st = _new_object(TickStep)  # a checked optimum (TickStep.optimal, inlined)
-            n = self._n
-            st.command, st.position, st.status, st.fallback = out[:n], out[n : n + 3], "optimal", False
-            st.solve_time_s, st.iterations, st.columns, st._out, st._owner = elapsed, code, None, out, self
-            st._qp = st._sol = _UNBUILT
-            return st
-        if self._built and known.effectiveness is None:
-            return self._built_step(q, t, known)
-        columns = None
-        if self.task == "pose":
-            assert self.orientation is not None
-            position, rot, jac6 = self.robot.pose_kinematics(q)
-            rot_err = pin.log3(self.orientation @ rot.T)
-            v6 = np.r_[self.task_velocity(t, position), rot_err / self.dt]
-            jac, target = self.row_weights[:, None] * jac6, self.row_weights * v6
-            columns = {"erx": float(rot_err[0]), "ery": float(rot_err[1]), "erz": float(rot_err[2])}
+        if t == self._next_t:  # the tick after the last one: the next sampled target
+            i = self._next_row
+            self._next_row = i + 1
+            self._next_t = self._rd_t[i + 1]
         else:
-            position, jac = self.robot.kinematics_unchecked(q)
-            target = self.task_velocity(t, position)
-        lower, upper = fault_box(self.robot, q, known, self.beta)
-        if self.accel_limit is not None:
-            lower, upper, clamped = acceleration_box(lower, upper, self._u_prev, self.accel_limit * self.dt)
-            columns = {**(columns or {}), "accel_clamped": float(clamped)}
-        qp = FaultSetQP.trusted(jac, target, lower, upper)
-        if self.rest_gain is None:
-            sol = self.solver.solve(qp)
-        else:  # solve in w = u + d (module doc), report u
-            assert self.rest is not None
-            d = np.where(known.mask, 0.0, self.rest_gain * (q - self.rest))
-            sol = self.solver.solve(FaultSetQP.trusted(jac, target + jac @ d, lower + d, upper + d))
-            sol.x = np.clip(sol.x - d, lower, upper)  # the shift is undone up to rounding
-        self._u_prev = sol.x
-        return Step(
-            command_for(sol.x, known),
-            position,
-            qp,
-            sol,
-            sol.status,
-            sol.fallback,
-            sol.solve_time_s,
-            -1 if sol.iterations is None else sol.iterations,
-            columns,
-        )
-
-    def _built_step(self, q: Array, t: float, known: KnownFaults) -> Step:
-        """The paper's position tick for a backend without a fused kernel: Pinocchio's
-        ``computeJointJacobians`` and the QP built in one compiled call
-        (:func:`ftik.solvers.fused.build_tick`, the same QP the fused tick builds), then
-        :meth:`ftik.Solver.solve`."""
-        i = self._target_row(t)
+            i = self._target_row(t)
+        if known is not self._known:
+            self._set_known(known)
         views = self._views
-        assert views is not None, "call reset(path, dt, q0) first"
         _joint_jacobians(self._model, self._data, q)
         out = np.empty(self._out_size)
-        build_tick(q, views[0], views[1], views[2], known.mask, self._ctrl, i, out)
-        _, _, jac, tgt, lo, hi, _, _, _, _ = self._slices
-        n = self._n
-        qp = FaultSetQP.trusted(out[jac].reshape(3, n), out[tgt], out[lo], out[hi])
-        sol = self.solver.solve(qp)
-        return Step(sol.x, out[n : n + 3], qp, sol, sol.status, sol.fallback, sol.solve_time_s,
-                    -1 if sol.iterations is None else sol.iterations)  # fmt: skip
-
-    def _stretch_tick(
-        self, q: Array, views: tuple[Array, Array, Array, Array], known: KnownFaults, i: int, out: Array
-    ) -> Step | None:
-        """A tick inside an infeasible stretch (the last tick was infeasible): the fallback
-        alone, in one compiled call that also builds the QP; its shortfall certifies
-        infeasibility, so the backend is not called (``raw_status == "skipped"``). ``None``
-        when the QP has become feasible: the backend then solves it (and the stretch ends)."""
         t0 = _clock()
-        tick = (q, views[0], views[1], views[2], known.mask, self._ctrl, i)
-        if not self.solver.fallback_tick(out, self._n, tick):
-            self._in_stretch = False
-            return None
-        return TickStep.fallback_of(out, self, _clock() - t0, 0.0, "skipped")
-
-    def _settle(self, out: Array, code: int, t0: float, elapsed: float) -> Step:
-        """Finish a fused tick the kernel did not certify optimal: straight to the fallback (one
-        more compiled call) when the backend certified the QP infeasible, else through
-        :meth:`ftik.Solver.solve` (warm/cold retry, fallback) as usual."""
-        solver = self.solver
-        if code == INFEASIBLE_TICK and solver.fallback_tick(out, self._n):
-            self._in_stretch = True  # the next ticks try the fallback first
-            return TickStep.fallback_of(out, self, _clock() - t0, elapsed, "infeasible")
-        step = TickStep.optimal(out, self, elapsed, 0)
-        qp = step.qp
-        assert qp is not None
-        if code == INFEASIBLE_TICK:
-            sol = solver.resolve(qp, RawResult(None, "infeasible", None, None), t0, elapsed)
+        code = self._tick(q, views[0], views[1], views[2], self._ctrl, self._state, i, out)
+        elapsed = _clock() - t0
+        budget = self.solver.time_limit_s
+        if budget is not None and elapsed > budget and code != OPTIMAL:
+            self.solver.over_budget_tick(self._ctrl, out)
+            code = int(out[self._status])
+        st = _new_object(TickStep)
+        st.command, st.position, st.status = out[self._command], out[self._position], _STATUS[code]
+        st.fallback = code == INFEASIBLE or code == TIME_LIMIT
+        st.solve_time_s, st.iterations = elapsed, int(out[self._iterations])
+        st._out, st._owner = out, self
+        st._qp = st._sol = _UNBUILT
+        if self.m == 6:
+            err = out[self._rot_err]
+            st.columns = {"erx": float(err[0]), "ery": float(err[1]), "erz": float(err[2])}
         else:
-            sol = solver.solve(qp)
-        return Step(sol.x, step.position, qp, sol, sol.status, sol.fallback, sol.solve_time_s,
-                    -1 if sol.iterations is None else sol.iterations)  # fmt: skip
+            st.columns = None
+        if self.accel_limit is not None:
+            st.columns = {**(st.columns or {}), "accel_clamped": float(out[self._clamped])}
+        return st
 
 
 class TickStep(Step):
-    """A fused tick's :class:`Step`: views into the tick's flat array (:class:`TickLayout`), the
-    :class:`ftik.FaultSetQP` and :class:`ftik.Solution` built on first read (a controller at
-    1 kHz should not pay for objects nobody reads)."""
+    """A tick's :class:`Step`: views into the tick's array (:class:`~ftik.solvers.tick.layouts.
+    Out`), the :class:`ftik.FaultSetQP` and :class:`ftik.Solution` built on first read (a
+    controller at 1 kHz should not pay for objects nobody reads)."""
 
-    __slots__ = ("_out", "_owner", "_qp", "_sol", "_fb")
-    _fb: tuple[float, str]  # a fallback tick's backend time [s] and raw status
+    __slots__ = ("_out", "_owner", "_qp", "_sol")
     _out: Array
     _owner: QPController
     _qp: FaultSetQP | None
     _sol: Solution | None
 
-    @classmethod
-    def optimal(cls, out: Array, owner: QPController, elapsed: float, iterations: int) -> TickStep:
-        """The step of a checked optimum in ``out``; ``elapsed`` [s] the kernel's wall time."""
-        self = _new_object(cls)
-        n = owner._n
-        self.command, self.position, self.status, self.fallback = out[:n], out[n : n + 3], "optimal", False
-        self.solve_time_s, self.iterations, self.columns, self._out, self._owner = elapsed, iterations, None, out, owner
-        self._qp = self._sol = _UNBUILT
-        return self
-
-    @classmethod
-    def fallback_of(cls, out: Array, owner: QPController, solve_s: float, backend_s: float, raw: str) -> TickStep:
-        """The step of a tick the compiled fallback answered (``status == "infeasible"``);
-        ``solve_s`` [s] the tick's solve, ``backend_s`` [s] the backend's part of it."""
-        self = cls.optimal(out, owner, solve_s, -1)
-        self.status, self.fallback, self._fb = "infeasible", True, (backend_s, raw)
-        return self
-
     @property
     def qp(self) -> FaultSetQP | None:
+        """The task's QP (the box after the known faults and the acceleration window; without the
+        repetitive-motion shift)."""
         qp = self._qp
         if qp is _UNBUILT:
-            out, owner = self._out, self._owner
-            _, _, jac, tgt, lo, hi, _, _, _, _ = owner._slices
-            qp = self._qp = FaultSetQP.trusted(out[jac].reshape(3, owner._n), out[tgt], out[lo], out[hi])
+            out = self._out
+            qp = self._qp = FaultSetQP.trusted(
+                Out.JACOBIAN.view(out), Out.TARGET.view(out), Out.LOWER.view(out), Out.UPPER.view(out)
+            )
         return qp
 
     @qp.setter
@@ -444,20 +398,11 @@ class TickStep(Step):
 
     @property
     def solution(self) -> Solution | None:
+        """The solver's answer (of the shifted problem with the repetitive-motion objective; its
+        ``x`` the planned velocity ``u``)."""
         sol = self._sol
-        if sol is _UNBUILT and self.fallback:
-            backend_s, raw = self._fb
-            sol = self._sol = self._owner.solver.fallback_solution(self._out, self._owner._n, self.solve_time_s,
-                                                                   backend_s, raw)  # fmt: skip
-        elif sol is _UNBUILT:
-            out, solver, elapsed = self._out, self._owner.solver, self.solve_time_s
-            _, _, _, _, _, _, dual, ieq, ibound, _ = self._owner._slices
-            late = solver.time_limit_s is not None and elapsed > solver.time_limit_s
-            sol = self._sol = Solution(
-                self.command, True, solver.name, "optimal", elapsed, float(out[ieq]), float(out[ibound]), True, False,
-                self.iterations, out[dual], "optimal", elapsed, solver.tolerances_view,
-                {"over_budget": elapsed} if late else {},
-            )  # fmt: skip
+        if sol is _UNBUILT:
+            sol = self._sol = self._owner.solver.tick_solution(self._out, self.solve_time_s)
         return sol
 
     @solution.setter
@@ -465,36 +410,8 @@ class TickStep(Step):
         self._sol = value
 
 
+_STATUS = STATUS
 _new_object = object.__new__
 _joint_jacobians = pin.computeJointJacobians
 _clock = time.perf_counter
 _UNBUILT: Any = object()
-
-
-def acceleration_box(lower: Array, upper: Array, u_prev: Array, dv: Array) -> tuple[Array, Array, int]:
-    """``[lower, upper] ∩ [u_prev - dv, u_prev + dv]`` per joint [rad/s], and how many joints had
-    an empty intersection (their own bound nearest to the window wins: SPEC §7b)."""
-    lo = np.maximum(lower, u_prev - dv)
-    hi = np.minimum(upper, u_prev + dv)
-    empty = lo > hi
-    if empty.any():
-        above = u_prev - dv > upper  # the window lies above the box: pin to the upper bound
-        lo = np.where(empty, np.where(above, upper, lower), lo)
-        hi = np.where(empty, np.where(above, upper, lower), hi)
-    return lo, hi, int(empty.sum())
-
-
-_FALLBACK_LOADED = False
-
-
-def _load_fallback_kernels() -> None:
-    """Load the compiled least-squares fallback once per process, at the first controller, so
-    that a run's first infeasible tick does not pay numba's cache load (~0.1 s; a compile, on a
-    fresh machine, is paid here too)."""
-    global _FALLBACK_LOADED
-    if not _FALLBACK_LOADED:
-        from ..solvers.fallback import least_squares_motion
-
-        jac = np.eye(3, 7)
-        least_squares_motion(FaultSetQP.trusted(jac, np.full(3, 2.0), -np.ones(7), np.ones(7)))
-        _FALLBACK_LOADED = True

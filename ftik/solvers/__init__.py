@@ -5,7 +5,7 @@ from __future__ import annotations
 from functools import partial
 from typing import Any
 
-from .base import Backend
+from .base import Backend, Kernel, RawResult
 from .exact_backend import ExactBackend
 from .native import ClarabelNative, DaqpNative, OsqpNative, ProxqpNative, QuadprogNative
 from .qpsolvers_backend import QpsolversBackend
@@ -36,7 +36,7 @@ register(BackendSpec("daqp-native", DaqpNative, ("daqp",), "daqp", "persistent d
 
 
 def _pdnn(**options: Any) -> Backend:
-    from .pdnn import PdnnBackend  # numba kernels load on first use, not on `import ftik`
+    from .pdnn_backend import PdnnBackend  # numba kernels load on first use, not on `import ftik`
 
     return PdnnBackend(**options)
 
@@ -62,7 +62,10 @@ register(
 register(BackendSpec("quadprog-native", QuadprogNative, ("quadprog",), "quadprog", "quadprog.solve_qp, buffers reused"))
 
 __all__ = [
+    "Backend",
     "BackendSpec",
+    "Kernel",
+    "RawResult",
     "Solver",
     "available_solvers",
     "backend_spec",

@@ -4,13 +4,14 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..qp import FaultSetQP
 from ._residuals import DESC_HEAD, pack_free
+from .tick.layouts import Out, State
 
 Array = NDArray[np.float64]
 
@@ -49,19 +50,124 @@ class RawResult:
         return self.x
 
 
-class Backend(Protocol):
-    """A QP backend instance. It may keep warm-start state between calls."""
+class Backend:
+    """Base of a QP backend instance; it may keep warm-start state between calls.
+
+    A backend answers :meth:`run` (the library's own call, never raising for a numerical
+    failure); :class:`ftik.Solver` checks the answer and adds the fallback. The optional members
+    have defaults here:
+
+    * :attr:`kernel` — a backend with a compiled solve (:class:`Kernel`) offers it, and ftik's
+      controller tick and :meth:`ftik.Solver.solve` then run it inside one compiled call
+      (stages, solve, settle); ``None`` (the default) means the Solver calls :meth:`run` on the
+      QP built by the same compiled stages;
+    * :meth:`set_time_limit` — hand the per-solve budget to a library that has its own limit
+      (the default does nothing: the budget is still checked after the call).
+
+    A user's backend may also just provide ``run``, ``reset`` and ``tolerances`` without
+    subclassing (:meth:`ftik.Solver.from_backend`).
+    """
 
     #: Tolerances the backend runs with, published with every result.
-    tolerances: dict[str, float]
+    tolerances: dict[str, float] = {}
+    #: The compiled solve, for backends that have one.
+    kernel: Kernel | None = None
 
     def run(self, qp: FaultSetQP) -> RawResult:
         """Solve ``qp``; never raise for a numerical failure, report it in ``status``."""
-        ...
+        raise NotImplementedError
 
     def reset(self) -> None:
         """Forget warm-start state."""
-        ...
+
+    def set_time_limit(self, seconds: float) -> None:  # noqa: B027 - optional, no-op by default
+        """Use this budget per solve [s] where the library has its own limit."""
+
+
+#: ``kernel.tick(q, jac6, rot, trans, ctrl, state, i, out) -> status``: a controller tick.
+TickFn = Callable[..., int]
+#: ``kernel.solve(jac, v, lo, hi, state, out) -> status``: one checked solve.
+SolveFn = Callable[..., int]
+
+
+class Kernel:
+    """A backend's compiled entry points and its options.
+
+    Attributes:
+        tick: The controller tick, ``tick(q, jac6, rot, trans, ctrl, state, i, out) ->
+            status`` (:mod:`ftik.solvers.tick.stages` around the solve, then the settle stage).
+        solve: One checked solve, ``solve(jac, v, lo, hi, state, out) -> status``.
+        run: The backend's own answer, unchecked, ``run(jac, v, lo, hi, state, out) -> raw
+            code`` (:meth:`Backend.run`).
+        options: The backend's options as stored in a state (its :class:`~ftik.solvers.tick.
+            layouts.Options` layout, packed).
+        warm_start: Whether solves start from the last checked optimum's multiplier.
+        extras: Reads the backend's ``Out.EXTRAS`` into :attr:`ftik.Solution.info` (optional).
+    """
+
+    __slots__ = ("tick", "solve", "run", "options", "warm_start", "extras", "_alone")
+
+    def __init__(
+        self,
+        tick: TickFn,
+        solve: SolveFn,
+        run: SolveFn,
+        options: Array,
+        warm_start: bool,
+        extras: Callable[[Array], dict[str, Any]] | None = None,
+    ) -> None:
+        self.tick, self.solve, self.run = tick, solve, run
+        self.options, self.warm_start, self.extras = options, warm_start, extras
+        self._alone = States(self)
+
+    def run_alone(self, qp: FaultSetQP) -> tuple[int, Array]:
+        """``run`` on ``qp`` with the kernel's own states (the backend used without a Solver):
+        the raw code and the ``Out`` array."""
+        m, n = qp.jacobian.shape
+        state, out = self._alone.get(m, n), self._alone.out(m, n)
+        code = self.run(qp.jacobian, qp.target_velocity, qp.lower, qp.upper, state, out)
+        return int(code), out
+
+    def reset(self) -> None:
+        """Forget the warm starts of :meth:`run_alone`."""
+        self._alone.reset()
+
+
+class States:
+    """A solver's persistent arrays (:class:`~ftik.solvers.tick.layouts.State`), one per QP
+    shape (m, n), so a warm start never crosses a change of shape. Reset in place: a controller
+    that holds one keeps a valid reference."""
+
+    __slots__ = ("kernel", "by_shape", "sizes")
+
+    def __init__(self, kernel: Kernel | None) -> None:
+        self.kernel = kernel
+        self.by_shape: dict[tuple[int, int], Array] = {}
+        self.sizes: dict[tuple[int, int], int] = {}
+
+    def get(self, m: int, n: int) -> Array:
+        """The state of shape (m, n) (made on first use: no warm start, the kernel's options)."""
+        state = self.by_shape.get((m, n))
+        if state is None:
+            options = np.zeros(0) if self.kernel is None else self.kernel.options
+            state = State.new(n=n, m=m, k=options.shape[0])
+            State.OPTIONS.view(state)[:] = options
+            State.WARM.set(state, 1.0 if self.kernel is None or self.kernel.warm_start else 0.0)
+            self.by_shape[m, n] = state
+        return state
+
+    def out(self, m: int, n: int) -> Array:
+        """A fresh (uninitialised) ``Out`` array for a QP of shape (m, n)."""
+        size = self.sizes.get((m, n))
+        if size is None:
+            size = self.sizes[m, n] = Out.size(n=n, m=m)
+        return np.empty(size)
+
+    def reset(self) -> None:
+        """Forget every warm start, fallback state and infeasible stretch (in place)."""
+        for state in self.by_shape.values():
+            for f in (State.HELD_M, State.HELD_U, State.STRETCH, State.FB_VALID):
+                f.set(state, 0.0)
 
 
 @dataclass(frozen=True)

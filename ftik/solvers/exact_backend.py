@@ -1,98 +1,112 @@
 """The ``exact`` backend: :func:`ftik.solvers.exact.dual_newton_kernel`, warm-started from its
-last dual (a cold retry when the warm start does not end optimal)."""
+last dual (a cold retry when the warm start does not end optimal), with its compiled tick."""
 
 from __future__ import annotations
 
 import numba as nb
-import numpy as np
-from numpy.typing import NDArray
 
+from .._validate import positive, positive_int
+from ..layout import put, vec
 from ..qp import FaultSetQP
-from .base import Array, RawResult
-from .exact import INFEASIBLE, OPTIMAL, STATUS, TOLERANCE, dual_newton_kernel
-from .fused import (
-    INFEASIBLE_TICK,
-    OPTIONS,
-    UNSETTLED_TICK,
-    FusedKernel,
-    drop_warm,
-    keep_warm,
-    new_state,
-    settle,
-    tick_qp,
-    warm_start,
-)  # fmt: skip
+from .base import Array, Backend, Kernel, RawResult
+from .exact import OPTIMAL, STATUS, TOLERANCE, dual_newton_kernel
+from .tick.layouts import Options, Out, State
+from .tick.settle import hold, settle, skip, warm_start
+from .tick.stages import begin, finish, prepare
+
+
+class ExactOptions(Options):
+    """Options of ``exact`` in its solver state."""
+
+    TOL = "m/s", "equality tolerance relative to 1 + max|v|"
+    MAX_ITER = "", "Newton iteration cap"
+
+
+@nb.njit(cache=True, nogil=True)
+def _exact(
+    jac: Array, v: Array, lo: Array, hi: Array, state: Array, out: Array, u: Array, lam: Array
+) -> tuple[int, bool]:  # pragma: no cover - compiled
+    """The exact solve into ``out`` (``u``, ``lam``: its ``U`` and ``DUAL`` views), warm from the
+    held multiplier with a cold retry when that does not end optimal. Returns the raw code (the
+    kernel's codes are :mod:`ftik.solvers.tick.settle`'s raw codes) and whether ``u`` is an answer
+    (only an optimum is)."""
+    opts = vec(state, State.OPTIONS)
+    tol, max_iter = opts[ExactOptions.TOL], int(opts[ExactOptions.MAX_ITER])
+    warm = warm_start(state, lam)
+    code, it = dual_newton_kernel(jac, v, lo, hi, lam, u, tol, max_iter)
+    if code != OPTIMAL and warm:  # a stale warm start must not cost a tick
+        lam[:] = 0.0
+        code, again = dual_newton_kernel(jac, v, lo, hi, lam, u, tol, max_iter)
+        it += again
+    put(out, Out.ITERATIONS, float(it))
+    put(out, Out.WARM_STARTED, 1.0 if warm else 0.0)
+    return code, code == OPTIMAL
+
+
+@nb.njit(cache=True, nogil=True)
+def exact_solve(jac: Array, v: Array, lo: Array, hi: Array, state: Array, out: Array) -> int:  # pragma: no cover
+    """One :meth:`ftik.Solver.solve` of ``exact``, compiled: the solve and the settle stage
+    into a fresh ``out`` (:class:`~ftik.solvers.tick.layouts.Out`); the settled status code."""
+    m, n = jac.shape
+    begin(out, n, m)
+    u, lam = vec(out, Out.U), vec(out, Out.DUAL)
+    raw, answer = _exact(jac, v, lo, hi, state, out, u, lam)
+    return settle(state, jac, v, lo, hi, lam, out, raw, answer)
 
 
 @nb.njit(cache=True, nogil=True)
 def exact_tick(
-    q: Array,
-    jac6: Array,
-    rot: Array,
-    trans: Array,
-    mask: NDArray[np.bool_],
-    ctrl: Array,
-    i: int,
-    state: Array,
-    out: Array,
+    q: Array, jac6: Array, rot: Array, trans: Array, ctrl: Array, state: Array, i: int, out: Array
 ) -> int:  # pragma: no cover - compiled
-    """One position tick after Pinocchio's ``computeJointJacobians``, compiled (the contract of
-    :mod:`ftik.solvers.fused`): :func:`ftik.solvers.fused.tick_qp`, the exact solve warm-started
-    from the held multiplier and the registry's acceptance check. ``state`` options: ``tol``,
-    ``max_iter``. The held multiplier changes only on a checked optimum."""
-    u, _, jac, target, lower, upper, lam = tick_qp(q, jac6, rot, trans, mask, ctrl, i, out)
-    warm_start(state, lam)
-    code, it = dual_newton_kernel(jac, target, lower, upper, lam, u, state[OPTIONS], int(state[OPTIONS + 1]))
-    if settle(out, state, jac, target, lower, upper, u, lam, code == OPTIMAL):
-        return it
-    return INFEASIBLE_TICK if code == INFEASIBLE else UNSETTLED_TICK
+    """One controller tick of ``exact`` after Pinocchio's ``computeJointJacobians``, compiled:
+    the stages of :mod:`ftik.solvers.tick.stages` around the exact solve; the status code."""
+    jac, v, lo, hi, u, lam = prepare(q, jac6, rot, trans, ctrl, i, out)
+    if not skip(state, jac, v, lo, hi, out):
+        raw, answer = _exact(jac, v, lo, hi, state, out, u, lam)
+        settle(state, jac, v, lo, hi, lam, out, raw, answer)
+    return finish(ctrl, out)
 
 
 @nb.njit(cache=True, nogil=True)
-def exact_run(
-    jac: Array, v: Array, lo: Array, hi: Array, state: Array, lam: Array, u: Array
-) -> tuple[int, int]:  # pragma: no cover - compiled
-    """:meth:`ExactBackend.run` compiled: the solve warm-started from the held multiplier (a cold
-    retry when the warm start does not end optimal), the multiplier held on success and dropped
-    otherwise. ``lam`` (m,) and ``u`` (n,) are written. Returns ``(code, iterations)``."""
-    m = jac.shape[0]
-    warm = warm_start(state, lam)
-    tol, max_iter = state[OPTIONS], int(state[OPTIONS + 1])
-    code, it = dual_newton_kernel(jac, v, lo, hi, lam, u, tol, max_iter)
-    if code != OPTIMAL and warm:  # a stale warm start must not cost a tick
-        for r in range(m):
-            lam[r] = 0.0
-        code, it2 = dual_newton_kernel(jac, v, lo, hi, lam, u, tol, max_iter)
-        it += it2
-    if code == OPTIMAL:
-        keep_warm(state, lam)
-    else:
-        drop_warm(state)
-    return code, it
+def exact_run(jac: Array, v: Array, lo: Array, hi: Array, state: Array, out: Array) -> int:  # pragma: no cover
+    """The backend's own answer, unchecked (:meth:`ExactBackend.run`): the solve alone, its
+    multiplier held on an optimum and dropped otherwise; the raw code."""
+    m, n = jac.shape
+    begin(out, n, m)
+    lam = vec(out, Out.DUAL)
+    raw, answer = _exact(jac, v, lo, hi, state, out, vec(out, Out.U), lam)
+    hold(state, lam, answer)
+    put(out, Out.RAW, float(raw))
+    return raw
 
 
-class ExactBackend:
-    """Semismooth-Newton reference. Options: ``tol`` [m/s] (relative to 1+|v_d|), ``max_iter``,
-    ``warm_start`` (reuse the previous tick's multiplier, default ``True``)."""
+class ExactBackend(Backend):
+    """Semismooth-Newton reference.
+
+    Args:
+        tol: Equality tolerance [m/s], relative to ``1 + max|v_d|``, > 0.
+        max_iter: Newton iteration cap, an integer >= 1.
+        warm_start: Reuse the previous solve's multiplier (default ``True``).
+
+    Raises:
+        InvalidInput: a bad option (named).
+    """
+
+    kernel: Kernel
 
     def __init__(self, tol: float = TOLERANCE, max_iter: int = 100, warm_start: bool = True) -> None:
-        self.tolerances = {"equality_tol": float(tol)}
-        self.max_iter = int(max_iter)
+        self.tolerances = {"equality_tol": positive(tol, "tol")}
+        self.max_iter = positive_int(max_iter, "max_iter")
         self.warm_start = bool(warm_start)
-        self._tol = float(tol)
-        #: The warm-start multiplier and options, shared by :meth:`run` and the fused tick.
-        self._state = new_state(self.warm_start, (self._tol, float(self.max_iter)))
-        #: :func:`exact_tick` serves this backend's position ticks (see :class:`ftik.QPController`).
-        self.fused = FusedKernel(exact_tick, self._state)
+        options = ExactOptions.pack(tol=self.tolerances["equality_tol"], max_iter=self.max_iter)
+        self.kernel = Kernel(exact_tick, exact_solve, exact_run, options, self.warm_start)
 
     def run(self, qp: FaultSetQP) -> RawResult:
-        # a FaultSetQP's arrays are float64 already; numba takes any layout (a C-contiguous
-        # read-only array is what both constructors give, so one specialisation serves)
-        jac, v, lo, hi = qp.jacobian, qp.target_velocity, qp.lower, qp.upper
-        m, n = jac.shape
-        lam, u = np.empty(m), np.empty(n)
-        code, it = exact_run(jac, v, lo, hi, self._state, lam, u)
-        return RawResult(u if code == OPTIMAL else None, STATUS[code], it, lam)
+        """Solve ``qp`` alone (outside a :class:`ftik.Solver`: unchecked), warm from this
+        backend's last :meth:`run`."""
+        raw, out = self.kernel.run_alone(qp)
+        x = Out.U.view(out) if raw == OPTIMAL else None
+        return RawResult(x, STATUS[raw], int(Out.ITERATIONS.get(out)), Out.DUAL.view(out))
 
     def reset(self) -> None:
-        drop_warm(self._state)
+        self.kernel.reset()

@@ -1,4 +1,4 @@
-r"""Least-squares-feasible motion for an infeasible QP (SPEC §2), compiled, optionally warm.
+r"""Least-squares-feasible motion for an infeasible QP, compiled, optionally warm.
 
 Stage 1 minimises :math:`\|J u - v_d\|^2` over the box: bounded-variable least squares by an
 exact active-set method (Lawson–Hanson / Stark–Parker BVLS) in numba. Each inner step solves the
@@ -71,14 +71,15 @@ class FallbackState:
     """Warm-start state of :func:`least_squares_motion` between consecutive calls.
 
     Attributes:
-        status: Per joint (n,) int8: -1 at the lower bound, +1 at the upper, 0 free (stage 1).
+        status: Per joint (n,): -1 at the lower bound, +1 at the upper, 0 free (stage 1); float64,
+            as in a solver's compiled state (one compiled specialisation serves both).
         x: Stage-1 solution (n,) [rad/s].
         lam: Stage-2 multiplier (m,).
         valid: Whether the fields hold a previous call's result (else the next call is cold).
         last_code: Kernel code of the last call (:data:`LEX_OPTIMAL`, ...).
     """
 
-    status: NDArray[np.int8] = field(default_factory=lambda: np.zeros(0, dtype=np.int8))
+    status: Array = field(default_factory=lambda: np.zeros(0))
     x: Array = field(default_factory=lambda: np.zeros(0))
     lam: Array = field(default_factory=lambda: np.zeros(0))
     valid: bool = False
@@ -93,7 +94,7 @@ class FallbackState:
         not, fresh zeroed fields of those shapes."""
         warm = self.valid and self.status.shape == (n,) and self.lam.shape == (m,)
         if not warm:
-            self.status, self.x, self.lam = np.zeros(n, dtype=np.int8), np.zeros(n), np.zeros(m)
+            self.status, self.x, self.lam = np.zeros(n), np.zeros(n), np.zeros(m)
         return warm
 
     def record(self, code: int) -> None:
@@ -108,7 +109,7 @@ def _lstsq_free(
 ) -> None:  # pragma: no cover - compiled
     """``z[:nf]`` = minimum-norm least-squares solution of ``J[:, cols[:nf]] z = r`` (SVD)."""
     m = jac.shape[0]
-    w = np.empty((max(nf, 1), m))
+    w = np.zeros((max(nf, 1), m))  # zeros: with no free joint the SVD still reads one row
     for a in range(nf):
         for i in range(m):
             w[a, i] = jac[i, cols[a]]
@@ -136,13 +137,13 @@ def _lstsq_free(
 
 @nb.njit(cache=True, nogil=True)
 def bvls_kernel(
-    jac: Array, b: Array, lo: Array, hi: Array, status: NDArray[np.int8], x: Array, warm: bool, max_iter: int
+    jac: Array, b: Array, lo: Array, hi: Array, status: Array, x: Array, warm: bool, max_iter: int
 ) -> tuple[int, int]:  # pragma: no cover - compiled
     """Stage 1: ``min |J x - b|^2`` over ``lo <= x <= hi`` by an active-set BVLS.
 
     Args:
         jac, b, lo, hi: The problem, shapes (m, n), (m,), (n,), (n,) (read-only is fine).
-        status: (n,) int8 in/out: -1 at lo, +1 at hi, 0 free; read on a warm start.
+        status: (n,) in/out: -1 at lo, +1 at hi, 0 free; read on a warm start.
         x: (n,) in/out: the solution; on a warm start the previous one (clipped into the box).
         warm: Start from ``status``/``x`` (else from ``clip(0)``).
         max_iter: Cap on LS solves.
@@ -255,7 +256,7 @@ def least_squares_kernel(
     v: Array,
     lo: Array,
     hi: Array,
-    status: NDArray[np.int8],
+    status: Array,
     x: Array,
     lam: Array,
     u: Array,
@@ -266,7 +267,7 @@ def least_squares_kernel(
 
     Args:
         jac, v, lo, hi: The QP's data, shapes (m, n), (m,), (n,), (n,) (read-only is fine).
-        status, x: Stage-1 active set (n,) int8 and solution (n,), in/out (warm start).
+        status, x: Stage-1 active set (n,) and solution (n,), in/out (warm start).
         lam: Stage-2 multiplier (m,), in/out (warm start; zeros for cold).
         u: Output (n,): the motion.
         warm: Use ``status``, ``x``, ``lam`` as the starting point.
@@ -292,7 +293,7 @@ def _lex_motion(
     v: Array,
     lo: Array,
     hi: Array,
-    status: NDArray[np.int8],
+    status: Array,
     x: Array,
     lam: Array,
     u: Array,

@@ -34,7 +34,7 @@ from numpy.typing import NDArray
 
 from ..qp import FaultSetQP
 from ._residuals import pack_free
-from .base import Array, Eliminator, RawResult, Reduced, Workspace, make_desc
+from .base import Array, Backend, Eliminator, RawResult, Reduced, Workspace, make_desc
 from .qpsolvers_backend import scale_rows
 
 # Iteration caps (issue 14, bounded time): DAQP's iter_limit 10^4 -> 10^3 (a 7-variable active
@@ -57,7 +57,7 @@ def _numeric(options: dict[str, Any]) -> dict[str, float]:
     return {k: float(v) for k, v in options.items() if isinstance(v, (int, float)) and not isinstance(v, bool)}
 
 
-class _Native:
+class _Native(Backend):
     """Shared skeleton: eliminate locked joints, hand the reduced QP to :meth:`_solve`."""
 
     defaults: dict[str, Any] = {}

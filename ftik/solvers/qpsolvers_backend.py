@@ -29,7 +29,7 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from ..qp import FaultSetQP
-from .base import RawResult, Reduced
+from .base import Backend, RawResult, Reduced
 
 TOLERANCES: dict[str, dict[str, Any]] = {
     "quadprog": {},
@@ -48,7 +48,7 @@ TIME_OPTIONS = {"osqp": "time_limit", "clarabel": "time_limit", "daqp": "time_li
 _SCALED_TARGET_MAX = 1e20
 
 
-class QpsolversBackend:
+class QpsolversBackend(Backend):
     """Hand the (reduced) QP to ``qpsolvers.solve_problem``. Options override the tolerances."""
 
     def __init__(self, solver: str, **options: Any) -> None:

@@ -14,12 +14,24 @@ from typing import Any
 
 import numpy as np
 
-from ..exceptions import InfeasibleProblem, SolverFailed, SolverNotFound
+from ..exceptions import InfeasibleProblem, InvalidInput, SolverFailed, SolverNotFound
 from ..qp import FaultSetQP, Solution
-from ._residuals import ACCEPT_TOLERANCE, accept, expand_accept, residuals
-from .base import Array, Backend, RawResult
-from .fallback import FallbackState, is_feasible, least_squares_motion
-from .fused import TickLayout, fallback_first_tick, fallback_tick
+from .base import Array, Backend, Kernel, RawResult, States, TickFn
+from .tick.built import build_tick, finish_tick, open_solve, put_answer, put_reduced, settle_solve, settle_tick
+from .tick.layouts import Out
+from .tick.settle import (
+    FAILED,
+    FALLBACK_FAILED,
+    FALLBACK_OPTIMAL,
+    INFEASIBLE,
+    OPTIMAL,
+    RAW_FAILED,
+    RAW_OPTIMAL,
+    RAW_STATUS,
+    STATUS,
+    TIME_LIMIT,
+    over_budget,
+)
 
 
 @dataclass(frozen=True)
@@ -47,6 +59,7 @@ class BackendSpec:
 
 _REGISTRY: dict[str, BackendSpec] = {}
 _F64 = np.dtype(np.float64)
+
 
 def register(spec: BackendSpec) -> None:
     """Add (or replace) a backend in the registry."""
@@ -78,10 +91,14 @@ def backend_spec(name: str) -> BackendSpec:
 
 
 class Solver:
-    """A backend instance plus what ftik adds: timing, residuals, the infeasibility fallback.
+    """A backend instance plus what ftik adds: the acceptance check, the infeasibility fallback,
+    warm starts, timing, residuals.
 
-    Keeps the backend's warm-start state between calls, so a controller gets warm starts by
-    calling :meth:`solve` every tick on the same object.
+    Keeps the backend's warm-start state between calls (:class:`ftik.solvers.base.States`, one
+    per QP shape), so a controller gets warm starts by solving through the same object every
+    tick. A backend with a compiled solve (:attr:`ftik.solvers.base.Backend.kernel`) runs, check
+    and fallback included, in one compiled call; any other backend's answer is settled by the
+    same compiled policy (:mod:`ftik.solvers.tick.settle`).
 
     Args:
         name: Backend name (see :func:`available_solvers`).
@@ -105,20 +122,26 @@ class Solver:
         self, name: str = "exact", strict: bool = False, time_limit_s: float | None = None, **options: Any
     ) -> None:
         self.spec = backend_spec(name)
-        self.name = name
-        self.strict = strict
-        self.time_limit_s = _budget(time_limit_s)
-        self.backend = self.spec.factory(**options)
-        self._set_budget()
-        self._tolerances = dict(self.backend.tolerances)
-        self._checked = (0.0, 0.0)  # residuals of the last plausibility check
-        self._fallback = FallbackState()  # warm start of consecutive infeasible ticks
+        self._setup(self.spec.factory(**options), name, strict, time_limit_s)
 
-    def _set_budget(self) -> None:
-        """Hand the budget to a backend that has its own time limit (``set_time_limit``)."""
-        setter = getattr(self.backend, "set_time_limit", None)
-        if self.time_limit_s is not None and setter is not None:
-            setter(self.time_limit_s)
+    def _setup(self, backend: Any, name: str, strict: bool, time_limit_s: float | None) -> None:
+        self.name = name
+        self.strict = bool(strict)
+        self.time_limit_s = _budget(time_limit_s)
+        self.backend = backend
+        #: The backend's compiled solve, if it has one (a user's backend need not subclass Backend).
+        self.kernel: Kernel | None = backend.kernel if isinstance(backend, Backend) else None
+        if self.time_limit_s is not None:  # a user's backend that does not subclass Backend may lack it
+            setter = getattr(backend, "set_time_limit", None)
+            if callable(setter):
+                setter(self.time_limit_s)
+        self._tolerances = dict(backend.tolerances)
+        self.states = States(self.kernel)
+        self._last_info: dict[str, Any] = {}
+        if self.kernel is None:
+            _preload("settle")
+        if self.time_limit_s is not None:
+            _preload("budget")
 
     @classmethod
     def from_backend(
@@ -134,24 +157,22 @@ class Solver:
         e.g. a user's own backend or a baseline.
 
         Args:
-            backend: Implements :class:`ftik.solvers.base.Backend` (``run``, ``reset``,
-                ``tolerances``).
+            backend: A :class:`ftik.solvers.base.Backend`, or any object with ``run``,
+                ``reset`` and ``tolerances``.
             name: Name reported in every :class:`ftik.Solution`.
             strict: As for the constructor.
             description: One line for listings.
             time_limit_s: As for the constructor (passed on through ``set_time_limit`` if the
                 backend has one).
         """
+        for member in ("run", "reset"):
+            if not callable(getattr(backend, member, None)):
+                raise InvalidInput(f"backend {backend!r} has no {member}() method (see ftik.solvers.base.Backend)")
+        if not isinstance(getattr(backend, "tolerances", None), dict):
+            raise InvalidInput(f"backend {backend!r} has no tolerances dict (see ftik.solvers.base.Backend)")
         self = cls.__new__(cls)
         self.spec = BackendSpec(name, lambda **_: backend, (), None, description)
-        self.name = name
-        self.strict = strict
-        self.time_limit_s = _budget(time_limit_s)
-        self.backend = backend
-        self._set_budget()
-        self._tolerances = dict(backend.tolerances)
-        self._checked = (0.0, 0.0)
-        self._fallback = FallbackState()
+        self._setup(backend, name, strict, time_limit_s)
         return self
 
     @property
@@ -165,160 +186,230 @@ class Solver:
         return self._tolerances
 
     def reset(self) -> None:
-        """Forget warm-start state (the backend's and the fallback's)."""
+        """Forget warm-start state (the backend's, the fallback's, an infeasible stretch)."""
         self.backend.reset()
-        self._fallback.reset()
+        self.states.reset()
 
-    def _plausible(self, qp: FaultSetQP, x: np.ndarray) -> bool:
-        """A backend's "optimal" is accepted only if x is finite, meets ``J x = v_d`` to
-        :data:`ACCEPT_TOLERANCE` (relative to ``1 + max|v_d|``) and the box to the same."""
-        if (x.dtype is not _F64 and x.dtype != _F64) or x.shape != qp.lower.shape:  # `is`: ~50 ns, `!=`: ~300
-            return False
-        eq, bound, ok = accept(qp.jacobian, qp.target_velocity, qp.lower, qp.upper, x, ACCEPT_TOLERANCE)
-        self._checked = (eq, bound)
-        return ok
+    # ------------------------------------------------------------------ one solve
 
     def solve(self, qp: FaultSetQP) -> Solution:
         """Solve one QP. See :func:`ftik.solve` for what the result holds."""
         if type(qp) is not FaultSetQP and not isinstance(qp, FaultSetQP):
-            from ..exceptions import InvalidInput
-
             raise InvalidInput(f"solve expects a FaultSetQP, got {type(qp).__name__}")
+        jac, v, lo, hi = qp.jacobian, qp.target_velocity, qp.lower, qp.upper
+        m, n = jac.shape
+        states = self.states
+        state, out = states.get(m, n), states.out(m, n)
+        kernel = self.kernel
         clock = time.perf_counter
-        t0 = clock()
-        try:  # free when nothing is raised (zero-cost try since Python 3.11)
-            raw = self.backend.run(qp)
-        except Exception as exc:  # noqa: BLE001 - no library error may reach the caller (issue 14)
-            raw = self._raised(exc)
-        t1 = clock()
-        if raw.status == "optimal":
-            x = raw.x
-            if x is None and raw.reduced is not None:  # expanded (a new array) and checked at once
-                x = qp.lower.copy()
-                eq, bound, ok = expand_accept(
-                    x, *raw.reduced, qp.jacobian, qp.target_velocity, qp.lower, qp.upper, ACCEPT_TOLERANCE
-                )
-                raw.x = x if ok or eq < np.inf else None
-            else:
-                ok = x is not None and self._plausible(qp, x)
-                eq, bound = self._checked
+        info: dict[str, Any]
+        if kernel is not None:
+            t0 = clock()
+            try:
+                kernel.solve(jac, v, lo, hi, state, out)
+                t1 = clock()
+                info = {} if kernel.extras is None else kernel.extras(out)
+            except Exception as exc:  # noqa: BLE001 - no library error may reach the caller
+                t1 = clock()
+                info = self._raised(exc)
+                self._settle_guarded(out, qp, state, RAW_FAILED, False, info)
         else:
-            ok, x = False, None
-        if ok and x is not None:
-            if self.time_limit_s is not None and t1 - t0 > self.time_limit_s:
-                raw.info["over_budget"] = t1 - t0
-            # the usual tick: the backend's answer passed the check; positional fields in the
-            # order of Solution's (keywords cost ~0.7 µs more per tick)
-            return Solution(
-                x, True, self.name, "optimal", clock() - t0, eq, bound, True, False,
-                raw.iterations, raw.dual, "optimal", t1 - t0, self._tolerances, raw.info,
-            )  # fmt: skip
-        if self.time_limit_s is not None and t1 - t0 > self.time_limit_s and raw.status != "infeasible":
-            raw.info["raw_status"] = raw.status
-            raw.status = "time_limit"
-        return self.resolve(qp, raw, t0, t1 - t0)
+            open_solve(out, n, m)
+            t0 = clock()
+            try:  # free when nothing is raised (zero-cost try since Python 3.11)
+                raw = self.backend.run(qp)
+            except Exception as exc:  # noqa: BLE001 - no library error may reach the caller (issue 14)
+                raw = RawResult(None, "failed", info=self._raised(exc))
+            t1 = clock()
+            answer = _put(out, qp, raw)
+            info = raw.info
+            self._settle_guarded(out, qp, state, RAW_CODES.get(raw.status, RAW_FAILED), answer, info)
+        late = self.time_limit_s is not None and t1 - t0 > self.time_limit_s
+        if late:
+            over_budget(jac, v, lo, hi, out)
+        return self._finish(out, qp, clock() - t0, t1 - t0, info, late)
 
-    def _raised(self, exc: Exception) -> RawResult:
-        """A backend exception as a ``"failed"`` result; the backend starts cold next time (no
-        state that saw the exception survives)."""
+    def _settle_guarded(
+        self, out: Array, qp: FaultSetQP, state: Array, raw: int, answer: bool, info: dict[str, Any]
+    ) -> None:
+        """The compiled settle stage on ``out``; should it raise (never expected: a numerical
+        corner of the fallback), the answer is ``clip(0)`` with status ``"failed"`` and the
+        error in ``info["fallback_error"]``, and every warm state is dropped."""
+        m, n = qp.jacobian.shape
+        try:
+            settle_solve(qp.jacobian, qp.target_velocity, qp.lower, qp.upper, state, out, raw, answer)
+        except Exception as exc:  # noqa: BLE001 - no error may reach the caller
+            info["fallback_error"] = f"{type(exc).__name__}: {exc}"[:300]
+            self.states.reset()
+            open_solve(out, n, m)
+            x = Out.U.view(out)
+            x[:] = np.clip(0.0, qp.lower, qp.upper)
+            Out.EQUALITY.set(out, qp.equality_residual(x))
+            Out.BOUND.set(out, qp.bound_violation(x))
+            Out.STATUS.set(out, float(FALLBACK_FAILED))
+            Out.RAW.set(out, float(raw))
+
+    def _raised(self, exc: Exception) -> dict[str, Any]:
+        """A backend exception as a ``"failed"`` result's info; the backend starts cold next time
+        (no state that saw the exception survives)."""
         try:
             self.backend.reset()
         except Exception:  # noqa: BLE001, S110 - a backend that cannot even reset still answers below
             pass
-        return RawResult(None, "failed", info={"error": f"{type(exc).__name__}: {exc}"[:300]})
+        self.states.reset()
+        return {"error": f"{type(exc).__name__}: {exc}"[:300]}
 
-    def fallback_tick(self, out: Array, n: int, tick: tuple[Any, ...] | None = None) -> bool:
-        """The least-squares fallback of a fused tick (:mod:`ftik.solvers.fused`) in one
-        compiled call, on the QP in ``out`` (the backend certified it infeasible), or with
-        ``tick`` = the kernel's leading arguments ``(q, jac6, rot, trans, mask, ctrl, i)`` on the
-        QP it builds first (a tick of an infeasible stretch: the backend is not called, the
-        fallback's shortfall certifies infeasibility). The motion is written into ``out``'s
-        ``u``, with its residuals and shortfall (:meth:`fallback_solution` reads them). Whether
-        the fallback answered: ``False`` where :meth:`resolve` or the backend must decide
-        (``strict``, a shortfall within the feasibility tolerance, a failed fallback); the warm
-        state is then already advanced, so a :meth:`resolve` repeats the same answer."""
-        if self.strict:
-            return False
-        state = self._fallback
-        warm = state.prepare(n, 3)
-        if tick is None:
-            code, infeasible = fallback_tick(out, n, state.status, state.x, state.lam, warm)
-        else:
-            code, infeasible = fallback_first_tick(*tick, out, state.status, state.x, state.lam, warm)  # type: ignore[call-arg]  # numba stubs
-        state.record(code)
-        return bool(infeasible)
+    # ------------------------------------------------------------------ ticks
 
-    def fallback_solution(self, out: Array, n: int, solve_s: float, backend_s: float, raw_status: str) -> Solution:
-        """The :class:`Solution` of a fused tick :meth:`fallback_tick` answered, from ``out``:
-        what :meth:`resolve` returns for an infeasible QP (``raw_status`` ``"infeasible"``, or
-        ``"skipped"`` inside an infeasible stretch)."""
-        k = TickLayout(n).scalars  # equality residual, bound violation, shortfall
-        return Solution(
-            out[:n], True, self.name, "infeasible", solve_s, float(out[k]), float(out[k + 1]), False, True, None,
-            None, raw_status, backend_s, self._tolerances, {"shortfall": float(out[k + 2])},
-        )  # fmt: skip
+    def tick_function(self, m: int, n: int) -> tuple[TickFn, Array]:
+        """The controller tick of this solver for ``m`` task rows and ``n`` joints, and the state
+        it runs on: ``(tick, state)`` with ``tick(q, jac6, rot, trans, ctrl, state, i, out) ->
+        status code`` (:mod:`ftik.solvers.tick`). A backend with a kernel gives its compiled
+        tick itself; any other gets :meth:`_built_tick` (the QP built by the same compiled
+        stages, the library called, its answer settled by the same policy)."""
+        state = self.states.get(m, n)
+        if self.kernel is not None:
+            return self.kernel.tick, state
+        return self._built_tick, state
 
-    def resolve(self, qp: FaultSetQP, raw: RawResult, t0: float, backend_s: float) -> Solution:
-        """Finish a tick whose backend answer is not a checked optimum: rejected answers,
-        backend failures, an exceeded time budget and infeasible problems (least-squares
-        fallback, SPEC §2).
-
-        Args:
-            qp: The problem. raw: The backend's answer. t0: ``time.perf_counter()`` at the start
-                of the tick's solve [s]. backend_s: The backend's own time [s].
-        """
-        info = raw.info
-        if raw.status == "optimal":
-            info["rejected"] = "backend said optimal but its x misses J u = v_d or the box by more than 1e-6"
+    def _built_tick(
+        self, q: Array, jac6: Array, rot: Array, trans: Array, ctrl: Array, state: Array, i: int, out: Array
+    ) -> int:
+        """The tick of a backend without a kernel (:meth:`tick_function`)."""
+        if not build_tick(q, jac6, rot, trans, ctrl, state, i, out):
+            return finish_tick(ctrl, out)
+        qp = FaultSetQP.trusted(*solved_views(out))
         try:
-            u_ls, shortfall = least_squares_motion(qp, self._fallback)
-        except Exception as exc:  # noqa: BLE001 - never expected; still no escape to the caller
-            self._fallback.reset()
-            info["fallback_error"] = f"{type(exc).__name__}: {exc}"[:300]
-            u_ls, shortfall = np.clip(np.zeros(qp.n), qp.lower, qp.upper), float("nan")
-        jac, v, lo, hi = qp.jacobian, qp.target_velocity, qp.lower, qp.upper
-        eq, bound, vmax, _ = residuals(jac, v, lo, hi, u_ls)  # compiled: the usual case needs no more
-        if shortfall != shortfall:  # NaN: the fallback itself failed
-            x = np.clip(raw.x if raw.x is not None else np.zeros(qp.n), qp.lower, qp.upper)
-            status, found, feasible, fallback = "failed", False, True, False
-        elif not is_feasible(shortfall, qp, vmax):
-            x, status, found, feasible, fallback = u_ls, "infeasible", True, False, True
-            info["shortfall"] = shortfall
-        elif raw.status == "time_limit":
-            # over budget on a feasible problem: the least-squares motion meets J u = v_d to
-            # FEASIBILITY_TOLERANCE, so it is the optimum, but computed by ftik, not the backend
-            x, status, found, feasible, fallback = u_ls, "time_limit", True, True, True
-        elif raw.status == "infeasible":
-            # the backend's own tolerance is tighter than ftik's: J u = v_d holds to
-            # FEASIBILITY_TOLERANCE, so the lexicographic least-squares motion is the optimum
-            x, status, found, feasible, fallback = u_ls, "optimal", True, True, False
+            raw = self.backend.run(qp)
+        except Exception as exc:  # noqa: BLE001 - no library error may reach the caller
+            raw = RawResult(None, "failed", info=self._raised(exc))
+        answer = _put(out, qp, raw)
+        self._last_info = raw.info
+        return settle_tick(ctrl, state, out, RAW_CODES.get(raw.status, RAW_FAILED), answer)
+
+    def tick_solution(self, out: Array, solve_s: float) -> Solution:
+        """The :class:`Solution` of a controller tick from its ``Out`` array (what :meth:`solve`
+        returns for the problem the tick solved); ``solve_s`` [s] the tick's solve."""
+        info = {} if self.kernel is None or self.kernel.extras is None else self.kernel.extras(out)
+        if self.kernel is None:
+            info = dict(self._last_info)
+        late = self.time_limit_s is not None and solve_s > self.time_limit_s
+        return self._finish(out, None, solve_s, solve_s, info, late)
+
+    def over_budget_tick(self, ctrl: Array, out: Array) -> None:
+        """Apply the time budget to a tick that ran over it (module doc of
+        :mod:`ftik.solvers.tick.settle`; the command is recomputed)."""
+        jac, v, lo, hi = solved_views(out)
+        if over_budget(jac, v, lo, hi, out):
+            finish_tick(ctrl, out)
+
+    # ------------------------------------------------------------------ results
+
+    def _finish(
+        self, out: Array, qp: FaultSetQP | None, solve_s: float, backend_s: float, info: dict[str, Any], late: bool
+    ) -> Solution:
+        """The :class:`Solution` in ``out``, with ``strict`` applied."""
+        code = int(Out.STATUS.get(out))
+        raw = int(Out.RAW.get(out))
+        status = STATUS[code]
+        found = code not in (FAILED, FALLBACK_FAILED)
+        feasible = code != INFEASIBLE
+        fallback = code in (INFEASIBLE, TIME_LIMIT)
+        raw_status = RAW_STATUS[raw]
+        if code == INFEASIBLE:
+            info["shortfall"] = Out.SHORTFALL.get(out)
+        elif code == FALLBACK_OPTIMAL:
             info["via"] = "least_squares_motion"
-        else:
-            x = np.clip(raw.x if raw.x is not None else np.zeros(qp.n), qp.lower, qp.upper)
-            status, found, feasible, fallback = "failed", False, True, False
-        if x is not u_ls:
-            eq, bound, _, _ = residuals(jac, v, lo, hi, x)
+        elif code == TIME_LIMIT:
+            info["raw_status"], raw_status = raw_status, "time_limit"
+        if raw == RAW_OPTIMAL and code != OPTIMAL:
+            info["rejected"] = "backend said optimal but its x misses J u = v_d or the box by more than 1e-6"
+        if late and code == OPTIMAL:
+            info["over_budget"] = backend_s
+        it = int(Out.ITERATIONS.get(out))
+        # positional fields in Solution's order (keywords cost ~0.7 µs more per solve)
         sol = Solution(
-            x, found, self.name, status, time.perf_counter() - t0, eq, bound, feasible, fallback,
-            raw.iterations, raw.dual, raw.status, backend_s, self._tolerances, info,
-        )  # fmt: skip  (positional, in Solution's field order: keywords cost ~1 µs)
-        if self.strict and status == "time_limit":
+            Out.U.view(out), found, self.name, status, solve_s, Out.EQUALITY.get(out), Out.BOUND.get(out), feasible,
+            fallback, None if it < 0 else it, Out.DUAL.view(out) if code == OPTIMAL else None, raw_status, backend_s,
+            self._tolerances, info,
+        )  # fmt: skip
+        if self.strict:
+            self._raise(sol, code, qp)
+        return sol
+
+    def _raise(self, sol: Solution, code: int, qp: FaultSetQP | None) -> None:
+        if code == TIME_LIMIT:
             raise SolverFailed(
                 f"solver {self.name!r} exceeded its budget of {self.time_limit_s:g} s "
-                f"({backend_s:.3g} s); least-squares fallback computed instead",
+                f"({sol.backend_time_s:.3g} s); least-squares fallback computed instead",
                 self.name,
                 qp,
             )
-        if self.strict and fallback:
+        if code == INFEASIBLE:
             raise InfeasibleProblem(
                 f"J u = v_d cannot be met inside the box: best reachable is {sol.equality_residual:.3g} m/s "
                 "away (least-squares fallback attached as .fallback)",
                 qp,
                 sol,
             )
-        if self.strict and not found:
-            raise SolverFailed(f"solver {self.name!r} failed on a feasible problem: {status} {raw.info}", self.name, qp)
-        return sol
+        if not sol.found:
+            raise SolverFailed(
+                f"solver {self.name!r} failed on a feasible problem: {sol.raw_status} {sol.info}", self.name, qp
+            )
+
+
+_PRELOADED: set[str] = set()
+
+
+def _preload(what: str) -> None:
+    """Load the compiled settle path of library backends (``"settle"``) or the time budget's
+    (``"budget"``) once per process, when the first solver that needs it is made, so that no
+    solve pays numba's cache load (~10-40 ms per function; a compile on a fresh machine)."""
+    if what in _PRELOADED:
+        return
+    qp = FaultSetQP(np.ones((1, 2)), np.array([0.5]), -np.ones(2), np.ones(2))  # read-only, as every QP's
+    jac, v, lo, hi = qp.jacobian, qp.target_velocity, qp.lower, qp.upper
+    states = States(None)
+    state, out = states.get(1, 2), states.out(1, 2)
+    open_solve(out, 2, 1)
+    put_answer(out, np.zeros(2), _NO_DUAL, 0)
+    settle_solve(jac, v, lo, hi, state, out, RAW_FAILED, True)
+    if what == "budget":
+        over_budget(jac, v, lo, hi, out)
+    _PRELOADED.add(what)
+
+
+#: Raw codes of the status strings a backend's ``run`` reports.
+RAW_CODES = {name: code for code, name in enumerate(RAW_STATUS)}
+
+
+def _put(out: Array, qp: FaultSetQP, raw: RawResult) -> bool:
+    """Write a library backend's answer into ``out``; whether it gave one of the right kind
+    (float64 (n,), or a reduced answer on the free joints)."""
+    it = -1 if raw.iterations is None else int(raw.iterations)
+    x = raw.x
+    if x is None and raw.reduced is not None:
+        x_free, desc = raw.reduced
+        if type(x_free) is np.ndarray and x_free.dtype == _F64 and x_free.ndim == 1:
+            return bool(put_reduced(out, qp.lower, x_free, desc, it))
+        return False
+    if type(x) is not np.ndarray or x.dtype != _F64 or x.ndim != 1:
+        return False
+    dual = raw.dual if type(raw.dual) is np.ndarray and raw.dual.dtype == _F64 and raw.dual.ndim == 1 else _NO_DUAL
+    return bool(put_answer(out, x, dual, it))
+
+
+_NO_DUAL = np.zeros(0)
+
+
+def solved_views(out: Array) -> tuple[Array, Array, Array, Array]:
+    """``(jacobian, target, lower, upper)`` of the problem a tick solved, as numpy views of ``out``."""
+    if Out.SHIFTED.get(out):
+        fields = (Out.JACOBIAN, Out.SHIFTED_TARGET, Out.SHIFTED_LOWER, Out.SHIFTED_UPPER)
+    else:
+        fields = (Out.JACOBIAN, Out.TARGET, Out.LOWER, Out.UPPER)
+    jac, v, lo, hi = (f.view(out) for f in fields)
+    return jac, v, lo, hi
 
 
 def solve(

@@ -1,5 +1,6 @@
-"""The fused position tick (ftik.solvers.fused) against the same tick built and solved piece by
-piece through the public API: same QP bit for bit, same answer, shared warm start, lazy results."""
+"""The one compiled tick (ftik.solvers.tick) against the same tick built and solved piece by piece
+through the public API, for every controller configuration: same QP bit for bit where the
+operations are the same, same answer, shared warm start, lazy results."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ import ftik
 from ftik.controllers.qp import TickStep
 from ftik.faults import known_faults
 from ftik.qp import FaultSetQP, fault_box
-from ftik.solvers.fused import HELD_M
+from ftik.solvers.tick.layouts import State
 from tests.conftest import THETA0
 
 
@@ -27,13 +28,13 @@ def _piecewise(robot: ftik.Robot, solver: ftik.Solver, path: ftik.Circle, q: np.
 
 @pytest.mark.parametrize("name", ["pdnn", "exact", "daqp-native"])
 def test_fused_tick_is_the_piecewise_tick(iiwa: ftik.Robot, name: str) -> None:
-    """pdnn and exact: one fused kernel; daqp-native (no kernel): the QP built in one
-    compiled call, then Solver.solve."""
+    """pdnn and exact: one compiled tick; daqp-native (no kernel): the QP built by the same
+    compiled stages, the library called, its answer settled by the same compiled policy."""
     dt, beta = 1e-3, 2.0
     path = ftik.Circle(iiwa.position(THETA0), radius=0.2, duration=30.0)
     ctrl = ftik.QPController(iiwa, name, beta=beta, dt=dt)
     fused = name != "daqp-native"
-    assert (ctrl._fused is not None) == fused and ctrl._built  # the paper's position tick is compiled
+    assert (ctrl.solver.kernel is not None) == fused
     ctrl.reset(path, dt, THETA0)
     ref_solver = ftik.Solver(name)
     rng = np.random.default_rng(3)
@@ -45,21 +46,23 @@ def test_fused_tick_is_the_piecewise_tick(iiwa: ftik.Robot, name: str) -> None:
         known = locked if k < 200 else lock3
         step = ctrl.step(q, t, known)
         qp, sol = _piecewise(iiwa, ref_solver, path, q, t, dt, known, beta)
-        assert isinstance(step, TickStep) == fused and step.status == "optimal", k
+        assert isinstance(step, TickStep) and step.status == "optimal", k
         assert step.qp is not None and step.solution is not None
         ticked = (step.qp.jacobian, step.qp.target_velocity, step.qp.lower, step.qp.upper, step.position)
         built = (qp.jacobian, qp.target_velocity, qp.lower, qp.upper, iiwa.position(q))
         for a, b in zip(ticked, built, strict=True):
             np.testing.assert_array_equal(a, b)  # bitwise: the same floating-point operations
         np.testing.assert_allclose(step.command, sol.x, rtol=0, atol=1e-12)
-        assert step.solution.x is step.command and step.solution.found and not step.solution.fallback
+        np.testing.assert_array_equal(step.solution.x, step.command)  # no weakened joint: the command is u
+        assert step.solution.found and not step.solution.fallback
         assert step.solution.equality_residual == pytest.approx(qp.equality_residual(step.command), abs=1e-15)
         assert step.iterations == (sol.iterations if sol.iterations is not None else -1)
         if k >= 200:
             assert step.command[2] == 0.0  # the locked joint does not move
         q = q + dt * step.command + 1e-6 * rng.standard_normal(7)  # off the recorded states
-    if fused:  # one warm start, shared by the fused tick and the backend's run
-        assert ctrl.solver.backend._state[HELD_M] == 3
+    held = State.HELD_M.get(ctrl._state)
+    assert held == (3 if fused or name == "daqp-native" else 0)  # the last checked optimum is held
+    assert ctrl.solver.states.get(3, 7) is ctrl._state  # one warm start, shared by ticks and Solver.solve
 
 
 def test_fused_step_results_are_fresh_and_replaceable(iiwa: ftik.Robot) -> None:
@@ -87,7 +90,7 @@ def test_fused_infeasible_tick_goes_to_the_fallback(iiwa: ftik.Robot) -> None:
     step = ctrl.step(THETA0, 0.0, all_but_one)
     assert step.status == "infeasible" and step.fallback and step.solution is not None
     assert np.all(step.command[:6] == 0.0)
-    assert ctrl.solver.backend._state[HELD_M] == 0  # a certified infeasible tick drops the warm start
+    assert State.HELD_M.get(ctrl._state) == 0  # an infeasible tick drops the warm start
 
 
 def test_an_infeasible_stretch_is_the_fallback_alone_and_ends_when_feasible(iiwa: ftik.Robot) -> None:
@@ -132,18 +135,18 @@ def test_a_pickled_controller_ticks_as_the_original(iiwa: ftik.Robot) -> None:
 
 
 @pytest.mark.parametrize("name", ["exact", "pdnn"])
-def test_a_qp_with_more_rows_than_the_state_holds_leaves_the_options_intact(name: str) -> None:
-    """The shared state holds a multiplier of at most MAX_ROWS rows; a larger QP starts cold
-    instead of writing its multiplier over the backend's options (tolerance, iteration cap)."""
-    from ftik.solvers.fused import MAX_ROWS, OPTIONS
-
+def test_each_qp_shape_has_its_own_state_and_the_options_stay(name: str) -> None:
+    """A solver keeps one state per QP shape: a QP of another shape starts cold (its multiplier
+    never lands in another shape's state) and the backend's options are untouched."""
     rng = np.random.default_rng(0)
     solver = ftik.Solver(name)
-    options = solver.backend._state[OPTIONS:].copy()
-    for m in (MAX_ROWS + 1, 3, MAX_ROWS + 3, MAX_ROWS + 1):
+    seen = {}
+    for m in (7, 3, 9, 7):
         jac = rng.standard_normal((m, 12))
         qp = FaultSetQP(jac, 0.1 * rng.standard_normal(m), -5.0 * np.ones(12), 5.0 * np.ones(12))
         sol = solver.solve(qp)
         assert sol.status == "optimal" and sol.equality_residual < 1e-9
-        np.testing.assert_array_equal(solver.backend._state[OPTIONS:], options)
-        assert solver.backend._state[HELD_M] == (m if m <= MAX_ROWS else 0)
+        state = solver.states.get(m, 12)
+        assert State.HELD_M.get(state) == m and State.LAMBDA.view(state).shape == (m,)
+        np.testing.assert_array_equal(State.OPTIONS.view(state), solver.kernel.options)
+        assert seen.setdefault(m, state) is state

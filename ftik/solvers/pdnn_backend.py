@@ -1,0 +1,304 @@
+"""The ``pdnn`` backend: the primal-dual neural network (7) (:mod:`ftik.solvers.pdnn`) run to
+its fixed point every tick, warm-started, with its compiled ticks (one per integrator)."""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numba as nb
+import numpy as np
+
+from .._validate import positive, positive_int
+from ..exceptions import InvalidInput
+from ..layout import get, put, vec
+from ..qp import FaultSetQP
+from .base import Array, Backend, Kernel, RawResult
+from .pdnn import MAX_ITER, NEWTON_MAX_ITER, STEP, TOLERANCE, pdnn_kernel, pdnn_solve_kernel
+from .tick.layouts import Options, Out, State
+from .tick.settle import (
+    RAW_DIVERGED,
+    RAW_INFEASIBLE,
+    RAW_MAX_ITER,
+    RAW_OPTIMAL,
+    RAW_STATUS,
+    hold,
+    settle,
+    skip,
+    warm_start,
+)
+from .tick.stages import begin, finish, prepare
+
+#: Names of the integrators of (7) that :class:`PdnnBackend` offers (``method=``).
+METHODS = ("newton", "euler")
+
+
+class PdnnOptions(Options):
+    """Options of ``pdnn`` in its solver state."""
+
+    K = "", "the network's gain k"
+    TOL = "rad/s, m/s", "KKT residual tolerance of (8)"
+    MAX_ITER = "", "cap on steps"
+    CERTIFY = "", "1: stop early on a Farkas certificate of infeasibility"
+    STEP = "", "Euler step as a fraction of the stability bound (plain network)"
+
+
+#: ``Out.EXTRAS`` of ``pdnn``: polished (newton) / projection residual (euler), equality
+#: residual, fast time travelled tau, Euler step h (euler; 0 for newton).
+_POLISHED, _RESIDUAL_EQ, _TAU, _H = 0, 1, 2, 3
+
+
+@nb.njit(cache=True, nogil=True)
+def _raw(code: int) -> int:  # pragma: no cover - compiled
+    """pdnn's codes (0 optimal, 1 step cap, 2 diverged, 3 infeasible) as raw codes."""
+    if code == 0:
+        return RAW_OPTIMAL
+    if code == 1:
+        return RAW_MAX_ITER
+    if code == 2:
+        return RAW_DIVERGED
+    return RAW_INFEASIBLE
+
+
+@nb.njit(cache=True, nogil=True)
+def _newton(
+    jac: Array, v: Array, lo: Array, hi: Array, state: Array, out: Array, u: Array, lam: Array
+) -> tuple[int, bool]:  # pragma: no cover - compiled
+    """The preconditioned network (:func:`ftik.solvers.pdnn.pdnn_solve_kernel`) warm from the
+    held ``lambda``; the raw code and whether ``u`` is an answer (not after divergence)."""
+    opts = vec(state, State.OPTIONS)
+    warm = warm_start(state, lam)
+    code, steps, re, tau, polished = pdnn_solve_kernel(
+        jac, v, lo, hi, u, lam, opts[PdnnOptions.K], opts[PdnnOptions.TOL], int(opts[PdnnOptions.MAX_ITER]),
+        opts[PdnnOptions.CERTIFY] != 0.0,
+    )  # fmt: skip
+    extras = vec(out, Out.EXTRAS)
+    extras[_POLISHED], extras[_RESIDUAL_EQ], extras[_TAU], extras[_H] = 1.0 if polished else 0.0, re, tau, 0.0
+    put(out, Out.ITERATIONS, float(steps))
+    put(out, Out.WARM_STARTED, 1.0 if warm else 0.0)
+    raw = _raw(code)
+    return raw, raw != RAW_DIVERGED
+
+
+@nb.njit(cache=True, nogil=True)
+def _euler(
+    jac: Array, v: Array, lo: Array, hi: Array, state: Array, out: Array, u: Array, lam: Array
+) -> tuple[int, bool]:  # pragma: no cover - compiled
+    """The paper's plain network (:func:`ftik.solvers.pdnn.pdnn_kernel`) warm from the held
+    ``(u, lambda)``; its projected point ``w`` is the answer. The held state is the network's
+    own ``u`` (kept here on an optimum, as the multiplier is by the settle stage)."""
+    opts = vec(state, State.OPTIONS)
+    warm = warm_start(state, lam) and get(state, State.HELD_U) != 0.0
+    u0 = vec(state, State.HELD_X)
+    if not warm:
+        u0[:] = 0.0
+        lam[:] = 0.0
+    state_u, w, lam_out, it, rp, re, code, h = pdnn_kernel(
+        jac, v, lo, hi, u0, lam, opts[PdnnOptions.K], opts[PdnnOptions.STEP], opts[PdnnOptions.TOL],
+        int(opts[PdnnOptions.MAX_ITER]), opts[PdnnOptions.CERTIFY] != 0.0,
+    )  # fmt: skip
+    u[:] = w
+    lam[:] = lam_out
+    raw = _raw(code)
+    ok = raw == RAW_OPTIMAL and get(state, State.WARM) != 0.0
+    if ok:
+        u0[:] = state_u
+    put(state, State.HELD_U, 1.0 if ok else 0.0)
+    extras = vec(out, Out.EXTRAS)
+    extras[_POLISHED], extras[_RESIDUAL_EQ], extras[_TAU], extras[_H] = rp, re, h * it, h
+    put(out, Out.ITERATIONS, float(it))
+    put(out, Out.WARM_STARTED, 1.0 if warm else 0.0)
+    return raw, raw != RAW_DIVERGED
+
+
+@nb.njit(cache=True, nogil=True)
+def _scale_dual(state: Array, lam: Array) -> None:  # pragma: no cover - compiled
+    """The dual reported is the multiplier of (6), ``lambda / k`` (the held one stays ``lambda``)."""
+    k = vec(state, State.OPTIONS)[PdnnOptions.K]
+    if k != 1.0:
+        for r in range(lam.shape[0]):
+            lam[r] /= k
+
+
+@nb.njit(cache=True, nogil=True)
+def newton_solve(jac: Array, v: Array, lo: Array, hi: Array, state: Array, out: Array) -> int:  # pragma: no cover
+    """One checked solve of the preconditioned network into a fresh ``out``; the status code."""
+    m, n = jac.shape
+    begin(out, n, m)
+    u, lam = vec(out, Out.U), vec(out, Out.DUAL)
+    raw, answer = _newton(jac, v, lo, hi, state, out, u, lam)
+    status = settle(state, jac, v, lo, hi, lam, out, raw, answer)
+    _scale_dual(state, lam)
+    return status
+
+
+@nb.njit(cache=True, nogil=True)
+def newton_tick(
+    q: Array, jac6: Array, rot: Array, trans: Array, ctrl: Array, state: Array, i: int, out: Array
+) -> int:  # pragma: no cover - compiled
+    """One controller tick of the preconditioned network after ``computeJointJacobians``: the
+    stages of :mod:`ftik.solvers.tick.stages` around the solve; the status code."""
+    jac, v, lo, hi, u, lam = prepare(q, jac6, rot, trans, ctrl, i, out)
+    if not skip(state, jac, v, lo, hi, out):
+        raw, answer = _newton(jac, v, lo, hi, state, out, u, lam)
+        settle(state, jac, v, lo, hi, lam, out, raw, answer)
+        _scale_dual(state, lam)
+    return finish(ctrl, out)
+
+
+@nb.njit(cache=True, nogil=True)
+def newton_run(jac: Array, v: Array, lo: Array, hi: Array, state: Array, out: Array) -> int:  # pragma: no cover
+    """The preconditioned network's own answer, unchecked; the raw code."""
+    m, n = jac.shape
+    begin(out, n, m)
+    lam = vec(out, Out.DUAL)
+    raw, _ = _newton(jac, v, lo, hi, state, out, vec(out, Out.U), lam)
+    hold(state, lam, raw == RAW_OPTIMAL)
+    _scale_dual(state, lam)
+    put(out, Out.RAW, float(raw))
+    return raw
+
+
+@nb.njit(cache=True, nogil=True)
+def euler_solve(jac: Array, v: Array, lo: Array, hi: Array, state: Array, out: Array) -> int:  # pragma: no cover
+    """One checked solve of the plain network into a fresh ``out``; the status code."""
+    m, n = jac.shape
+    begin(out, n, m)
+    u, lam = vec(out, Out.U), vec(out, Out.DUAL)
+    raw, answer = _euler(jac, v, lo, hi, state, out, u, lam)
+    status = settle(state, jac, v, lo, hi, lam, out, raw, answer)
+    _scale_dual(state, lam)
+    return status
+
+
+@nb.njit(cache=True, nogil=True)
+def euler_tick(
+    q: Array, jac6: Array, rot: Array, trans: Array, ctrl: Array, state: Array, i: int, out: Array
+) -> int:  # pragma: no cover - compiled
+    """One controller tick of the plain network (``method="euler"``); the status code."""
+    jac, v, lo, hi, u, lam = prepare(q, jac6, rot, trans, ctrl, i, out)
+    if not skip(state, jac, v, lo, hi, out):
+        raw, answer = _euler(jac, v, lo, hi, state, out, u, lam)
+        settle(state, jac, v, lo, hi, lam, out, raw, answer)
+        _scale_dual(state, lam)
+    return finish(ctrl, out)
+
+
+@nb.njit(cache=True, nogil=True)
+def euler_run(jac: Array, v: Array, lo: Array, hi: Array, state: Array, out: Array) -> int:  # pragma: no cover
+    """The plain network's own answer, unchecked; the raw code."""
+    m, n = jac.shape
+    begin(out, n, m)
+    lam = vec(out, Out.DUAL)
+    raw, _ = _euler(jac, v, lo, hi, state, out, vec(out, Out.U), lam)
+    hold(state, lam, raw == RAW_OPTIMAL)
+    if raw != RAW_OPTIMAL:
+        put(state, State.HELD_U, 0.0)
+    _scale_dual(state, lam)
+    put(out, Out.RAW, float(raw))
+    return raw
+
+
+class PdnnBackend(Backend):
+    """The PDNN (7) run in fast time to its fixed point, warm-started tick to tick.
+
+    Args:
+        eps: The network's time constant ``epsilon`` [s] (> 0). It does not change the fixed
+            point or the fast-time trajectory; it converts fast time into the analog
+            network's settling time ``info["network_time_s"] = eps * tau``.
+        k: The network's gain ``k`` (> 0).
+        tol: KKT residual tolerance of (8), absolute [rad/s and m/s] (> 0).
+        max_iter: Cap on steps (an integer >= 1); default 200 for ``"newton"``, 100 000 for
+            ``"euler"``.
+        warm_start: Start each call from the previous converged ``(u, lambda)`` (the state is
+            dropped after a non-converged call; a change of the problem's shape starts cold).
+        step: Euler step as a fraction of the stability bound, in (0, 1) (``"euler"`` only).
+        detect_infeasible: Stop early with status ``"infeasible"`` when the Farkas certificate
+            (:mod:`ftik.solvers.pdnn`) proves that ``J u = v_d`` is out of the box's reach.
+        method: ``"newton"`` (default): the free-set preconditioned network, explicit Euler with
+            exact line search (:func:`~ftik.solvers.pdnn.pdnn_solve_kernel`); ``"euler"``: the
+            paper's plain network, explicit Euler with a fixed step
+            (:func:`~ftik.solvers.pdnn.pdnn_kernel`).
+
+    Raises:
+        InvalidInput: a non-positive ``eps``, ``k``, ``tol``, a ``max_iter`` that is not an
+            integer >= 1, ``step`` outside (0, 1) or an unknown ``method``.
+    """
+
+    kernel: Kernel
+
+    def __init__(
+        self,
+        eps: float = 1e-4,
+        k: float = 1.0,
+        tol: float = TOLERANCE,
+        max_iter: int | None = None,
+        warm_start: bool = True,
+        step: float = STEP,
+        detect_infeasible: bool = True,
+        method: str = "newton",
+    ) -> None:
+        if method not in METHODS:
+            raise InvalidInput(f"method must be one of {METHODS}, got {method!r}")
+        self.method = method
+        self.eps = positive(eps, "eps")
+        self.k = positive(k, "k")
+        tol_f = positive(tol, "tol")
+        self.max_iter = positive_int(NEWTON_MAX_ITER if max_iter is None and method == "newton" else
+                                     MAX_ITER if max_iter is None else max_iter, "max_iter")  # fmt: skip
+        self.step = positive(step, "step")
+        if self.step >= 1.0:
+            raise InvalidInput(f"step is a fraction of the stability bound and must be < 1, got {step!r}")
+        self.warm_start = bool(warm_start)
+        self.detect_infeasible = bool(detect_infeasible)
+        self.tolerances = {"kkt_tol": tol_f, "max_iter": self.max_iter}
+        options = PdnnOptions.pack(k=self.k, tol=tol_f, max_iter=self.max_iter, certify=self.detect_infeasible,
+                                   step=self.step)  # fmt: skip
+        if method == "newton":
+            self.kernel = Kernel(newton_tick, newton_solve, newton_run, options, self.warm_start, self.info)
+        else:
+            self.kernel = Kernel(euler_tick, euler_solve, euler_run, options, self.warm_start, self.info)
+
+    def info(self, out: Array) -> dict[str, Any]:
+        """``Solution.info`` of a solve from its ``Out`` array."""
+        extras = Out.EXTRAS.view(out)
+        it = int(Out.ITERATIONS.get(out))
+        tau = float(extras[_TAU])
+        info: dict[str, Any] = {
+            "method": self.method,
+            "iterations": it,
+            "residual_projection": 0.0 if self.method == "newton" else float(extras[_POLISHED]),
+            "residual_equality": float(extras[_RESIDUAL_EQ]),
+            # newton: the mean lambda-step (exact line search); euler: the fixed step h
+            "step": tau / it if it else 0.0,
+            "network_time_s": self.eps * tau,
+            "warm_started": bool(Out.WARM_STARTED.get(out)),
+            "lambda_raw": Out.DUAL.view(out) * self.k,  # the network's own lambda (the dual is lambda / k)
+        }
+        if self.method == "newton":
+            info["polished"] = bool(extras[_POLISHED])
+        return info
+
+    def run(self, qp: FaultSetQP) -> RawResult:
+        """Run (7) to its fixed point; ``x`` is the projected point (in the box exactly), unchecked."""
+        raw, out = self.kernel.run_alone(qp)
+        status = RAW_STATUS[raw]
+        x = None if raw == RAW_DIVERGED else Out.U.view(out)
+        return RawResult(x, status, int(Out.ITERATIONS.get(out)), Out.DUAL.view(out), self.info(out))
+
+    def reset(self) -> None:
+        """Forget the warm-start state."""
+        self.kernel.reset()
+
+
+def warmup() -> float:
+    """Compile (or load from numba's cache) the PDNN kernels; return the seconds it took.
+
+    The first solve does this implicitly; call it beforehand to keep compile time out of timings.
+    """
+    t0 = time.perf_counter()
+    qp = FaultSetQP(np.eye(3, 7), np.full(3, 0.1), -np.ones(7), np.ones(7))
+    from .registry import Solver
+
+    Solver("pdnn", warm_start=False).solve(qp)
+    return time.perf_counter() - t0

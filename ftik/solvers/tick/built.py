@@ -1,0 +1,93 @@
+"""The tick of a backend without a compiled solve: the QP built by the same stages, the
+library called from Python, its answer settled by the same policy (two compiled calls around
+the library's)."""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+from numpy.typing import NDArray
+
+from ...layout import put, vec
+from .._residuals import DESC_HEAD
+from .layouts import Out
+from .settle import settle, skip, solved_problem
+from .stages import begin, finish, prepare
+
+Array = NDArray[np.float64]
+
+
+@nb.njit(cache=True, nogil=True)
+def build_tick(
+    q: Array, jac6: Array, rot: Array, trans: Array, ctrl: Array, state: Array, i: int, out: Array
+) -> bool:  # pragma: no cover - compiled
+    """Stages 1-3 of :mod:`ftik.solvers.tick.stages` into ``out``; whether the backend must
+    solve it (``False``: inside an infeasible stretch the fallback settled the tick, call
+    :func:`finish_tick` directly)."""
+    jac, v, lo, hi, _, _ = prepare(q, jac6, rot, trans, ctrl, i, out)
+    return not skip(state, jac, v, lo, hi, out)
+
+
+@nb.njit(cache=True, nogil=True)
+def settle_tick(ctrl: Array, state: Array, out: Array, raw: int, have_x: bool) -> int:  # pragma: no cover
+    """Settle the backend's answer (already in ``out.U``, ``out.DUAL``; raw code ``raw``), then
+    stage 5; the status code."""
+    jac, v, lo, hi = solved_problem(out)
+    settle(state, jac, v, lo, hi, vec(out, Out.DUAL), out, raw, have_x)
+    return finish(ctrl, out)
+
+
+@nb.njit(cache=True, nogil=True)
+def finish_tick(ctrl: Array, out: Array) -> int:  # pragma: no cover - compiled
+    """Stage 5 of a tick settled without the backend; the status code."""
+    return finish(ctrl, out)
+
+
+@nb.njit(cache=True, nogil=True)
+def settle_solve(
+    jac: Array, v: Array, lo: Array, hi: Array, state: Array, out: Array, raw: int, have_x: bool
+) -> int:  # pragma: no cover - compiled
+    """Settle one :meth:`ftik.Solver.solve` answer of a library backend (in ``out.U``,
+    ``out.DUAL`` after :func:`open_solve`); the status code."""
+    return settle(state, jac, v, lo, hi, vec(out, Out.DUAL), out, raw, have_x)
+
+
+@nb.njit(cache=True, nogil=True)
+def open_solve(out: Array, n: int, m: int) -> None:  # pragma: no cover - compiled
+    """A fresh ``out`` for one library solve: the header, the flags, ``U`` and ``DUAL`` zeroed."""
+    begin(out, n, m)
+    vec(out, Out.U)[:] = 0.0
+    vec(out, Out.DUAL)[:] = 0.0
+
+
+@nb.njit(cache=True, nogil=True)
+def put_answer(out: Array, x: Array, dual: Array, iterations: int) -> bool:  # pragma: no cover - compiled
+    """Write a library's answer ``x`` (n,) and multiplier ``dual`` (m,; empty if none) into
+    ``out``; whether ``x`` had the right length (else nothing is written)."""
+    u = vec(out, Out.U)
+    if x.shape[0] != u.shape[0]:
+        return False
+    u[:] = x
+    lam = vec(out, Out.DUAL)
+    if dual.shape[0] == lam.shape[0]:
+        lam[:] = dual
+    put(out, Out.ITERATIONS, float(iterations))
+    return True
+
+
+@nb.njit(cache=True, nogil=True)
+def put_reduced(
+    out: Array, lower: Array, x_free: Array, desc: NDArray[np.int64], iterations: int
+) -> bool:  # pragma: no cover - compiled
+    """Write a library's answer on the free joints ``x_free`` (nf,; indices ``desc[DESC_HEAD:]``,
+    :func:`ftik.solvers.base.make_desc`) into ``out.U``, the locked joints at their lock value
+    (``lower``); whether ``x_free`` had nf entries."""
+    nf = desc.shape[0] - DESC_HEAD
+    if x_free.shape[0] != nf:
+        return False
+    u = vec(out, Out.U)
+    u[:] = lower
+    for k in range(nf):
+        u[desc[DESC_HEAD + k]] = x_free[k]
+    put(out, Out.ITERATIONS, float(iterations))
+    return True

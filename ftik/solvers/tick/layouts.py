@@ -1,0 +1,137 @@
+"""The three arrays a compiled tick works on, declared once (:mod:`ftik.layout`).
+
+* :class:`Ctrl` — the controller's array (:class:`ftik.QPController`): its constants (period,
+  gains, limits, the end effector's placement on its joint), what it knows about the faults,
+  the per-run state of its stages (previous command, feed-forward) and the targets sampled
+  ahead, one row per tick. Dimensions: ``n`` joints, ``m`` task rows (3 position, 6 pose),
+  ``rows`` target rows, ``width`` entries per target row (3: ``r_d(t + dt)``; 6: ``r_d(t)``
+  then the feed-forward velocity).
+* :class:`State` — the solver's persistent array (:class:`ftik.Solver`, one per QP shape): the
+  held warm start, the least-squares fallback's warm state, whether the last tick was
+  infeasible, and the backend's options (``k`` of them, named by the backend's
+  :class:`Options` layout).
+* :class:`Out` — what one tick (or one :meth:`ftik.Solver.solve`) produces, fresh every tick:
+  the command, the QP it solved, the solution's residuals and codes.
+"""
+
+from __future__ import annotations
+
+from enum import IntEnum
+
+import numpy as np
+
+from ...layout import Array, Layout
+
+
+class Ctrl(Layout):
+    """The controller's array (module doc)."""
+
+    DT = (), "s", "control period"
+    BETA = (), "1/s", "joint-position-limit gain of the box"
+    POSE = (), "", "1: the 6-D pose task, 0: the paper's position task"
+    KP = (), "1/s", "feedback gain; 0: aim each tick at the next target, (r_d(t+dt) - r)/dt"
+    LAG_S = (), "s", "time constant of the joints' velocity loop inverted in the feed-forward (0: none)"
+    REST_GAIN = (), "1/s", "gain of the repetitive-motion objective |u + c (q - q_rest)|^2 (0: off)"
+    ACCEL = (), "", "1: intersect the box with the acceleration window around the previous command"
+    WEAK = (), "", "1: some known joint is weakened (EFFECTIVENESS scales its limits and command)"
+    Q_MIN = ("n",), "rad", "joint position lower limits"
+    Q_MAX = ("n",), "rad", "joint position upper limits"
+    QD_MAX = ("n",), "rad/s", "joint velocity limits"
+    EE_OFFSET = (3,), "m", "end effector's position in its parent joint's frame"
+    EE_ROTATION = (3, 3), "", "end effector's orientation in its parent joint's frame"
+    ORIENTATION = (3, 3), "", "desired tool orientation R_d (pose task)"
+    ROW_WEIGHTS = ("m",), "", "task row weights (pose: w_p I_3, w_o I_3)"
+    REST = ("n",), "rad", "rest configuration of the repetitive-motion objective"
+    ACCEL_STEP = ("n",), "rad/s", "acceleration limit times dt: the window's half-width"
+    MASK = ("n",), "", "1.0 where the controller knows the joint is locked"
+    EFFECTIVENESS = ("n",), "", "known effectiveness of each joint (1 healthy)"
+    U_PREV = ("n",), "rad/s", "previous tick's planned velocity (acceleration window)"
+    FF_PREV = (3,), "m/s", "previous tick's feed-forward velocity (lag inversion; 0 at the start)"
+    TARGETS = ("rows", "width"), "m, m/s", "targets sampled ahead, one row per tick"
+
+
+class State(Layout):
+    """The solver's persistent array (module doc)."""
+
+    WARM = (), "", "1: keep the multiplier as the next warm start"
+    HELD_M = (), "", "rows of the held multiplier (0: none held, the next solve starts cold)"
+    LAMBDA = ("m",), "", "held multiplier"
+    HELD_U = (), "", "1: HELD_X holds the previous primal state (the plain network's u)"
+    HELD_X = ("n",), "rad/s", "held primal state"
+    STRETCH = (), "", "1: the last tick was infeasible (the fallback is tried first)"
+    FB_VALID = (), "", "1: the fallback's warm state holds the last infeasible tick's"
+    FB_STATUS = ("n",), "", "fallback's active set: -1 at lower, +1 at upper, 0 free"
+    FB_X = ("n",), "rad/s", "fallback's stage-1 solution"
+    FB_LAMBDA = ("m",), "", "fallback's stage-2 multiplier"
+    OPTIONS = ("k",), "", "the backend's options, named by its Options layout"
+
+
+class Out(Layout):
+    """One tick's results (module doc); the QP fields hold the problem as solved, the box after
+    the known faults and the acceleration window; with the repetitive-motion objective the
+    solved problem is the shifted one of :mod:`ftik.solvers.tick.stages` (``SHIFTED`` = 1)."""
+
+    U = ("n",), "rad/s", "planned joint velocity: the QP's solution (or the fallback motion)"
+    COMMAND = ("n",), "rad/s", "command sent: U divided by the known effectiveness of weakened joints"
+    DUAL = ("m",), "", "equality multiplier of the solved QP (convention of ftik.solvers.exact)"
+    JACOBIAN = ("m", "n"), "m/rad", "task Jacobian (pose: rows weighted)"
+    TARGET = ("m",), "m/s", "task target velocity"
+    LOWER = ("n",), "rad/s", "box lower bounds"
+    UPPER = ("n",), "rad/s", "box upper bounds"
+    SHIFT = ("n",), "rad/s", "repetitive-motion shift d = c (q - q_rest) (0 where locked)"
+    SHIFTED_TARGET = ("m",), "m/s", "solved target v + J d (SHIFTED only)"
+    SHIFTED_LOWER = ("n",), "rad/s", "solved lower bounds lo + d (SHIFTED only)"
+    SHIFTED_UPPER = ("n",), "rad/s", "solved upper bounds hi + d (SHIFTED only)"
+    FALLBACK_U = ("n",), "rad/s", "least-squares fallback motion, when computed (FALLBACK_RAN)"
+    POSITION = (3,), "m", "end-effector position"
+    ROTATION_ERROR = (3,), "rad", "log3(R_d R^T), pose task"
+    SHIFTED = (), "", "1: the QP solved is the shifted one"
+    STATUS = (), "", "settled status code (ftik.solvers.tick.settle)"
+    RAW = (), "", "what the backend reported, before the check (raw code)"
+    ITERATIONS = (), "", "backend iterations (-1: not reported)"
+    EQUALITY = (), "m/s", "max |J u - v| of U on the solved QP"
+    BOUND = (), "rad/s", "bound violation of U on the solved QP"
+    SHORTFALL = (), "m/s", "fallback's max |J u - v| (FALLBACK_RAN)"
+    FALLBACK_RAN = (), "", "1: the fallback was computed this tick"
+    CLAMPED = (), "", "joints whose box and acceleration window did not intersect"
+    WARM_STARTED = (), "", "1: the backend started from the held warm start"
+    EXTRAS = (4,), "", "backend-specific figures, named by the backend (e.g. pdnn's fast time)"
+
+
+class Options(IntEnum):
+    """Base of a backend's options: one member per option, in storage order in
+    ``State.OPTIONS`` (declared ``NAME = unit, doc``; the value is the index). Compiled code
+    reads ``vec(state, State.OPTIONS)[ExactOptions.TOL]``; Python packs and reads them by name
+    (:meth:`pack`, :meth:`record`)."""
+
+    unit: str
+    doc: str
+
+    def __new__(cls, unit: str = "", doc: str = "") -> Options:
+        value = len(cls.__members__)
+        obj = int.__new__(cls, value)
+        obj._value_ = value
+        obj.unit = unit
+        obj.doc = doc
+        return obj
+
+    @classmethod
+    def pack(cls, **values: float) -> Array:
+        """The options as stored, from keyword values named like the members (lower case); every
+        member must be given."""
+        missing = [o.name.lower() for o in cls if o.name.lower() not in values]
+        extra = sorted(set(values) - {o.name.lower() for o in cls})
+        if missing or extra:
+            raise TypeError(f"{cls.__name__}: missing {missing}, unknown {extra}")
+        return np.array([float(values[o.name.lower()]) for o in cls])
+
+    @classmethod
+    def record(cls, packed: Array) -> dict[str, float]:
+        """The stored options by name."""
+        return {o.name.lower(): float(packed[o]) for o in cls}
+
+
+#: Compiled-side copies of the declarations (numba reads global tuples as constants).
+CTRL_TABLE = Ctrl.table()
+STATE_TABLE = State.table()
+OUT_TABLE = Out.table()

@@ -1,0 +1,247 @@
+r"""The stages of a tick before and after the solve, compiled (numba), one function each.
+
+A tick of :class:`ftik.QPController` is ``pin.computeJointJacobians(model, data, q)`` and one
+compiled call composing, on the arrays of :mod:`ftik.solvers.tick.layouts`:
+
+1. :func:`task` — the end-effector position, the task Jacobian and the target velocity from
+   Pinocchio's arrays: position rows (``J_lin - p x J_ang``, as ``getFrameJacobian(...,
+   LOCAL_WORLD_ALIGNED)``), for the pose task also the angular rows and the orientation error
+   :math:`\log_3(R_d R^T)`, all rows weighted; the target is the default secant aim
+   :math:`(r_d(t + \Delta t) - r)/\Delta t` or, with ``kp``, :math:`v_{ff} + k_p (r_d(t) - r)`
+   (the feed-forward optionally through the inverse of the joints' first-order lag);
+2. :func:`box` — the box of the fault-set QP: joint-position limits as velocity bounds with gain
+   ``beta``, velocity limits (scaled by the effectiveness of known weakened joints), locked
+   joints pinned at 0, intersected with the acceleration window around the previous command;
+3. :func:`shift` — the repetitive-motion objective :math:`\|u + d\|^2`, :math:`d = c (q -
+   q_{rest})`, as the same problem family in :math:`w = u + d` (target :math:`v + J d`, box
+   shifted by ``d``);
+4. the backend's solve kernel, then :mod:`ftik.solvers.tick.settle` (acceptance check, fallback,
+   warm start);
+5. :func:`finish` — ``u`` back from ``w``, the command for weakened joints (``u / s``), and the
+   state the next tick's stages read (previous command).
+
+Each stage reads its switches from the controller's array, so a configuration is data, not a
+code path: adding an objective term or a limit is one more stage function here and one field
+in :class:`~ftik.solvers.tick.layouts.Ctrl`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+from numpy.typing import NDArray
+
+from ...layout import get, mat, put, stamp, vec
+from ...qp import accel_window, box_kernel
+from .layouts import OUT_TABLE, Ctrl, Out
+
+Array = NDArray[np.float64]
+
+
+@nb.njit(cache=True, nogil=True)
+def log3(r: Array, out: Array) -> None:  # pragma: no cover - compiled
+    r"""The rotation vector :math:`\theta a` of the rotation matrix ``r`` (3, 3) into ``out``
+    (3,) [rad], :math:`\theta \in [0, \pi]` (Pinocchio's ``log3``; near :math:`\pi` the axis
+    comes from the symmetric part)."""
+    tr = r[0, 0] + r[1, 1] + r[2, 2]
+    c = min(1.0, max(-1.0, 0.5 * (tr - 1.0)))
+    theta = math.acos(c)
+    vx = r[2, 1] - r[1, 2]
+    vy = r[0, 2] - r[2, 0]
+    vz = r[1, 0] - r[0, 1]
+    if theta < 1e-4:  # theta / (2 sin theta) = (1 + theta^2 / 6) / 2 to O(theta^4)
+        f = 0.5 * (1.0 + theta * theta / 6.0)
+        out[0], out[1], out[2] = f * vx, f * vy, f * vz
+        return
+    if theta < math.pi - 1e-3:
+        f = 0.5 * theta / math.sin(theta)
+        out[0], out[1], out[2] = f * vx, f * vy, f * vz
+        return
+    # near pi: R = 2 a a^T - I + O(pi - theta); the largest diagonal entry gives the best axis
+    k = 0
+    for i in range(1, 3):
+        if r[i, i] > r[k, k]:
+            k = i
+    a = np.empty(3)
+    for i in range(3):
+        a[i] = 0.5 * (r[i, k] + r[k, i]) if i != k else 0.5 * (r[k, k] + 1.0)
+    scale = 1.0 / math.sqrt(max(a[k], 1e-300))
+    for i in range(3):
+        a[i] *= scale
+    norm = math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
+    # the sign of the axis from the antisymmetric part (sin theta a = vee(R - R^T) / 2)
+    sign = 1.0 if a[0] * vx + a[1] * vy + a[2] * vz >= 0.0 else -1.0
+    for i in range(3):
+        out[i] = sign * theta * a[i] / norm
+
+
+@nb.njit(cache=True, nogil=True)
+def begin(out: Array, n: int, m: int) -> None:  # pragma: no cover - compiled
+    """Write the header of a fresh tick array ``out`` (:class:`~.layouts.Out`, ``n`` joints,
+    ``m`` rows) and clear the flags a tick may not set."""
+    stamp(out, OUT_TABLE, n, m, 0, 0, 0)
+    put(out, Out.SHIFTED, 0.0)
+    put(out, Out.FALLBACK_RAN, 0.0)
+    put(out, Out.CLAMPED, 0.0)
+    put(out, Out.SHORTFALL, np.nan)
+    put(out, Out.ITERATIONS, -1.0)
+
+
+@nb.njit(cache=True, nogil=True)
+def task(jac6: Array, rot: Array, trans: Array, ctrl: Array, i: int, out: Array) -> None:  # pragma: no cover
+    """Stage 1 (module doc): position, task Jacobian and target velocity into ``out``.
+
+    ``jac6`` is Pinocchio's ``data.J`` (6, n) after ``computeJointJacobians`` (world frame,
+    linear rows then angular), ``rot`` (3, 3) and ``trans`` (3,) [m] the placement of the end
+    effector's parent joint, ``i`` the row of the controller's targets for this tick.
+    """
+    n = jac6.shape[1]
+    dt = get(ctrl, Ctrl.DT)
+    off = vec(ctrl, Ctrl.EE_OFFSET)
+    pos = vec(out, Out.POSITION)
+    jac = mat(out, Out.JACOBIAN)
+    target = vec(out, Out.TARGET)
+    row = mat(ctrl, Ctrl.TARGETS)[i]
+    # the same floating-point operations as Pinocchio's SE3 action and getFrameJacobian
+    # (LOCAL_WORLD_ALIGNED), so position and Jacobian are bitwise Pinocchio's
+    for r in range(3):
+        pos[r] = trans[r] + (rot[r, 0] * off[0] + rot[r, 1] * off[1] + rot[r, 2] * off[2])
+    for j in range(n):
+        wx, wy, wz = jac6[3, j], jac6[4, j], jac6[5, j]
+        jac[0, j] = jac6[0, j] - (pos[1] * wz - pos[2] * wy)
+        jac[1, j] = jac6[1, j] - (pos[2] * wx - pos[0] * wz)
+        jac[2, j] = jac6[2, j] - (pos[0] * wy - pos[1] * wx)
+    kp = get(ctrl, Ctrl.KP)
+    if kp == 0.0:  # the secant aim at the next target, r_d(t + dt)
+        for r in range(3):
+            target[r] = (row[r] - pos[r]) / dt
+    else:  # v_ff(t + lead) + kp (r_d(t) - r), the feed-forward through the lag's inverse
+        lag = get(ctrl, Ctrl.LAG_S)
+        prev = vec(ctrl, Ctrl.FF_PREV)
+        c = lag / dt
+        for r in range(3):
+            ff = row[3 + r]
+            if lag > 0.0:
+                ff_raw = ff
+                ff = ff + c * (ff - prev[r])
+                prev[r] = ff_raw
+            target[r] = ff + kp * (row[r] - pos[r])
+    if get(ctrl, Ctrl.POSE) != 0.0:
+        _pose_rows(jac6, rot, ctrl, jac, target, vec(out, Out.ROTATION_ERROR), dt)
+
+
+@nb.njit(cache=True, nogil=True)
+def _pose_rows(
+    jac6: Array, rot: Array, ctrl: Array, jac: Array, target: Array, err: Array, dt: float
+) -> None:  # pragma: no cover - compiled
+    """The pose task's angular rows (``J_ang``, target ``log3(R_d R^T) / dt``) and the row
+    weights on all six rows."""
+    n = jac6.shape[1]
+    rp = mat(ctrl, Ctrl.EE_ROTATION)
+    rd = mat(ctrl, Ctrl.ORIENTATION)
+    w = vec(ctrl, Ctrl.ROW_WEIGHTS)
+    ree = np.empty((3, 3))  # R = R_parent R_placement
+    for a in range(3):
+        for b in range(3):
+            ree[a, b] = rot[a, 0] * rp[0, b] + rot[a, 1] * rp[1, b] + rot[a, 2] * rp[2, b]
+    rel = np.empty((3, 3))  # R_d R^T
+    for a in range(3):
+        for b in range(3):
+            rel[a, b] = rd[a, 0] * ree[b, 0] + rd[a, 1] * ree[b, 1] + rd[a, 2] * ree[b, 2]
+    log3(rel, err)
+    for r in range(3):
+        target[3 + r] = err[r] / dt
+        for j in range(n):
+            jac[3 + r, j] = jac6[3 + r, j]
+    for r in range(6):
+        for j in range(n):
+            jac[r, j] = w[r] * jac[r, j]
+        target[r] = w[r] * target[r]
+
+
+@nb.njit(cache=True, nogil=True)
+def box(q: Array, ctrl: Array, out: Array) -> None:  # pragma: no cover - compiled
+    """Stage 2 (module doc): the box into ``out``'s ``LOWER``, ``UPPER``.
+
+    ``clip(beta (q_min - q), -v, v)``, ``clip(beta (q_max - q), -v, v)`` with ``v = qd_max``
+    (times the known effectiveness of weakened joints), 0 where the joint is known locked; then,
+    with the acceleration window on, ``[lower, upper] ∩ [u_prev - a dt, u_prev + a dt]``, where
+    an empty intersection pins the joint to its own bound nearest the window (counted in
+    ``CLAMPED``)."""
+    vmax = vec(ctrl, Ctrl.QD_MAX)
+    if get(ctrl, Ctrl.WEAK) != 0.0:
+        vmax = vmax * vec(ctrl, Ctrl.EFFECTIVENESS)
+    lower, upper = vec(out, Out.LOWER), vec(out, Out.UPPER)
+    box_kernel(q, get(ctrl, Ctrl.BETA), vec(ctrl, Ctrl.Q_MIN), vec(ctrl, Ctrl.Q_MAX), vmax, vec(ctrl, Ctrl.MASK),
+               lower, upper)  # fmt: skip
+    if get(ctrl, Ctrl.ACCEL) != 0.0:
+        clamped = accel_window(lower, upper, vec(ctrl, Ctrl.U_PREV), vec(ctrl, Ctrl.ACCEL_STEP))
+        put(out, Out.CLAMPED, float(clamped))
+
+
+@nb.njit(cache=True, nogil=True)
+def shift(q: Array, ctrl: Array, out: Array) -> tuple[Array, Array, Array]:  # pragma: no cover
+    """Stage 3 (module doc): with the repetitive-motion gain ``c`` > 0, write the problem in
+    ``w = u + d`` (``d = c (q - q_rest)``, 0 on known-locked joints) into the ``SHIFTED_*``
+    fields; returns the ``(target, lower, upper)`` the backend solves (the task's own without
+    the objective)."""
+    c = get(ctrl, Ctrl.REST_GAIN)
+    target, lower, upper = vec(out, Out.TARGET), vec(out, Out.LOWER), vec(out, Out.UPPER)
+    d = vec(out, Out.SHIFT)
+    if c == 0.0:
+        d[:] = 0.0
+        return target, lower, upper
+    n = q.shape[0]
+    rest, mask = vec(ctrl, Ctrl.REST), vec(ctrl, Ctrl.MASK)
+    jac = mat(out, Out.JACOBIAN)
+    st, sl, su = vec(out, Out.SHIFTED_TARGET), vec(out, Out.SHIFTED_LOWER), vec(out, Out.SHIFTED_UPPER)
+    for j in range(n):
+        d[j] = 0.0 if mask[j] != 0.0 else c * (q[j] - rest[j])
+        sl[j] = lower[j] + d[j]
+        su[j] = upper[j] + d[j]
+    for r in range(target.shape[0]):
+        acc = 0.0
+        for j in range(n):
+            acc += jac[r, j] * d[j]
+        st[r] = target[r] + acc
+    put(out, Out.SHIFTED, 1.0)
+    return st, sl, su
+
+
+@nb.njit(cache=True, nogil=True)
+def prepare(
+    q: Array, jac6: Array, rot: Array, trans: Array, ctrl: Array, i: int, out: Array
+) -> tuple[Array, Array, Array, Array, Array, Array]:  # pragma: no cover - compiled
+    """Stages 1-3 on a fresh ``out``; returns the problem the backend solves, ``(jacobian,
+    target, lower, upper)``, and the views ``(u, dual)`` its answer goes into."""
+    n = q.shape[0]
+    m = 6 if get(ctrl, Ctrl.POSE) != 0.0 else 3
+    begin(out, n, m)
+    task(jac6, rot, trans, ctrl, i, out)
+    box(q, ctrl, out)
+    target, lower, upper = shift(q, ctrl, out)
+    return mat(out, Out.JACOBIAN), target, lower, upper, vec(out, Out.U), vec(out, Out.DUAL)
+
+
+@nb.njit(cache=True, nogil=True)
+def finish(ctrl: Array, out: Array) -> int:  # pragma: no cover - compiled
+    """Stage 5 (module doc): ``u = clip(w - d, lower, upper)`` when the problem was shifted,
+    the previous command kept for the acceleration window, and the command ``u / s`` on
+    weakened joints (0 where ``s = 0``). Returns the tick's status code."""
+    u, cmd = vec(out, Out.U), vec(out, Out.COMMAND)
+    n = u.shape[0]
+    if get(out, Out.SHIFTED) != 0.0:
+        d, lower, upper = vec(out, Out.SHIFT), vec(out, Out.LOWER), vec(out, Out.UPPER)
+        for j in range(n):
+            u[j] = min(max(u[j] - d[j], lower[j]), upper[j])
+    if get(ctrl, Ctrl.ACCEL) != 0.0:
+        vec(ctrl, Ctrl.U_PREV)[:] = u
+    if get(ctrl, Ctrl.WEAK) != 0.0:
+        eff = vec(ctrl, Ctrl.EFFECTIVENESS)
+        for j in range(n):
+            cmd[j] = u[j] / eff[j] if eff[j] > 0.0 else 0.0
+    else:
+        cmd[:] = u
+    return int(get(out, Out.STATUS))
