@@ -1,7 +1,7 @@
 """Adapter overhead: ``Solver(name).solve(qp)`` against the library's bare call (SPEC §7).
 
 Records the paper-circle QPs once (closed loop with ``exact``), then for every pair (ftik
-backend, bare call from :data:`ftik.solvers.bare.FTIK_TO_BARE`) replays them through both in
+backend, bare call from :data:`ftik.tools.bench.bare.FTIK_TO_BARE`) replays them through both in
 the same process, interleaved tick by tick (the order alternates every tick so neither side
 always runs with a warmer cache), after one untimed warm-up pass. Prints median / p99 / max
 [µs] of each and the ratio of medians, and the largest difference between the two answers.
@@ -57,8 +57,8 @@ import time
 import numpy as np
 
 import ftik
-from ftik.solvers.bare import BARE_CALLS, FTIK_TO_BARE
 from ftik.tools.bench import record_problems
+from ftik.tools.bench.bare import BARE_CALLS, FTIK_TO_BARE
 
 DEFAULT = [
     "daqp-native",

@@ -23,20 +23,26 @@ from typing import Any
 _PACKAGE = Path(__file__).resolve().parent
 
 
+def tree_stamp(root: Path, version: str) -> str:
+    """``version`` and a digest of the size and modification time of every ``.py`` file under
+    ``root``."""
+    digest = hashlib.sha1(version.encode())
+    for path in sorted(root.rglob("*.py")):
+        st = path.stat()
+        digest.update(f"{path.relative_to(root)}:{st.st_size}:{st.st_mtime_ns};".encode())
+    return f"{version} {digest.hexdigest()}"
+
+
 @lru_cache(maxsize=1)
 def package_stamp() -> str:
-    """The package's version and a digest of every source file's size and modification time."""
+    """The key of every ftik kernel: :func:`tree_stamp` of the installed package."""
     try:
         from importlib.metadata import version
 
         ver = version("ftik")
     except Exception:  # noqa: BLE001 - a source tree that is not installed
         ver = "source"
-    digest = hashlib.sha1(ver.encode())
-    for path in sorted(_PACKAGE.rglob("*.py")):
-        st = path.stat()
-        digest.update(f"{path.relative_to(_PACKAGE)}:{st.st_size}:{st.st_mtime_ns};".encode())
-    return f"ftik {ver} {digest.hexdigest()}"
+    return "ftik " + tree_stamp(_PACKAGE, ver)
 
 
 def _inside(py_file: str) -> bool:

@@ -242,7 +242,7 @@ def test_recorded_problems_are_the_ones_the_closed_loop_solved(iiwa: ftik.Robot)
 
 
 def _quadprog_bare() -> object:
-    """Stand-in for ``ftik.solvers.bare``'s quadprog entry: the call a quadprog user would write."""
+    """Stand-in for ``ftik.tools.bench.bare``'s quadprog entry: the call a quadprog user would write."""
     import quadprog
 
     def call(qp: ftik.FaultSetQP) -> np.ndarray:
@@ -266,18 +266,18 @@ def unreachable() -> bench.BenchResult:
     import sys
     import types
 
-    module = types.ModuleType("ftik.solvers.bare")
+    module = types.ModuleType("ftik.tools.bench.bare")
     module.BARE_CALLS = {"quadprog-direct": _quadprog_bare, "daqp": _missing_bare}  # type: ignore[attr-defined]
     module.FTIK_TO_BARE = {"quadprog": "quadprog-direct"}  # type: ignore[attr-defined]  # daqp: its own name
-    saved = sys.modules.get("ftik.solvers.bare")
-    sys.modules["ftik.solvers.bare"] = module
+    saved = sys.modules.get("ftik.tools.bench.bare")
+    sys.modules["ftik.tools.bench.bare"] = module
     try:
         return bench.run_bench("circle-joint4-lock", ["exact", "quadprog", "daqp"], repeat=2, duration=1.5)
     finally:
         if saved is None:
-            sys.modules.pop("ftik.solvers.bare", None)
+            sys.modules.pop("ftik.tools.bench.bare", None)
         else:
-            sys.modules["ftik.solvers.bare"] = saved
+            sys.modules["ftik.tools.bench.bare"] = saved
 
 
 def test_feasible_and_infeasible_ticks_are_split(unreachable: bench.BenchResult) -> None:

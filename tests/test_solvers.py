@@ -216,7 +216,7 @@ def test_persistent_adapter_matches_fresh_ones(iiwa: ftik.Robot, name: str) -> N
 
 def test_bare_calls_agree_with_exact(iiwa: ftik.Robot) -> None:
     """The bare calls benchmarks/adapter_overhead.py times ftik against solve the same QPs."""
-    from ftik.solvers.bare import BARE_CALLS
+    from ftik.tools.bench.bare import BARE_CALLS
 
     qps = [qp for qp in lock_changing_sequence(iiwa) if qp.m == 3 and ftik.solve(qp, "exact").feasible]
     for bare_name, factory in BARE_CALLS.items():

@@ -26,7 +26,7 @@ Timing (honest by construction)
 
   - ``solve``: :meth:`ftik.Solver.solve` on a prebuilt :class:`~ftik.FaultSetQP` — QP building
     **not** included (ftik's residual/timing bookkeeping around the backend is);
-  - ``bare``: the library's **bare call** on the same QP (``ftik.solvers.bare.BARE_CALLS``: what
+  - ``bare``: the library's **bare call** on the same QP (``ftik.tools.bench.bare.BARE_CALLS``: what
     a user would write without ftik); ``solve ×bare`` is ftik's adapter overhead;
   - ``tick``: :meth:`ftik.QPController.step` — FK + Jacobian (Pinocchio), the box, building the
     QP and the solve — i.e. everything a controller does per tick;

@@ -247,7 +247,7 @@ def footnotes(result: BenchResult) -> list[str]:
         f"{result.problems} problems ({result.scenario}, {result.duration_s:g} s at dt={result.dt:g} s, "
         f"{result.infeasible_problems} infeasible), {result.repeat} timed passes after a warm-up pass. "
         "solve = Solver.solve on a prebuilt QP (QP build not included); bare call = the library's own API "
-        "on the same QP (ftik.solvers.bare), solve ×bare = ftik's adapter overhead (medians, feasible problems); "
+        "on the same QP (ftik.tools.bench.bare), solve ×bare = ftik's adapter overhead (medians, feasible problems); "
         "tick = Controller.step (FK + Jacobian + box + QP build + solve). ✗ = deviation above "
         f"{result.deviation_bound:g}. failures = identical problems / closed-loop ticks.",
     ]
@@ -272,7 +272,7 @@ def footnotes(result: BenchResult) -> list[str]:
         p = rt["pdnn_solve_over_fastest_qp_backend"]
         out.append(f"pdnn median solve / fastest QP backend ({p['vs']}) = {p['ratio']:.2f}×.")
     if not any(r.median_bare_us is not None for r in result.records):
-        out.append("Bare calls: none measured (ftik.solvers.bare not installed or without these backends).")
+        out.append("Bare calls: none measured (ftik.tools.bench.bare not installed or without these backends).")
     for s in result.skipped:
         out.append(f"Skipped {s['solver']}: {s['reason']}")
     for r in result.records:

@@ -17,7 +17,7 @@ DEVIATION_BOUND = 1e-6
 TIMING_NOTES = {
     "clock": "time.perf_counter_ns around exactly one call; same process; all samples kept (p99 includes outliers)",
     "solve": "Solver.solve(prebuilt FaultSetQP): QP building NOT included; ftik's residual/timing bookkeeping included",
-    "bare": "the library's bare call on the same FaultSetQP (ftik.solvers.bare.BARE_CALLS: the code a user "
+    "bare": "the library's bare call on the same FaultSetQP (ftik.tools.bench.bare.BARE_CALLS: the code a user "
     "would write without ftik, warm where the library allows); overhead = median solve / median bare, "
     "on the feasible problems",
     "tick": "Controller.step: FK + Jacobian (Pinocchio) + box + QP build + solve",
@@ -112,9 +112,9 @@ class BenchRecord:
         median_solve_us, p95_solve_us, p99_solve_us, p999_solve_us, max_solve_us: Per-problem
             :meth:`ftik.Solver.solve` time [µs].
         median_backend_us: Median time inside the backend alone (registry bookkeeping excluded) [µs].
-        bare_call: Which entry of ``ftik.solvers.bare.BARE_CALLS`` was timed (``None``: none).
+        bare_call: Which entry of ``ftik.tools.bench.bare.BARE_CALLS`` was timed (``None``: none).
         median_bare_us, p99_bare_us, p999_bare_us, max_bare_us: The library's bare call on the same
-            problems [µs] (``None`` when ``ftik.solvers.bare`` has no bare call for it).
+            problems [µs] (``None`` when ``ftik.tools.bench.bare`` has no bare call for it).
         bare_overhead: Median solve over median bare call, on the feasible problems (ftik's
             adapter overhead; 1 = none).
         bare_max_deviation_from_exact: Max ``|x_bare - u_exact|`` [rad/s] on the feasible problems.

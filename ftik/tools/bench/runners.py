@@ -2,7 +2,7 @@
 
 - :class:`QPRunner` — a :class:`ftik.QPController` (any :class:`ftik.Solver`: a registered backend
   or a baseline wrapped as one): a per-problem :meth:`Solver.solve` pass, the library's **bare
-  call** on the same problems when :mod:`ftik.solvers.bare` has one, and a tick pass
+  call** on the same problems when :mod:`ftik.tools.bench.bare` has one, and a tick pass
   (:meth:`QPController.step` at the recorded states);
 - :class:`PinkRunner` — a :class:`~ftik.controllers.pink.PinkController`: pink's own
   ``solve_ik`` per problem, and ``Configuration.update`` + ``solve_ik`` per tick;
@@ -51,12 +51,12 @@ NOTES = {
 
 
 def bare_calls() -> dict[str, tuple[str, Callable[[], BareCall]]]:
-    """Backend name -> (bare-call name, factory of the bare call), from ``ftik.solvers.bare``:
+    """Backend name -> (bare-call name, factory of the bare call), from ``ftik.tools.bench.bare``:
     its ``BARE_CALLS`` (name -> factory) and, when present, ``FTIK_TO_BARE`` (backend name ->
     the ``BARE_CALLS`` name it is timed against; without it a backend's own name is looked up).
     ``{}`` while that module is not there (the bare-call column is then empty)."""
     try:
-        module = importlib.import_module("ftik.solvers.bare")
+        module = importlib.import_module("ftik.tools.bench.bare")
     except ImportError:
         return {}
     calls: dict[str, Callable[[], BareCall]] = dict(getattr(module, "BARE_CALLS", {}))

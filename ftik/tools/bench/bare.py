@@ -25,8 +25,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..qp import FaultSetQP
-from .native import CLARABEL_TOLERANCES, DAQP_TOLERANCES, OSQP_TOLERANCES, PROXQP_TOLERANCES
+from ...qp import FaultSetQP
+from ...solvers.native import CLARABEL_TOLERANCES, DAQP_TOLERANCES, OSQP_TOLERANCES, PROXQP_TOLERANCES
 
 Array = NDArray[np.float64]
 BareCall = Callable[[FaultSetQP], Array]
