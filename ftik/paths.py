@@ -89,6 +89,8 @@ class Circle:
         object.__setattr__(self, "duration", positive(self.duration, "duration"))
         e1, _ = _plane(self.plane)
         object.__setattr__(self, "centre", self.start - self.radius * e1)
+        if not isinstance(self.ccw, (bool, np.bool_)):
+            raise InvalidInput(f"ccw must be True or False, got {self.ccw!r}")
         if isinstance(self.turns, bool) or not isinstance(self.turns, (int, np.integer)) or self.turns < 1:
             raise InvalidInput(f"turns must be an integer >= 1, got {self.turns!r}")
         # a subnormal duration (or a huge radius) overflows the angular rate or the speed: the
@@ -206,13 +208,16 @@ def square(
     duration: float = 30.0,
     directions: tuple[str, str, str, str] = ("-x", "-y", "+x", "+y"),
 ) -> Polyline:
-    """A square with ``start`` as a corner, edges along ``directions`` (SPEC §6: -x, -y, +x, +y,
-    which stays inside the iiwa's workspace from the paper's start), constant speed."""
+    """A square with ``start`` as a corner, edges along ``directions`` (default -x, -y, +x, +y,
+    which stays inside the iiwa's workspace from the paper's start; the paper does not give
+    them), constant speed."""
     axes = {"x": 0, "y": 1, "z": 2}
     p = [as_vector(start, 3, "start")]
     side = positive(side, "side")
+    if isinstance(directions, str) or len(directions) < 1:
+        raise InvalidInput(f"directions must be a sequence of edges like ('-x', '-y', '+x', '+y'), got {directions!r}")
     for d in directions:
-        if len(d) != 2 or d[0] not in "+-" or d[1] not in axes:
+        if not isinstance(d, str) or len(d) != 2 or d[0] not in "+-" or d[1] not in axes:
             raise InvalidInput(f"square edge direction must look like '+x' or '-y', got {d!r}")
         step = np.zeros(3)
         step[axes[d[1]]] = side if d[0] == "+" else -side
@@ -233,6 +238,10 @@ class CallablePath:
     start: Array = field(init=False)
 
     def __post_init__(self) -> None:
+        for name in ("func", "dfunc"):
+            f = getattr(self, name)
+            if not (callable(f) or (name == "dfunc" and f is None)):
+                raise InvalidInput(f"{name} must be a function of time, got {f!r}")
         object.__setattr__(self, "duration", positive(self.duration, "duration"))
         object.__setattr__(self, "start", as_vector(self.func(0.0), 3, "path position at t=0"))
 

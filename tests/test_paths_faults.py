@@ -79,3 +79,36 @@ def test_fault_schedule(iiwa: ftik.Robot) -> None:
         JointLock("joint1", float("nan"))
     with pytest.raises(ftik.InvalidInput, match="factor"):
         LossOfEffectiveness("joint1", 1.0, factor=1.5)
+
+
+BAD_OPTIONS = [
+    ("joint", lambda r: ftik.JointLock(3.5, 1.0)),
+    ("joint", lambda r: ftik.JointLock(True, 1.0)),
+    ("joint", lambda r: ftik.JointLock(-1, 1.0)),
+    ("fault time", lambda r: ftik.JointLock("joint3", True)),
+    ("factor", lambda r: ftik.LossOfEffectiveness("joint2", 1.0, factor=True)),
+    ("ccw", lambda r: ftik.Circle(np.zeros(3), ccw="yes")),
+    ("turns", lambda r: ftik.Circle(np.zeros(3), turns=1.5)),
+    ("directions", lambda r: ftik.square(np.zeros(3), directions="-x-y")),
+    ("square edge", lambda r: ftik.square(np.zeros(3), directions=(1, 2, 3, 4))),
+    ("func", lambda r: ftik.CallablePath(3.0, 1.0)),
+    ("dfunc", lambda r: ftik.CallablePath(lambda t: np.zeros(3), 1.0, dfunc=5)),
+    ("robot", lambda r: ftik.QPController("iiwa7")),
+    ("solver", lambda r: ftik.QPController(r, 3)),
+    ("solver options", lambda r: ftik.QPController(r, ftik.Solver("exact"), tol=1e-9)),
+    ("weights", lambda r: ftik.QPController(r, weights=1.0)),
+    ("weight", lambda r: ftik.QPController(r, weights=(1.0, -1.0))),
+    ("accel_limit", lambda r: ftik.QPController(r, accel_limit="fast")),
+    ("accel_limit", lambda r: ftik.QPController(r, accel_limit=[1.0, 2.0])),
+    ("beta", lambda r: ftik.QPController(r, beta=float("nan"))),
+    ("kp", lambda r: ftik.QPController(r, kp=0.0)),
+    ("max_iter", lambda r: ftik.QPController(r, "exact", max_iter=2.5)),
+    ("tol", lambda r: ftik.QPController(r, "pdnn", tol=-1.0)),
+]
+
+
+@pytest.mark.parametrize(("name", "make"), BAD_OPTIONS, ids=[f"{n}-{i}" for i, (n, _) in enumerate(BAD_OPTIONS)])
+def test_bad_options_are_named(iiwa: ftik.Robot, name: str, make: object) -> None:
+    """Every public constructor checks its options' types and ranges, naming the option."""
+    with pytest.raises(ftik.InvalidInput, match=name.split()[0]):
+        make(iiwa)  # type: ignore[operator]
