@@ -40,7 +40,8 @@ class JointFault:
             raise InvalidInput(f"a fault's joint is a name or a 0-based index, got {j!r}")
         if isinstance(j, (int, np.integer)) and j < 0:
             raise InvalidInput(f"a fault's joint index must be >= 0, got {j!r}")
-        t = float(self.time_s) if isinstance(self.time_s, (int, float)) and not isinstance(self.time_s, bool) else np.nan
+        number = isinstance(self.time_s, (int, float)) and not isinstance(self.time_s, bool)
+        t = float(self.time_s) if number else np.nan
         if not np.isfinite(t) or t < 0:
             raise InvalidInput(f"fault time must be finite and >= 0 s, got {self.time_s!r}")
 
