@@ -144,6 +144,26 @@ class Layout(IntEnum):
         return "\n".join(rows)
 
 
+class Index:
+    """Where every field of a layout sits in its arrays for given sizes, by lower-case field
+    name: an ``int`` for a scalar, a ``slice`` (flat) otherwise, and ``size``. For Python code
+    that reads many fields of many arrays of one shape (``out[idx.status]``): computed once from
+    the declaration, the same offsets as the header."""
+
+    size: int
+
+    def __init__(self, layout: type[Layout], **sizes: int) -> None:
+        head = layout.header(**sizes)
+        for f in layout:
+            k = HEADER * int(f)
+            o, rows, cols = int(head[k]), int(head[k + 1]), int(head[k + 2])
+            setattr(self, f.name.lower(), o if not f.shape else slice(o, o + rows * cols))
+        self.size = layout.size(**sizes)
+
+    def __getattr__(self, name: str) -> Any:  # the fields, set in __init__ (for type checkers)
+        raise AttributeError(name)
+
+
 @nb.njit(cache=True, nogil=True)
 def vec(buf: Array, field: int) -> Array:  # pragma: no cover - compiled
     """Field ``field`` of ``buf`` as a flat view (a matrix row-major)."""

@@ -53,7 +53,7 @@ def check_range(arr: Array, name: str) -> None:
         )
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, init=False)
 class FaultSetQP:
     """One control tick's QP (6), validated on construction.
 
@@ -76,8 +76,8 @@ class FaultSetQP:
     lower: Array
     upper: Array
 
-    def __post_init__(self) -> None:
-        jac, v, lo, hi = self.jacobian, self.target_velocity, self.lower, self.upper
+    def __init__(self, jacobian: ArrayLike, target_velocity: ArrayLike, lower: ArrayLike, upper: ArrayLike) -> None:
+        jac, v, lo, hi = jacobian, target_velocity, lower, upper
         # the usual case, float64 arrays of the right shapes: checked and copied into one frozen
         # buffer by one compiled call; anything else (or a failed check) takes the path below,
         # which names what is wrong
@@ -89,23 +89,20 @@ class FaultSetQP:
                     if _pack_checked(jac, v, lo, hi, buf):
                         buf.setflags(write=False)
                         a, b = m * n, m * n + m
-                        setattr_ = object.__setattr__
-                        setattr_(self, "jacobian", buf[:a].reshape(m, n))
-                        setattr_(self, "target_velocity", buf[a:b])
-                        setattr_(self, "lower", buf[b : b + n])
-                        setattr_(self, "upper", buf[b + n :])
+                        self.__dict__.update(jacobian=buf[:a].reshape(m, n), target_velocity=buf[a:b],
+                                             lower=buf[b : b + n], upper=buf[b + n :])  # fmt: skip
                         return
-        self._checked()
+        self._checked(jacobian, target_velocity, lower, upper)
 
-    def _checked(self) -> None:
+    def _checked(self, jacobian: ArrayLike, target_velocity: ArrayLike, lower: ArrayLike, upper: ArrayLike) -> None:
         """Validate with a message naming what is wrong; keep frozen copies."""
-        jac = as_matrix(self.jacobian, (None, None), "jacobian")
+        jac = as_matrix(jacobian, (None, None), "jacobian")
         m, n = jac.shape
         if m == 0 or n == 0:
             raise InvalidInput(f"jacobian must be non-empty, got shape {jac.shape}")
-        v = as_vector(self.target_velocity, m, "target_velocity")
-        lo = as_vector(self.lower, n, "lower")
-        hi = as_vector(self.upper, n, "upper")
+        v = as_vector(target_velocity, m, "target_velocity")
+        lo = as_vector(lower, n, "lower")
+        hi = as_vector(upper, n, "upper")
         bad = np.flatnonzero(lo > hi)
         if bad.size:
             raise InvalidInput(

@@ -189,19 +189,10 @@ class QPController:
         robot = self.robot
         self._model, self._data = robot.model, robot.data
         self._views = robot.joint_jacobian_views()
-        self._tick, self._state = self.solver.tick_function(self.m, self._n)
-        head = Out.header(n=self._n, m=self.m)
-        self._out_size = Out.size(n=self._n, m=self.m)
-
-        def span(f: Out) -> slice:
-            o = int(head[3 * f])
-            return slice(o, o + int(head[3 * f + 1] * head[3 * f + 2]))
-
-        self._command, self._position = span(Out.COMMAND), span(Out.POSITION)
-        self._iterations = span(Out.ITERATIONS).start
-        self._status = span(Out.STATUS).start
-        self._clamped = span(Out.CLAMPED).start
-        self._rot_err = span(Out.ROTATION_ERROR)
+        self._tick, self._state, idx = self.solver.tick_function(self.m, self._n)
+        self._idx, self._out_size = idx, idx.size
+        self._command, self._position, self._iterations = idx.command, idx.position, idx.iterations
+        self._status, self._clamped, self._rot_err = idx.status, idx.clamped, idx.rotation_error
         if self._ctrl.size:
             self._rd = Ctrl.TARGETS.view(self._ctrl)
 
@@ -209,7 +200,7 @@ class QPController:
         # views into Pinocchio's data, into self._ctrl and the solver's state do not survive
         # pickling as views: they are rebuilt after unpickling (a copy would go stale)
         state = dict(self.__dict__)
-        for key in ("_views", "_model", "_data", "_rd", "_tick", "_state"):
+        for key in ("_views", "_model", "_data", "_rd", "_tick", "_state", "_idx"):
             state.pop(key, None)
         return state
 
@@ -402,7 +393,8 @@ class TickStep(Step):
         ``x`` the planned velocity ``u``)."""
         sol = self._sol
         if sol is _UNBUILT:
-            sol = self._sol = self._owner.solver.tick_solution(self._out, self.solve_time_s)
+            owner = self._owner
+            sol = self._sol = owner.solver.tick_solution(self._out, owner._idx, self.solve_time_s)
         return sol
 
     @solution.setter

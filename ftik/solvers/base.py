@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ..layout import Index
 from ..qp import FaultSetQP
 from ._residuals import DESC_HEAD, pack_free
 from .tick.layouts import Out, State
@@ -133,41 +134,51 @@ class Kernel:
         self._alone.reset()
 
 
-class States:
-    """A solver's persistent arrays (:class:`~ftik.solvers.tick.layouts.State`), one per QP
-    shape (m, n), so a warm start never crosses a change of shape. Reset in place: a controller
-    that holds one keeps a valid reference."""
+class Slot:
+    """A solver's persistent array of one QP shape (:class:`~ftik.solvers.tick.layouts.State`)
+    and where the fields of that shape's ``Out`` arrays sit (:class:`ftik.layout.Index`)."""
 
-    __slots__ = ("kernel", "by_shape", "sizes")
+    __slots__ = ("state", "out")
+
+    def __init__(self, state: Array, out: Index) -> None:
+        self.state, self.out = state, out
+
+
+class States:
+    """A solver's persistent arrays, one :class:`Slot` per QP shape (m, n), so a warm start
+    never crosses a change of shape. Reset in place: a controller that holds one keeps a valid
+    reference."""
+
+    __slots__ = ("kernel", "slots")
 
     def __init__(self, kernel: Kernel | None) -> None:
         self.kernel = kernel
-        self.by_shape: dict[tuple[int, int], Array] = {}
-        self.sizes: dict[tuple[int, int], int] = {}
+        self.slots: dict[tuple[int, int], Slot] = {}
 
-    def get(self, m: int, n: int) -> Array:
-        """The state of shape (m, n) (made on first use: no warm start, the kernel's options)."""
-        state = self.by_shape.get((m, n))
-        if state is None:
+    def slot(self, m: int, n: int) -> Slot:
+        """The slot of shape (m, n) (made on first use: no warm start, the kernel's options)."""
+        slot = self.slots.get((m, n))
+        if slot is None:
             options = np.zeros(0) if self.kernel is None else self.kernel.options
             state = State.new(n=n, m=m, k=options.shape[0])
             State.OPTIONS.view(state)[:] = options
             State.WARM.set(state, 1.0 if self.kernel is None or self.kernel.warm_start else 0.0)
-            self.by_shape[m, n] = state
-        return state
+            slot = self.slots[m, n] = Slot(state, Index(Out, n=n, m=m))
+        return slot
+
+    def get(self, m: int, n: int) -> Array:
+        """The state of shape (m, n)."""
+        return self.slot(m, n).state
 
     def out(self, m: int, n: int) -> Array:
         """A fresh (uninitialised) ``Out`` array for a QP of shape (m, n)."""
-        size = self.sizes.get((m, n))
-        if size is None:
-            size = self.sizes[m, n] = Out.size(n=n, m=m)
-        return np.empty(size)
+        return np.empty(self.slot(m, n).out.size)
 
     def reset(self) -> None:
         """Forget every warm start, fallback state and infeasible stretch (in place)."""
-        for state in self.by_shape.values():
+        for slot in self.slots.values():
             for f in (State.HELD_M, State.HELD_U, State.STRETCH, State.FB_VALID):
-                f.set(state, 0.0)
+                f.set(slot.state, 0.0)
 
 
 @dataclass(frozen=True)

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from ..exceptions import InfeasibleProblem, InvalidInput, SolverFailed, SolverNotFound
+from ..layout import Index
 from ..qp import FaultSetQP, Solution
 from .base import Array, Backend, Kernel, RawResult, States, TickFn
 from .tick.built import build_tick, finish_tick, open_solve, put_answer, put_reduced, settle_solve, settle_tick
@@ -137,7 +138,7 @@ class Solver:
                 setter(self.time_limit_s)
         self._tolerances = dict(backend.tolerances)
         self.states = States(self.kernel)
-        self._last_info: dict[str, Any] = {}
+        self._tick_info: tuple[Array | None, dict[str, Any]] = (None, {})
         if self.kernel is None:
             _preload("settle")
         if self.time_limit_s is not None:
@@ -198,8 +199,9 @@ class Solver:
             raise InvalidInput(f"solve expects a FaultSetQP, got {type(qp).__name__}")
         jac, v, lo, hi = qp.jacobian, qp.target_velocity, qp.lower, qp.upper
         m, n = jac.shape
-        states = self.states
-        state, out = states.get(m, n), states.out(m, n)
+        slot = self.states.slot(m, n)
+        state, idx = slot.state, slot.out
+        out = np.empty(idx.size)
         kernel = self.kernel
         clock = time.perf_counter
         info: dict[str, Any]
@@ -227,7 +229,7 @@ class Solver:
         late = self.time_limit_s is not None and t1 - t0 > self.time_limit_s
         if late:
             over_budget(jac, v, lo, hi, out)
-        return self._finish(out, qp, clock() - t0, t1 - t0, info, late)
+        return self._finish(out, idx, qp, clock() - t0, t1 - t0, info, late)
 
     def _settle_guarded(
         self, out: Array, qp: FaultSetQP, state: Array, raw: int, answer: bool, info: dict[str, Any]
@@ -261,16 +263,17 @@ class Solver:
 
     # ------------------------------------------------------------------ ticks
 
-    def tick_function(self, m: int, n: int) -> tuple[TickFn, Array]:
+    def tick_function(self, m: int, n: int) -> tuple[TickFn, Array, Index]:
         """The controller tick of this solver for ``m`` task rows and ``n`` joints, and the state
         it runs on: ``(tick, state)`` with ``tick(q, jac6, rot, trans, ctrl, state, i, out) ->
         status code`` (:mod:`ftik.solvers.tick`). A backend with a kernel gives its compiled
         tick itself; any other gets :meth:`_built_tick` (the QP built by the same compiled
-        stages, the library called, its answer settled by the same policy)."""
-        state = self.states.get(m, n)
+        stages, the library called, its answer settled by the same policy). Also where the fields
+        of the tick's ``Out`` array sit (:class:`ftik.layout.Index`)."""
+        slot = self.states.slot(m, n)
         if self.kernel is not None:
-            return self.kernel.tick, state
-        return self._built_tick, state
+            return self.kernel.tick, slot.state, slot.out
+        return self._built_tick, slot.state, slot.out
 
     def _built_tick(
         self, q: Array, jac6: Array, rot: Array, trans: Array, ctrl: Array, state: Array, i: int, out: Array
@@ -284,17 +287,20 @@ class Solver:
         except Exception as exc:  # noqa: BLE001 - no library error may reach the caller
             raw = RawResult(None, "failed", info=self._raised(exc))
         answer = _put(out, qp, raw)
-        self._last_info = raw.info
+        self._tick_info = (out, raw.info)
         return settle_tick(ctrl, state, out, RAW_CODES.get(raw.status, RAW_FAILED), answer)
 
-    def tick_solution(self, out: Array, solve_s: float) -> Solution:
+    def tick_solution(self, out: Array, idx: Index, solve_s: float) -> Solution:
         """The :class:`Solution` of a controller tick from its ``Out`` array (what :meth:`solve`
-        returns for the problem the tick solved); ``solve_s`` [s] the tick's solve."""
-        info = {} if self.kernel is None or self.kernel.extras is None else self.kernel.extras(out)
-        if self.kernel is None:
-            info = dict(self._last_info)
+        returns for the problem the tick solved; ``idx`` the shape's :class:`ftik.layout.Index`);
+        ``solve_s`` [s] the tick's solve."""
+        if self.kernel is None:  # the library's extras, kept for the last tick only
+            last, extras = self._tick_info
+            info = dict(extras) if last is out else {}
+        else:
+            info = {} if self.kernel.extras is None else self.kernel.extras(out)
         late = self.time_limit_s is not None and solve_s > self.time_limit_s
-        return self._finish(out, None, solve_s, solve_s, info, late)
+        return self._finish(out, idx, None, solve_s, solve_s, info, late)
 
     def over_budget_tick(self, ctrl: Array, out: Array) -> None:
         """Apply the time budget to a tick that ran over it (module doc of
@@ -306,18 +312,19 @@ class Solver:
     # ------------------------------------------------------------------ results
 
     def _finish(
-        self, out: Array, qp: FaultSetQP | None, solve_s: float, backend_s: float, info: dict[str, Any], late: bool
-    ) -> Solution:
+        self, out: Array, idx: Index, qp: FaultSetQP | None, solve_s: float, backend_s: float,
+        info: dict[str, Any], late: bool,
+    ) -> Solution:  # fmt: skip
         """The :class:`Solution` in ``out``, with ``strict`` applied."""
-        code = int(Out.STATUS.get(out))
-        raw = int(Out.RAW.get(out))
+        code = int(out[idx.status])
+        raw = int(out[idx.raw])
         status = STATUS[code]
         found = code not in (FAILED, FALLBACK_FAILED)
         feasible = code != INFEASIBLE
         fallback = code in (INFEASIBLE, TIME_LIMIT)
         raw_status = RAW_STATUS[raw]
         if code == INFEASIBLE:
-            info["shortfall"] = Out.SHORTFALL.get(out)
+            info["shortfall"] = float(out[idx.shortfall])
         elif code == FALLBACK_OPTIMAL:
             info["via"] = "least_squares_motion"
         elif code == TIME_LIMIT:
@@ -326,11 +333,11 @@ class Solver:
             info["rejected"] = "backend said optimal but its x misses J u = v_d or the box by more than 1e-6"
         if late and code == OPTIMAL:
             info["over_budget"] = backend_s
-        it = int(Out.ITERATIONS.get(out))
+        it = int(out[idx.iterations])
         # positional fields in Solution's order (keywords cost ~0.7 µs more per solve)
         sol = Solution(
-            Out.U.view(out), found, self.name, status, solve_s, Out.EQUALITY.get(out), Out.BOUND.get(out), feasible,
-            fallback, None if it < 0 else it, Out.DUAL.view(out) if code == OPTIMAL else None, raw_status, backend_s,
+            out[idx.u], found, self.name, status, solve_s, float(out[idx.equality]), float(out[idx.bound]), feasible,
+            fallback, None if it < 0 else it, out[idx.dual] if code == OPTIMAL else None, raw_status, backend_s,
             self._tolerances, info,
         )  # fmt: skip
         if self.strict:
