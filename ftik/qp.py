@@ -267,9 +267,10 @@ def box_kernel(
 @nb.njit(cache=True, nogil=True)
 def accel_window(lower: Array, upper: Array, u_prev: Array, dv: Array) -> int:  # pragma: no cover - compiled
     """Intersect the box ``[lower, upper]`` (n,, in place) with the acceleration window
-    ``[u_prev - dv, u_prev + dv]`` [rad/s]; where they do not meet (a lock or a position limit
-    just became active) the joint's own bound nearest the window wins. Returns how many joints
-    that was. The one implementation (the controller's tick and :func:`acceleration_box`)."""
+    ``[u_prev - dv, u_prev + dv]`` [rad/s] (any window around a centre ``u_prev``); where they do
+    not meet (a lock or a position limit just became active) the joint's own bound nearest the
+    window wins. Returns how many joints that was. The one implementation (the controller's
+    tick and :func:`acceleration_box`)."""
     empty = 0
     for j in range(lower.shape[0]):
         lo = max(lower[j], u_prev[j] - dv[j])

@@ -21,6 +21,30 @@ from .exceptions import InvalidInput, UnknownRobot
 #: Robots shipped in ``robots/``: name -> (URDF file, end-effector frame).
 SHIPPED = {"iiwa7": ("iiwa7.urdf", "ee")}
 
+#: Published joint acceleration [rad/s^2] and jerk [rad/s^3] limits per arm, (n,) each.
+#:
+#: * ``iiwa7``: accelerations measured on an LBR iiwa by C. Larsen, *Including a Collaborative
+#:   Robot in Digital Twin Manufacturing Systems*, Chalmers 2019, Table 4 (the averages, as listed
+#:   in Drake's ``iiwa_description`` README, which applies them to its iiwa 14 models). They are
+#:   5.0 s^-1 times the iiwa 7 R800's velocity limits on every axis (to 0.2 %, their rounding), so they match the
+#:   iiwa 7, not the iiwa 14 (whose axis 4 is 75 deg/s). KUKA publishes no jerk limit: ftik
+#:   assumes 500 s^-1 times the acceleration (the ratio of Franka's published limits).
+#: * ``panda``: Franka's published limits (libfranka ``rate_limiting.h``, ``kMaxJointAcceleration``
+#:   and ``kMaxJointJerk``, the Franka Control Interface's documented joint limits).
+#: * ``xarm7`` and any URDF: no per-joint figure is published with the model; ftik assumes the
+#:   KUKA measurements' rule, 5 s^-1 times the velocity limits, and 500 s^-1 times that for jerk.
+#:   Override them with :meth:`Robot.with_limits` for a real arm.
+DYNAMIC_LIMITS: dict[str, tuple[tuple[float, ...], tuple[float, ...]]] = {
+    "iiwa7": ((8.57, 8.57, 8.74, 11.36, 12.23, 15.72, 15.72),
+              (4285.0, 4285.0, 4370.0, 5680.0, 6115.0, 7860.0, 7860.0)),
+    "panda": ((15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0),
+              (7500.0, 3750.0, 5000.0, 6250.0, 7500.0, 10000.0, 10000.0)),
+}  # fmt: skip
+#: The assumed limits of an arm without published ones: acceleration = this times the velocity
+#: limit [1/s], jerk = :data:`JERK_PER_ACCEL` times the acceleration [1/s].
+ACCEL_PER_VELOCITY = 5.0
+JERK_PER_ACCEL = 500.0
+
 #: Arms loaded from example-robot-data: name -> (loader name, end-effector frame, arm joints).
 EXAMPLE_ROBOT_DATA = {
     "panda": ("panda", "panda_hand_tcp", [f"panda_joint{i}" for i in range(1, 8)]),
@@ -50,6 +74,9 @@ class Robot:
         joint_names: Joint names in configuration order, length ``nq``.
         q_min, q_max: Joint position limits [rad], shape (nq,).
         qd_max: Joint velocity limits [rad/s], shape (nq,).
+        qdd_max: Joint acceleration limits [rad/s²], shape (nq,) (:data:`DYNAMIC_LIMITS`, with
+            its sources; :meth:`with_limits` sets others).
+        qddd_max: Joint jerk limits [rad/s³], shape (nq,).
     """
 
     name: str
@@ -59,6 +86,8 @@ class Robot:
     q_min: NDArray[np.float64] = field(init=False)
     q_max: NDArray[np.float64] = field(init=False)
     qd_max: NDArray[np.float64] = field(init=False)
+    qdd_max: NDArray[np.float64] = field(init=False)
+    qddd_max: NDArray[np.float64] = field(init=False)
 
     def __post_init__(self) -> None:
         if self.model.nq != self.model.nv:
@@ -77,6 +106,28 @@ class Robot:
         self.qd_max = np.array(self.model.velocityLimit, dtype=float)
         if not np.all(self.qd_max > 0):
             raise InvalidInput(f"robot {self.name!r} has non-positive velocity limits {self.qd_max}")
+        known = DYNAMIC_LIMITS.get(self.name)
+        if known is not None and len(known[0]) == self.nq:
+            self.qdd_max, self.qddd_max = np.array(known[0]), np.array(known[1])
+        else:
+            self.qdd_max = ACCEL_PER_VELOCITY * self.qd_max
+            self.qddd_max = JERK_PER_ACCEL * self.qdd_max
+        for arr in (self.qdd_max, self.qddd_max):
+            arr.setflags(write=False)
+
+    def with_limits(self, qdd_max: ArrayLike | None = None, qddd_max: ArrayLike | None = None) -> Robot:
+        """This robot with other acceleration [rad/s²] and/or jerk [rad/s³] limits, each a
+        positive number or (nq,) array (``None`` keeps the current ones); a new :class:`Robot`
+        (its own Pinocchio data).
+
+        Raises:
+            InvalidInput: a limit that is not finite and > 0, or of the wrong shape (named).
+        """
+        out = Robot(self.name, self.model, self.ee_frame)
+        for name, value, current in (("qdd_max", qdd_max, self.qdd_max), ("qddd_max", qddd_max, self.qddd_max)):
+            arr = current if value is None else _limit(value, self.nq, name)
+            setattr(out, name, arr)
+        return out
 
     @property
     def frame_id(self) -> int:
@@ -201,6 +252,26 @@ class Robot:
             axis = self.data.oMi[i].rotation @ local
             axes[i - 1] = axis / max(float(np.linalg.norm(axis)), 1e-12)
         return axes
+
+
+def _limit(value: ArrayLike, n: int, name: str) -> NDArray[np.float64]:
+    """A positive finite limit, a number or (n,), as a read-only (n,) array."""
+    if isinstance(value, (bool, np.bool_)):
+        raise InvalidInput(f"{name} must be a positive number or a ({n},) array, got {value!r}")
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInput(f"{name} must be a positive number or a ({n},) array, got {value!r}") from exc
+    if arr.ndim == 0:
+        arr = np.full(n, float(arr))
+    if arr.shape != (n,):
+        raise InvalidInput(f"{name} must be a number or have shape ({n},), got shape {arr.shape}")
+    bad = np.flatnonzero(~(np.isfinite(arr) & (arr > 0.0)))
+    if bad.size:
+        raise InvalidInput(f"{name} must be finite and > 0, got {name}[{int(bad[0])}] = {float(arr[bad[0]])!r}")
+    arr = arr.copy()
+    arr.setflags(write=False)
+    return arr
 
 
 def load_robot(

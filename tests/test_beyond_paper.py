@@ -79,14 +79,15 @@ def chatter(traj: ftik.Trajectory) -> tuple[np.ndarray, np.ndarray]:
 
 @pytest.mark.parametrize("name", ["exact", "pdnn", "daqp-native"])
 def test_acceleration_limits_smooth_the_degraded_mode(iiwa: ftik.Robot, name: str) -> None:
-    """Joint 4 locked at 5 s makes the circle unreachable: the unconstrained fallback is bang-bang;
+    """Joint 4 locked at 5 s makes the circle unreachable: the least-squares fallback is bang-bang;
     with 5 rad/s² limits the command never accelerates faster (but at the lock itself, counted in
     ``accel_clamped``) and the error stays within 5 mm of the unconstrained best."""
     path = ftik.Circle(iiwa.position(THETA0), 0.2, 30.0)
     lock = [ftik.JointLock(3, 5.0)]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ftik.InfeasibleTicksWarning)
-        free = ftik.simulate(iiwa, path, lock, name, dt=DT, q0=THETA0, duration=20.0)
+        free = ftik.simulate(iiwa, path, lock, ftik.QPController(iiwa, name, degraded="least-squares"), dt=DT,
+                             q0=THETA0, duration=20.0)
         limited = ftik.simulate(iiwa, path, lock, ftik.QPController(iiwa, name, accel_limit=5.0), dt=DT, q0=THETA0,
                                 duration=20.0)
     acc, flips = chatter(limited)
@@ -98,3 +99,45 @@ def test_acceleration_limits_smooth_the_degraded_mode(iiwa: ftik.Robot, name: st
     assert flips.max() < 0.2 * flips0.max()
     assert limited.position_error.max() <= free.position_error.max() + 5e-3
     assert limited.fallback.sum() > 0 and np.ptp(limited.q[limited.t >= 5.0, 3]) == 0.0
+
+
+def flips_per_second(traj: ftik.Trajectory, dt: float, floor: float = 1.0) -> np.ndarray:
+    """Sign changes of the commanded acceleration per second per joint, counting only those with
+    ``|acc| > floor`` [rad/s²] on both sides."""
+    acc = np.diff(traj.qd_cmd, axis=0) / dt
+    big = (np.abs(acc[1:]) > floor) & (np.abs(acc[:-1]) > floor)
+    return ((np.sign(acc[1:]) != np.sign(acc[:-1])) & big).sum(axis=0) / (traj.t[-1] - traj.t[0])
+
+
+@pytest.mark.parametrize("name", ["exact", "pdnn"])
+def test_the_default_degraded_mode_is_smooth_and_bounded(iiwa: ftik.Robot, name: str) -> None:
+    """circle-joint4-lock with default options: on and out of every unreachable stretch the command
+    never accelerates faster than the robot's qdd_max, no joint chatters (<= 2 sign flips of
+    |acc| > 1 rad/s² per second, against > 100 with the least-squares fallback), the error stays
+    within 5 mm of the fallback's best effort, and the path is tracked exactly again where it is
+    reachable. With the all-ticks mode (accel_limit="robot") every tick but the first is bounded,
+    the lock's included."""
+    sc = ftik.scenarios.get_scenario("circle-joint4-lock")
+    path = sc.make_path(iiwa.position(sc.q0))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ftik.InfeasibleTicksWarning)
+        smooth = ftik.simulate(iiwa, path, list(sc.faults), name, dt=sc.dt, q0=sc.q0)
+        ls = ftik.simulate(iiwa, path, list(sc.faults), ftik.QPController(iiwa, name, degraded="least-squares"),
+                           dt=sc.dt, q0=sc.q0)
+        always = ftik.simulate(iiwa, path, list(sc.faults), ftik.QPController(iiwa, name, accel_limit="robot"),
+                               dt=sc.dt, q0=sc.q0)
+    acc = np.diff(smooth.qd_cmd, axis=0) / sc.dt  # acc[k]: from the command of tick k to tick k + 1
+    degraded = smooth.fallback
+    near = degraded[1:] | degraded[:-1]  # into, along and out of the unreachable stretches
+    assert near.sum() > 10_000
+    assert np.all(np.abs(acc[near]) <= iiwa.qdd_max * (1 + 1e-9))
+    assert flips_per_second(smooth, sc.dt).max() <= 2.0
+    assert flips_per_second(ls, sc.dt).max() > 100.0  # what it replaces
+    assert smooth.position_error.max() <= ls.position_error.max() + 5e-3
+    assert degraded.any() and not degraded[-2000:].any()  # exact tracking again before the end
+    assert smooth.position_error[-2000:].max() < 1e-6
+    acc_all = np.diff(always.qd_cmd, axis=0) / sc.dt
+    acc_all[round(1.0 / sc.dt) - 1, 3] = 0.0  # the one velocity step: the locked joint 4 stops at once
+    assert np.all(np.abs(acc_all[1:]) <= iiwa.qdd_max * (1 + 1e-9))  # the other joints at the lock included
+    assert flips_per_second(always, sc.dt).max() <= 2.0
+    assert always.position_error.max() <= ls.position_error.max() + 5e-3

@@ -94,7 +94,22 @@ class QPController:
         rest_gain: Gain ``c`` [1/s] of the repetitive-motion objective (module doc), > 0;
             ``None`` for the paper's minimum-norm objective.
         rest: Rest configuration ``q_rest`` [rad] (n,); default the run's ``q0``.
-        accel_limit: Joint acceleration limits [rad/s²], scalar or (n,), > 0; ``None`` for none.
+        accel_limit: Joint acceleration limits [rad/s²] on every tick, scalar or (n,), > 0, or
+            ``"robot"`` for the robot's :attr:`~ftik.Robot.qdd_max`; ``None`` (default) for none
+            (the degraded mode still bounds unreachable ticks).
+        degraded: What an unreachable tick commands (module doc): ``"smooth"`` (default), the
+            damped least-squares motion inside the acceleration and jerk windows of the robot's
+            :attr:`~ftik.Robot.qdd_max`, :attr:`~ftik.Robot.qddd_max`, aimed at the target at
+            no more than ``speed_limit``; or ``"least-squares"``, the lexicographic
+            least-squares-feasible motion of the fault-set QP (the paper's fallback, unbounded
+            accelerations).
+        speed_limit: The degraded mode's cap on the position correction [m/s], > 0 (default
+            0.25, the "reduced speed" of ISO 10218-1).
+        approach_accel: The degraded mode's correction slows down to stop at the target within
+            this acceleration [m/s²], > 0 (no overshoot under the joints' limits).
+        turn_limit, turn_accel: The same for the pose task's orientation [rad/s, rad/s²], > 0.
+        damping: The degraded mode's damping ``mu`` [m²/rad²], > 0: the larger, the smoother
+            and the slower near a singular pose.
         lead_s: Aim the feed-forward this far ahead [s], >= 0 (module doc: the plant's delay
             plus lag); 0 (default) for none; needs ``kp``.
         lag_s: Invert a first-order joint velocity loop of this time constant in the
@@ -120,9 +135,15 @@ class QPController:
         weights: tuple[float, float] = (1.0, 1.0),
         rest_gain: float | None = None,
         rest: Array | None = None,
-        accel_limit: float | Array | None = None,
+        accel_limit: float | Array | str | None = None,
         lead_s: float = 0.0,
         lag_s: float = 0.0,
+        degraded: str = "smooth",
+        speed_limit: float = 0.25,
+        approach_accel: float = 0.2,
+        turn_limit: float = 0.5,
+        turn_accel: float = 1.0,
+        damping: float = 1e-2,
         dt: float = 1e-3,
         **solver_options: Any,
     ) -> None:
@@ -163,8 +184,20 @@ class QPController:
         self.rest_gain = None if rest_gain is None else positive(rest_gain, "rest_gain")
         self._rest_arg = None if rest is None else as_vector(rest, robot.nq, "rest")
         self.rest: Array | None = self._rest_arg
+        if degraded not in ("smooth", "least-squares"):
+            raise InvalidInput(f"degraded must be 'smooth' or 'least-squares', got {degraded!r}")
+        self.degraded = degraded
+        self.speed_limit = positive(speed_limit, "speed_limit")
+        self.turn_limit = positive(turn_limit, "turn_limit")
+        self.approach_accel = positive(approach_accel, "approach_accel")
+        self.turn_accel = positive(turn_accel, "turn_accel")
+        self.damping = positive(damping, "damping")
         self.accel_limit: Array | None = None
-        if accel_limit is not None:
+        if isinstance(accel_limit, str):
+            if accel_limit != "robot":
+                raise InvalidInput(f"accel_limit must be a number, an (n,) array or 'robot', got {accel_limit!r}")
+            self.accel_limit = np.array(robot.qdd_max)
+        elif accel_limit is not None:
             try:
                 acc = np.broadcast_to(np.asarray(accel_limit, dtype=float), (robot.nq,)).copy()
             except (TypeError, ValueError) as exc:
@@ -173,7 +206,7 @@ class QPController:
                 raise InvalidInput(f"accel_limit must be finite and > 0, got {accel_limit!r}")
             self.accel_limit = acc
         self._n = robot.nq
-        self._width = 3 if self.kp is None else 6  # a target row: r_d(t + dt), or r_d(t) and v_ff(t + lead)
+        self._width = 6  # a target row: r_d(t + dt) or v_ff(t + lead), then r_d(t)
         self.path: Path | None = None
         self._ctrl = np.zeros(0)
         self._rd = np.zeros((self.SAMPLE_AHEAD + 1, self._width))  # a view into self._ctrl after reset
@@ -228,6 +261,14 @@ class QPController:
             out["accel_limit"] = self.accel_limit.tolist()
         if self.lead_s or self.lag_s:
             out["lead_s"], out["lag_s"] = self.lead_s, self.lag_s
+        out["degraded"] = self.degraded
+        if self.degraded == "smooth":
+            out["degraded_mode"] = {
+                "speed_limit_m_s": self.speed_limit, "approach_accel_m_s2": self.approach_accel,
+                "turn_limit_rad_s": self.turn_limit, "turn_accel_rad_s2": self.turn_accel, "damping": self.damping,
+                "qdd_max": self.robot.qdd_max.tolist(),
+                "qddd_max": self.robot.qddd_max.tolist(),
+            }  # fmt: skip
         return out
 
     def reset(self, path: Path, dt: float, q0: Array) -> None:
@@ -251,7 +292,9 @@ class QPController:
         for field, value in (
             (Ctrl.DT, self.dt), (Ctrl.BETA, self.beta), (Ctrl.POSE, self.task == "pose"),
             (Ctrl.KP, self.kp or 0.0), (Ctrl.LAG_S, self.lag_s), (Ctrl.REST_GAIN, self.rest_gain or 0.0),
-            (Ctrl.ACCEL, self.accel_limit is not None),
+            (Ctrl.ACCEL, self.accel_limit is not None), (Ctrl.DEGRADE, self.degraded == "smooth"),
+            (Ctrl.SPEED_LIMIT, self.speed_limit), (Ctrl.TURN_LIMIT, self.turn_limit), (Ctrl.DAMPING, self.damping),
+            (Ctrl.APPROACH_ACCEL, self.approach_accel), (Ctrl.TURN_ACCEL, self.turn_accel),
         ):  # fmt: skip
             field.set(ctrl, float(value))
         placement = robot.model.frames[robot.frame_id].placement
@@ -261,6 +304,7 @@ class QPController:
             (Ctrl.ORIENTATION, np.eye(3) if self.orientation is None else self.orientation),
             (Ctrl.ROW_WEIGHTS, self.row_weights[: self.m]), (Ctrl.REST, self.rest), (Ctrl.EFFECTIVENESS, 1.0),
             (Ctrl.ACCEL_STEP, 0.0 if self.accel_limit is None else self.accel_limit * self.dt),
+            (Ctrl.QDD_MAX, robot.qdd_max), (Ctrl.QDDD_MAX, robot.qddd_max),
         ):  # fmt: skip
             field.view(ctrl)[...] = array
         self._bind()
@@ -292,12 +336,13 @@ class QPController:
         return i
 
     def _targets(self, times: Array) -> Array:
-        """Target rows for the ticks at ``times`` [s] (N,): ``r_d(t + dt)`` (N, 3), or with ``kp``
-        ``r_d(t)`` and the feed-forward ``v_d(t + lead)`` (N, 6)."""
+        """Target rows for the ticks at ``times`` [s] (N,), (N, 6): ``r_d(t + dt)`` (or with ``kp``
+        the feed-forward ``v_d(t + lead)``), then ``r_d(t)``."""
         assert self.path is not None
+        now = sample_positions(self.path, times)
         if self.kp is None:
-            return sample_positions(self.path, times + self.dt)
-        return np.hstack([sample_positions(self.path, times), sample_velocities(self.path, times + self.lead_s)])
+            return np.hstack([sample_positions(self.path, times + self.dt), now])
+        return np.hstack([sample_velocities(self.path, times + self.lead_s), now])
 
     def task_velocity(self, t: float, position: Array) -> Array:
         """Task velocity [m/s] handed to the QP at time ``t`` for the end effector at
@@ -305,8 +350,8 @@ class QPController:
         memory, which only the tick keeps)."""
         row = self._targets(np.array([float(t)]))[0]
         if self.kp is None:
-            return (row - position) / self.dt
-        return row[3:] + self.kp * (row[:3] - position)
+            return (row[:3] - position) / self.dt
+        return row[:3] + self.kp * (row[3:6] - position)
 
     def _set_known(self, known: KnownFaults) -> None:
         """Write what the controller knows of the faults into its array."""

@@ -11,7 +11,7 @@ from ..qp import FaultSetQP
 from .base import Array, Backend, Kernel, RawResult
 from .exact import OPTIMAL, STATUS, TOLERANCE, dual_newton_kernel
 from .tick.layouts import Options, Out, State
-from .tick.settle import hold, settle, skip, warm_start
+from .tick.settle import conclude, hold, settle, shortcut, warm_start
 from .tick.stages import begin, finish, prepare
 
 
@@ -61,9 +61,9 @@ def exact_tick(
     """One controller tick of ``exact`` after Pinocchio's ``computeJointJacobians``, compiled:
     the stages of :mod:`ftik.solvers.tick.stages` around the exact solve; the status code."""
     jac, v, lo, hi, u, lam = prepare(q, jac6, rot, trans, ctrl, i, out)
-    if not skip(state, jac, v, lo, hi, out):
+    if not shortcut(ctrl, state, jac, v, lo, hi, out):
         raw, answer = _exact(jac, v, lo, hi, state, out, u, lam)
-        settle(state, jac, v, lo, hi, lam, out, raw, answer)
+        conclude(ctrl, state, jac, v, lo, hi, lam, out, raw, answer)
     return finish(ctrl, out)
 
 

@@ -22,9 +22,10 @@ from .tick.settle import (
     RAW_MAX_ITER,
     RAW_OPTIMAL,
     RAW_STATUS,
+    conclude,
     hold,
     settle,
-    skip,
+    shortcut,
     warm_start,
 )
 from .tick.stages import begin, finish, prepare
@@ -139,9 +140,9 @@ def newton_tick(
     """One controller tick of the preconditioned network after ``computeJointJacobians``: the
     stages of :mod:`ftik.solvers.tick.stages` around the solve; the status code."""
     jac, v, lo, hi, u, lam = prepare(q, jac6, rot, trans, ctrl, i, out)
-    if not skip(state, jac, v, lo, hi, out):
+    if not shortcut(ctrl, state, jac, v, lo, hi, out):
         raw, answer = _newton(jac, v, lo, hi, state, out, u, lam)
-        settle(state, jac, v, lo, hi, lam, out, raw, answer)
+        conclude(ctrl, state, jac, v, lo, hi, lam, out, raw, answer)
         _scale_dual(state, lam)
     return finish(ctrl, out)
 
@@ -177,9 +178,9 @@ def euler_tick(
 ) -> int:  # pragma: no cover - compiled
     """One controller tick of the plain network (``method="euler"``); the status code."""
     jac, v, lo, hi, u, lam = prepare(q, jac6, rot, trans, ctrl, i, out)
-    if not skip(state, jac, v, lo, hi, out):
+    if not shortcut(ctrl, state, jac, v, lo, hi, out):
         raw, answer = _euler(jac, v, lo, hi, state, out, u, lam)
-        settle(state, jac, v, lo, hi, lam, out, raw, answer)
+        conclude(ctrl, state, jac, v, lo, hi, lam, out, raw, answer)
         _scale_dual(state, lam)
     return finish(ctrl, out)
 

@@ -18,7 +18,15 @@ from ..exceptions import InfeasibleProblem, InvalidInput, SolverFailed, SolverNo
 from ..layout import Index
 from ..qp import FaultSetQP, Solution
 from .base import Array, Backend, Kernel, RawResult, States, TickFn
-from .tick.built import build_tick, finish_tick, open_solve, put_answer, put_reduced, settle_solve, settle_tick
+from .tick.built import (
+    build_tick,
+    finish_tick,
+    open_solve,
+    put_answer,
+    put_reduced,
+    settle_solve,
+    settle_tick,
+)
 from .tick.layouts import Out
 from .tick.settle import (
     FAILED,
@@ -282,13 +290,17 @@ class Solver:
         if not build_tick(q, jac6, rot, trans, ctrl, state, i, out):
             return finish_tick(ctrl, out)
         qp = FaultSetQP.trusted(*solved_views(out))
+        raw, answer = self._run_into(out, qp)
+        self._tick_info = (out, raw.info)
+        return settle_tick(ctrl, state, out, RAW_CODES.get(raw.status, RAW_FAILED), answer)
+
+    def _run_into(self, out: Array, qp: FaultSetQP) -> tuple[RawResult, bool]:
+        """The library backend on ``qp``, its answer written into ``out``."""
         try:
             raw = self.backend.run(qp)
         except Exception as exc:  # noqa: BLE001 - no library error may reach the caller
             raw = RawResult(None, "failed", info=self._raised(exc))
-        answer = _put(out, qp, raw)
-        self._tick_info = (out, raw.info)
-        return settle_tick(ctrl, state, out, RAW_CODES.get(raw.status, RAW_FAILED), answer)
+        return raw, _put(out, qp, raw)
 
     def tick_solution(self, out: Array, idx: Index, solve_s: float) -> Solution:
         """The :class:`Solution` of a controller tick from its ``Out`` array (what :meth:`solve`
@@ -325,6 +337,8 @@ class Solver:
         raw_status = RAW_STATUS[raw]
         if code == INFEASIBLE:
             info["shortfall"] = float(out[idx.shortfall])
+            if out[idx.degraded]:
+                info["degraded"] = True
         elif code == FALLBACK_OPTIMAL:
             info["via"] = "least_squares_motion"
         elif code == TIME_LIMIT:

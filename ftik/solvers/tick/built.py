@@ -11,7 +11,7 @@ from numpy.typing import NDArray
 from ...layout import put, vec
 from .._residuals import DESC_HEAD
 from .layouts import Out
-from .settle import settle, skip, solved_problem
+from .settle import conclude, settle, shortcut, solved_problem
 from .stages import begin, finish, prepare
 
 Array = NDArray[np.float64]
@@ -25,7 +25,7 @@ def build_tick(
     solve it (``False``: inside an infeasible stretch the fallback settled the tick, call
     :func:`finish_tick` directly)."""
     jac, v, lo, hi, _, _ = prepare(q, jac6, rot, trans, ctrl, i, out)
-    return not skip(state, jac, v, lo, hi, out)
+    return not shortcut(ctrl, state, jac, v, lo, hi, out)
 
 
 @nb.njit(cache=True, nogil=True)
@@ -33,7 +33,7 @@ def settle_tick(ctrl: Array, state: Array, out: Array, raw: int, have_x: bool) -
     """Settle the backend's answer (already in ``out.U``, ``out.DUAL``; raw code ``raw``), then
     stage 5; the status code."""
     jac, v, lo, hi = solved_problem(out)
-    settle(state, jac, v, lo, hi, vec(out, Out.DUAL), out, raw, have_x)
+    conclude(ctrl, state, jac, v, lo, hi, vec(out, Out.DUAL), out, raw, have_x)
     return finish(ctrl, out)
 
 

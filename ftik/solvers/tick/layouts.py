@@ -4,8 +4,8 @@
   gains, limits, the end effector's placement on its joint), what it knows about the faults,
   the per-run state of its stages (previous command, feed-forward) and the targets sampled
   ahead, one row per tick. Dimensions: ``n`` joints, ``m`` task rows (3 position, 6 pose),
-  ``rows`` target rows, ``width`` entries per target row (3: ``r_d(t + dt)``; 6: ``r_d(t)``
-  then the feed-forward velocity).
+  ``rows`` target rows of ``width`` = 6 entries: the point aimed at (``r_d(t + dt)`` for the
+  default secant aim, the feed-forward velocity ``v_d(t + lead)`` with ``kp``), then ``r_d(t)``.
 * :class:`State` — the solver's persistent array (:class:`ftik.Solver`, one per QP shape): the
   held warm start, the least-squares fallback's warm state, whether the last tick was
   infeasible, and the backend's options (``k`` of them, named by the backend's
@@ -45,7 +45,18 @@ class Ctrl(Layout):
     ACCEL_STEP = ("n",), "rad/s", "acceleration limit times dt: the window's half-width"
     MASK = ("n",), "", "1.0 where the controller knows the joint is locked"
     EFFECTIVENESS = ("n",), "", "known effectiveness of each joint (1 healthy)"
+    DEGRADE = (), "", "1: smooth degraded mode on unreachable ticks, 0: the least-squares fallback"
+    QDD_MAX = ("n",), "rad/s^2", "joint acceleration limits of the degraded mode's window"
+    QDDD_MAX = ("n",), "rad/s^3", "joint jerk limits of the degraded mode's window"
+    SPEED_LIMIT = (), "m/s", "degraded mode: the position correction's speed cap"
+    TURN_LIMIT = (), "rad/s", "degraded mode: the orientation correction's cap (pose task)"
+    APPROACH_ACCEL = (), "m/s^2", "degraded mode: the correction slows down to stop at the target (sqrt(2 a e))"
+    TURN_ACCEL = (), "rad/s^2", "degraded mode: the same for the orientation (pose task)"
+    DAMPING = (), "m^2/rad^2", "degraded mode: damping mu of min |u|^2 + |J u - v|^2 / mu"
     U_PREV = ("n",), "rad/s", "previous tick's planned velocity (acceleration window)"
+    U_PREV2 = ("n",), "rad/s", "the one before (jerk window)"
+    DEGRADED = (), "", "1: the last tick was unreachable (degraded mode)"
+    DLS_LAMBDA = ("m",), "", "warm start of the degraded mode's damped least squares"
     FF_PREV = (3,), "m/s", "previous tick's feed-forward velocity (lag inversion; 0 at the start)"
     TARGETS = ("rows", "width"), "m, m/s", "targets sampled ahead, one row per tick"
 
@@ -85,6 +96,8 @@ class Out(Layout):
     FALLBACK_U = ("n",), "rad/s", "least-squares fallback motion, when computed (FALLBACK_RAN)"
     POSITION = (3,), "m", "end-effector position"
     ROTATION_ERROR = (3,), "rad", "log3(R_d R^T), pose task"
+    FEEDFORWARD = ("m",), "m/s", "the target's feed-forward part (the path's own velocity; 0 for the orientation)"
+    ERROR = ("m",), "m", "the target's error part: r_d(t) - r, then the orientation error (weighted rows)"
     SHIFTED = (), "", "1: the QP solved is the shifted one"
     STATUS = (), "", "settled status code (ftik.solvers.tick.settle)"
     RAW = (), "", "what the backend reported, before the check (raw code)"
@@ -94,6 +107,7 @@ class Out(Layout):
     SHORTFALL = (), "m/s", "fallback's max |J u - v| (FALLBACK_RAN)"
     FALLBACK_RAN = (), "", "1: the fallback was computed this tick"
     CLAMPED = (), "", "joints whose box and acceleration window did not intersect"
+    DEGRADED = (), "", "1: the command is the degraded mode's (the task was unreachable)"
     WARM_STARTED = (), "", "1: the backend started from the held warm start"
     EXTRAS = (4,), "", "backend-specific figures, named by the backend (e.g. pdnn's fast time)"
 

@@ -25,14 +25,19 @@ a time budget (over budget and not a checked optimum: ``"time_limit"``) and ``st
 
 from __future__ import annotations
 
+import math
+
 import numba as nb
 import numpy as np
 from numpy.typing import NDArray
 
 from ...layout import get, mat, put, vec
 from .._residuals import ACCEPT_TOLERANCE, accept, residuals
+from ..exact import OPTIMAL as EXACT_OPTIMAL
+from ..exact import TOLERANCE as EXACT_TOLERANCE
+from ..exact import dual_newton_kernel
 from ..fallback import FEASIBILITY_TOLERANCE, NONFINITE, least_squares_kernel
-from .layouts import Out, State
+from .layouts import Ctrl, Out, State
 
 Array = NDArray[np.float64]
 
@@ -182,6 +187,149 @@ def settle(
             u[j] = min(max(x, lo[j]), hi[j])
     _write(out, jac, v, lo, hi, status, raw)
     return status
+
+
+@nb.njit(cache=True, nogil=True)
+def aim(ctrl: Array, out: Array, vd: Array) -> bool:  # pragma: no cover - compiled
+    r"""The degraded mode's task velocity into ``vd`` (m,): the target's feed-forward plus its
+    correction capped, per block of three rows (position, then orientation),
+
+    .. math:: c = e \min\left(g, \sqrt{2 a / |e|}, v_{max} / |e|\right)
+
+    with ``e`` the error, ``g`` the target's own gain (``1/dt``, or ``kp``), ``a`` the approach
+    acceleration and ``v_max`` the speed cap: an unreachable target is approached at a bounded
+    speed, slowing down to stop at it within ``a`` (no overshoot), instead of being re-demanded at
+    ``g``. Returns whether no cap was active (then ``vd`` is the target itself, to rounding)."""
+    m = vd.shape[0]
+    w = vec(ctrl, Ctrl.ROW_WEIGHTS)
+    ffw, err = vec(out, Out.FEEDFORWARD), vec(out, Out.ERROR)
+    dt, kp = get(ctrl, Ctrl.DT), get(ctrl, Ctrl.KP)
+    exact = True
+    for block in range(m // 3):
+        vmax = get(ctrl, Ctrl.SPEED_LIMIT) if block == 0 else get(ctrl, Ctrl.TURN_LIMIT)
+        acc = get(ctrl, Ctrl.APPROACH_ACCEL) if block == 0 else get(ctrl, Ctrl.TURN_ACCEL)
+        gain = kp if block == 0 and kp > 0.0 else 1.0 / dt
+        s = 0.0
+        for r in range(3 * block, 3 * block + 3):
+            s += (err[r] / w[r]) ** 2
+        e = math.sqrt(s)
+        scale = gain
+        if e > 0.0:
+            scale = min(gain, math.sqrt(2.0 * acc / e), vmax / e)
+        if scale < gain:
+            exact = False
+        for r in range(3 * block, 3 * block + 3):
+            vd[r] = ffw[r] + scale * err[r]
+    return exact
+
+
+@nb.njit(cache=True, nogil=True)
+def degrade(ctrl: Array, jac: Array, v: Array, lo: Array, hi: Array, out: Array, raw: int) -> None:  # pragma: no cover
+    r"""The smooth degraded mode on an unreachable tick: the damped least-squares step
+
+    .. math:: \min_u \|u - u_{prev}\|^2 + \|J u - \bar v\|^2 / \mu \quad \text{over the box}
+
+    into ``out.U``, where the box already holds the acceleration and jerk windows around the
+    previous commands (:func:`ftik.solvers.tick.stages.box`) and :math:`\bar v` is the task
+    velocity with its correction capped (:func:`aim`). Strictly convex, so its solution is unique
+    and continuous in the data: no corner chatter. Damped toward the previous command (a
+    Levenberg-Marquardt step), it has no steady-state error where the capped target is
+    reachable: each tick closes the fraction :math:`\sigma^2 / (\sigma^2 + \mu)` of the gap
+    along a direction of singular value :math:`\sigma` of ``J``, so weakly reachable directions
+    (near a singular pose) move slowly. Solved as the fault-set QP (6) in ``(w, s)``, ``w = u -
+    u_prev``, with :math:`J w - \sqrt\mu\, s = \bar v - J u_{prev}` (``s`` free: always
+    feasible) by the exact dual Newton kernel, warm from the last degraded tick. ``v`` is the
+    problem as solved (shifted by the repetitive-motion objective if on; the cap's change of the
+    task velocity is applied to it)."""
+    m, n = jac.shape
+    mu = get(ctrl, Ctrl.DAMPING)
+    rt = math.sqrt(mu)
+    vd = np.empty(m)
+    aim(ctrl, out, vd)
+    task_target = vec(out, Out.TARGET)
+    centre = vec(ctrl, Ctrl.U_PREV).copy()  # u_prev in the solved problem's coordinates
+    if get(out, Out.SHIFTED) != 0.0:
+        d = vec(out, Out.SHIFT)
+        for j in range(n):
+            centre[j] += d[j]
+    ja = np.zeros((m, n + m))
+    rhs = np.empty(m)
+    la, ha = np.empty(n + m), np.empty(n + m)
+    w0 = np.empty(n)
+    bound = 0.0  # |s| at the optimum <= the objective at w0 = clip(0): never active beyond it
+    for j in range(n):
+        la[j], ha[j] = lo[j] - centre[j], hi[j] - centre[j]
+        w0[j] = min(max(0.0, la[j]), ha[j])
+        bound += w0[j] * w0[j]
+    for i in range(m):
+        acc = v[i] + (vd[i] - task_target[i])
+        for j in range(n):
+            ja[i, j] = jac[i, j]
+            acc -= jac[i, j] * centre[j]
+        rhs[i] = acc
+        res = -acc
+        for j in range(n):
+            res += jac[i, j] * w0[j]
+        bound += res * res / mu
+        ja[i, n + i] = -rt
+    bound = 2.0 * math.sqrt(bound) + 1.0
+    for i in range(m):
+        la[n + i], ha[n + i] = -bound, bound
+    lam = vec(ctrl, Ctrl.DLS_LAMBDA)
+    x = np.empty(n + m)
+    code, _ = dual_newton_kernel(ja, rhs, la, ha, lam, x, EXACT_TOLERANCE, 100)
+    if code != EXACT_OPTIMAL:
+        lam[:] = 0.0
+        code, _ = dual_newton_kernel(ja, rhs, la, ha, lam, x, EXACT_TOLERANCE, 100)
+    u = vec(out, Out.U)
+    for j in range(n):  # never met otherwise so far (the problem is well conditioned): hold u_prev
+        u[j] = min(max(centre[j] + (x[j] if code == EXACT_OPTIMAL else 0.0), lo[j]), hi[j])
+    if code != EXACT_OPTIMAL:
+        lam[:] = 0.0
+    put(ctrl, Ctrl.DEGRADED, 1.0)
+    put(out, Out.DEGRADED, 1.0)
+    eq, _, _, _ = residuals(jac, v, lo, hi, u)
+    put(out, Out.SHORTFALL, eq)
+    put(out, Out.FALLBACK_RAN, 0.0)
+    _write(out, jac, v, lo, hi, INFEASIBLE, raw)
+
+
+@nb.njit(cache=True, nogil=True)
+def conclude(
+    ctrl: Array, state: Array, jac: Array, v: Array, lo: Array, hi: Array, lam: Array, out: Array, raw: int,
+    have_x: bool,
+) -> int:  # pragma: no cover - compiled
+    """The settle stage of a controller tick: :func:`settle`, and in the smooth degraded mode
+    (``Ctrl.DEGRADE``) an unreachable tick's command from :func:`degrade` instead of the
+    least-squares fallback. Returns the settled status code."""
+    if get(ctrl, Ctrl.DEGRADE) == 0.0:
+        return settle(state, jac, v, lo, hi, lam, out, raw, have_x)
+    if raw == RAW_INFEASIBLE:  # certified: no least-squares motion needed to know it
+        drop_warm(state)
+        degrade(ctrl, jac, v, lo, hi, out, raw)
+        return INFEASIBLE
+    status = settle(state, jac, v, lo, hi, lam, out, raw, have_x)
+    if status == INFEASIBLE:
+        degrade(ctrl, jac, v, lo, hi, out, raw)
+    else:
+        put(ctrl, Ctrl.DEGRADED, 0.0)
+    return status
+
+
+@nb.njit(cache=True, nogil=True)
+def shortcut(
+    ctrl: Array, state: Array, jac: Array, v: Array, lo: Array, hi: Array, out: Array
+) -> bool:  # pragma: no cover - compiled
+    """Settle the tick without the backend when that is known to be unreachable: in the smooth
+    degraded mode, a degraded tick whose correction is still capped (:func:`aim`: the arm is
+    away from the path, ``J u = v`` would re-demand the whole error in one tick) goes straight
+    to :func:`degrade`; in the least-squares mode, :func:`skip`. Whether it did."""
+    if get(ctrl, Ctrl.DEGRADE) == 0.0:
+        return skip(state, jac, v, lo, hi, out)
+    if get(ctrl, Ctrl.DEGRADED) != 0.0 and not aim(ctrl, out, np.empty(v.shape[0])):
+        degrade(ctrl, jac, v, lo, hi, out, RAW_SKIPPED)
+        return True
+    return False
 
 
 @nb.njit(cache=True, nogil=True)

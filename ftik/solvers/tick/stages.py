@@ -85,6 +85,7 @@ def begin(out: Array, n: int, m: int) -> None:  # pragma: no cover - compiled
     put(out, Out.SHIFTED, 0.0)
     put(out, Out.FALLBACK_RAN, 0.0)
     put(out, Out.CLAMPED, 0.0)
+    put(out, Out.DEGRADED, 0.0)
     put(out, Out.SHORTFALL, np.nan)
     put(out, Out.ITERATIONS, -1.0)
 
@@ -114,22 +115,34 @@ def task(jac6: Array, rot: Array, trans: Array, ctrl: Array, i: int, out: Array)
         jac[1, j] = jac6[1, j] - (pos[2] * wx - pos[0] * wz)
         jac[2, j] = jac6[2, j] - (pos[0] * wy - pos[1] * wx)
     kp = get(ctrl, Ctrl.KP)
+    ffw, err = vec(out, Out.FEEDFORWARD), vec(out, Out.ERROR)
     if kp == 0.0:  # the secant aim at the next target, r_d(t + dt)
         for r in range(3):
             target[r] = (row[r] - pos[r]) / dt
+            ffw[r] = (row[r] - row[3 + r]) / dt
+            err[r] = row[3 + r] - pos[r]
     else:  # v_ff(t + lead) + kp (r_d(t) - r), the feed-forward through the lag's inverse
         lag = get(ctrl, Ctrl.LAG_S)
         prev = vec(ctrl, Ctrl.FF_PREV)
         c = lag / dt
         for r in range(3):
-            ff = row[3 + r]
+            ff = row[r]
             if lag > 0.0:
                 ff_raw = ff
                 ff = ff + c * (ff - prev[r])
                 prev[r] = ff_raw
-            target[r] = ff + kp * (row[r] - pos[r])
+            target[r] = ff + kp * (row[3 + r] - pos[r])
+            ffw[r] = ff
+            err[r] = row[3 + r] - pos[r]
     if get(ctrl, Ctrl.POSE) != 0.0:
         _pose_rows(jac6, rot, ctrl, jac, target, vec(out, Out.ROTATION_ERROR), dt)
+        w = vec(ctrl, Ctrl.ROW_WEIGHTS)
+        rot_err = vec(out, Out.ROTATION_ERROR)
+        for r in range(3):
+            ffw[r] *= w[r]
+            err[r] *= w[r]
+            ffw[3 + r] = 0.0
+            err[3 + r] = w[3 + r] * rot_err[r]
 
 
 @nb.njit(cache=True, nogil=True)
@@ -166,19 +179,50 @@ def box(q: Array, ctrl: Array, out: Array) -> None:  # pragma: no cover - compil
     """Stage 2 (module doc): the box into ``out``'s ``LOWER``, ``UPPER``.
 
     ``clip(beta (q_min - q), -v, v)``, ``clip(beta (q_max - q), -v, v)`` with ``v = qd_max``
-    (times the known effectiveness of weakened joints), 0 where the joint is known locked; then,
-    with the acceleration window on, ``[lower, upper] ∩ [u_prev - a dt, u_prev + a dt]``, where
-    an empty intersection pins the joint to its own bound nearest the window (counted in
-    ``CLAMPED``)."""
+    (times the known effectiveness of weakened joints), 0 where the joint is known locked; then
+    intersected with acceleration windows ``[u_prev - a dt, u_prev + a dt]``, where an empty
+    intersection pins the joint to its own bound nearest the window (counted in ``CLAMPED``):
+
+    * ``accel_limit`` (``ACCEL``): every tick, with those limits;
+    * the smooth mode (``DEGRADE``) on a degraded tick (the last one was unreachable): the
+      robot's limits and a jerk window ``|u - 2 u_prev + u_prev2| <= j dt^2`` (feasible
+      tracking is the plain QP's).
+    """
     vmax = vec(ctrl, Ctrl.QD_MAX)
     if get(ctrl, Ctrl.WEAK) != 0.0:
         vmax = vmax * vec(ctrl, Ctrl.EFFECTIVENESS)
     lower, upper = vec(out, Out.LOWER), vec(out, Out.UPPER)
     box_kernel(q, get(ctrl, Ctrl.BETA), vec(ctrl, Ctrl.Q_MIN), vec(ctrl, Ctrl.Q_MAX), vmax, vec(ctrl, Ctrl.MASK),
                lower, upper)  # fmt: skip
+    clamped = 0
+    u_prev = vec(ctrl, Ctrl.U_PREV)
     if get(ctrl, Ctrl.ACCEL) != 0.0:
-        clamped = accel_window(lower, upper, vec(ctrl, Ctrl.U_PREV), vec(ctrl, Ctrl.ACCEL_STEP))
-        put(out, Out.CLAMPED, float(clamped))
+        clamped += accel_window(lower, upper, u_prev, vec(ctrl, Ctrl.ACCEL_STEP))
+    if get(ctrl, Ctrl.DEGRADE) != 0.0 and get(ctrl, Ctrl.DEGRADED) != 0.0:
+        clamped += _robot_window(ctrl, lower, upper, True)
+    put(out, Out.CLAMPED, float(clamped))
+
+
+@nb.njit(cache=True, nogil=True)
+def _robot_window(ctrl: Array, lower: Array, upper: Array, jerk: bool) -> int:  # pragma: no cover - compiled
+    """Intersect ``[lower, upper]`` with the robot's acceleration window (and jerk window) around
+    the previous commands; the joints pinned by an empty intersection."""
+    dt = get(ctrl, Ctrl.DT)
+    u_prev = vec(ctrl, Ctrl.U_PREV)
+    n = u_prev.shape[0]
+    qdd = vec(ctrl, Ctrl.QDD_MAX)
+    dv = np.empty(n)
+    for j in range(n):
+        dv[j] = qdd[j] * dt
+    clamped = accel_window(lower, upper, u_prev, dv)
+    if jerk:
+        u_prev2, qddd = vec(ctrl, Ctrl.U_PREV2), vec(ctrl, Ctrl.QDDD_MAX)
+        centre, dj = np.empty(n), np.empty(n)
+        for j in range(n):
+            centre[j] = u_prev[j] + (u_prev[j] - u_prev2[j])  # the previous acceleration held
+            dj[j] = qddd[j] * dt * dt
+        clamped += accel_window(lower, upper, centre, dj)
+    return clamped
 
 
 @nb.njit(cache=True, nogil=True)
@@ -228,16 +272,17 @@ def prepare(
 @nb.njit(cache=True, nogil=True)
 def finish(ctrl: Array, out: Array) -> int:  # pragma: no cover - compiled
     """Stage 5 (module doc): ``u = clip(w - d, lower, upper)`` when the problem was shifted,
-    the previous command kept for the acceleration window, and the command ``u / s`` on
-    weakened joints (0 where ``s = 0``). Returns the tick's status code."""
+    the previous commands kept for the windows, and the command ``u / s`` on weakened joints (0
+    where ``s = 0``). Returns the tick's status code."""
     u, cmd = vec(out, Out.U), vec(out, Out.COMMAND)
     n = u.shape[0]
     if get(out, Out.SHIFTED) != 0.0:
         d, lower, upper = vec(out, Out.SHIFT), vec(out, Out.LOWER), vec(out, Out.UPPER)
         for j in range(n):
             u[j] = min(max(u[j] - d[j], lower[j]), upper[j])
-    if get(ctrl, Ctrl.ACCEL) != 0.0:
-        vec(ctrl, Ctrl.U_PREV)[:] = u
+    u_prev, u_prev2 = vec(ctrl, Ctrl.U_PREV), vec(ctrl, Ctrl.U_PREV2)
+    u_prev2[:] = u_prev
+    u_prev[:] = u
     if get(ctrl, Ctrl.WEAK) != 0.0:
         eff = vec(ctrl, Ctrl.EFFECTIVENESS)
         for j in range(n):
