@@ -6,6 +6,9 @@ tight velocity boxes; feasible by construction (``v = J u0``, ``u0`` in the box)
 ``hard_iiwa_qps``: the elbow (joint 4) or the wrist (joint 6) nearly straight, so that the free
 Jacobian is close to rank 2; boxes from 1e-3 of full speed to full speed; 0–3 locks; targets
 near the edge of the box (a third of ``u0``'s components on a bound). Feasible by construction.
+With ``frame_jacobian=True`` the same draws with the Jacobian of ``computeFrameJacobian``
+(:meth:`ftik.Robot.frame_jacobian`), which differs from ``computeJointJacobians`` +
+``getFrameJacobian`` by rounding (2e-16); problem 267 of that set used to stall ``exact``.
 
 ``reference_optimum`` gives the best answer several independent solvers agree on (the smallest
 ``|u|^2`` among the candidates that meet ``J u = v`` to 1e-13 and the box), and ``check_answer`` applies
@@ -63,8 +66,10 @@ def random_iiwa_qps(count: int = 150, seed: int = 1) -> list[ftik.FaultSetQP]:
     return out
 
 
-def hard_iiwa_qps(count: int = 300, seed: int = 2) -> list[ftik.FaultSetQP]:
-    """Feasible QPs near singularities with boxes from 1e-3 to 1 of full speed (see module doc)."""
+def hard_iiwa_qps(count: int = 300, seed: int = 2, frame_jacobian: bool = False) -> list[ftik.FaultSetQP]:
+    """Feasible QPs near singularities with boxes from 1e-3 to 1 of full speed (see module doc;
+    ``frame_jacobian``: the position rows of :meth:`ftik.Robot.frame_jacobian` instead of
+    :meth:`ftik.Robot.jacobian`)."""
     robot = _robot()
     rng = np.random.default_rng(seed)
     out = []
@@ -72,7 +77,7 @@ def hard_iiwa_qps(count: int = 300, seed: int = 2) -> list[ftik.FaultSetQP]:
         q = rng.uniform(-0.9 * Q_MAX, 0.9 * Q_MAX)
         straight = 3 if i % 2 == 0 else 5  # elbow or wrist
         q[straight] = rng.choice([-1.0, 1.0]) * 10.0 ** rng.uniform(-6, -2)
-        jac = robot.jacobian(q)
+        jac = robot.frame_jacobian(q)[:3] if frame_jacobian else robot.jacobian(q)
         scale = 10.0 ** rng.uniform(-3, 0, 7)
         lo, hi = -QD_MAX * scale, QD_MAX * scale
         locked = rng.choice(7, size=int(rng.integers(0, 4)), replace=False)

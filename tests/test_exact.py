@@ -4,6 +4,7 @@ the njit kernel's interface, warm starts."""
 from __future__ import annotations
 
 from collections.abc import Callable
+from functools import partial
 
 import numba as nb
 import numpy as np
@@ -26,7 +27,11 @@ def sensitivity_slack(qp: ftik.FaultSetQP, x: np.ndarray, lam: np.ndarray, ref: 
     return 2.0 * float(np.abs(lam).sum()) * (qp.equality_residual(x) + qp.equality_residual(ref))
 
 
-@pytest.mark.parametrize("generator", [random_iiwa_qps, hard_iiwa_qps], ids=["random", "hard"])
+@pytest.mark.parametrize(
+    "generator",
+    [random_iiwa_qps, hard_iiwa_qps, partial(hard_iiwa_qps, frame_jacobian=True)],
+    ids=["random", "hard", "hard-frame"],
+)
 def test_exact_succeeds_on_every_generated_problem(generator: Callable[[], list[ftik.FaultSetQP]]) -> None:
     """Status optimal and SPEC §7's check on every problem; the norm criterion is judged with
     the first-order sensitivity of the optimal value to the residuals (see
@@ -49,6 +54,25 @@ def test_exact_succeeds_on_every_generated_problem(generator: Callable[[], list[
         explained.append(k)
     # the reference artefact is rare: if it grows, something else is going on
     assert len(explained) <= 15, explained  # 10 of 300 hard ones today (none of the random)
+
+
+def test_degenerate_bound_joint_near_a_straight_wrist_is_solved() -> None:
+    """Hard problem 267 with ``computeFrameJacobian``'s Jacobian (wrist 6.8e-6 rad from straight,
+    free Jacobian sigma_min 6.3e-7, ``|lambda|`` 4e4): at the optimum joint 6 (index 5) sits at
+    its lower bound with a zero multiplier. Each Newton iterate either frees it, and the face's
+    minimum-norm solve puts it 4e-13 below its bound (clipped, the equality misses by 8e-13), or
+    binds joint 3 (index 2), which is free at the optimum; the free set alternates and the
+    iteration used to end ``max_iter`` after 21 steps. The face polish must hold the joint at its
+    bound and certify that face."""
+    qp = hard_iiwa_qps(268, frame_jacobian=True)[267]
+    raw = ExactBackend(warm_start=False).run(qp)
+    assert raw.status == "optimal" and raw.x is not None and raw.dual is not None, raw.status
+    assert raw.iterations <= 30
+    assert qp.equality_residual(raw.x) <= ex.TOLERANCE * (1.0 + float(np.abs(qp.target_velocity).max()))
+    assert qp.bound_violation(raw.x) == 0.0
+    assert raw.x[5] == qp.lower[5]  # the degenerate joint, held at its bound
+    ref = reference_optimum(qp)
+    assert check_answer(qp, raw.x, ref) is None, check_answer(qp, raw.x, ref)
 
 
 def infeasible_iiwa_qps(count: int, seed: int) -> list[tuple[ftik.FaultSetQP, float]]:
