@@ -375,13 +375,22 @@ def newton_step(
 
 
 @nb.njit(cache=True, nogil=True)
+def _dot(x: Array, y: Array) -> float:  # pragma: no cover - compiled
+    acc = 0.0
+    for i in range(x.shape[0]):
+        acc += x[i] * y[i]
+    return acc
+
+
+@nb.njit(cache=True, nogil=True)
 def _gap_along(
-    q: Array, b: Array, hold: NDArray[np.int8], width: Array, sigma: float
+    q: Array, b: Array, hold: NDArray[np.int8], width: Array, shift0: float, shift1: float, sigma: float
 ) -> float:  # pragma: no cover - compiled
-    """The certified gap (4) with multiplier ``lambda + sigma w``: ``sum_j wrong_j(q_j + sigma b_j)
-    width_j``; ``hold`` per joint: 0 free (stationary at ``sigma = 0``), 1 at its upper bound, -1
-    at its lower, 2 held inside its box, 3 no condition (locked)."""
-    gap = 0.0
+    """The certified gap (4) with the multiplier ``lambda + sigma w``: ``sum_j wrong_j(q_j +
+    sigma b_j) width_j + |shift0 + sigma shift1|``; ``hold`` per joint: 0 free (stationary at
+    ``sigma = 0``), 1 at its upper bound, -1 at its lower, 2 held inside its box, 3 no condition
+    (locked); the last term is the target shift ``|lambda^T (J u - v)|`` (0 when not counted)."""
+    gap = abs(shift0 + sigma * shift1)
     for j in range(q.shape[0]):
         h = hold[j]
         if h == 3:
@@ -401,7 +410,7 @@ def _gap_along(
 @nb.njit(cache=True, nogil=True)
 def polish(
     jac: Array, v: Array, lo: Array, hi: Array, z: Array, lam_n: Array, dead: BoolArray, eq_tol: float,
-    gap_rel: float, u: Array, lam: Array,
+    gap_rel: float, count_shift: bool, u: Array, lam: Array,
 ) -> int:  # pragma: no cover - compiled
     """The primal solve on the face of ``z`` and its KKT certification (module doc).
 
@@ -414,6 +423,8 @@ def polish(
         dead: Joints held at ``clip(z_j)`` whatever ``z_j`` (n,).
         eq_tol: Equality bound (2) [m/s], absolute, before the rounding of ``J u``.
         gap_rel: Gap bound (4), relative to ``1 + |u|^2``.
+        count_shift: Count the target shift ``|lambda^T (J u - v)|`` in the gap (4), so that
+            the bound holds relative to ``v`` itself, not only to ``J u`` (module doc).
         u: (n,) output: the certified optimum [rad/s] (untouched otherwise).
         lam: (m,) output: its multiplier (untouched otherwise).
 
@@ -434,6 +445,7 @@ def polish(
     keep = np.zeros(m, dtype=np.bool_)
     lt = np.zeros(m)
     r = np.empty(m)
+    e = np.empty(m)
     jmax = 0.0
     for i in range(m):
         for j in range(n):
@@ -513,6 +525,7 @@ def polish(
             acc = -v[i]
             for j in range(n):
                 acc += jac[i, j] * ut[j]
+            e[i] = acc
             res = max(res, abs(acc))
         if res <= eq_tol + 8.0 * EPS * jmax * usum:
             solved = True
@@ -559,6 +572,8 @@ def polish(
             wrong = abs(q) - slack
         if wrong > 0.0:
             gap += wrong * (hi[j] - lo[j])
+    if count_shift:
+        gap += abs(_dot(lt, e))
     if gap <= gap_tol:
         for j in range(n):
             u[j] = ut[j]
@@ -567,7 +582,7 @@ def polish(
         return POLISHED
     # second candidate multiplier: the Newton iterate's own, whose signs on bound joints are
     # right by construction (clip); its stationarity error on F enters the bound instead
-    gap = 0.0
+    gap = abs(_dot(lam_n, e)) if count_shift else 0.0
     for j in range(n):
         if free[j]:
             gap += abs(ut[j] - z[j]) * (hi[j] - lo[j])
@@ -615,12 +630,18 @@ def polish(
         else:
             hold[j] = 2
         q[j] = qj
-    best = _gap_along(q, b, hold, width, 0.0)
+    shift0 = _dot(lmin, e) if count_shift else 0.0
+    shift1 = 0.0
+    if count_shift:
+        for i in range(m):
+            shift1 += vm[i, wi] * e[i]
+    best = _gap_along(q, b, hold, width, shift0, shift1, 0.0)
     sbest = 0.0
-    for j in range(n):
-        if hold[j] != 3 and b[j] != 0.0:
-            sk = -q[j] / b[j]
-            gk = _gap_along(q, b, hold, width, sk)
+    for j in range(n + 1):  # the kinks: a joint's q_j crossing 0, and the shift crossing 0
+        bj, qj = (shift1, shift0) if j == n else (b[j], q[j])
+        if (j == n or hold[j] != 3) and bj != 0.0:
+            sk = -qj / bj
+            gk = _gap_along(q, b, hold, width, shift0, shift1, sk)
             if gk < best:
                 best, sbest = gk, sk
     if not best <= gap_tol:

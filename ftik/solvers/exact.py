@@ -159,7 +159,7 @@ def dual_newton_kernel(
         # a warm start (lam != 0 on entry) usually has the new optimum's active set already:
         # the polish then certifies it without a Newton step
         if gmax <= POLISH_GATE * (stop + EPS * jmax * lmax) or (same and it > 0) or (it == 0 and lmax > 0.0):
-            if polish(jac, v, lo, hi, z, lam, dead, stop, GAP_TOLERANCE, u, lam) == POLISHED:
+            if polish(jac, v, lo, hi, z, lam, dead, stop, GAP_TOLERANCE, False, u, lam) == POLISHED:
                 return OPTIMAL, it
             if gmax <= stop:
                 # the polish could not certify (|lambda| so large that J^T lambda is only known
@@ -177,7 +177,7 @@ def dual_newton_kernel(
         # RAY_FLAT: d grows along s by rounding only past the last kink, i.e. it is flat there:
         # the last kink is as good a maximiser as any (no infeasibility claim)
         if t == 0.0:  # no ascent left along s: rounding level; one more polish try, then stop
-            if polish(jac, v, lo, hi, z, lam, dead, stop, GAP_TOLERANCE, u, lam) == POLISHED:
+            if polish(jac, v, lo, hi, z, lam, dead, stop, GAP_TOLERANCE, False, u, lam) == POLISHED:
                 return OPTIMAL, it + 1
             return MAX_ITER, it + 1
         for i in range(m):

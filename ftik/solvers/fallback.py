@@ -36,7 +36,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..qp import FaultSetQP
-from .exact import OPTIMAL, RCOND, TOLERANCE, as_kernel_array, dual_newton_kernel, jacobi_svd
+from .dual_newton_core import RCOND, jacobi_svd
+from .exact import OPTIMAL, TOLERANCE, as_kernel_array, dual_newton_kernel
 
 Array = NDArray[np.float64]
 
