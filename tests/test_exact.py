@@ -14,6 +14,7 @@ import ftik
 from ftik.solvers import exact as ex
 from ftik.solvers.exact_backend import ExactBackend
 from ftik.solvers.fallback import least_squares_motion
+from ftik.solvers.fused import keep_warm
 from tests.qp_problems import check_answer, hard_iiwa_qps, random_iiwa_qps, reference_optimum
 
 
@@ -159,3 +160,20 @@ def test_warm_backend_matches_cold_on_a_sequence(iiwa: ftik.Robot) -> None:
         assert a.status == b.status
         if a.x is not None and b.x is not None:
             np.testing.assert_allclose(a.x, b.x, atol=1e-9)
+
+
+def test_a_warm_multiplier_beyond_rounding_ends_early() -> None:
+    """A warm multiplier of 1e17 (an unrelated previous problem's, near a singular pose) leaves
+    every ``z = -J^T lambda`` clipped, and the Newton steps soon fall below the rounding of
+    ``lambda`` (``lambda + t s == lambda``): the kernel stops there instead of spending its
+    100-step cap (it did), and the backend's cold retry solves the problem."""
+    qp = random_iiwa_qps(3)[2]
+    lam0 = 1e17 * np.array([0.3, 0.15, -1.0])
+    lam, u = lam0.copy(), np.empty(7)
+    code, it = ex.dual_newton_kernel(qp.jacobian, qp.target_velocity, qp.lower, qp.upper, lam, u, ex.TOLERANCE, 100)
+    assert code == ex.MAX_ITER and it <= 20, (code, it)
+    backend = ExactBackend()
+    keep_warm(backend._state, lam0)
+    raw = backend.run(qp)
+    assert raw.status == "optimal" and raw.iterations <= 30
+    np.testing.assert_allclose(raw.x, ftik.solve(qp, "quadprog").x, atol=1e-9)

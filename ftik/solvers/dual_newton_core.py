@@ -296,7 +296,7 @@ def line_search(a: Array, z0: Array, lo: Array, hi: Array, sv: float) -> tuple[f
     kinks = np.empty(2 * n)
     nk = 0
     for j in range(n):
-        if a[j] != 0.0:
+        if a[j] != 0.0 and lo[j] < hi[j]:  # a locked joint's clip is constant: no kink
             for b in (lo[j], hi[j]):
                 t = (z0[j] - b) / a[j]
                 if t > 0.0 and np.isfinite(t):
@@ -372,6 +372,16 @@ def newton_step(
     if certifies_infeasible(jac, v, lo, hi, s):
         return t, RAY_INFEASIBLE
     return t, RAY_FLAT
+
+
+@nb.njit(cache=True, nogil=True)
+def moves(lam: Array, t: float, s: Array) -> bool:  # pragma: no cover - compiled
+    """Whether the step ``lam + t s`` changes ``lam`` (m,) in floating point (it does not when
+    ``t s`` is below the rounding of a huge ``lam``)."""
+    for i in range(lam.shape[0]):
+        if lam[i] + t * s[i] != lam[i]:
+            return True
+    return False
 
 
 @nb.njit(cache=True, nogil=True)

@@ -60,6 +60,7 @@ from .dual_newton_core import (
     SINGULAR,
     dual_point,
     jacobi_svd,
+    moves,
     newton_step,
     polish,
 )  # fmt: skip
@@ -176,7 +177,10 @@ def dual_newton_kernel(
             return INFEASIBLE, it + 1
         # RAY_FLAT: d grows along s by rounding only past the last kink, i.e. it is flat there:
         # the last kink is as good a maximiser as any (no infeasibility claim)
-        if t == 0.0:  # no ascent left along s: rounding level; one more polish try, then stop
+        if t == 0.0 or not moves(lam, t, s):
+            # no ascent left along s, or a step below the rounding of lambda (a warm start with a
+            # huge multiplier from an unrelated problem ends here, not at the cap): one more
+            # polish try, then stop
             if polish(jac, v, lo, hi, z, lam, dead, stop, GAP_TOLERANCE, False, u, lam) == POLISHED:
                 return OPTIMAL, it + 1
             return MAX_ITER, it + 1
