@@ -106,7 +106,10 @@ relative to ``v_d`` itself the optimal value moves by ``-lambda^T (J u - v_d)``,
 not the solver's error. A failed check is never turned into "optimal".
 
 Every function is numba ``njit`` (``cache=True``, ``nogil``), callable from other njit code;
-scratch arrays are small and allocated per call.
+scratch arrays are small and allocated per call. The small pieces are ``inline="always"``: as
+separate calls (argument marshalling of a dozen arrays per call) they cost ``exact`` 0.1-0.25 µs
+of a 0.5-1.5 µs solve. Numba's cache does not see edits here from the callers' cache entries:
+clear ``__pycache__`` after changing this module.
 """
 
 from __future__ import annotations
@@ -146,7 +149,7 @@ POLISH_EQUALITY = 2
 POLISH_GAP = 3
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, inline="always")
 def ldl_solve(a: Array, b: Array, x: Array) -> bool:  # pragma: no cover - compiled
     """Solve ``a x = b`` for a symmetric positive definite (m, m) ``a`` by LDLᵀ, in place on
     ``a`` (destroyed). Returns ``False`` on a non-positive pivot (then ``x`` is unusable)."""
@@ -222,7 +225,7 @@ def jacobi_svd(w: Array, vm: Array, sweeps: int) -> int:  # pragma: no cover - c
     return sweeps
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, inline="always")
 def dual_point(
     jac: Array, v: Array, lo: Array, hi: Array, lam: Array, ik: float, dead: BoolArray, z: Array, u: Array, g: Array
 ) -> tuple[float, float]:  # pragma: no cover - compiled
@@ -251,7 +254,7 @@ def dual_point(
     return gmax, gap * ik
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, inline="always")
 def certifies_infeasible(jac: Array, v: Array, lo: Array, hi: Array, y: Array) -> bool:  # pragma: no cover
     r"""Farkas: no ``u`` in the box has ``J u = v`` if, for ``c = J^T y`` (``y`` (m,), any scale),
     :math:`\sum_j \min(c_j lo_j, c_j hi_j) > y^T v` (every box point has ``y^T J u = c^T u`` at
@@ -279,7 +282,7 @@ def certifies_infeasible(jac: Array, v: Array, lo: Array, hi: Array, y: Array) -
     return lhs - yv > CERTIFICATE_MARGIN * scale and scale > 0.0
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, inline="always")
 def line_search(a: Array, z0: Array, lo: Array, hi: Array, sv: float) -> tuple[float, bool]:  # pragma: no cover
     """Maximiser ``t >= 0`` of the dual along a ray, with ``a = J^T s / k`` (n,), ``z0`` the
     current ``z`` (n,) (so ``z(t) = z0 - t a``) and ``sv = s^T v / k``. ``phi'(t) / k = sum_j a_j
@@ -325,7 +328,7 @@ def line_search(a: Array, z0: Array, lo: Array, hi: Array, sv: float) -> tuple[f
     return t_a, True
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, inline="always")
 def newton_step(
     jac: Array, v: Array, lo: Array, hi: Array, z: Array, g: Array, dead: BoolArray, ik: float, rho: float,
     gram: Array, rho_gram: float, mat: Array, s: Array, a: Array,
@@ -374,7 +377,7 @@ def newton_step(
     return t, RAY_FLAT
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, inline="always")
 def moves(lam: Array, t: float, s: Array) -> bool:  # pragma: no cover - compiled
     """Whether the step ``lam + t s`` changes ``lam`` (m,) in floating point (it does not when
     ``t s`` is below the rounding of a huge ``lam``)."""
@@ -384,7 +387,7 @@ def moves(lam: Array, t: float, s: Array) -> bool:  # pragma: no cover - compile
     return False
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, inline="always")
 def _dot(x: Array, y: Array) -> float:  # pragma: no cover - compiled
     acc = 0.0
     for i in range(x.shape[0]):
@@ -392,7 +395,7 @@ def _dot(x: Array, y: Array) -> float:  # pragma: no cover - compiled
     return acc
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, inline="always")
 def _gap_along(
     q: Array, b: Array, hold: NDArray[np.int8], width: Array, shift0: float, shift1: float, sigma: float
 ) -> float:  # pragma: no cover - compiled
@@ -446,7 +449,6 @@ def polish(
     cols = np.empty(n, dtype=np.int64)
     ut = np.empty(n)
     free = np.zeros(n, dtype=np.bool_)
-    clipped = np.zeros(n, dtype=np.bool_)
     for j in range(n):
         free[j] = lo[j] < z[j] < hi[j] and not dead[j]
         ut[j] = min(max(z[j], lo[j]), hi[j])
@@ -454,8 +456,7 @@ def polish(
     s2 = np.zeros(m)
     keep = np.zeros(m, dtype=np.bool_)
     lt = np.zeros(m)
-    r = np.empty(m)
-    e = np.empty(m)
+    r = np.empty(m)  # the free joints' target; after the last pass, J u - v
     jmax = 0.0
     for i in range(m):
         for j in range(n):
@@ -518,14 +519,15 @@ def polish(
                     c += vm[h, i] * lam_n[h]
                 for h in range(m):
                     lt[h] += c * vm[h, i]
-        any_clip = False
+        nc = 0  # the clipped joints go to the front of cols (nc <= f: cols[f] is read already)
         for f in range(nf):  # (1) free joints inside their box: clip a rounding-level excursion
             j = cols[f]  # (a joint at a bound with a zero multiplier); (2) then judges the clip
             if not np.isfinite(ut[j]):
                 return POLISH_NONFINITE
             x = min(max(ut[j], lo[j]), hi[j])
-            clipped[j] = x != ut[j]
-            any_clip = any_clip or clipped[j]
+            if x != ut[j]:
+                cols[nc] = j
+                nc += 1
             ut[j] = x
         usum = 0.0
         for j in range(n):
@@ -535,17 +537,16 @@ def polish(
             acc = -v[i]
             for j in range(n):
                 acc += jac[i, j] * ut[j]
-            e[i] = acc
+            r[i] = acc
             res = max(res, abs(acc))
         if res <= eq_tol + 8.0 * EPS * jmax * usum:
             solved = True
             break
-        if not any_clip:
+        if nc == 0:
             return POLISH_EQUALITY
         # the clip broke (2): those joints are at their bound at the optimum; hold them there
-        for f in range(nf):
-            if clipped[cols[f]]:
-                free[cols[f]] = False
+        for c in range(nc):
+            free[cols[c]] = False
     if not solved:
         return POLISH_EQUALITY
     uf2 = 0.0
@@ -583,7 +584,7 @@ def polish(
         if wrong > 0.0:
             gap += wrong * (hi[j] - lo[j])
     if count_shift:
-        gap += abs(_dot(lt, e))
+        gap += abs(_dot(lt, r))
     if gap <= gap_tol:
         for j in range(n):
             u[j] = ut[j]
@@ -592,7 +593,7 @@ def polish(
         return POLISHED
     # second candidate multiplier: the Newton iterate's own, whose signs on bound joints are
     # right by construction (clip); its stationarity error on F enters the bound instead
-    gap = abs(_dot(lam_n, e)) if count_shift else 0.0
+    gap = abs(_dot(lam_n, r)) if count_shift else 0.0
     for j in range(n):
         if free[j]:
             gap += abs(ut[j] - z[j]) * (hi[j] - lo[j])
@@ -640,11 +641,11 @@ def polish(
         else:
             hold[j] = 2
         q[j] = qj
-    shift0 = _dot(lmin, e) if count_shift else 0.0
+    shift0 = _dot(lmin, r) if count_shift else 0.0
     shift1 = 0.0
     if count_shift:
         for i in range(m):
-            shift1 += vm[i, wi] * e[i]
+            shift1 += vm[i, wi] * r[i]
     best = _gap_along(q, b, hold, width, shift0, shift1, 0.0)
     sbest = 0.0
     for j in range(n + 1):  # the kinks: a joint's q_j crossing 0, and the shift crossing 0

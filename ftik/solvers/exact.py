@@ -119,8 +119,9 @@ def dual_newton_kernel(
     a = np.empty(n)
     s = np.empty(m)
     mat = np.empty((m, m))
-    prev = np.zeros(n, dtype=np.bool_)
-    dead = np.zeros(n, dtype=np.bool_)  # exact keeps every column, however short
+    flags = np.zeros(2 * n, dtype=np.bool_)  # one allocation for both
+    prev = flags[:n]  # free set of the previous iterate
+    dead = flags[n:]  # none: exact keeps every column, however short
     jjt = np.empty((m, m))
     tr = 0.0
     jmax = 0.0

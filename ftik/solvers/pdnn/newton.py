@@ -126,6 +126,14 @@ POLISH_GAP_FACTOR = 5.0
 STALL_STEPS = 3
 
 
+@nb.njit(cache=True, nogil=True, inline="always")
+def _col_norm2(jac: Array, j: int) -> float:  # pragma: no cover - compiled
+    s = 0.0
+    for i in range(jac.shape[0]):
+        s += jac[i, j] * jac[i, j]
+    return s
+
+
 @nb.njit(cache=True, nogil=True)
 def _polish_face(
     jac: Array, v: Array, lo: Array, hi: Array, z: Array, lam: Array, k: float, dead: BoolArray, tol: float, u: Array
@@ -201,12 +209,8 @@ def pdnn_solve_kernel(
     # is far below sigma_min^2 of any free set the accuracy tests cover.
     tr = 0.0
     cmax = 0.0
-    col2 = np.empty(n)
     for j in range(n):
-        cn = 0.0
-        for i in range(m):
-            cn += jac[i, j] * jac[i, j]
-        col2[j] = cn
+        cn = _col_norm2(jac, j)
         cmax = max(cmax, cn)
         if lo[j] < hi[j]:
             tr += cn
@@ -219,7 +223,7 @@ def pdnn_solve_kernel(
     dead_tol = DEAD_REL * DEAD_REL * cmax
     dead = np.zeros(n, dtype=np.bool_)
     for j in range(n):
-        dead[j] = lo[j] < hi[j] and col2[j] <= dead_tol
+        dead[j] = lo[j] < hi[j] and _col_norm2(jac, j) <= dead_tol
     steps = 0
     tau = 0.0
     code = CAPPED
