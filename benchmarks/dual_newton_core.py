@@ -16,9 +16,9 @@ Problem sets:
 * ``lock``: the same for ``circle-joint4-lock`` (more than half of its ticks infeasible);
 * ``random`` / ``hard``: ``tests/qp_problems.random_iiwa_qps()`` (150) and ``hard_iiwa_qps()``
   (300), cold;
-* ``hard-frame``: ``hard_iiwa_qps()`` rebuilt with the Jacobian of ``computeFrameJacobian``
-  (``Robot.frame_jacobian``, a 2e-16 difference), the target ``J u0`` of that Jacobian, cold:
-  the set on which ``exact`` used to stall on problem 267.
+* ``hard-frame``: ``hard_iiwa_qps(frame_jacobian=True)`` (the same draws with the Jacobian of
+  ``computeFrameJacobian``, a 2e-16 difference), cold: the set on which ``exact`` used to stall
+  on problem 267.
 
 Per problem the solve is repeated ``--reps`` times inside one njit call from the same
 starting multiplier, and the per-solve time is that call's wall time / reps [µs]. Printed per
@@ -105,26 +105,6 @@ def pdnn_runner(kernel: Callable[..., tuple[int, int, float, float, bool]]) -> C
     return run
 
 
-def frame_jacobian_hard_set() -> list[Problem]:
-    """``hard_iiwa_qps()``'s problems with ``computeFrameJacobian``'s Jacobian (module doc)."""
-    robot = qp_problems._robot()
-    rng = np.random.default_rng(2)  # the generator's own draws, in its order
-    out = []
-    for i in range(300):
-        q = rng.uniform(-0.9 * qp_problems.Q_MAX, 0.9 * qp_problems.Q_MAX)
-        q[3 if i % 2 == 0 else 5] = rng.choice([-1.0, 1.0]) * 10.0 ** rng.uniform(-6, -2)
-        jac = np.ascontiguousarray(robot.frame_jacobian(q)[:3])
-        scale = 10.0 ** rng.uniform(-3, 0, 7)
-        lo, hi = -qp_problems.QD_MAX * scale, qp_problems.QD_MAX * scale
-        locked = rng.choice(7, size=int(rng.integers(0, 4)), replace=False)
-        lo[locked] = hi[locked] = 0.0
-        u0 = rng.uniform(lo, hi)
-        at = np.asarray(rng.uniform(size=7) < 1.0 / 3.0)
-        u0[at] = np.where(rng.uniform(size=int(at.sum())) < 0.5, lo[at], hi[at])
-        out.append((jac, jac @ u0, lo, hi))
-    return out
-
-
 def as_problems(qps: list[ftik.FaultSetQP]) -> list[Problem]:
     return [(q.jacobian, q.target_velocity, q.lower, q.upper) for q in qps]
 
@@ -141,7 +121,7 @@ def problem_set(name: str, duration: float) -> tuple[list[Problem], bool]:
     if name == "hard":
         return as_problems(qp_problems.hard_iiwa_qps()), False
     if name == "hard-frame":
-        return frame_jacobian_hard_set(), False
+        return as_problems(qp_problems.hard_iiwa_qps(frame_jacobian=True)), False
     raise SystemExit(f"unknown set {name!r}")
 
 

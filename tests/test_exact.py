@@ -61,8 +61,8 @@ def test_degenerate_bound_joint_near_a_straight_wrist_is_solved() -> None:
     """Hard problem 267 with ``computeFrameJacobian``'s Jacobian (wrist 6.8e-6 rad from straight,
     free Jacobian sigma_min 6.3e-7, ``|lambda|`` 4e4): at the optimum joint 6 (index 5) sits at
     its lower bound with a zero multiplier. Each Newton iterate either frees it, and the face's
-    minimum-norm solve puts it 4e-13 below its bound (clipped, the equality misses by 8e-13), or
-    binds joint 3 (index 2), which is free at the optimum; the free set alternates and the
+    minimum-norm solve puts it 9.3e-12 below its bound (clipped, the equality then misses by
+    7.7e-13 against 1.4e-13), or binds joint 3 (index 2), which is free at the optimum; the
     iteration used to end ``max_iter`` after 21 steps. The face polish must hold the joint at its
     bound and certify that face."""
     qp = hard_iiwa_qps(268, frame_jacobian=True)[267]
@@ -177,3 +177,17 @@ def test_a_warm_multiplier_beyond_rounding_ends_early() -> None:
     raw = backend.run(qp)
     assert raw.status == "optimal" and raw.iterations <= 30
     np.testing.assert_allclose(raw.x, ftik.solve(qp, "quadprog").x, atol=1e-9)
+
+
+@pytest.mark.parametrize("frame_jacobian", [False, True], ids=["hard", "hard-frame"])
+def test_certificate_never_fires_on_feasible_problems_warm_chained(frame_jacobian: bool) -> None:
+    """The hard problems (all feasible), each warm-started from the previous one's multiplier
+    (up to 1e17 near a singular pose, where ``J^T y`` cancels): never "infeasible". With a
+    certificate scaled by ``|J^T y|`` instead of a bound on its rounding, problem 145 of the
+    ``computeFrameJacobian`` set was certified infeasible after 144's multiplier of 1e17."""
+    lam, u = np.zeros(3), np.empty(7)
+    for k, qp in enumerate(hard_iiwa_qps(frame_jacobian=frame_jacobian)):
+        code, _ = ex.dual_newton_kernel(qp.jacobian, qp.target_velocity, qp.lower, qp.upper, lam, u, ex.TOLERANCE, 100)
+        assert code != ex.INFEASIBLE, k
+        if code != ex.OPTIMAL:
+            lam[:] = 0.0

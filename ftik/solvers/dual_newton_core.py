@@ -23,18 +23,19 @@ take ``ik = 1 / k`` where it matters and are otherwise the same code for both:
 
 What each solver sets (its own loop decides when to stop and when to polish):
 
-=====================  ==========================================  ==========================================
-                       ``exact``                                   pdnn ``method="newton"``
-=====================  ==========================================  ==========================================
-``k``                  1                                           the network's gain
-floors of ``M``        ``rho = rho_G = 1e-12 (tr JJ^T + 1)``       ``rho = 1e-13 tr(J_U J_U^T) / k``, ``rho_G = 0``
-dead columns           none                                        shorter than 1e-12 of the longest: held
-stop on the iterate    ``max|g| <= tol (1 + max|v_d|)``            ``max|g| <= tol`` and gap ``<= tol``
-certificate            on an unbounded ray                         on every ``g`` and on an unbounded ray
-polish tried           small ``g``, unchanged free set, warm start stall (no halving in 3 steps), cap, no ascent
-polish equality        ``tol (1 + max|v_d|)``                      ``tol``
-polish gap             ``1e-11 (1 + |u|^2)``                       ``5 tol (1 + |u|^2)``
-=====================  ==========================================  ==========================================
+====================  ===========================================  ================================================
+\                     ``exact``                                    pdnn ``method="newton"``
+====================  ===========================================  ================================================
+``k``                 1                                            the network's gain
+floors of ``M``       ``rho = rho_G = 1e-12 (tr JJ^T + 1)``        ``rho = 1e-13 tr(J_U J_U^T) / k``, ``rho_G = 0``
+dead columns          none                                         shorter than 1e-12 of the longest
+stop on the iterate   ``max|g| <= tol (1 + max|v_d|)``             ``max|g| <= tol`` and gap ``<= tol``
+certificate           on an unbounded ray                          on every ``g`` and on an unbounded ray
+polish tried          small ``g``, same free set, warm start       stall (no halving in 3 steps), cap, no ascent
+polish equality       ``tol (1 + max|v_d|)``                       ``tol``
+polish gap            ``1e-11 (1 + |u|^2)``, relative to ``J u``   ``5 tol (1 + |u|^2)``, relative to ``v_d``
+no progress           the run ends (the backend retries cold)      stall guard, one restart from 0
+====================  ===========================================  ================================================
 
 (pdnn's plain Euler network uses only the certificate.)
 
@@ -52,20 +53,26 @@ constant).
 v_d) > 0` (no box point meets ``J u = v_d``), with margins 1e-12 (``exact``) and 1e-9 (pdnn) of
 ``sum_j |c_j| max(|lo_j|, |hi_j|) + |y^T v_d|``, ``c = J^T y``. That scale is not a bound on the
 rounding of the test: near a singular arm ``c = J^T y`` cancels, and its rounding is ``eps
-sum_i |J_ij y_i|``, not ``eps |c_j|``. The kept scale is ``S = sum_j (sum_i |J_ij y_i|) max(|lo_j|,
-|hi_j|) + sum_i |y_i v_i|``: the computed test is within ``(m + n + 2) eps S`` (< 4e-15 S) of the
-exact one, so the margin :data:`CERTIFICATE_MARGIN` = 1e-12 of ``S`` cannot be faked by rounding.
-Of the two margins the smaller is kept: a problem infeasible by less than pdnn's 1e-9 was not
-certified and ran to the step cap, where the registry could only report ``"failed"``.
+sum_i |J_ij y_i|``, not ``eps |c_j|`` (measured: ``exact`` warm-started from the 1e17 multiplier
+of the problem before certified hard problem 145 of the ``computeFrameJacobian`` set
+infeasible; it is feasible by construction). The kept scale is ``S = sum_j (sum_i |J_ij y_i|)
+max(|lo_j|, |hi_j|) + sum_i |y_i v_i|``: the computed test is within ``(m + n + 2) eps S``
+(< 4e-15 S) of the exact one, so the margin :data:`CERTIFICATE_MARGIN` = 1e-12 of ``S`` cannot
+be faked by rounding. Of the two margins the smaller is kept, because the certificate has to
+fire below the tighter solver's tolerance: ``exact`` (1e-13 relative) cannot meet the equality
+on a problem infeasible by 1e-12..1e-9 and would iterate to its cap there. pdnn now ends such a
+run ``"infeasible"`` where it used to accept a point within its own 1e-10 (targets pushed
+1e-11 of their norm beyond the box's reach: 114 of 120 certified, 4 before); the registry's
+least-squares fallback then answers, within its feasibility tolerance.
 
 *Face polish* (``exact``'s, with three of pdnn's cases). The bound joints ``A`` of ``z`` stay at
 their bound, the free ones take the minimum-norm solution of :math:`J_F u_F = v_d - J_A u_A` by
 a one-sided Jacobi SVD of :math:`J_F^T` (:func:`jacobi_svd`; rank-revealing, backward stable,
 high relative accuracy), and the same SVD gives the multiplier
 :math:`\lambda = -(J_F J_F^T)^+ (v_d - J_A u_A)` and the sensitivities of the certificate below.
-pdnn's polish called LAPACK's ``gelsd`` twice and an SVD for a null vector (workspace
-allocations, several µs against ~1 µs) and accepted a sign error of up to 1e-9 absolute, which
-is no bound on the optimality gap. Taken over from pdnn's:
+pdnn's polish called LAPACK's ``gelsd`` twice and an SVD for a null vector (median 9.8 µs per
+call against 0.87 µs on the final faces of 100 generated problems) and accepted a sign error of
+up to 1e-9 absolute, which is no bound on the optimality gap. Taken over from pdnn's:
 
 1. *degenerate joints*: a free joint whose minimum-norm value leaves its box is clipped; if the
    clip breaks the equality the joint sits at its bound at the optimum (with a zero multiplier)
@@ -101,9 +108,12 @@ is no bound on the optimality gap. Taken over from pdnn's:
    component (case 2 above) the third.
 
 The bound in (4) is rigorous for the problem whose target is ``J u`` (within (2) of ``v_d``);
-relative to ``v_d`` itself the optimal value moves by ``-lambda^T (J u - v_d)``, which for
-``|lambda|`` of 1e10 and more (a free Jacobian near rank 2) is the problem's own conditioning,
-not the solver's error. A failed check is never turned into "optimal".
+relative to ``v_d`` itself the optimal value moves by ``-lambda^T (J u - v_d)``. ``exact``
+leaves that out: for ``|lambda|`` of 1e10 and more (a free Jacobian near rank 2) it is the
+problem's own conditioning, not the solver's error. pdnn promises its bound relative to ``v_d``
+(its stopping rule is weak duality at ``v_d``) and counts ``|lambda^T (J u - v_d)|`` in the gap
+(``count_shift``; its old polish had the same term). A failed check is never turned into
+"optimal".
 
 Every function is numba ``njit`` (``cache=True``, ``nogil``), callable from other njit code;
 scratch arrays are small and allocated per call. The small pieces are ``inline="always"``: as
