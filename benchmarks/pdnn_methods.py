@@ -3,7 +3,7 @@
 For each variant (``--methods``, default both: the preconditioned default and the paper's plain
 Euler network) and each problem set, in one process:
 
-* ``paper-circle``: the QPs of ``ftik.bench.record_problems("paper-circle", duration=...)``
+* ``paper-circle``: the QPs of ``ftik.tools.bench.record_problems("paper-circle", duration=...)``
   (closed loop with ``exact``, 1 kHz), solved in order by one warm :class:`ftik.Solver` per
   variant, as a controller would call it;
 * ``random`` / ``hard``: ``tests/qp_problems.random_iiwa_qps()`` (150) and ``hard_iiwa_qps()``
@@ -114,7 +114,7 @@ def main() -> None:
     warmup()
     print(f"numba compile / cache load: {time.perf_counter() - t:.2f} s")
     if "circle" in sets:
-        from ftik.bench import record_problems
+        from ftik.tools.bench import record_problems
 
         t = time.perf_counter()
         rec = record_problems("paper-circle", duration=args.duration)
