@@ -434,5 +434,5 @@ def test_kernel_is_callable_from_njit_with_read_only_inputs_and_warm_state() -> 
 
 def test_face_polish_is_reported_and_only_on_hard_problems() -> None:
     polished = [ftik.solve(qp, "pdnn").info["polished"] for qp in hard_iiwa_qps()]
-    assert 0 < sum(polished) <= 25  # measured 14 of 300
+    assert 0 < sum(polished) <= 25  # measured 15 of 300
     assert not any(ftik.solve(qp, "pdnn").info["polished"] for qp in random_iiwa_qps())

@@ -53,6 +53,14 @@ through it, and the exact line search lands on it in **one step** (up to the rel
 perturbation ``k mu / sigma_min(J_F)^2``). (c) If ``J_F`` on the optimum's free
 set has full row rank (the generic case; then ``lambda*`` is unique and, by (a), ``lambda_k ->
 lambda*``), a neighbourhood of ``lambda*`` meets only the finitely many polyhedral pieces whose
+closure contains it, so (b) ends the run after finitely many steps (one more step absorbs the
+``mu`` perturbation). In practice the exact line search crosses all breakpoints between the warm
+start and the optimal pattern at once. Where ``J_F`` is rank-deficient at the optimum,
+``lambda*`` is not unique and may be huge; the face polish below ends the run. Measured
+(``benchmarks/pdnn_methods.py --methods newton``): paper circle warm median 1 step, max 2;
+``random_iiwa_qps`` cold max 3; ``hard_iiwa_qps`` cold median 2, p99 9, max 18 (15 of the 300
+end in the face polish). The cap ``NEWTON_MAX_ITER = 200`` turns anything beyond into status
+``"max_iter"`` (never a false ``"optimal"``).
 
 *Floating-point safeguards* (each keeps the fixed point; none fires on a well-posed problem):
 
