@@ -136,8 +136,8 @@ class Robot:
         (nq,) array by construction (ftik's own controller)."""
         # joint Jacobians, then the frame's: the held oMf reference saves the vector lookup, and
         # J's first three rows of the fresh C-ordered (6, n) array need no copy. (One
-        # computeFrameJacobian is ~0.5 µs faster but differs by rounding, 2e-16, which flips one
-        # of the near-singular test problems of tests/qp_problems.py for `exact`; see the notes.)
+        # computeFrameJacobian is ~0.5 µs faster but differs by rounding, 2e-16, from this pair,
+        # whose operations the fused tick of ftik.solvers.fused reproduces bitwise.)
         pin.computeJointJacobians(self.model, self.data, qv)
         pin.updateFramePlacement(self.model, self.data, self._fid)
         jac = pin.getFrameJacobian(self.model, self.data, self._fid, pin.LOCAL_WORLD_ALIGNED)
