@@ -64,11 +64,14 @@ def test_degenerate_bound_joint_near_a_straight_wrist_is_solved() -> None:
     minimum-norm solve puts it 9.3e-12 below its bound (clipped, the equality then misses by
     7.7e-13 against 1.4e-13), or binds joint 3 (index 2), which is free at the optimum; the
     iteration used to end ``max_iter`` after 21 steps. The face polish must hold the joint at its
-    bound and certify that face."""
+    bound and certify that face. That face's free Jacobian has rank 2 (joint 7's column is 2e-17),
+    so the multiplier is free along null(J_F^T); the polish picks the component that minimises the
+    certified gap and certifies at the third Newton iterate (keeping the Newton iterate's own
+    component, it certifies only at the 18th)."""
     qp = hard_iiwa_qps(268, frame_jacobian=True)[267]
     raw = ExactBackend(warm_start=False).run(qp)
     assert raw.status == "optimal" and raw.x is not None and raw.dual is not None, raw.status
-    assert raw.iterations <= 30
+    assert raw.iterations <= 5
     assert qp.equality_residual(raw.x) <= ex.TOLERANCE * (1.0 + float(np.abs(qp.target_velocity).max()))
     assert qp.bound_violation(raw.x) == 0.0
     assert raw.x[5] == qp.lower[5]  # the degenerate joint, held at its bound
