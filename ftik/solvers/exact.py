@@ -35,8 +35,8 @@ up to the rounding of ``J^T lambda``). A failed check is never turned into "opti
 
 On a warm start (``lam != 0`` on entry, e.g. the previous tick's multiplier) the polish is
 tried before any Newton step: tick to tick the active set rarely changes, so one SVD certifies
-the new optimum (~1.1-1.5 µs per solve in an njit loop on the paper circle;
-``python benchmarks/dual_newton_core.py``).
+the new optimum (a median of ~1.0 µs per solve in an njit loop on the paper circle, 0 Newton
+steps; ``python benchmarks/dual_newton_core.py``).
 
 The compiled solver ``dual_newton_kernel(jac, v, lo, hi, lam, u, tol, max_iter) -> (code,
 iterations)`` is numba ``njit`` (``cache=True``, ``nogil``), callable from other njit code, with
