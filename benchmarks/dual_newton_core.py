@@ -3,10 +3,12 @@
 ``exact``'s :func:`ftik.solvers.exact.dual_newton_kernel` and pdnn's preconditioned
 :func:`ftik.solvers.pdnn.pdnn_solve_kernel` (default options: ``exact`` tol 1e-13, cap 100;
 pdnn ``k = 1``, tol 1e-10, cap 200, certificate on), each called from an njit loop (what a
-fused tick pays: no Python dispatch). With ``--before REV`` the same kernels are also loaded
+compiled tick pays: no Python dispatch). With ``--before REV`` the same kernels are also loaded
 from ``ftik/solvers/exact.py`` and ``ftik/solvers/pdnn.py`` as they were at revision ``REV``
-(private modules; their relative imports resolve to today's package), and every variant takes
-its turn on every problem, so that load from other processes hits them alike.
+(private modules; their relative imports resolve to today's package, so ``REV`` must predate
+the split of ``pdnn.py`` and import against today's modules: ``ca20427``, whose kernels are
+those of the release before), and every variant takes its turn on every problem, so that load
+from other processes hits them alike.
 
 Problem sets:
 
@@ -24,7 +26,7 @@ Per problem the solve is repeated ``--reps`` times inside one njit call from the
 starting multiplier, and the per-solve time is that call's wall time / reps [µs]. Printed per
 set and variant: codes (counts), iterations (median, p99, max), per-solve time (median, p99).
 
-Run: ``python benchmarks/dual_newton_core.py [--before 5f11911] [--duration 3] [--reps 20]
+Run: ``python benchmarks/dual_newton_core.py [--before ca20427] [--duration 3] [--reps 20]
 [--sets circle,lock,random,hard,hard-frame]``
 """
 

@@ -89,6 +89,8 @@ class Circle:
         object.__setattr__(self, "duration", positive(self.duration, "duration"))
         e1, _ = _plane(self.plane)
         object.__setattr__(self, "centre", self.start - self.radius * e1)
+        if not isinstance(self.ccw, (bool, np.bool_)):
+            raise InvalidInput(f"ccw must be True or False, got {self.ccw!r}")
         if isinstance(self.turns, bool) or not isinstance(self.turns, (int, np.integer)) or self.turns < 1:
             raise InvalidInput(f"turns must be an integer >= 1, got {self.turns!r}")
         # a subnormal duration (or a huge radius) overflows the angular rate or the speed: the
@@ -119,6 +121,15 @@ class Circle:
         w = 2.0 * np.pi * self.turns / self.duration * (1.0 if self.ccw else -1.0)
         phi = w * np.clip(ts, 0.0, self.duration)
         return self.centre + np.outer(self.radius * np.cos(phi), e1) + np.outer(self.radius * np.sin(phi), e2)
+
+    def velocities(self, ts: Array) -> Array:
+        """``v_d`` at many times [s] (N,) at once, shape (N, 3) [m/s] (vectorised :meth:`velocity`,
+        the same floating-point operations)."""
+        e1, e2 = PLANES[self.plane]
+        w = 2.0 * np.pi * self.turns / self.duration * (1.0 if self.ccw else -1.0)
+        phi = w * np.clip(ts, 0.0, self.duration)
+        wv = np.where((ts >= 0.0) & (ts < self.duration), w, 0.0)
+        return np.outer(-self.radius * wv * np.sin(phi), e1) + np.outer(self.radius * wv * np.cos(phi), e2)
 
 
 @dataclass(frozen=True)
@@ -181,6 +192,15 @@ class Polyline:
         d = self.vertices[i + 1] - self.vertices[i]
         return self.vertices[i] + d * ((s - self._cum[i]) / np.linalg.norm(d, axis=1))[:, None]
 
+    def velocities(self, ts: Array) -> Array:
+        """``v_d`` at many times [s] (N,) at once, shape (N, 3) [m/s] (:meth:`velocity` per
+        segment, the same floating-point operations)."""
+        s = self.speed * np.clip(ts, 0.0, self.duration)
+        i = np.minimum(np.searchsorted(self._cum, s, side="right") - 1, len(self._cum) - 2)
+        d = np.diff(self.vertices, axis=0)
+        per_segment = np.array([d[k] / np.linalg.norm(d[k]) * self.speed for k in range(d.shape[0])])
+        return np.where(((ts >= 0.0) & (ts < self.duration))[:, None], per_segment[i], 0.0)
+
 
 def square(
     start: ArrayLike,
@@ -188,13 +208,16 @@ def square(
     duration: float = 30.0,
     directions: tuple[str, str, str, str] = ("-x", "-y", "+x", "+y"),
 ) -> Polyline:
-    """A square with ``start`` as a corner, edges along ``directions`` (SPEC §6: -x, -y, +x, +y,
-    which stays inside the iiwa's workspace from the paper's start), constant speed."""
+    """A square with ``start`` as a corner, edges along ``directions`` (default -x, -y, +x, +y,
+    which stays inside the iiwa's workspace from the paper's start; the paper does not give
+    them), constant speed."""
     axes = {"x": 0, "y": 1, "z": 2}
     p = [as_vector(start, 3, "start")]
     side = positive(side, "side")
+    if isinstance(directions, str) or len(directions) < 1:
+        raise InvalidInput(f"directions must be a sequence of edges like ('-x', '-y', '+x', '+y'), got {directions!r}")
     for d in directions:
-        if len(d) != 2 or d[0] not in "+-" or d[1] not in axes:
+        if not isinstance(d, str) or len(d) != 2 or d[0] not in "+-" or d[1] not in axes:
             raise InvalidInput(f"square edge direction must look like '+x' or '-y', got {d!r}")
         step = np.zeros(3)
         step[axes[d[1]]] = side if d[0] == "+" else -side
@@ -215,6 +238,10 @@ class CallablePath:
     start: Array = field(init=False)
 
     def __post_init__(self) -> None:
+        for name in ("func", "dfunc"):
+            f = getattr(self, name)
+            if not (callable(f) or (name == "dfunc" and f is None)):
+                raise InvalidInput(f"{name} must be a function of time, got {f!r}")
         object.__setattr__(self, "duration", positive(self.duration, "duration"))
         object.__setattr__(self, "start", as_vector(self.func(0.0), 3, "path position at t=0"))
 
@@ -228,6 +255,17 @@ class CallablePath:
             return as_vector(self.dfunc(t), 3, f"path velocity at t={t}")
         h = 1e-6
         return (self.position(t + h) - self.position(max(t - h, 0.0))) / (t + h - max(t - h, 0.0))
+
+
+def sample_velocities(path: Path, ts: Array) -> Array:
+    """``path.velocity`` at the times ``ts`` [s] (N,), shape (N, 3) [m/s]: vectorised where the
+    path offers ``velocities(ts)``, one call per time else."""
+    many = getattr(path, "velocities", None)
+    if callable(many):
+        out = np.asarray(many(ts), dtype=np.float64)
+        if out.shape == (ts.shape[0], 3) and np.isfinite(out).all():
+            return out
+    return np.array([path.velocity(float(t)) for t in ts], dtype=np.float64).reshape(ts.shape[0], 3)
 
 
 def sample_positions(path: Path, ts: Array) -> Array:

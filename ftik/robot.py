@@ -79,6 +79,11 @@ class Robot:
             raise InvalidInput(f"robot {self.name!r} has non-positive velocity limits {self.qd_max}")
 
     @property
+    def frame_id(self) -> int:
+        """Pinocchio's index of the end-effector frame in ``model.frames``."""
+        return int(self._fid)
+
+    @property
     def nq(self) -> int:
         """Number of joints."""
         return int(self.model.nq)
@@ -137,7 +142,7 @@ class Robot:
         # joint Jacobians, then the frame's: the held oMf reference saves the vector lookup, and
         # J's first three rows of the fresh C-ordered (6, n) array need no copy. (One
         # computeFrameJacobian is ~0.5 µs faster but differs by rounding, 2e-16, from this pair,
-        # whose operations the fused tick of ftik.solvers.fused reproduces bitwise.)
+        # whose operations the compiled tick (ftik.solvers.tick.stages) reproduces bitwise.)
         pin.computeJointJacobians(self.model, self.data, qv)
         pin.updateFramePlacement(self.model, self.data, self._fid)
         jac = pin.getFrameJacobian(self.model, self.data, self._fid, pin.LOCAL_WORLD_ALIGNED)
@@ -148,7 +153,7 @@ class Robot:
 
     def joint_jacobian_views(self) -> tuple[Array, Array, Array, Array]:
         """Views into Pinocchio's ``data`` that ``pin.computeJointJacobians(model, data, q)``
-        refreshes in place, for compiled tick loops (:mod:`ftik.solvers.fused`): the joint
+        refreshes in place, for compiled tick loops (:mod:`ftik.solvers.tick`): the joint
         Jacobians ``data.J`` (6, nv) (world frame, linear rows then angular), the rotation (3, 3)
         and translation (3,) [m] of the end effector's parent joint, and (a copy) the end
         effector's offset in that joint's frame (3,) [m]. Valid as long as this robot's ``data``;

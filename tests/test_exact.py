@@ -14,7 +14,7 @@ import ftik
 from ftik.solvers import exact as ex
 from ftik.solvers.exact_backend import ExactBackend
 from ftik.solvers.fallback import least_squares_motion
-from ftik.solvers.fused import keep_warm
+from ftik.solvers.tick.settle import keep_warm
 from tests.qp_problems import check_answer, hard_iiwa_qps, random_iiwa_qps, reference_optimum
 
 
@@ -176,9 +176,9 @@ def test_a_warm_multiplier_beyond_rounding_ends_early() -> None:
     code, it = ex.dual_newton_kernel(qp.jacobian, qp.target_velocity, qp.lower, qp.upper, lam, u, ex.TOLERANCE, 100)
     assert code == ex.MAX_ITER and it <= 20, (code, it)
     backend = ExactBackend()
-    keep_warm(backend._state, lam0)
+    keep_warm(backend.kernel._alone.get(3, 7), lam0)  # the multiplier a previous run would hold
     raw = backend.run(qp)
-    assert raw.status == "optimal" and raw.iterations <= 30
+    assert raw.status == "optimal" and raw.x is not None and raw.iterations <= 30, (raw.status, raw.iterations)
     np.testing.assert_allclose(raw.x, ftik.solve(qp, "quadprog").x, atol=1e-9)
 
 

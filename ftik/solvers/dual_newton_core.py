@@ -118,8 +118,8 @@ problem's own conditioning, not the solver's error. pdnn promises its bound rela
 Every function is numba ``njit`` (``cache=True``, ``nogil``), callable from other njit code;
 scratch arrays are small and allocated per call. The small pieces are ``inline="always"``: as
 separate calls (argument marshalling of a dozen arrays per call) they cost ``exact`` 0.1-0.25 µs
-of a 0.5-1.5 µs solve. Numba's cache does not see edits here from the callers' cache entries:
-clear ``__pycache__`` after changing this module.
+of a 0.5-1.5 µs solve (their callers' cache entries are keyed by the whole package,
+:mod:`ftik._numba_cache`, so an edit here recompiles them).
 """
 
 from __future__ import annotations

@@ -56,8 +56,7 @@ import math
 import numba as nb
 import numpy as np
 
-from ..base import Array
-from ..dual_newton_core import certifies_infeasible
+from ..dual_newton_core import Array, certifies_infeasible
 from .status import CAPPED, DIVERGED, INFEASIBLE, OPTIMAL
 
 #: Default iteration cap (fast-time Euler steps). A cold start on the iiwa needs ~10^2–10^3.

@@ -106,11 +106,11 @@ import math
 import numba as nb
 import numpy as np
 
-from ..base import Array
 from ..dual_newton_core import (
     POLISHED,
     RAY_INFEASIBLE,
     SINGULAR,
+    Array,
     BoolArray,
     certifies_infeasible,
     dual_point,
