@@ -4,6 +4,7 @@ the njit kernel's interface, warm starts."""
 from __future__ import annotations
 
 from collections.abc import Callable
+from functools import partial
 
 import numba as nb
 import numpy as np
@@ -13,6 +14,7 @@ import ftik
 from ftik.solvers import exact as ex
 from ftik.solvers.exact_backend import ExactBackend
 from ftik.solvers.fallback import least_squares_motion
+from ftik.solvers.tick.settle import keep_warm
 from tests.qp_problems import check_answer, hard_iiwa_qps, random_iiwa_qps, reference_optimum
 
 
@@ -26,7 +28,11 @@ def sensitivity_slack(qp: ftik.FaultSetQP, x: np.ndarray, lam: np.ndarray, ref: 
     return 2.0 * float(np.abs(lam).sum()) * (qp.equality_residual(x) + qp.equality_residual(ref))
 
 
-@pytest.mark.parametrize("generator", [random_iiwa_qps, hard_iiwa_qps], ids=["random", "hard"])
+@pytest.mark.parametrize(
+    "generator",
+    [random_iiwa_qps, hard_iiwa_qps, partial(hard_iiwa_qps, frame_jacobian=True)],
+    ids=["random", "hard", "hard-frame"],
+)
 def test_exact_succeeds_on_every_generated_problem(generator: Callable[[], list[ftik.FaultSetQP]]) -> None:
     """Status optimal and SPEC §7's check on every problem; the norm criterion is judged with
     the first-order sensitivity of the optimal value to the residuals (see
@@ -49,6 +55,28 @@ def test_exact_succeeds_on_every_generated_problem(generator: Callable[[], list[
         explained.append(k)
     # the reference artefact is rare: if it grows, something else is going on
     assert len(explained) <= 15, explained  # 10 of 300 hard ones today (none of the random)
+
+
+def test_degenerate_bound_joint_near_a_straight_wrist_is_solved() -> None:
+    """Hard problem 267 with ``computeFrameJacobian``'s Jacobian (wrist 6.8e-6 rad from straight,
+    free Jacobian sigma_min 6.3e-7, ``|lambda|`` 4e4): at the optimum joint 6 (index 5) sits at
+    its lower bound with a zero multiplier. Each Newton iterate either frees it, and the face's
+    minimum-norm solve puts it 9.3e-12 below its bound (clipped, the equality then misses by
+    7.7e-13 against 1.4e-13), or binds joint 3 (index 2), which is free at the optimum; the
+    iteration used to end ``max_iter`` after 21 steps. The face polish must hold the joint at its
+    bound and certify that face. That face's free Jacobian has rank 2 (joint 7's column is 2e-17),
+    so the multiplier is free along null(J_F^T); the polish picks the component that minimises the
+    certified gap and certifies at the third Newton iterate (keeping the Newton iterate's own
+    component, it certifies only at the 18th)."""
+    qp = hard_iiwa_qps(268, frame_jacobian=True)[267]
+    raw = ExactBackend(warm_start=False).run(qp)
+    assert raw.status == "optimal" and raw.x is not None and raw.dual is not None, raw.status
+    assert raw.iterations <= 5
+    assert qp.equality_residual(raw.x) <= ex.TOLERANCE * (1.0 + float(np.abs(qp.target_velocity).max()))
+    assert qp.bound_violation(raw.x) == 0.0
+    assert raw.x[5] == qp.lower[5]  # the degenerate joint, held at its bound
+    ref = reference_optimum(qp)
+    assert check_answer(qp, raw.x, ref) is None, check_answer(qp, raw.x, ref)
 
 
 def infeasible_iiwa_qps(count: int, seed: int) -> list[tuple[ftik.FaultSetQP, float]]:
@@ -135,3 +163,34 @@ def test_warm_backend_matches_cold_on_a_sequence(iiwa: ftik.Robot) -> None:
         assert a.status == b.status
         if a.x is not None and b.x is not None:
             np.testing.assert_allclose(a.x, b.x, atol=1e-9)
+
+
+def test_a_warm_multiplier_beyond_rounding_ends_early() -> None:
+    """A warm multiplier of 1e17 (an unrelated previous problem's, near a singular pose) leaves
+    every ``z = -J^T lambda`` clipped, and the Newton steps soon fall below the rounding of
+    ``lambda`` (``lambda + t s == lambda``): the kernel stops there instead of spending its
+    100-step cap (it did), and the backend's cold retry solves the problem."""
+    qp = random_iiwa_qps(3)[2]
+    lam0 = 1e17 * np.array([0.3, 0.15, -1.0])
+    lam, u = lam0.copy(), np.empty(7)
+    code, it = ex.dual_newton_kernel(qp.jacobian, qp.target_velocity, qp.lower, qp.upper, lam, u, ex.TOLERANCE, 100)
+    assert code == ex.MAX_ITER and it <= 20, (code, it)
+    backend = ExactBackend()
+    keep_warm(backend.kernel._alone.get(3, 7), lam0)  # the multiplier a previous run would hold
+    raw = backend.run(qp)
+    assert raw.status == "optimal" and raw.x is not None and raw.iterations <= 30, (raw.status, raw.iterations)
+    np.testing.assert_allclose(raw.x, ftik.solve(qp, "quadprog").x, atol=1e-9)
+
+
+@pytest.mark.parametrize("frame_jacobian", [False, True], ids=["hard", "hard-frame"])
+def test_certificate_never_fires_on_feasible_problems_warm_chained(frame_jacobian: bool) -> None:
+    """The hard problems (all feasible), each warm-started from the previous one's multiplier
+    (up to 1e17 near a singular pose, where ``J^T y`` cancels): never "infeasible". With a
+    certificate scaled by ``|J^T y|`` instead of a bound on its rounding, problem 145 of the
+    ``computeFrameJacobian`` set was certified infeasible after 144's multiplier of 1e17."""
+    lam, u = np.zeros(3), np.empty(7)
+    for k, qp in enumerate(hard_iiwa_qps(frame_jacobian=frame_jacobian)):
+        code, _ = ex.dual_newton_kernel(qp.jacobian, qp.target_velocity, qp.lower, qp.upper, lam, u, ex.TOLERANCE, 100)
+        assert code != ex.INFEASIBLE, k
+        if code != ex.OPTIMAL:
+            lam[:] = 0.0
