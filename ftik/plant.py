@@ -19,14 +19,22 @@ values for an industrial arm):
 
 Faults act on the joint's actual motion over the tick (a lock: none; a loss of
 effectiveness: that fraction of it).
+
+The tick is compiled (:func:`actuate_kernel`: the delay line and the lag; :func:`settle_kernel`:
+the faults' scaling, the integration, the encoder and the noise), with the per-run options in one
+record of dtype :data:`PLANT_PARAMS`; the noise is drawn ahead in blocks from the plant's own
+generator (the same stream as one draw per tick), tick by tick from a generator the caller owns.
+A subclass (another simulator behind the same seam) overrides :meth:`Plant.reset`,
+:meth:`Plant.faults_at`, :meth:`Plant.sensed` and :meth:`Plant.advance`; :func:`ftik.simulate`
+calls only those.
 """
 
 from __future__ import annotations
 
 import math
-from collections import deque
 from dataclasses import dataclass, field
 
+import numba as nb
 import numpy as np
 from numpy.typing import NDArray
 
@@ -35,6 +43,79 @@ from .exceptions import InvalidInput
 from .faults import FaultSchedule, ScheduleState
 
 Array = NDArray[np.float64]
+
+#: The per-run options of the compiled tick (from the :class:`Plant` fields and ``dt``).
+PLANT_PARAMS = np.dtype(
+    [
+        ("dt", np.float64),  # control period [s]
+        ("delay_ticks", np.int64),
+        ("lag", np.bool_),  # lag_s > 0
+        ("lag_mean", np.float64),  # lag_s (1 - exp(-dt / lag_s)) / dt: tick-mean weight of v0 - c
+        ("lag_keep", np.float64),  # exp(-dt / lag_s), as 1 - (1 - exp(-dt / lag_s))
+        ("encoder_resolution", np.float64),  # [rad], 0: exact
+        ("measurement_noise", np.float64),  # [rad/s], 0: none
+    ],
+    align=True,
+)
+
+#: Ticks of noise drawn at once from the plant's own generator.
+NOISE_BLOCK = 256
+
+
+@nb.njit(cache=True, nogil=True)
+def actuate_kernel(command: Array, params: NDArray[np.void], queue: Array, head: NDArray[np.int64], lag_v: Array,
+                   applied: Array) -> None:  # pragma: no cover - compiled
+    """What reaches the joints over the tick, into ``applied`` (n,) [rad/s]: ``command`` (n,)
+    [rad/s] through the delay line (``queue`` (delay_ticks, n), a ring starting at ``head[0]``,
+    zeros at first), then the exact tick mean of the first-order velocity loop (state ``lag_v``
+    (n,) [rad/s], advanced to the end of the tick)."""
+    p = params[0]
+    n = command.shape[0]
+    if p.delay_ticks > 0:
+        h = head[0]
+        for i in range(n):
+            applied[i] = queue[h, i]
+            queue[h, i] = command[i]
+        head[0] = (h + 1) % p.delay_ticks
+    else:
+        for i in range(n):
+            applied[i] = command[i]
+    if p.lag:
+        for i in range(n):
+            c = applied[i]
+            v0 = lag_v[i]
+            applied[i] = c + (v0 - c) * p.lag_mean
+            lag_v[i] = c + (v0 - c) * p.lag_keep
+
+
+@nb.njit(cache=True, nogil=True)
+def quantise_kernel(q: Array, resolution: float, out: Array) -> None:  # pragma: no cover - compiled
+    """``out`` (n,) = ``q`` rounded to multiples of ``resolution`` [rad] (half to even, as ``np.round``)."""
+    for i in range(q.shape[0]):
+        out[i] = np.rint(q[i] / resolution) * resolution
+
+
+@nb.njit(cache=True, nogil=True)
+def settle_kernel(
+    q: Array, applied: Array, scale: Array, frozen: NDArray[np.bool_], params: NDArray[np.void], lag_v: Array,
+    noise: Array, q_next: Array, actual: Array, measured: Array,
+) -> None:  # pragma: no cover - compiled
+    """The rest of the tick from angles ``q`` (n,) [rad]: ``actual = scale * applied`` (n,) [rad/s]
+    (``scale`` the faults' effectiveness, or ones when ``applied`` is already the faults' output),
+    a locked joint's velocity loop stopped, ``q_next = q + dt * actual`` [rad], and ``measured``
+    [rad/s]: the encoder difference over ``dt`` (or ``actual``) plus ``measurement_noise * noise``."""
+    p = params[0]
+    dt = p.dt
+    res = p.encoder_resolution
+    for i in range(q.shape[0]):
+        a = scale[i] * applied[i]
+        actual[i] = a
+        if p.lag and frozen[i]:
+            lag_v[i] = 0.0
+        qn = q[i] + dt * a
+        q_next[i] = qn
+        m = (np.rint(qn / res) * res - np.rint(q[i] / res) * res) / dt if res > 0.0 else a
+        measured[i] = m + p.measurement_noise * noise[i] if p.measurement_noise > 0.0 else m
 
 
 @dataclass
@@ -58,8 +139,13 @@ class Plant:
     _rng: np.random.Generator = field(init=False, repr=False)
     _schedule: FaultSchedule = field(init=False, repr=False)
     _dt: float = field(init=False, repr=False, default=1e-3)
-    _queue: deque[Array] = field(init=False, repr=False, default_factory=deque)
-    _v: Array | None = field(init=False, repr=False, default=None)
+    _params: NDArray[np.void] = field(init=False, repr=False)
+    _queue: Array = field(init=False, repr=False)
+    _head: NDArray[np.int64] = field(init=False, repr=False)
+    _v: Array = field(init=False, repr=False)
+    _noise: Array = field(init=False, repr=False)
+    _noise_next: int = field(init=False, repr=False, default=0)
+    _ones: Array = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         self.measurement_noise = non_negative(self.measurement_noise, "measurement_noise")
@@ -68,10 +154,14 @@ class Plant:
         d = self.delay_ticks
         if isinstance(d, bool) or not isinstance(d, (int, np.integer)) or d < 0:
             raise InvalidInput(f"delay_ticks must be an integer >= 0, got {d!r}")
+        self.delay_ticks = int(d)
         seed = self.seed
         ok = isinstance(seed, (int, np.integer, np.random.Generator)) and not isinstance(seed, bool)
         if seed is not None and not ok:
             raise InvalidInput(f"seed must be an int, a numpy Generator or None, got {type(seed).__name__}")
+        self._params = np.zeros(1, dtype=PLANT_PARAMS)
+        self._dt = 1e-3
+        self._allocate(0)
 
     @classmethod
     def realistic(cls, seed: int | None = 0) -> Plant:
@@ -92,13 +182,31 @@ class Plant:
 
     def reset(self, schedule: FaultSchedule, dt: float, n: int | None = None) -> None:
         """Start a run with these faults and control period ``dt`` [s] (re-seeds the noise; the
-        joints start at rest, the delay line empty)."""
+        joints start at rest, the delay line empty). ``n`` joints (default: the first command's)."""
         self._schedule = schedule
         self._dt = float(dt)
         seed = self.seed
         self._rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
-        self._queue = deque()
-        self._v = None if n is None else np.zeros(n)
+        p = self._params
+        p["dt"], p["delay_ticks"], p["lag"] = self._dt, self.delay_ticks, self.lag_s > 0.0
+        if self.lag_s > 0.0:
+            alpha = 1.0 - math.exp(-self._dt / self.lag_s)
+            p["lag_mean"] = self.lag_s * alpha / self._dt
+            p["lag_keep"] = 1.0 - alpha
+        p["encoder_resolution"], p["measurement_noise"] = self.encoder_resolution, self.measurement_noise
+        self._allocate(0 if n is None else int(n))
+
+    def _allocate(self, n: int) -> None:
+        """Zeroed run buffers for ``n`` joints (delay line, velocity loops, noise block)."""
+        self._queue = np.zeros((self.delay_ticks, n))
+        self._head = np.zeros(1, dtype=np.int64)
+        self._v = np.zeros(n)
+        # a generator the caller passed may be shared: draw from it tick by tick, never ahead
+        block = 1 if isinstance(self.seed, np.random.Generator) else NOISE_BLOCK
+        self._noise = np.zeros((max(block, 1), n))
+        self._noise_next = block if self.measurement_noise > 0.0 else 0
+        self._ones = np.ones(n)
+        self._ones.setflags(write=False)  # as the schedule's effectiveness: one compiled signature
 
     def faults_at(self, t: float, n: int) -> ScheduleState:
         """The faults active at ``t`` [s]."""
@@ -107,35 +215,42 @@ class Plant:
     def sensed(self, q: Array) -> Array:
         """The joint angles the controller reads [rad] (``q`` itself without quantisation)."""
         res = self.encoder_resolution
-        return q if res == 0.0 else np.round(q / res) * res
+        if res == 0.0:
+            return q
+        out = np.empty(q.shape[0])
+        quantise_kernel(np.asarray(q, dtype=np.float64), res, out)
+        return out
 
     def advance(self, q: Array, state: ScheduleState, command: Array) -> tuple[Array, Array, Array]:
         """One tick of ``command`` [rad/s] from angles ``q`` [rad]: ``(q_next, actual, measured)``
         with ``actual`` the joints' mean velocity over the tick and ``measured`` what the
         velocity sensor reports [rad/s], all (n,)."""
-        dt = self._dt
-        if self.ideal:
-            actual = state.actual_velocity(command)
-            q_next = q + dt * actual
+        cmd = np.asarray(command, dtype=np.float64)
+        n = cmd.shape[0]
+        if self._v.shape[0] != n:  # the first tick of a run reset without n
+            self._allocate(n)
+        if self.delay_ticks or self.lag_s > 0.0:
+            applied = np.empty(n)
+            actuate_kernel(cmd, self._params, self._queue, self._head, self._v, applied)
         else:
-            applied = command
-            if self.delay_ticks:
-                self._queue.append(np.array(command, dtype=float))
-                applied = self._queue.popleft() if len(self._queue) > self.delay_ticks else np.zeros_like(command)
-            if self.lag_s > 0.0:
-                v0 = np.zeros_like(command) if self._v is None or self._v.shape != command.shape else self._v
-                alpha = 1.0 - math.exp(-dt / self.lag_s)
-                mean = applied + (v0 - applied) * (self.lag_s * alpha / dt)
-                self._v = applied + (v0 - applied) * (1.0 - alpha)
-                applied = mean
-            actual = state.actual_velocity(applied)
-            if self.lag_s > 0.0 and self._v is not None:
-                self._v = np.where(state.frozen, 0.0, self._v)  # a locked joint's loop is stopped
-            q_next = q + dt * actual
-        if self.encoder_resolution > 0.0:
-            measured = (self.sensed(q_next) - self.sensed(q)) / dt
-        else:
-            measured = actual
+            applied = cmd
+        if state.linear:
+            scale = state.effectiveness
+        else:  # faults of other kinds map the command themselves
+            applied, scale = np.asarray(state.actual_velocity(applied), dtype=np.float64), self._ones
+        noise = self._noise
         if self.measurement_noise > 0.0:
-            measured = measured + self.measurement_noise * self._rng.standard_normal(actual.shape[0])
+            k = self._noise_next
+            if k == noise.shape[0]:
+                self._rng.standard_normal(out=noise)
+                k = 0
+            self._noise_next = k + 1
+            z = noise[k]
+        else:
+            z = noise[0]  # unused
+        q_next, actual = np.empty(n), np.empty(n)
+        exact = self.encoder_resolution == 0.0 and self.measurement_noise == 0.0
+        measured = actual if exact else np.empty(n)
+        settle_kernel(np.asarray(q, dtype=np.float64), applied, scale, state.frozen, self._params, self._v, z,
+                      q_next, actual, measured)
         return q_next, actual, measured

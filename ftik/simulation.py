@@ -16,8 +16,8 @@ from numpy.typing import NDArray
 from ._validate import as_vector, positive
 from .controllers import Controller, QPController, Step
 from .exceptions import InfeasibleTicksWarning, InvalidInput
-from .faults import FaultSchedule, JointFault, KnownFaults, known_faults
-from .observer.base import Observer
+from .faults import FaultSchedule, JointFault, KnownFaults, ScheduleState, known_faults
+from .observer.base import ColumnBlock, Observer, ObserverLike, as_observer
 from .paths import Path, sample_positions
 from .plant import Plant
 from .qp import FaultSetQP, fault_box
@@ -47,12 +47,6 @@ def _controller(robot: Robot, controller: Controller | str | None) -> Controller
     return controller
 
 
-def weakened(observer: Observer) -> dict[int, float]:
-    """An observer's ``weakened()`` {joint: estimated effectiveness} (optional method; ``{}``)."""
-    get = getattr(observer, "weakened", None)
-    return dict(get()) if callable(get) else {}
-
-
 def _with_weakened(known: KnownFaults, weak: dict[int, float]) -> KnownFaults:
     """``known`` plus joints an observer reports weakened (the smaller factor wins; locks stay)."""
     eff = np.ones(known.n) if known.effectiveness is None else known.effectiveness.copy()
@@ -73,7 +67,7 @@ def simulate(
     duration: float | None = None,
     q0: Array | None = None,
     aware: bool = True,
-    observer: Observer | None = None,
+    observer: Observer | ObserverLike | None = None,
     plant: Plant | None = None,
     progress: Callable[[int, int], None] | None = None,
     meta: dict[str, Any] | None = None,
@@ -113,14 +107,7 @@ def simulate(
     """
     if not isinstance(path, Path):
         raise InvalidInput(f"path must be a Path (Circle, Polyline, square(...), CallablePath), got {path!r}")
-    if observer is not None:
-        missing = [
-            m
-            for m in ("reset", "update", "faulty_joints", "probe", "columns", "report")
-            if not callable(getattr(observer, m, None))
-        ]
-        if missing:
-            raise InvalidInput(f"observer {observer!r} lacks the Observer methods {missing}")
+    obs = None if observer is None else as_observer(observer)
     if plant is not None and not isinstance(plant, Plant):
         raise InvalidInput(f"plant must be a ftik.Plant, got {plant!r}")
     dt = positive(dt, "dt")
@@ -147,17 +134,24 @@ def simulate(
     ctrl.reset(path, dt, q.copy())
     plant.reset(schedule, dt, n)
     exact_sensing = plant.encoder_resolution == 0.0
-    if observer is not None:
-        observer.reset(robot, dt)
-
     T = n_ticks + 1
+    block: ColumnBlock | None = None
+    if obs is not None:
+        obs.reset(robot, dt)
+        block = obs.column_block(T)
+        if block is not None and block.values.shape != (len(block.names), T):
+            raise InvalidInput(f"observer column block has shape {block.values.shape}, "
+                               f"expected ({len(block.names)}, {T})")
+
+    # the run's arrays, preallocated; one row per tick
     t_arr: Array = np.arange(T, dtype=np.float64) * dt
+    ts: list[float] = t_arr.tolist()
     qs, qd, qd_cmd = np.zeros((T, n)), np.zeros((T, n)), np.zeros((T, n))
     xs = np.zeros((T, 3))
     xds = sample_positions(path, t_arr)  # r_d at every tick, vectorised where the path allows
     status = np.empty(T, dtype=object)
     solve_t, fallback, iters = np.zeros(T), np.zeros(T, dtype=bool), np.full(T, -1, dtype=np.int64)
-    cols: dict[str, Array] = {}  # extra per-tick columns, preallocated on first sight
+    cols: dict[str, Array] = {}  # per-tick columns: the step's (on first sight) and the observer's
 
     def record(name: str, k: int, value: float) -> None:
         if name not in cols:
@@ -165,20 +159,33 @@ def simulate(
         cols[name][k] = value
 
     known_cache: dict[tuple[int, tuple[int, ...]], KnownFaults] = {}
+    # what the controller knows changes only at fault onsets and when the observer's feedback does
+    known: KnownFaults | None = None
+    known_state: ScheduleState | None = None
+    known_revision: int | None = None
+    revision: int | None = None
+    beta = getattr(ctrl, "beta", 2.0)
     every = max(1, T // 100)
     clock = time.perf_counter
     wall0 = clock()
     for k in range(T):
-        t = float(t_arr[k])
+        t = ts[k]
         state = plant.faults_at(t, n)
-        observed = tuple(observer.faulty_joints()) if observer is not None else ()
-        key = (id(state) if aware else 0, observed)
-        known = known_cache.get(key)
-        if known is None:  # what the controller knows changes only at fault onsets and verdicts
-            known = known_cache[key] = known_faults(state if aware else None, n, observed)
-        weak = weakened(observer) if observer is not None else None
-        if weak:
-            known = _with_weakened(known, weak)
+        changed = state is not known_state
+        if obs is not None:
+            revision = obs.feedback_revision()
+            changed = changed or revision is None or revision != known_revision
+        if changed:
+            known_state, known_revision = state, revision
+            observed = () if obs is None else tuple(obs.faulty_joints())
+            key = (id(state) if aware else 0, observed)
+            known = known_cache.get(key)
+            if known is None:
+                known = known_cache[key] = known_faults(state if aware else None, n, observed)
+            weak = None if obs is None else obs.weakened()
+            if weak:
+                known = _with_weakened(known, weak)
+        assert known is not None
         q_read = q if exact_sensing else plant.sensed(q)
         t0 = clock()
         step = ctrl.step(q_read, t, known)
@@ -190,25 +197,30 @@ def simulate(
         if step.columns:
             for name, value in step.columns.items():
                 record(name, k, value)
+        if k == 0 and block is not None:  # the observer's columns after the step's of the first tick
+            cols.update(zip(block.names, block.values, strict=True))
         status[k], fallback[k], iters[k] = step.status, step.fallback, step.iterations
-        solve_t[k] = step.solve_time_s if step.solve_time_s == step.solve_time_s else elapsed
-        r_d = xds[k]
+        solve_time = step.solve_time_s
+        solve_t[k] = solve_time if solve_time == solve_time else elapsed
         qp: FaultSetQP | None = None
-        if observer is not None:
+        if obs is not None:
             qp = step.qp
             if qp is None:
-                lower, upper = fault_box(robot, q_read, known, getattr(ctrl, "beta", 2.0))
+                lower, upper = fault_box(robot, q_read, known, beta)
                 qp = FaultSetQP.trusted(robot.jacobian(q_read), path.velocity(t), lower, upper)
-            command = observer.probe(t, qp, command)
+            command = obs.probe(t, qp, command)
         q_next, actual, measured = plant.advance(q, state, command)
-        qs[k], qd[k], qd_cmd[k], xs[k] = q, actual, command, pos
-        if observer is not None:
+        qs[k] = q
+        qd[k] = actual
+        qd_cmd[k] = command
+        xs[k] = pos
+        if obs is not None:
             assert qp is not None
-            observer.update(t, qp, command, measured, pos - r_d)
-            for name, value in observer.columns().items():
-                record(name, k, value)
-        if k < T - 1:
-            q = q_next
+            obs.update(t, qp, command, measured, pos - xds[k])
+            if block is None:
+                for name, value in obs.columns().items():
+                    record(name, k, value)
+        q = q_next
         if progress is not None and (k % every == 0 or k == T - 1):
             progress(k + 1, T)
     wall = clock() - wall0
@@ -229,8 +241,8 @@ def simulate(
     }
     if plant.measurement_noise > 0.0 or not plant.ideal:
         info_meta["plant"] = plant.describe()
-    if observer is not None:
-        info_meta.update(observer.report(robot))
+    if obs is not None:
+        info_meta.update(obs.report(robot))
     if fallback.any():
         idx = np.flatnonzero(fallback)
         warnings.warn(

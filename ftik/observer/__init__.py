@@ -63,7 +63,7 @@ from .._validate import positive
 from ..exceptions import InvalidInput
 from ..qp import FaultSetQP
 from ..robot import Robot
-from .base import Observer
+from .base import ColumnBlock, Observer, ObserverLike, as_observer
 from .estimators import (
     Bracket,
     Estimator,
@@ -73,6 +73,8 @@ from .estimators import (
     PaperEstimator,
     paper_observer_step,
 )
+from .kernels import observer_probe, observer_update
+from .layout import Column, Count, Event, Int, ObserverState, Real
 from .probing import Probe, ProbeConfig, Prober
 from .verdicts import STATUS_CODES, Status, VerdictConfig, VerdictMachine
 
@@ -84,6 +86,7 @@ Feedback = Literal["effectiveness", "lock"]
 __all__ = [
     "STATUS_CODES",
     "Bracket",
+    "ColumnBlock",
     "Estimator",
     "FaultObserver",
     "Feedback",
@@ -91,6 +94,7 @@ __all__ = [
     "LsqEstimator",
     "Method",
     "Observer",
+    "ObserverLike",
     "PaperConfig",
     "PaperEstimator",
     "Probe",
@@ -99,12 +103,18 @@ __all__ = [
     "Status",
     "VerdictConfig",
     "VerdictMachine",
+    "as_observer",
     "paper_observer_step",
 ]
 
 
-class FaultObserver:
-    """Fault observer for :func:`ftik.simulate` (implements :class:`Observer`).
+class FaultObserver(Observer):
+    """Fault observer for :func:`ftik.simulate` (an :class:`Observer`).
+
+    One :class:`ftik.observer.layout.ObserverState` holds the state of all four parts, and each
+    tick is one compiled call (:func:`ftik.observer.kernels.observer_update`; probing adds
+    :func:`~ftik.observer.kernels.observer_probe` before the plant moves), which also writes the
+    tick's columns into the block :meth:`column_block` preallocates.
 
     Args:
         method: Which estimate decides the verdicts: ``"lsq"`` (default; windowed least squares)
@@ -130,8 +140,8 @@ class FaultObserver:
         prober: The :class:`Prober`, or ``None`` without probing.
 
     Raises:
-        InvalidInput: an unknown method or a config of the wrong type (the configs check their
-            own ranges).
+        InvalidInput: an unknown method or feedback, a config of the wrong type (the configs check
+            their own ranges), ``lock_below`` outside (0, 1), ``probe`` not a bool.
     """
 
     def __init__(
@@ -152,6 +162,8 @@ class FaultObserver:
             feedback = "effectiveness" if method == "lsq" else "lock"
         if feedback not in ("effectiveness", "lock"):
             raise InvalidInput(f"feedback must be 'effectiveness' or 'lock', got {feedback!r}")
+        if not isinstance(probe, (bool, np.bool_)):
+            raise InvalidInput(f"probe must be True or False, got {probe!r}")
         self.feedback: Feedback = feedback
         for value, kind, name in ((paper, PaperConfig, "paper"), (lsq, LsqConfig, "lsq"),
                                   (verdicts, VerdictConfig, "verdicts"), (probing, ProbeConfig, "probing")):
@@ -171,11 +183,9 @@ class FaultObserver:
         self.n = 0
         self.dt = 0.0
         self.t = 0.0
-        self._y = np.zeros(0)
-        self._column_names: list[str] = []  # of columns(), per run (reset)
-        self._locked: set[int] = set()
-        self._weak: dict[int, float] = {}
-        self.lock_time: dict[int, float] = {}
+        self._column_names: tuple[str, ...] = ()  # of columns(), per run (reset)
+        self._probe_out = np.zeros(0)
+        self.state = ObserverState.allocate(0)
 
     @classmethod
     def for_plant(cls, plant: Any, *, probe: bool = False, noise_floor: float = 1e-3, **kw: Any) -> FaultObserver:
@@ -200,6 +210,12 @@ class FaultObserver:
         return self.verdicts.detection_time
 
     @property
+    def lock_time(self) -> dict[int, float]:
+        """{joint index: time it was locked in the controller's box [s]}."""
+        times = self.state.reals[Real.LOCKED_AT].tolist()
+        return {i: t for t, i in sorted((t, i) for i, t in enumerate(times) if t == t)}
+
+    @property
     def sigma_paper(self) -> Array:
         """The paper observer's estimate (n,) [-]."""
         return self.paper.sigma
@@ -215,101 +231,99 @@ class FaultObserver:
         """Start a run on ``robot`` with control period ``dt`` [s]."""
         self.dt = positive(dt, "dt")
         n = self.n = robot.nq
-        self.paper.reset(n, self.dt)
-        self.lsq.reset(n, self.dt)
-        self.verdicts.reset(n)
+        st = self.state = ObserverState.allocate(n, self.lsq.config.window, self.lsq.config.delay_ticks)
+        self.paper.reset(n, self.dt, st)
+        self.lsq.reset(n, self.dt, st)
+        self.verdicts.reset(n, st)
         if self.prober is not None:
-            self.prober.reset(robot)
-        self._y = np.zeros(n)
+            self.prober.reset(robot, st)
+        st.reals[Real.MEASURED] = 0.0
+        st.reals[Real.LOCKED_AT] = np.nan
+        st.reals[Real.WEAKENED] = np.nan
+        st.ints[Int.LOCKED] = 0
+        st.counts[Count.REVISION] = 0
+        p = st.params
+        p["dt"] = self.dt
+        p["deciding_lsq"] = self.method == "lsq"
+        p["feedback_lock"] = self.feedback == "lock"
+        p["lock_below"] = self.lock_below
+        z = self.verdicts.config.sure_z
+        p["sure"] = self.method == "lsq" and z is not None
+        p["sure_z"] = np.nan if z is None else z
+        p["probing"] = self.prober is not None
         other = "paper_sigma" if self.method == "lsq" else "lsq_sigma"
-        self._column_names = [f"{name}{i + 1}" for name in ("sigma", "west_err", other, "status", "sigma_refined")
-                              for i in range(n)]
+        groups = {Column.DECIDING: "sigma", Column.WEST_ERR: "west_err", Column.OTHER: other,
+                  Column.STATUS: "status", Column.REFINED: "sigma_refined"}
+        self._column_names = tuple(f"{groups[g]}{i + 1}" for g in Column for i in range(n))
+        self._probe_out = np.empty(n)
         self.t = 0.0
-        self._locked, self._weak, self.lock_time = set(), {}, {}
 
     def update(self, t: float, qp: FaultSetQP, command: Array, measured: Array, error: Array) -> None:
         """One tick: ``command`` (n,) sent [rad/s] (probe included), ``measured`` (n,) joint
         velocity [rad/s] over ``[t, t + dt]``, ``error`` (3,) = ``r - r_d`` [m]; ``qp`` gives
         ``J`` and the box Omega."""
         self.t = t
-        u = np.asarray(command, dtype=float)
-        y = self._y = np.asarray(measured, dtype=float)
-        lower, upper = np.asarray(qp.lower), np.asarray(qp.upper)
-        self.paper.update(u, y, lower, upper, jacobian=qp.jacobian, error=error)
-        self.lsq.update(u, y, lower, upper)
-        t_known = t + self.dt
-        sure = None
-        z = self.verdicts.config.sure_z
-        if self.method == "lsq" and z is not None:
-            sure = self.lsq.confidently_below(self.verdicts.config.fault_threshold, z)
-        self.verdicts.update(t_known, self.deciding.sigma, self.deciding.excited, sure)
-        self._feedback(t_known)
+        st = self.state
+        f64 = np.float64
+        u = np.asarray(command, dtype=f64)
+        base = self.paper.bracket_base(u, qp.jacobian, error)
+        if observer_update(t, u, np.asarray(measured, dtype=f64), base, qp.lower, qp.upper, st.params, st.reals,
+                           st.ints, st.counts, st.window, st.queue, st.columns, st.events):
+            self._take(st.drain())
+
+    def _take(self, events: list[tuple[Event, int, float, float]]) -> None:
+        """Hand a tick's events to the parts that keep their history."""
+        self.lsq.take(events)
+        self.verdicts.take(events)
         if self.prober is not None:
-            # the watch clock: excited *now* (this tick's regressor at the rms level that gates the
-            # window), not "the window is still gated", which lags by the window (0.2 s at 10 ms)
-            lsq = self.lsq
-            now = lsq.regressor**2 * lsq.config.window >= (lsq.config.gate * lsq.config.noise) ** 2
-            self.prober.finish(t_known, self._probe_status(), now)
-
-    def _probe_status(self) -> list[str]:
-        """The statuses the prober sees: a ``faulty`` joint neither locked nor known to 0.01
-        (``feedback="effectiveness"``) is ``pending`` — probed on until it is."""
-        status: list[str] = list(self.verdicts.status)
-        if self._weak:
-            _, std = self.lsq.best()
-            for i in self._weak:
-                if not std[i] < 0.01:
-                    status[i] = "pending"
-        return status
-
-    def _feedback(self, t_known: float) -> None:
-        """Lock or weaken the joints judged faulty (module doc)."""
-        faulty = [i for i in self.verdicts.faulty_joints() if i not in self._locked]
-        if not faulty:
-            return
-        if self.feedback == "lock":
-            for i in faulty:
-                self._locked.add(i)
-                self.lock_time[i] = t_known
-            return
-        est, std = self.lsq.best()
-        win, win_ok, win_std = self.lsq.sigma, self.lsq.excited, self.lsq.window_std()
-        for i in faulty:
-            sure = (np.isfinite(est[i]) and est[i] + 3.0 * std[i] < self.lock_below) or (
-                win_ok[i] and win[i] + 3.0 * win_std[i] < self.lock_below)
-            if sure or not np.isfinite(est[i]):
-                self._locked.add(i)
-                self.lock_time[i] = t_known
-                self._weak.pop(i, None)
-            else:
-                self._weak[i] = float(min(1.0, max(0.5 * self.lock_below, est[i])))
+            self.prober.take(events)
 
     def faulty_joints(self) -> list[int]:
         """0-based indices of the joints to lock in the QP: every ``faulty`` joint with
         ``feedback="lock"``, else those whose estimate is confidently a lock."""
-        return sorted(self._locked)
+        return np.flatnonzero(self.state.ints[Int.LOCKED]).tolist()
 
     def weakened(self) -> dict[int, float]:
         """{joint index: estimated effectiveness} of the joints judged faulty but not locked
         (``feedback="effectiveness"``): the controller plans with these factors."""
-        return dict(self._weak)
+        weak = self.state.reals[Real.WEAKENED].tolist()
+        return {i: s for i, s in enumerate(weak) if s == s}
+
+    def feedback_revision(self) -> int:
+        """Bumped whenever :meth:`faulty_joints` or :meth:`weakened` changes."""
+        return int(self.state.counts[Count.REVISION])
 
     def probe(self, t: float, qp: FaultSetQP, command: Array) -> Array:
         """``command`` (n,) [rad/s] plus the probing motion of this tick (unchanged if none)."""
         if self.prober is None:
             return command
-        return self.prober.probe(t, qp, command, self._probe_status())
+        st = self.state
+        out = self._probe_out
+        moved = observer_probe(t, qp.jacobian, qp.lower, qp.upper, np.asarray(command, dtype=np.float64), st.params,
+                               st.reals, st.ints, st.counts, st.events, out)
+        if st.counts[Count.EVENTS]:
+            self._take(st.drain())
+        if not moved:
+            return command
+        self._probe_out = np.empty(self.n)  # the returned command is the caller's
+        return out
+
+    def column_block(self, ticks: int) -> ColumnBlock:
+        """This run's columns (:meth:`columns`), written by the compiled tick: update ``k`` fills
+        column ``k`` of the (5 n, ``ticks``) block."""
+        return ColumnBlock(self._column_names, self.state.record(ticks))
 
     def columns(self) -> dict[str, float]:
         """Per-tick values: ``sigma{i}`` (the estimate deciding the verdicts; the least-squares
         one is NaN until the joint is first excited), ``west_err{i}`` = measured - w of (13)
-        [rad/s], the other estimate (``paper_sigma{i}`` or ``lsq_sigma{i}``) and ``status{i}``
-        (0 unexcited, 1 healthy, 2 faulty)."""
+        [rad/s], the other estimate (``paper_sigma{i}`` or ``lsq_sigma{i}``), ``status{i}``
+        (0 unexcited, 1 healthy, 2 faulty) and ``sigma_refined{i}``."""
+        r, ints = self.state.reals, self.state.ints
         lsq = self.method == "lsq"
-        main, other = (self.lsq.sigma, self.paper.sigma) if lsq else (self.paper.sigma, self.lsq.sigma)
-        err = self._y - self.paper.w
-        codes = [STATUS_CODES[s] for s in self.verdicts.status]
-        values: list[float] = main.tolist() + err.tolist() + other.tolist() + codes + self.lsq.refined.tolist()
+        main, other = (r[Real.LSQ_SIGMA], r[Real.PAPER_SIGMA]) if lsq else (r[Real.PAPER_SIGMA], r[Real.LSQ_SIGMA])
+        err = r[Real.MEASURED] - r[Real.PAPER_W]
+        codes = ints[Int.STATUS].astype(np.float64)
+        values: list[float] = np.concatenate([main, err, other, codes, r[Real.LSQ_REFINED]]).tolist()
         return dict(zip(self._column_names, values, strict=True))
 
     def report(self, robot: Robot) -> dict[str, Any]:
@@ -337,17 +351,19 @@ class FaultObserver:
         def num(x: float) -> float | None:
             return float(x) if np.isfinite(x) else None
 
+        start, samples = lsq.segment_start, lsq.samples
         effectiveness = {
             names[i]: {"estimate": num(best[i]), "std": num(std[i]), "ci95": num(ci[i]),
-                       "since_s": round(float(lsq.segment_start[i]), 12), "samples": int(lsq.samples[i]),
+                       "since_s": round(float(start[i]), 12), "samples": int(samples[i]),
                        "restarts_s": list(lsq.restarts[i])}
             for i in range(self.n)
         }
         probing = None if self.prober is None else asdict(self.prober.config)
         if probing is not None and probing["joints"] is not None:
             probing["joints"] = list(probing["joints"])
+        status = v.status
         return {
-            "joint_status": {names[i]: v.status[i] for i in range(self.n)},
+            "joint_status": {names[i]: status[i] for i in range(self.n)},
             "detection_time_s": {names[i]: round(t, 12) for i, t in sorted(v.detection_time.items())},
             "sigma_final": fin(deciding),
             "effectiveness": effectiveness,
@@ -355,7 +371,7 @@ class FaultObserver:
                 "method": self.method,
                 "feedback": self.feedback,
                 "locked_s": {names[i]: round(t, 12) for i, t in sorted(self.lock_time.items())},
-                "weakened": {names[i]: s for i, s in sorted(self._weak.items())},
+                "weakened": {names[i]: s for i, s in sorted(self.weakened().items())},
                 "params": {
                     "paper": asdict(self.paper.config),
                     "lsq": asdict(self.lsq.config),

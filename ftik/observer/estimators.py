@@ -76,7 +76,16 @@ from numpy.typing import NDArray
 from .._validate import non_negative, positive
 from ..exceptions import InvalidInput
 from ._checks import count
-from .kernels import NEWTON_MAX_ITER, NEWTON_TOL, confidently_below_kernel, lsq_tick_kernel, paper_tick_kernel
+from .kernels import (
+    NEWTON_MAX_ITER,
+    NEWTON_TOL,
+    confidently_below_kernel,
+    lsq_update,
+    model_update,
+    paper_update,
+    restart_joint,
+)
+from .layout import Count, Event, Int, ObserverState, Real
 
 Array = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -238,13 +247,17 @@ class PaperConfig:
 class PaperEstimator:
     """The observer (13), one implicit step (or ``substeps``) per tick (implements :class:`Estimator`).
 
+    Its state is the ``PAPER_*`` rows of an :class:`ftik.observer.layout.ObserverState` (its own,
+    or the one a :class:`ftik.observer.FaultObserver` shares among its parts); the tick is the
+    compiled :func:`ftik.observer.kernels.paper_stage`.
+
     Args:
         config: Its parameters.
         fault_threshold: The verdicts' fault threshold [-], in (0, 1): a joint counts as excited
             once its evidence would have taken a locked joint's estimate below it.
 
     Attributes (after :meth:`reset`): ``w`` (n,) estimated velocity [rad/s], ``g`` (n,) the
-    bracket at ``w`` [rad/s], ``evidence`` (n,) the excitation evidence ``E_i`` [-].
+    bracket at ``w`` [rad/s], ``evidence`` (n,) the excitation evidence ``E_i`` [-] (copies).
     """
 
     def __init__(self, config: PaperConfig | None = None, fault_threshold: float = 0.7) -> None:
@@ -256,18 +269,36 @@ class PaperEstimator:
             raise InvalidInput(f"fault_threshold must be < 1, got {fault_threshold!r}")
         self.reset(0, 1e-3)
 
-    def reset(self, n: int, dt: float) -> None:
+    def reset(self, n: int, dt: float, state: ObserverState | None = None) -> None:
+        """Start a run with ``n`` joints and control period ``dt`` [s]; ``state``: keep the estimate
+        in these shared arrays (default: its own)."""
         cfg = self.config
         self.dt = positive(dt, "dt")
         self.h = self.dt / cfg.eps
-        self.w = np.zeros(n)
-        self._sigma = np.ones(n)
-        self.g = np.zeros(n)
-        self.evidence = np.zeros(n)
-        self._excited = np.zeros(n, dtype=bool)
-        self._forget = float(np.exp(-self.dt / cfg.memory_s))
-        self._evidence_gain = cfg.k2 / (cfg.k1 * cfg.eps) * self.dt
-        self._evidence_min = 2.0 * float(np.log(1.0 / self.fault_threshold))
+        st = self.state = ObserverState.allocate(n) if state is None else state
+        st.reals[Real.PAPER_W] = 0.0
+        st.reals[Real.PAPER_SIGMA] = 1.0
+        st.reals[Real.PAPER_G] = 0.0
+        st.reals[Real.PAPER_EVIDENCE] = 0.0
+        st.ints[Int.PAPER_EXCITED] = 0
+        p = st.params
+        p["paper_h"] = self.h / cfg.substeps
+        p["paper_k"], p["paper_k1"], p["paper_k2"], p["paper_substeps"] = cfg.k, cfg.k1, cfg.k2, cfg.substeps
+        p["paper_forget"] = float(np.exp(-self.dt / cfg.memory_s))
+        p["paper_evidence_gain"] = cfg.k2 / (cfg.k1 * cfg.eps) * self.dt
+        p["paper_evidence_min"] = 2.0 * float(np.log(1.0 / self.fault_threshold))
+
+    def bracket_base(self, command: Array, jacobian: Array | None, error: Array | None) -> Array:
+        """``b`` of the bracket (:func:`paper_observer_step`): the command (n,) [rad/s], or with
+        ``bracket="error"`` ``-J^T (r - r_d) / eps`` from the position rows of ``jacobian``."""
+        cfg = self.config
+        if cfg.bracket == "command":
+            return command
+        if jacobian is None or error is None:
+            raise InvalidInput("bracket='error' needs the Jacobian and the EE error")
+        err = np.asarray(error, dtype=float)
+        jac = np.asarray(jacobian)[: err.size]  # position rows (a pose task has 6)
+        return np.asarray(-jac.T @ (err / cfg.eps), dtype=np.float64)
 
     def update(
         self,
@@ -279,31 +310,32 @@ class PaperEstimator:
         jacobian: Array | None = None,
         error: Array | None = None,
     ) -> None:
-        cfg = self.config
-        if cfg.bracket == "command":
-            base = command
-        else:
-            if jacobian is None or error is None:
-                raise InvalidInput("bracket='error' needs the Jacobian and the EE error")
-            err = np.asarray(error, dtype=float)
-            jac = np.asarray(jacobian)[: err.size]  # position rows (a pose task has 6)
-            base = -jac.T @ (err / cfg.eps)
         f64 = np.float64
-        # substeps of paper_observer_step and the evidence, compiled (bitwise the numpy formulas)
-        self.w, self._sigma, self.g, self.evidence, self._excited = paper_tick_kernel(
-            self.w, self._sigma, np.asarray(measured, dtype=f64), np.asarray(base, dtype=f64),
-            np.asarray(command, dtype=f64), np.asarray(lower, dtype=f64), np.asarray(upper, dtype=f64),
-            self.h / cfg.substeps, cfg.k, cfg.k1, cfg.k2, cfg.substeps, self.evidence, self._forget,
-            self._evidence_gain, self._evidence_min,
-        )
+        u = np.asarray(command, dtype=f64)
+        st = self.state
+        paper_update(st.params, st.reals, st.ints, u, np.asarray(measured, dtype=f64),
+                     np.asarray(self.bracket_base(u, jacobian, error), dtype=f64), np.asarray(lower, dtype=f64),
+                     np.asarray(upper, dtype=f64))
+
+    @property
+    def w(self) -> Array:
+        return self.state.reals[Real.PAPER_W].copy()
+
+    @property
+    def g(self) -> Array:
+        return self.state.reals[Real.PAPER_G].copy()
+
+    @property
+    def evidence(self) -> Array:
+        return self.state.reals[Real.PAPER_EVIDENCE].copy()
 
     @property
     def sigma(self) -> Array:
-        return self._sigma
+        return self.state.reals[Real.PAPER_SIGMA].copy()
 
     @property
     def excited(self) -> BoolArray:
-        return self._excited
+        return self.state.ints[Int.PAPER_EXCITED] != 0
 
 
 # --------------------------------------------------------------------------- windowed least squares
@@ -374,6 +406,13 @@ class LsqEstimator:
     :math:`\Delta \ge \delta` raises :math:`g` by about
     :math:`\delta(\Delta - \delta/2) u^2/\nu^2` per tick (joint 2 on the circle, 0.5 loss at 1e-3
     rad/s noise: a few ticks).
+
+    Its state is the ``LSQ_*`` rows, the window and the delay line of an
+    :class:`ftik.observer.layout.ObserverState`; the tick is the compiled
+    :func:`ftik.observer.kernels.model_stage` and :func:`~ftik.observer.kernels.lsq_stage`.
+
+    Attributes (after :meth:`reset`): ``restarts`` per joint, the times of the refined
+    estimate's restarts [s] (rounded to 1e-12 s).
     """
 
     def __init__(self, config: LsqConfig | None = None) -> None:
@@ -382,46 +421,46 @@ class LsqEstimator:
             raise InvalidInput(f"config must be a LsqConfig, got {config!r}")
         self.reset(0, 1e-3)
 
-    def reset(self, n: int, dt: float) -> None:
+    def reset(self, n: int, dt: float, state: ObserverState | None = None) -> None:
+        """Start a run with ``n`` joints and control period ``dt`` [s]; ``state``: keep the
+        estimates in these shared arrays (allocated with this config's window and delay; default:
+        its own)."""
         cfg = self.config
         self.dt = positive(dt, "dt")
-        self._u_buf = np.zeros((cfg.window, n))
-        self._y_buf = np.zeros((cfg.window, n))
-        self._tick = 0
-        self._gate_sq = (cfg.gate * cfg.noise) ** 2
-        self._sigma = np.full(n, np.nan)
-        self._excited = np.zeros(n, dtype=bool)
-        self._queue: list[Array] = [np.zeros(n) for _ in range(cfg.delay_ticks)]
-        self._v = np.zeros(n)
+        st = self.state = ObserverState.allocate(n, cfg.window, cfg.delay_ticks) if state is None else state
+        if st.window.shape[1] != cfg.window or st.queue.shape[0] != cfg.delay_ticks:
+            raise InvalidInput(f"state allocated for window {st.window.shape[1]} and delay {st.queue.shape[0]}, "
+                               f"config has {cfg.window} and {cfg.delay_ticks}")
+        r = st.reals
+        r[Real.LSQ_SIGMA] = np.nan
+        r[Real.LSQ_REFINED] = np.nan
+        for row in (Real.LSQ_WINDOW_SUU, Real.LSQ_REGRESSOR, Real.LSQ_LAG_V, Real.LSQ_SUU, Real.LSQ_SUY, Real.LSQ_SYY,
+                    Real.LSQ_CUSUM_UP, Real.LSQ_CUSUM_DOWN, Real.LSQ_SEGMENT_START):
+            r[row] = 0.0
+        st.ints[Int.LSQ_EXCITED] = 0
+        st.ints[Int.LSQ_SAMPLES] = 0
+        st.window[...] = 0.0
+        st.queue[...] = 0.0
+        st.counts[Count.TICK] = 0
+        st.counts[Count.QUEUE_HEAD] = 0
+        p = st.params
+        p["dt"] = self.dt
+        p["lsq_window"], p["lsq_noise"], p["lsq_noise_sq"] = cfg.window, cfg.noise, cfg.noise**2
+        p["lsq_gate_sq"] = self._gate_sq = (cfg.gate * cfg.noise) ** 2
+        p["lsq_change"], p["lsq_threshold"], p["lsq_delay_ticks"] = cfg.change, cfg.threshold, cfg.delay_ticks
+        p["lsq_lag"] = cfg.lag_s > 0.0
         if cfg.lag_s > 0.0:
-            self._alpha = 1.0 - float(np.exp(-self.dt / cfg.lag_s))
-            self._mean_w = cfg.lag_s * self._alpha / self.dt
-        self.regressor = np.zeros(n)
-        # refined estimate: segment sums since the last restart
-        self._suu = np.zeros(n)
-        self._suy = np.zeros(n)
-        self._syy = np.zeros(n)
-        self._count = np.zeros(n, dtype=np.int64)
-        self.segment_start = np.zeros(n)
-        self._refined = np.full(n, np.nan)
-        self._g_up = np.zeros(n)
-        self._g_dn = np.zeros(n)
+            alpha = 1.0 - float(np.exp(-self.dt / cfg.lag_s))
+            p["lsq_lag_mean"] = cfg.lag_s * alpha / self.dt
+            p["lsq_lag_keep"] = 1.0 - alpha
         self.restarts: list[list[float]] = [[] for _ in range(n)]
-        self._t = 0.0
 
     def model(self, command: Array) -> Array:
         """Advance the actuator model by one tick of ``command`` (n,) [rad/s]; return the
         tick-mean velocity it predicts for a healthy joint [rad/s]."""
-        a = np.asarray(command, dtype=float)
-        if self.config.delay_ticks:
-            self._queue.append(a.copy())
-            a = self._queue.pop(0)
-        if self.config.lag_s > 0.0:
-            v0 = self._v
-            mean = a + (v0 - a) * self._mean_w
-            self._v = a + (v0 - a) * (1.0 - self._alpha)
-            a = mean
-        return a
+        st = self.state
+        model_update(st.params, st.reals, st.counts, st.queue, np.asarray(command, dtype=np.float64))
+        return self.regressor
 
     def update(
         self,
@@ -433,80 +472,92 @@ class LsqEstimator:
         jacobian: Array | None = None,
         error: Array | None = None,
     ) -> None:
-        cfg = self.config
-        u = self.regressor = self.model(command)
-        y = np.asarray(measured, dtype=np.float64)
-        slot = self._tick % cfg.window
-        self._tick += 1
-        self._t = self._tick * self.dt
-        self._sigma, self._excited, self._refined, over = lsq_tick_kernel(
-            u, y, self._u_buf, self._y_buf, slot, self._sigma, self._suu, self._suy, self._syy, self._count,
-            self._refined, self._g_up, self._g_dn, self._gate_sq, cfg.change, cfg.noise, cfg.noise**2, cfg.threshold,
-        )
-        if over:
-            for i in np.flatnonzero(np.maximum(self._g_up, self._g_dn) > cfg.threshold):
-                self.restart(int(i))
+        st = self.state
+        if lsq_update(st.params, st.reals, st.ints, st.counts, st.window, st.queue,
+                      np.asarray(command, dtype=np.float64), np.asarray(measured, dtype=np.float64), st.events):
+            self.take(st.drain())
+
+    def take(self, events: list[tuple[Event, int, float, float]]) -> None:
+        """Record the restarts among a tick's ``events`` (:meth:`ObserverState.drain`)."""
+        for kind, joint, time, _ in events:
+            if kind == Event.RESTART:
+                self.restarts[joint].append(round(time, 12))
 
     def restart(self, i: int) -> None:
         """Start joint ``i``'s refined estimate afresh (a change was detected)."""
-        self._suu[i] = self._suy[i] = self._syy[i] = 0.0
-        self._count[i] = 0
-        self._refined[i] = np.nan
-        self._g_up[i] = self._g_dn[i] = 0.0
-        self.segment_start[i] = self._t
-        self.restarts[i].append(round(self._t, 12))
+        st = self.state
+        t = int(st.counts[Count.TICK]) * self.dt
+        restart_joint(st.reals, st.ints, int(i), t)
+        self.restarts[i].append(round(t, 12))
+
+    @property
+    def regressor(self) -> Array:
+        """The last tick's regressor (n,): the command through the actuator model [rad/s]."""
+        return self.state.reals[Real.LSQ_REGRESSOR].copy()
+
+    @property
+    def segment_start(self) -> Array:
+        """Start of each joint's refined-estimate segment (n,) [s]."""
+        return self.state.reals[Real.LSQ_SEGMENT_START].copy()
 
     @property
     def sigma(self) -> Array:
-        return self._sigma
+        return self.state.reals[Real.LSQ_SIGMA].copy()
 
     @property
     def excited(self) -> BoolArray:
-        return self._excited
+        return self.state.ints[Int.LSQ_EXCITED] != 0
 
     @property
     def refined(self) -> Array:
         """Refined estimate (n,) [-] over the segment since the last change; NaN until gated."""
-        return self._refined
+        return self.state.reals[Real.LSQ_REFINED].copy()
 
     @property
     def refined_std(self) -> Array:
         """Standard deviation of :attr:`refined` from the noise model, ``noise / sqrt(S_uu)``
         (n,) [-]; inf until gated."""
-        seg = self._suu >= self._gate_sq
-        return np.where(seg, self.config.noise / np.sqrt(np.where(seg, self._suu, 1.0)), np.inf)
+        suu = self.state.reals[Real.LSQ_SUU]
+        seg = suu >= self._gate_sq
+        return np.where(seg, self.config.noise / np.sqrt(np.where(seg, suu, 1.0)), np.inf)
 
     def confidently_below(self, threshold: float, z: float) -> BoolArray:
         """(n,) joints whose refined estimate is gated and ``refined + z * refined_std <
         threshold`` [-] (a lock beyond doubt for a small ``threshold``)."""
-        return confidently_below_kernel(self._refined, self._suu, self._gate_sq, self.config.noise, z, threshold)
+        r = self.state.reals
+        return confidently_below_kernel(r[Real.LSQ_REFINED], r[Real.LSQ_SUU], self._gate_sq, self.config.noise, z,
+                                        threshold)
 
     def refined_ci95(self) -> Array:
         """Half-width of the 95 % interval of :attr:`refined` from the residuals (n,) [-]; NaN
         until gated (and with fewer than 3 samples)."""
-        s = self._refined
-        n = self._count
-        res = self._syy - 2.0 * s * self._suy + s * s * self._suu
+        r = self.state.reals
+        s = r[Real.LSQ_REFINED]
+        n = self.samples
+        suu = r[Real.LSQ_SUU]
+        res = r[Real.LSQ_SYY] - 2.0 * s * r[Real.LSQ_SUY] + s * s * suu
         ok = np.isfinite(s) & (n >= 3)
         var = np.where(ok, np.maximum(res, 0.0) / np.maximum(n - 1, 1), np.nan)
-        return np.where(ok, 1.96 * np.sqrt(var / np.where(ok, self._suu, 1.0)), np.nan)
+        return np.where(ok, 1.96 * np.sqrt(var / np.where(ok, suu, 1.0)), np.nan)
 
     @property
     def samples(self) -> NDArray[np.int64]:
         """Ticks in each joint's refined-estimate segment (n,)."""
-        return self._count
+        return self.state.ints[Int.LSQ_SAMPLES].copy()
 
     def window_std(self) -> Array:
         """Standard deviation of the windowed estimate from the noise model (n,) [-]; inf where
         the window is not gated."""
-        suu = np.einsum("ij,ij->j", self._u_buf, self._u_buf)
-        return np.where(self._excited, self.config.noise / np.sqrt(np.where(self._excited, suu, 1.0)), np.inf)
+        excited = self.excited
+        suu = self.state.reals[Real.LSQ_WINDOW_SUU]
+        return np.where(excited, self.config.noise / np.sqrt(np.where(excited, suu, 1.0)), np.inf)
 
     def best(self) -> tuple[Array, Array]:
         """The best estimate now and its standard deviation (n,): the refined one where gated,
         else the windowed one (NaN, inf where neither)."""
-        seg = np.isfinite(self._refined)
-        std_w = self.window_std()
-        est = np.where(seg, self._refined, np.where(self._excited, self._sigma, np.nan))
-        std = np.where(seg, self.refined_std, std_w)
+        refined = self.state.reals[Real.LSQ_REFINED]
+        seg = np.isfinite(refined)
+        excited = self.excited
+        est = np.where(seg, refined, np.where(excited, self.state.reals[Real.LSQ_SIGMA], np.nan))
+        std = np.where(seg, self.refined_std, self.window_std())
         return est, std

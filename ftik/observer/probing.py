@@ -36,6 +36,8 @@ from .._validate import non_negative, positive
 from ..exceptions import InvalidInput
 from ..qp import FaultSetQP
 from ..robot import Robot
+from .kernels import prober_finish, prober_probe
+from .layout import CODE_NAMES, Count, Event, Int, ObserverState, Real
 
 Array = NDArray[np.float64]
 
@@ -101,7 +103,14 @@ class Probe:
 
 
 class Prober:
-    """Adds probing motion to the command for joints the verdicts still call ``unexcited``."""
+    """Adds probing motion to the command for joints the verdicts still call ``unexcited``.
+
+    Its state is the ``PROBE_*`` rows of an :class:`ftik.observer.layout.ObserverState` (its own,
+    or the one a :class:`ftik.observer.FaultObserver` shares among its parts); the ticks are the
+    compiled :func:`ftik.observer.kernels.probe_stage` and :func:`~ftik.observer.kernels.watch_stage`.
+
+    Attributes (after :meth:`reset`): ``probes``, every :class:`Probe` of the run in start order.
+    """
 
     def __init__(self, config: ProbeConfig | None = None) -> None:
         self.config = ProbeConfig() if config is None else config
@@ -109,70 +118,64 @@ class Prober:
             raise InvalidInput(f"config must be a ProbeConfig, got {config!r}")
         self.n = 0
         self.probes: list[Probe] = []
-        self._active: dict[int, Probe] = {}
-        self._tried: set[int] = set()
-        self._allowed: set[int] = set()
-        self._last_excited: dict[int, float] = {}
-        self._run: list[int] = []
-        self._sign: dict[int, float] = {}
+        self._running: dict[int, Probe] = {}
+        self.state = ObserverState.allocate(0)
 
-    def reset(self, robot: Robot) -> None:
-        """Start a run on ``robot`` (resolves the allowed joints)."""
+    def reset(self, robot: Robot, state: ObserverState | None = None) -> None:
+        """Start a run on ``robot`` (resolves the allowed joints); ``state``: keep the probes in
+        these shared arrays (default: its own)."""
+        cfg = self.config
         n = self.n = robot.nq
+        st = self.state = ObserverState.allocate(n) if state is None else state
         self.probes = []
-        self._active = {}
-        self._tried = set()
-        self._last_excited = {}
-        self._run = [0] * n
-        self._sign = {}
-        joints = self.config.joints
-        self._allowed = set(range(n) if joints is None else robot.joint_indices(list(joints)))
+        self._running = {}
+        for row in (Int.PROBE_RUN, Int.PROBE_ORDER, Int.PROBE_ZERO, Int.PROBE_TRIED, Int.PROBE_ALLOWED):
+            st.ints[row] = 0
+        st.ints[Int.PROBE_ALLOWED, list(range(n) if cfg.joints is None else robot.joint_indices(list(cfg.joints)))] = 1
+        st.reals[Real.PROBE_WATCHED] = np.nan
+        st.reals[Real.PROBE_NEXT_SIGN] = 1.0
+        st.reals[Real.PROBE_SIGN] = 1.0
+        st.reals[Real.PROBE_START] = np.nan
+        st.counts[Count.PROBES] = 0
+        p = st.params
+        p["probing"] = True
+        p["probe_speed"], p["probe_duration"], p["probe_delay"] = cfg.speed, cfg.duration, cfg.delay
+        p["probe_watch"] = cfg.watch_s is not None
+        p["probe_watch_s"] = np.inf if cfg.watch_s is None else cfg.watch_s
+        p["probe_confirm"] = cfg.confirm
 
     def probe(self, t: float, qp: FaultSetQP, command: Array, status: Sequence[str]) -> Array:
         """``command`` (n,) [rad/s] plus the probing motion of this tick (unchanged if none);
-        ``status`` the current verdicts."""
-        if t < self.config.delay - 1e-12:
-            return command
-        self._start(t, qp, status)
-        if not self._active:
-            return command
-        lower, upper = np.asarray(qp.lower), np.asarray(qp.upper)
-        out = np.array(command, dtype=float)
-        jac = np.asarray(qp.jacobian)
-        for j, pr in self._active.items():
-            d = self._direction(jac, j, lower, upper, pr.zero_column, status)
-            if d is not None:
-                out = out + self._fit_in_box(out, d * (pr.sign * self.config.speed), lower, upper)
-        return out
+        ``status`` the current verdicts (``"pending"``: a faulty joint still to be probed on)."""
+        st = self.state
+        cmd = np.asarray(command, dtype=np.float64)
+        out = np.empty(self.n)
+        moved = prober_probe(st.params, st.reals, st.ints, st.counts, st.events, float(t), np.asarray(qp.jacobian),
+                             np.asarray(qp.lower), np.asarray(qp.upper), cmd, _codes(status, self.n), out)
+        self.take(st.drain())
+        return out if moved else command
 
     def finish(self, t_known: float, status: Sequence[str],
                excited: Sequence[bool] | NDArray[np.bool_] | None = None) -> None:
         """End the probes whose joint is now resolved, or that have run ``duration``; ``excited``
         (n,) whether each joint's estimate was excited this tick (the watch policy's clock)."""
-        watch = self.config.watch_s is not None
-        if excited is not None:
-            for j in range(self.n):
-                if excited[j]:
-                    self._last_excited[j] = t_known
-                    self._run[j] += 1
-                else:
-                    self._run[j] = 0
-        for j in list(self._active):
-            pr = self._active[j]
-            timeout = t_known - pr.start_s >= self.config.duration - 1e-12
-            if status[j] == "pending":  # faulty, neither locked nor known yet (FaultObserver): go on
-                if not timeout:
-                    continue
-                pr.end_s, pr.outcome = t_known, "unresolved"
-            elif status[j] == "faulty" or (not watch and status[j] != "unexcited"):
-                pr.end_s, pr.outcome = t_known, status[j]
-            elif watch and self._run[j] >= self.config.confirm and status[j] == "healthy":
-                pr.end_s, pr.outcome = t_known, "healthy"
-            elif timeout:
-                pr.end_s, pr.outcome = t_known, "unresolved"
-            else:
-                continue
-            del self._active[j]
+        st = self.state
+        given = excited is not None
+        now = np.asarray(excited, dtype=np.int64) if given else np.zeros(self.n, dtype=np.int64)
+        codes = _codes(status, self.n)
+        if prober_finish(st.params, st.reals, st.ints, st.counts, st.events, float(t_known), codes, now, given):
+            self.take(st.drain())
+
+    def take(self, events: list[tuple[Event, int, float, float]]) -> None:
+        """Record the probe starts and ends among a tick's ``events`` (:meth:`ObserverState.drain`)."""
+        for kind, joint, time, value in events:
+            if kind == Event.PROBE_START:
+                pr = Probe(joint, time, bool(self.state.ints[Int.PROBE_ZERO, joint]), sign=value)
+                self._running[joint] = pr
+                self.probes.append(pr)
+            elif kind == Event.PROBE_END:
+                pr = self._running.pop(joint)
+                pr.end_s, pr.outcome = time, CODE_NAMES[int(value)]
 
     def report(self, names: Sequence[str]) -> list[dict[str, Any]]:
         """The probes of the run (JSON-serialisable)."""
@@ -183,71 +186,15 @@ class Prober:
             for p in self.probes
         ]
 
-    def _start(self, t: float, qp: FaultSetQP, status: Sequence[str]) -> None:
-        jac = np.asarray(qp.jacobian)
-        lower, upper = np.asarray(qp.lower), np.asarray(qp.upper)
-        free = lower < upper
-        scale = max(1.0, float(np.abs(jac).max()))
-        busy_nullspace = any(not p.zero_column for p in self._active.values())
-        watch = self.config.watch_s
-        for j in range(self.n):
-            if j in self._active or j not in self._allowed or not free[j]:
-                continue
-            if watch is None:
-                if j in self._tried or status[j] != "unexcited":
-                    continue
-            elif status[j] == "faulty" or (j in self._last_excited and t - self._last_excited[j] < watch - 1e-12):
-                continue
-            zero = float(np.abs(jac[:, j]).max()) <= 1e-12 * scale
-            if not zero and (busy_nullspace or self._direction(jac, j, lower, upper, False, status) is None):
-                continue  # one null-space probe at a time, and only where the EE can stay put
-            sign = self._sign.get(j, 1.0)
-            self._sign[j] = -sign  # alternate: successive probes do not make the joint drift
-            pr = Probe(j, t, zero, sign=sign)
-            self._active[j] = pr
-            self._tried.add(j)
-            self.probes.append(pr)
-            busy_nullspace = busy_nullspace or not zero
 
-    def _direction(
-        self, jac: Array, j: int, lower: Array, upper: Array, zero_column: bool, status: Sequence[str]
-    ) -> Array | None:
-        """Direction ``d`` (n,) [-] with ``d[j] = 1`` and ``J d = 0``: ``e_j`` for a zero Jacobian
-        column, else ``e_j`` projected onto the null space of ``J`` restricted to joint j and the
-        free joints known healthy (no joint above 4); ``None`` when joint j cannot move without
-        moving the end effector."""
-        if zero_column:
-            d = np.zeros(self.n)
-            d[j] = 1.0
-            return d
-        use = [i for i in range(self.n) if (i == j) or (status[i] == "healthy" and lower[i] < upper[i])]
-        sub = jac[:, use]
-        e = np.zeros(len(use))
-        pos = use.index(j)
-        e[pos] = 1.0
-        d_sub = e - np.linalg.pinv(sub) @ (sub @ e)
-        if d_sub[pos] < 1e-3:
-            return None
-        d_sub = d_sub / d_sub[pos]
-        peak = float(np.abs(d_sub).max())
-        if peak > 4.0:
-            d_sub = d_sub * (4.0 / peak)
-        d = np.zeros(self.n)
-        d[use] = d_sub
-        return d
+_CODE_OF = {name: code for code, name in enumerate(CODE_NAMES)}
 
-    @staticmethod
-    def _fit_in_box(command: Array, delta: Array, lower: Array, upper: Array) -> Array:
-        """``a * delta`` with the largest ``a`` in [0, 1] (trying both signs of ``delta``) that
-        keeps ``command + a * delta`` inside ``[lower, upper]``."""
-        best = np.zeros_like(delta)
-        best_a = 0.0
-        for sgn in (1.0, -1.0):
-            d = sgn * delta
-            a = 1.0
-            for i in np.flatnonzero(d):
-                room = (upper[i] - command[i]) if d[i] > 0 else (lower[i] - command[i])
-                a = min(a, max(0.0, room / d[i]))
-            if a > best_a + 1e-12:
-                best_a, best = a, a * d
-        return best
+
+def _codes(status: Sequence[str], n: int) -> NDArray[np.int64]:
+    """``n`` status names (``unexcited``, ``healthy``, ``faulty``, ``pending``) as :class:`Code` values."""
+    if len(status) != n:
+        raise InvalidInput(f"status must name {n} joints, got {len(status)}")
+    try:
+        return np.array([_CODE_OF[s] for s in status], dtype=np.int64)
+    except KeyError as exc:
+        raise InvalidInput(f"unknown joint status {exc.args[0]!r} (expected one of {list(_CODE_OF)[:4]})") from None

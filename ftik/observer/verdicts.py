@@ -26,11 +26,16 @@ from numpy.typing import NDArray
 from .._validate import positive
 from ..exceptions import InvalidInput
 from ._checks import count
+from .kernels import verdict_update
+from .layout import NO_READING, Code, Event, Int, ObserverState, Real
 
 Status = Literal["unexcited", "healthy", "faulty"]
 
-#: Joint statuses, and the codes recorded in the ``status{i}`` columns.
-STATUS_CODES: dict[str, float] = {"unexcited": 0.0, "healthy": 1.0, "faulty": 2.0}
+#: Joint statuses, and the codes recorded in the ``status{i}`` columns (:class:`ftik.observer.layout.Code`).
+STATUS_CODES: dict[str, float] = {"unexcited": float(Code.UNEXCITED), "healthy": float(Code.HEALTHY),
+                                  "faulty": float(Code.FAULTY)}
+#: Status name per code.
+STATUS_NAMES: tuple[Status, ...] = ("unexcited", "healthy", "faulty")
 
 
 @dataclass(frozen=True)
@@ -82,11 +87,16 @@ class VerdictConfig:
 class VerdictMachine:
     """Per-joint statuses from an estimate and its excitation, tick by tick.
 
+    Its state is the verdict rows of an :class:`ftik.observer.layout.ObserverState` (its own, or
+    the one a :class:`ftik.observer.FaultObserver` shares among its parts); the tick is the
+    compiled :func:`ftik.observer.kernels.verdict_stage`.
+
     Attributes (after :meth:`reset`):
-        status: Current status per joint.
+        status: Current status per joint (a new list on each read).
         history: Per joint, the ``(time [s], status)`` changes, starting with ``(0, "unexcited")``.
-        detection_time: {joint index: time first judged faulty [s]}.
-        first_excited: {joint index: time first excited [s]}.
+        detection_time: {joint index: time first judged faulty [s]}, rounded to 1e-12 s, in the
+            order the joints were judged.
+        first_excited: {joint index: time first excited [s]}, in the order they were.
     """
 
     def __init__(self, config: VerdictConfig | None = None) -> None:
@@ -95,71 +105,65 @@ class VerdictMachine:
             raise InvalidInput(f"config must be a VerdictConfig, got {config!r}")
         self.reset(0)
 
-    def reset(self, n: int) -> None:
-        """Start a run with ``n`` joints, all ``unexcited``."""
+    def reset(self, n: int, state: ObserverState | None = None) -> None:
+        """Start a run with ``n`` joints, all ``unexcited``; ``state``: keep the verdicts in these
+        shared arrays (default: its own)."""
+        cfg = self.config
         self.n = n
-        self.status: list[Status] = ["unexcited"] * n
+        st = self.state = ObserverState.allocate(n) if state is None else state
+        st.ints[Int.STATUS] = Code.UNEXCITED
+        st.ints[Int.CANDIDATE] = NO_READING
+        st.ints[Int.CANDIDATE_RUN] = 0
+        st.ints[Int.EXCITED_RUN] = 0
+        st.reals[Real.LAST_EXCITED] = 0.0
+        st.reals[Real.FIRST_EXCITED] = np.nan
+        st.reals[Real.DETECTED] = np.nan
+        p = st.params
+        p["fault_threshold"], p["healthy_threshold"], p["confirm"] = (cfg.fault_threshold, cfg.healthy_threshold,
+                                                                      cfg.confirm)
+        p["stale_s"] = np.inf if cfg.stale_s is None else cfg.stale_s
         self.history: list[list[tuple[float, Status]]] = [[(0.0, "unexcited")] for _ in range(n)]
-        self.detection_time: dict[int, float] = {}
-        self.first_excited: dict[int, float] = {}
-        self._last_excited: dict[int, float] = {}
-        self._cand: list[Status | None] = [None] * n
-        self._cand_count = [0] * n
-        self._run = [0] * n  # consecutive excited ticks
 
     def update(self, t_known: float, sigma: NDArray[np.float64], excited: NDArray[np.bool_],
                sure: NDArray[np.bool_] | None = None) -> None:
         """One tick: ``sigma`` (n,) the deciding estimate [-], ``excited`` (n,) whether it is backed
         by excitation, both as known at ``t_known`` [s]; ``sure`` (n,) joints whose evidence of a
         fault is conclusive (``faulty`` now, no ``confirm``, once also ``excited`` for 2 ticks
-        in a row: every reading needs current excitation). Detection times are kept rounded to 1e-12 s."""
-        cfg = self.config
-        fault_thr, healthy_thr, confirm, stale_s = (
-            cfg.fault_threshold, cfg.healthy_threshold, cfg.confirm, cfg.stale_s
-        )
-        status, history = self.status, self.history
-        # Python scalars: indexing numpy arrays element by element costs more than this loop's work
-        sigma_l: list[float] = np.asarray(sigma, dtype=np.float64).tolist()
-        excited_l: list[bool] = np.asarray(excited, dtype=np.bool_).tolist()
-        sure_l: list[bool] | None = None if sure is None else np.asarray(sure, dtype=np.bool_).tolist()
-        for i in range(self.n):
-            excited_i = excited_l[i]
-            self._run[i] = self._run[i] + 1 if excited_i else 0
-            if excited_i:
-                self._last_excited[i] = t_known
-                if i not in self.first_excited:
-                    self.first_excited[i] = t_known
-            elif (stale_s is not None and status[i] == "healthy"
-                  and t_known - self._last_excited.get(i, 0.0) > stale_s):
-                status[i] = "unexcited"  # old evidence no longer says anything about now
-                history[i].append((t_known, "unexcited"))
-            s = sigma_l[i]
-            reading: Status | None
-            if not excited_i:
-                reading = None
-            elif s < fault_thr:
-                reading = "faulty"
-            elif s > healthy_thr:
-                reading = "healthy"
-            else:
-                reading = None
-            if reading is not None and reading == self._cand[i]:
-                self._cand_count[i] += 1
-            else:
-                self._cand[i], self._cand_count[i] = reading, (1 if reading is not None else 0)
-            cur = status[i]
-            if sure_l is not None and sure_l[i] and self._run[i] >= 2 and cur != "faulty":
-                status[i] = "faulty"
-                history[i].append((t_known, "faulty"))
-                self.detection_time[i] = round(t_known, 12)
-                continue
-            if reading is None or reading == cur or cur == "faulty" or self._cand_count[i] < confirm:
-                continue
-            status[i] = reading
-            history[i].append((t_known, reading))
-            if reading == "faulty":
-                self.detection_time[i] = round(t_known, 12)
+        in a row: every reading needs current excitation)."""
+        st = self.state
+        n = st.n
+        given = sure is not None
+        flags = np.asarray(sure, dtype=np.bool_) if given else np.zeros(n, dtype=np.bool_)
+        if verdict_update(st.params, st.reals, st.ints, st.counts, st.events, float(t_known),
+                          np.asarray(sigma, dtype=np.float64), np.asarray(excited, dtype=np.int64), flags, given):
+            self.take(st.drain())
+
+    def take(self, events: list[tuple[Event, int, float, float]]) -> None:
+        """Record the verdict changes among a tick's ``events`` (:meth:`ObserverState.drain`)."""
+        for kind, joint, time, value in events:
+            if kind == Event.VERDICT:
+                self.history[joint].append((time, STATUS_NAMES[int(value)]))
+
+    @property
+    def status(self) -> list[Status]:
+        return [STATUS_NAMES[c] for c in self.state.ints[Int.STATUS].tolist()]
+
+    @property
+    def detection_time(self) -> dict[int, float]:
+        return _stamps(self.state.reals[Real.DETECTED], rounded=True)
+
+    @property
+    def first_excited(self) -> dict[int, float]:
+        return _stamps(self.state.reals[Real.FIRST_EXCITED], rounded=False)
 
     def faulty_joints(self) -> list[int]:
         """0-based indices of the joints judged faulty so far."""
-        return [i for i, s in enumerate(self.status) if s == "faulty"]
+        return np.flatnonzero(self.state.ints[Int.STATUS] == Code.FAULTY).tolist()
+
+
+def _stamps(times: NDArray[np.float64], rounded: bool) -> dict[int, float]:
+    """{joint: time [s]} of the joints with a finite time, in time order (ties by joint), as a
+    dict filled tick by tick would be; ``rounded`` to 1e-12 s."""
+    values = times.tolist()
+    order = sorted((t, i) for i, t in enumerate(values) if t == t)
+    return {i: (round(t, 12) if rounded else t) for t, i in order}
