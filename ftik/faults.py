@@ -164,17 +164,31 @@ class FaultSchedule:
         active set is fixed by how many have started)."""
         started = bisect.bisect_right(self._times, t + tol)
         key = (started, n)
-        if key not in self._cache:
-            active = self._active(t, tol)
-            eff = np.ones(n)
-            for j, f in active.items():
-                eff[j] = f.effectiveness
-            locked = sorted(j for j, f in active.items() if isinstance(f, JointLock))
-            linear = all(isinstance(f, (JointLock, LossOfEffectiveness)) for f in active.values())
-            eff.setflags(write=False)
-            weakened = bool(np.any((eff > 0.0) & (eff < 1.0)))
-            self._cache[key] = ScheduleState(locked, eff, eff == 0.0, linear, active, weakened)
-        return self._cache[key]
+        cached = self._cache.get(key)
+        if cached is not None:
+            return cached
+        active = self._active(t, tol)  # the first tick with this many faults started
+        eff = np.ones(n)
+        for j, f in active.items():
+            eff[j] = f.effectiveness
+        locked = sorted(j for j, f in active.items() if isinstance(f, JointLock))
+        linear = all(isinstance(f, (JointLock, LossOfEffectiveness)) for f in active.values())
+        eff.setflags(write=False)
+        weakened = bool(np.any((eff > 0.0) & (eff < 1.0)))
+        state = self._cache[key] = ScheduleState(locked, eff, eff == 0.0, linear, active, weakened)
+        return state
+
+    def frozen_at(self, times: Array, n: int, tol: float = 1e-9) -> NDArray[np.bool_]:
+        """The joints with zero effectiveness at each of ``times`` [s] (T,), shape (T, n): row k is
+        ``state(times[k], n).frozen``, found once per set of started faults (ascending ``times``
+        resolve each set at its first time, as a tick-by-tick loop would)."""
+        ts = np.asarray(times, dtype=np.float64).reshape(-1)
+        started = np.searchsorted(np.asarray(self._times, dtype=np.float64), ts + tol, side="right")
+        out = np.empty((ts.shape[0], n), dtype=np.bool_)
+        for count in np.unique(started).tolist():
+            rows = np.flatnonzero(started == count)
+            out[rows] = self.state(float(ts[rows[0]]), n, tol).frozen
+        return out
 
     def effectiveness(self, t: float, n: int, tol: float = 1e-9) -> Array:
         """Per-joint effectiveness at time ``t`` [s], shape (n,): 1 healthy, 0 locked."""

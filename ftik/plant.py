@@ -20,9 +20,10 @@ values for an industrial arm):
 Faults act on the joint's actual motion over the tick (a lock: none; a loss of
 effectiveness: that fraction of it).
 
-The tick is compiled (:func:`actuate_kernel`: the delay line and the lag; :func:`settle_kernel`:
-the faults' scaling, the integration, the encoder and the noise), with the per-run options in one
-record of dtype :data:`PLANT_PARAMS`; the noise is drawn ahead in blocks from the plant's own
+The tick is compiled, one small stage per effect, each called only when the plant has it
+(:func:`actuate_kernel`: the delay line and the lag; :func:`hold_kernel`: the faults' scaling
+and the integration; :func:`measure_kernel`: the encoder and the noise), with the per-run
+options in one record of dtype :data:`PLANT_PARAMS`; the noise is drawn ahead in blocks from the plant's own
 generator (the same stream as one draw per tick), tick by tick from a generator the caller owns.
 A subclass (another simulator behind the same seam) overrides :meth:`Plant.reset`,
 :meth:`Plant.faults_at`, :meth:`Plant.sensed` and :meth:`Plant.advance`; :func:`ftik.simulate`
@@ -63,12 +64,12 @@ NOISE_BLOCK = 256
 
 
 @nb.njit(cache=True, nogil=True)
-def actuate_kernel(command: Array, params: NDArray[np.void], queue: Array, head: NDArray[np.int64], lag_v: Array,
-                   applied: Array) -> None:  # pragma: no cover - compiled
+def actuate_kernel(command: Array, frozen: NDArray[np.bool_], params: NDArray[np.void], queue: Array,
+                   head: NDArray[np.int64], lag_v: Array, applied: Array) -> None:  # pragma: no cover - compiled
     """What reaches the joints over the tick, into ``applied`` (n,) [rad/s]: ``command`` (n,)
     [rad/s] through the delay line (``queue`` (delay_ticks, n), a ring starting at ``head[0]``,
-    zeros at first), then the exact tick mean of the first-order velocity loop (state ``lag_v``
-    (n,) [rad/s], advanced to the end of the tick)."""
+    zeros at first), then the exact tick mean of the first-order velocity loops (state ``lag_v``
+    (n,) [rad/s], advanced to the end of the tick; a ``frozen`` joint's loop stops)."""
     p = params[0]
     n = command.shape[0]
     if p.delay_ticks > 0:
@@ -85,7 +86,19 @@ def actuate_kernel(command: Array, params: NDArray[np.void], queue: Array, head:
             c = applied[i]
             v0 = lag_v[i]
             applied[i] = c + (v0 - c) * p.lag_mean
-            lag_v[i] = c + (v0 - c) * p.lag_keep
+            lag_v[i] = 0.0 if frozen[i] else c + (v0 - c) * p.lag_keep
+
+
+@nb.njit(cache=True, nogil=True)
+def hold_kernel(q: Array, applied: Array, scale: Array, dt: float, q_next: Array, actual: Array
+                ) -> None:  # pragma: no cover - compiled
+    """The zero-order hold through the faults: ``actual = scale * applied`` (n,) [rad/s]
+    (``scale`` the faults' effectiveness, or ones when ``applied`` is already the faults'
+    output) and ``q_next = q + dt * actual`` [rad]."""
+    for i in range(q.shape[0]):
+        a = scale[i] * applied[i]
+        actual[i] = a
+        q_next[i] = q[i] + dt * a
 
 
 @nb.njit(cache=True, nogil=True)
@@ -96,25 +109,15 @@ def quantise_kernel(q: Array, resolution: float, out: Array) -> None:  # pragma:
 
 
 @nb.njit(cache=True, nogil=True)
-def settle_kernel(
-    q: Array, applied: Array, scale: Array, frozen: NDArray[np.bool_], params: NDArray[np.void], lag_v: Array,
-    noise: Array, q_next: Array, actual: Array, measured: Array,
-) -> None:  # pragma: no cover - compiled
-    """The rest of the tick from angles ``q`` (n,) [rad]: ``actual = scale * applied`` (n,) [rad/s]
-    (``scale`` the faults' effectiveness, or ones when ``applied`` is already the faults' output),
-    a locked joint's velocity loop stopped, ``q_next = q + dt * actual`` [rad], and ``measured``
-    [rad/s]: the encoder difference over ``dt`` (or ``actual``) plus ``measurement_noise * noise``."""
+def measure_kernel(q: Array, q_next: Array, actual: Array, params: NDArray[np.void], noise: Array,
+                   measured: Array) -> None:  # pragma: no cover - compiled
+    """What the velocity sensor reports over the tick, into ``measured`` (n,) [rad/s]: the
+    difference of the encoder readings at ``q`` and ``q_next`` over ``dt`` (``actual`` without an
+    encoder), plus ``measurement_noise * noise``."""
     p = params[0]
-    dt = p.dt
     res = p.encoder_resolution
     for i in range(q.shape[0]):
-        a = scale[i] * applied[i]
-        actual[i] = a
-        if p.lag and frozen[i]:
-            lag_v[i] = 0.0
-        qn = q[i] + dt * a
-        q_next[i] = qn
-        m = (np.rint(qn / res) * res - np.rint(q[i] / res) * res) / dt if res > 0.0 else a
+        m = (np.rint(q_next[i] / res) * res - np.rint(q[i] / res) * res) / p.dt if res > 0.0 else actual[i]
         measured[i] = m + p.measurement_noise * noise[i] if p.measurement_noise > 0.0 else m
 
 
@@ -146,6 +149,8 @@ class Plant:
     _noise: Array = field(init=False, repr=False)
     _noise_next: int = field(init=False, repr=False, default=0)
     _ones: Array = field(init=False, repr=False)
+    _dynamic: bool = field(init=False, repr=False, default=False)
+    _exact: bool = field(init=False, repr=False, default=True)
 
     def __post_init__(self) -> None:
         self.measurement_noise = non_negative(self.measurement_noise, "measurement_noise")
@@ -161,6 +166,8 @@ class Plant:
             raise InvalidInput(f"seed must be an int, a numpy Generator or None, got {type(seed).__name__}")
         self._params = np.zeros(1, dtype=PLANT_PARAMS)
         self._dt = 1e-3
+        self._dynamic = self.delay_ticks > 0 or self.lag_s > 0.0
+        self._exact = self.encoder_resolution == 0.0 and self.measurement_noise == 0.0
         self._allocate(0)
 
     @classmethod
@@ -194,6 +201,8 @@ class Plant:
             p["lag_mean"] = self.lag_s * alpha / self._dt
             p["lag_keep"] = 1.0 - alpha
         p["encoder_resolution"], p["measurement_noise"] = self.encoder_resolution, self.measurement_noise
+        self._dynamic = self.delay_ticks > 0 or self.lag_s > 0.0
+        self._exact = self.encoder_resolution == 0.0 and self.measurement_noise == 0.0
         self._allocate(0 if n is None else int(n))
 
     def _allocate(self, n: int) -> None:
@@ -229,28 +238,28 @@ class Plant:
         n = cmd.shape[0]
         if self._v.shape[0] != n:  # the first tick of a run reset without n
             self._allocate(n)
-        if self.delay_ticks or self.lag_s > 0.0:
+        if self._dynamic:
             applied = np.empty(n)
-            actuate_kernel(cmd, self._params, self._queue, self._head, self._v, applied)
+            actuate_kernel(cmd, state.frozen, self._params, self._queue, self._head, self._v, applied)
         else:
             applied = cmd
         if state.linear:
             scale = state.effectiveness
         else:  # faults of other kinds map the command themselves
             applied, scale = np.asarray(state.actual_velocity(applied), dtype=np.float64), self._ones
+        q_next, actual = np.empty(n), np.empty(n)
+        q = np.asarray(q, dtype=np.float64)
+        hold_kernel(q, applied, scale, self._dt, q_next, actual)
+        if self._exact:  # no encoder, no noise: the sensor reads the motion itself
+            return q_next, actual, actual
         noise = self._noise
-        if self.measurement_noise > 0.0:
+        k = 0
+        if self.measurement_noise > 0.0:  # this tick's row of the block, drawn when used up
             k = self._noise_next
             if k == noise.shape[0]:
                 self._rng.standard_normal(out=noise)
                 k = 0
             self._noise_next = k + 1
-            z = noise[k]
-        else:
-            z = noise[0]  # unused
-        q_next, actual = np.empty(n), np.empty(n)
-        exact = self.encoder_resolution == 0.0 and self.measurement_noise == 0.0
-        measured = actual if exact else np.empty(n)
-        settle_kernel(np.asarray(q, dtype=np.float64), applied, scale, state.frozen, self._params, self._v, z,
-                      q_next, actual, measured)
+        measured = np.empty(n)
+        measure_kernel(q, q_next, actual, self._params, noise[k], measured)
         return q_next, actual, measured

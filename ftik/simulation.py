@@ -190,7 +190,8 @@ def simulate(
         t0 = clock()
         step = ctrl.step(q_read, t, known)
         elapsed = clock() - t0
-        pos = step.position if step.position is not None and exact_sensing else robot.position(q)
+        # the EE where the arm truly is (the step's is at the reading); q is finite (n,) by construction
+        pos = step.position if step.position is not None and exact_sensing else robot.kinematics_unchecked(q)[0]
         command = step.command
         if on_tick is not None:
             on_tick(k, t, q, known, step)

@@ -150,6 +150,7 @@ def run_campaign(
         "runs": len(spec_list),
     }
     timeout = positive(connect_timeout_s, "connect_timeout_s")
+    import dask
     from distributed import Client, LocalCluster, as_completed
 
     cluster = None
@@ -157,9 +158,12 @@ def run_campaign(
         if scheduler is None:
             try:
                 # dashboard ":0", not None: the scheduler binds its HTTP port even without a
-                # dashboard, and the default 8787 may be taken by another cluster
-                cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
-                                       dashboard_address=":0", silence_logs=40)
+                # dashboard, and the default 8787 may be taken by another cluster; the workers'
+                # statistical profiler off: it samples the task thread every 10 ms and slowed the
+                # runs' Python loop by 10-40 % (measured with one worker)
+                with dask.config.set({"distributed.worker.profile.enabled": False}):
+                    cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
+                                           dashboard_address=":0", silence_logs=40)
             except (RuntimeError, OSError, TimeoutError) as exc:
                 raise FtikError(
                     f"could not start a local Dask cluster ({exc}); from a script, call run_campaign under "

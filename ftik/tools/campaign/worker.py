@@ -10,10 +10,11 @@ import warnings
 from typing import Any, cast
 
 import numpy as np
+import pinocchio as pin
 from numpy.typing import NDArray
 
-from ftik.controllers import make_controller
-from ftik.exceptions import FtikError, InfeasibleTicksWarning
+from ftik.controllers import Step, make_controller
+from ftik.exceptions import FtikError, InfeasibleTicksWarning, InvalidInput
 from ftik.faults import FaultSchedule
 from ftik.observer import FaultObserver
 from ftik.paths import Path as EEPath
@@ -38,6 +39,37 @@ def _worker_robot(name: str) -> Robot:
     return cache[name]
 
 
+def _jacobians(robot: Robot, q: Array) -> Array:
+    """Position Jacobians (T, 3, n) [m/rad] at the angles ``q`` (T, n) [rad], each bitwise
+    :meth:`Robot.jacobian`'s (the same three Pinocchio calls as :meth:`Robot.kinematics_unchecked`,
+    written into one array); ``q`` is checked once, not per tick."""
+    q = np.asarray(q, dtype=np.float64)
+    if not (q.ndim == 2 and q.shape[1] == robot.nq and np.all(np.isfinite(q))):
+        return np.stack([robot.jacobian(qk) for qk in q])  # robot.jacobian says what is wrong
+    model, data = robot.model, robot.data
+    fid = model.getFrameId(robot.ee_frame)
+    frame = pin.LOCAL_WORLD_ALIGNED
+    out = np.empty((q.shape[0], 3, robot.nq))
+    for k in range(q.shape[0]):
+        pin.computeJointJacobians(model, data, q[k])
+        pin.updateFramePlacement(model, data, fid)
+        out[k] = pin.getFrameJacobian(model, data, fid, frame)[:3]
+    return out
+
+
+def _mask_groups(locked_at: NDArray[np.bool_]) -> list[tuple[NDArray[np.bool_], NDArray[np.intp]]]:
+    """The distinct rows of ``locked_at`` (T, n) and the ticks of each: ``[(mask, rows)]``. The
+    masks change only at fault onsets, so the runs of equal rows are found first."""
+    locked_at = np.asarray(locked_at, dtype=np.bool_)
+    starts = np.flatnonzero(np.r_[True, np.any(locked_at[1:] != locked_at[:-1], axis=1)])
+    ends = np.r_[starts[1:], locked_at.shape[0]]
+    groups: dict[bytes, tuple[NDArray[np.bool_], list[NDArray[np.intp]]]] = {}
+    for a, b in zip(starts.tolist(), ends.tolist(), strict=True):
+        mask = locked_at[a]
+        groups.setdefault(mask.tobytes(), (mask, []))[1].append(np.arange(a, b))
+    return [(mask, np.concatenate(rows)) for mask, rows in groups.values()]
+
+
 def reduced_sigma_min(robot: Robot, q: Array, locked_at: NDArray[np.bool_]) -> Array:
     """Smallest singular value [m/rad] of the position Jacobian with the locked columns removed.
 
@@ -49,20 +81,46 @@ def reduced_sigma_min(robot: Robot, q: Array, locked_at: NDArray[np.bool_]) -> A
     Returns:
         (T,) — 0 where fewer free joints than task rows remain.
     """
-    q = np.asarray(q, dtype=np.float64)
-    if q.ndim == 2 and q.shape[1] == robot.nq and np.all(np.isfinite(q)):  # checked once, not per tick
-        jac = np.stack([robot.kinematics_unchecked(qk)[1] for qk in q])
-    else:  # robot.jacobian says what is wrong
-        jac = np.stack([robot.jacobian(qk) for qk in q])
-    out = np.zeros(q.shape[0])
-    masks, inverse = np.unique(locked_at, axis=0, return_inverse=True)
-    inverse = np.asarray(inverse).reshape(-1)
-    for m, mask in enumerate(masks):
-        rows = np.flatnonzero(inverse == m)
+    jac = _jacobians(robot, q)
+    out = np.zeros(jac.shape[0])
+    for mask, rows in _mask_groups(locked_at):
         free = ~mask
         if free.sum() >= jac.shape[1]:
             out[rows] = np.linalg.svd(jac[rows][:, :, free], compute_uv=False)[:, -1]
     return out
+
+
+def min_reduced_sigma(jacobians: Array, locked_at: NDArray[np.bool_]) -> float:
+    """The smallest singular value [m/rad] over the ticks of the position Jacobians ``jacobians``
+    (T, 3, n) with each tick's locked columns (``locked_at`` (T, n)) removed: the same float as
+    ``reduced_sigma_min(...).min()``, with the singular value decomposition only where the minimum
+    can be.
+
+    Every tick's smallest eigenvalue of ``J Jᵀ`` (the reduced Jacobian's squared singular value,
+    accurate to ~1e-15 of the largest) bounds it to within a margin of 1e-9 of the largest; only
+    the ticks whose bound reaches the smallest are decomposed (the same per-matrix decompositions
+    as :func:`reduced_sigma_min`, so the minimum is bitwise its).
+
+    Raises:
+        InvalidInput: no ticks, or shapes that do not match.
+    """
+    jac = np.asarray(jacobians, dtype=np.float64)
+    locked_at = np.asarray(locked_at, dtype=np.bool_)
+    if jac.ndim != 3 or jac.shape[0] == 0 or locked_at.shape != (jac.shape[0], jac.shape[2]):
+        raise InvalidInput(f"need jacobians (T, m, n) with T >= 1 and locked_at (T, n), got {jac.shape} "
+                           f"and {locked_at.shape}")
+    best = np.inf
+    for mask, rows in _mask_groups(locked_at):
+        free = ~mask
+        if free.sum() < jac.shape[1]:
+            return 0.0  # fewer free joints than task rows: the reduced Jacobian is singular
+        sub = jac[rows][:, :, free]
+        lam = np.linalg.eigvalsh(np.einsum("tik,tjk->tij", sub, sub))
+        margin = 1e-9 * np.abs(lam[:, -1])
+        low, high = lam[:, 0] - margin, lam[:, 0] + margin
+        near = np.flatnonzero(low <= high.min())
+        best = min(best, float(np.linalg.svd(sub[near], compute_uv=False)[:, -1].min()))
+    return best
 
 
 def detection(spec: RunSpec, report: dict[str, Any], names: list[str]) -> Detection:
@@ -120,22 +178,33 @@ def run_one(spec: RunSpec) -> RunRow:
         obs = None
         if spec.observer:
             obs = FaultObserver(spec.observer_method, probe=spec.probe)  # type: ignore[arg-type]
+        ticks = int(round(spec.duration_s / spec.dt)) + 1
+        jacobians = np.full((ticks, 3, robot.nq), np.nan)
+
+        def keep_jacobian(k: int, t: float, q: Array, known: Any, step: Step) -> None:
+            # the tick's own QP Jacobian: the position Jacobian at q (bitwise Robot.jacobian's for
+            # ftik's QP controller), already built when the observer runs
+            qp = step.qp
+            if qp is not None and qp.jacobian.shape == (3, robot.nq):
+                jacobians[k] = qp.jacobian
+
         with warnings.catch_warnings():  # infeasible runs are what the campaign looks for
             warnings.simplefilter("ignore", InfeasibleTicksWarning)
             ctrl = make_controller(spec.solver, robot, beta=BETA)
             traj = simulate(robot, path, spec.faults, ctrl, dt=spec.dt, duration=spec.duration_s,
-                            q0=THETA0, aware=not spec.observer, observer=obs)
+                            q0=THETA0, aware=not spec.observer, observer=obs, on_tick=keep_jacobian)
+        missing = np.isnan(jacobians[:, 0, 0])
+        if missing.any():  # a controller without a QP (or a task other than position)
+            jacobians[missing] = _jacobians(robot, traj.q[missing])
         err = traj.position_error
-        sched = FaultSchedule(spec.faults, robot)
-        locked_at = np.stack([sched.state(float(t), robot.nq).frozen for t in traj.t])
-        sig = reduced_sigma_min(robot, traj.q, locked_at)
+        locked_at = FaultSchedule(spec.faults, robot).frozen_at(traj.t, robot.nq)
         fb = np.flatnonzero(traj.fallback)
         row.ticks = int(traj.t.size)
         row.max_error_m, row.rms_error_m = float(err.max()), float(np.sqrt(np.mean(err**2)))
         row.final_error_m = float(err[-1])
         row.fallback_ticks, row.feasible = int(fb.size), bool(fb.size == 0)
         row.first_fallback_s = float(traj.t[fb[0]]) if fb.size else None
-        row.min_sigma_reduced = float(sig.min())
+        row.min_sigma_reduced = min_reduced_sigma(jacobians, locked_at)
         row.finite = bool(np.all(np.isfinite(traj.q)) and np.all(np.isfinite(err)))
         if obs is not None:
             row.detection = detection(spec, traj.meta, list(robot.joint_names))
