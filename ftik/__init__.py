@@ -22,7 +22,7 @@ from .robot import Robot, load_robot
 from .scenarios import SCENARIOS, run_scenario
 from .simulation import simulate
 from .solvers import Solver, available_solvers, registered_solvers, solve
-from .trajectory import Trajectory
+from .trajectory import RunSummary, Trajectory
 
 __version__ = "0.1.0"
 
@@ -46,6 +46,7 @@ __all__ = [
     "LossOfEffectiveness",
     "Path",
     "Polyline",
+    "RunSummary",
     "Trajectory",
     "run_scenario",
     "simulate",

@@ -20,10 +20,10 @@ values for an industrial arm):
 Faults act on the joint's actual motion over the tick (a lock: none; a loss of
 effectiveness: that fraction of it).
 
-The tick is compiled, one small stage per effect, each called only when the plant has it
-(:func:`actuate_kernel`: the delay line and the lag; :func:`hold_kernel`: the faults' scaling
-and the integration; :func:`measure_kernel`: the encoder and the noise), with the per-run
-options in one record of dtype :data:`PLANT_PARAMS`; the noise is drawn ahead in blocks from the plant's own
+The tick is compiled: the ideal plant's is the zero-order hold alone (:func:`hold_kernel`); a
+realistic one composes its stages in one call (:func:`tick_kernel`: :func:`actuate_stage`, the
+delay line and the lag; the hold; :func:`measure_stage`, the encoder and the noise), with the
+per-run options in one record of dtype :data:`PLANT_PARAMS`; the noise is drawn ahead in blocks from the plant's own
 generator (the same stream as one draw per tick), tick by tick from a generator the caller owns.
 A subclass (another simulator behind the same seam) overrides :meth:`Plant.reset`,
 :meth:`Plant.faults_at`, :meth:`Plant.sensed` and :meth:`Plant.advance`; :func:`ftik.simulate`
@@ -64,8 +64,8 @@ NOISE_BLOCK = 256
 
 
 @nb.njit(cache=True, nogil=True)
-def actuate_kernel(command: Array, frozen: NDArray[np.bool_], params: NDArray[np.void], queue: Array,
-                   head: NDArray[np.int64], lag_v: Array, applied: Array) -> None:  # pragma: no cover - compiled
+def actuate_stage(command: Array, frozen: NDArray[np.bool_], params: NDArray[np.void], queue: Array,
+                  head: NDArray[np.int64], lag_v: Array, applied: Array) -> None:  # pragma: no cover - compiled
     """What reaches the joints over the tick, into ``applied`` (n,) [rad/s]: ``command`` (n,)
     [rad/s] through the delay line (``queue`` (delay_ticks, n), a ring starting at ``head[0]``,
     zeros at first), then the exact tick mean of the first-order velocity loops (state ``lag_v``
@@ -94,7 +94,7 @@ def hold_kernel(q: Array, applied: Array, scale: Array, dt: float, q_next: Array
                 ) -> None:  # pragma: no cover - compiled
     """The zero-order hold through the faults: ``actual = scale * applied`` (n,) [rad/s]
     (``scale`` the faults' effectiveness, or ones when ``applied`` is already the faults'
-    output) and ``q_next = q + dt * actual`` [rad]."""
+    output) and ``q_next = q + dt * actual`` [rad]. The whole tick of the ideal plant."""
     for i in range(q.shape[0]):
         a = scale[i] * applied[i]
         actual[i] = a
@@ -102,15 +102,8 @@ def hold_kernel(q: Array, applied: Array, scale: Array, dt: float, q_next: Array
 
 
 @nb.njit(cache=True, nogil=True)
-def quantise_kernel(q: Array, resolution: float, out: Array) -> None:  # pragma: no cover - compiled
-    """``out`` (n,) = ``q`` rounded to multiples of ``resolution`` [rad] (half to even, as ``np.round``)."""
-    for i in range(q.shape[0]):
-        out[i] = np.rint(q[i] / resolution) * resolution
-
-
-@nb.njit(cache=True, nogil=True)
-def measure_kernel(q: Array, q_next: Array, actual: Array, params: NDArray[np.void], noise: Array,
-                   measured: Array) -> None:  # pragma: no cover - compiled
+def measure_stage(q: Array, q_next: Array, actual: Array, params: NDArray[np.void], noise: Array,
+                  measured: Array) -> None:  # pragma: no cover - compiled
     """What the velocity sensor reports over the tick, into ``measured`` (n,) [rad/s]: the
     difference of the encoder readings at ``q`` and ``q_next`` over ``dt`` (``actual`` without an
     encoder), plus ``measurement_noise * noise``."""
@@ -119,6 +112,37 @@ def measure_kernel(q: Array, q_next: Array, actual: Array, params: NDArray[np.vo
     for i in range(q.shape[0]):
         m = (np.rint(q_next[i] / res) * res - np.rint(q[i] / res) * res) / p.dt if res > 0.0 else actual[i]
         measured[i] = m + p.measurement_noise * noise[i] if p.measurement_noise > 0.0 else m
+
+
+@nb.njit(cache=True, nogil=True)
+def actuate_kernel(command: Array, frozen: NDArray[np.bool_], params: NDArray[np.void], queue: Array,
+                   head: NDArray[np.int64], lag_v: Array, applied: Array) -> None:  # pragma: no cover - compiled
+    """:func:`actuate_stage` alone (a tick whose faults map the command themselves)."""
+    actuate_stage(command, frozen, params, queue, head, lag_v, applied)
+
+
+@nb.njit(cache=True, nogil=True)
+def tick_kernel(
+    q: Array, command: Array, scale: Array, frozen: NDArray[np.bool_], actuate: bool, params: NDArray[np.void],
+    queue: Array, head: NDArray[np.int64], lag_v: Array, noise: Array, q_next: Array, actual: Array,
+    measured: Array,
+) -> None:  # pragma: no cover - compiled
+    """A realistic plant's tick in one call: :func:`actuate_stage` (when ``actuate``), the hold
+    (:func:`hold_kernel`) and :func:`measure_stage` (``measured`` may be ``actual`` itself)."""
+    applied = np.empty(command.shape[0])
+    if actuate:
+        actuate_stage(command, frozen, params, queue, head, lag_v, applied)
+    else:
+        applied[:] = command
+    hold_kernel(q, applied, scale, params[0].dt, q_next, actual)
+    measure_stage(q, q_next, actual, params, noise, measured)
+
+
+@nb.njit(cache=True, nogil=True)
+def quantise_kernel(q: Array, resolution: float, out: Array) -> None:  # pragma: no cover - compiled
+    """``out`` (n,) = ``q`` rounded to multiples of ``resolution`` [rad] (half to even, as ``np.round``)."""
+    for i in range(q.shape[0]):
+        out[i] = np.rint(q[i] / resolution) * resolution
 
 
 @dataclass
@@ -235,23 +259,23 @@ class Plant:
         with ``actual`` the joints' mean velocity over the tick and ``measured`` what the
         velocity sensor reports [rad/s], all (n,)."""
         cmd = np.asarray(command, dtype=np.float64)
+        q = np.asarray(q, dtype=np.float64)
         n = cmd.shape[0]
         if self._v.shape[0] != n:  # the first tick of a run reset without n
             self._allocate(n)
-        if self._dynamic:
-            applied = np.empty(n)
-            actuate_kernel(cmd, state.frozen, self._params, self._queue, self._head, self._v, applied)
-        else:
-            applied = cmd
+        q_next, actual = np.empty(n), np.empty(n)
+        actuate = self._dynamic
         if state.linear:
             scale = state.effectiveness
-        else:  # faults of other kinds map the command themselves
-            applied, scale = np.asarray(state.actual_velocity(applied), dtype=np.float64), self._ones
-        q_next, actual = np.empty(n), np.empty(n)
-        q = np.asarray(q, dtype=np.float64)
-        hold_kernel(q, applied, scale, self._dt, q_next, actual)
-        if self._exact:  # no encoder, no noise: the sensor reads the motion itself
-            return q_next, actual, actual
+            if self._exact and not actuate:  # the paper's plant: a zero-order hold
+                hold_kernel(q, cmd, scale, self._dt, q_next, actual)
+                return q_next, actual, actual
+        else:  # faults of other kinds map what reaches the joints themselves
+            if actuate:
+                applied = np.empty(n)
+                actuate_kernel(cmd, state.frozen, self._params, self._queue, self._head, self._v, applied)
+                cmd, actuate = applied, False
+            cmd, scale = np.asarray(state.actual_velocity(cmd), dtype=np.float64), self._ones
         noise = self._noise
         k = 0
         if self.measurement_noise > 0.0:  # this tick's row of the block, drawn when used up
@@ -260,6 +284,7 @@ class Plant:
                 self._rng.standard_normal(out=noise)
                 k = 0
             self._noise_next = k + 1
-        measured = np.empty(n)
-        measure_kernel(q, q_next, actual, self._params, noise[k], measured)
+        measured = actual if self._exact else np.empty(n)
+        tick_kernel(q, cmd, scale, state.frozen, actuate, self._params, self._queue, self._head, self._v, noise[k],
+                    q_next, actual, measured)
         return q_next, actual, measured

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -14,6 +14,67 @@ from numpy.typing import NDArray
 from .exceptions import InvalidInput
 
 Array = NDArray[np.float64]
+
+
+#: ``meta`` entries a summary carries over when the run has them (in this order).
+SUMMARY_FROM_META = ("task", "tolerances", "joint_status", "detection_time_s", "sigma_final", "limit_violation")
+
+
+@dataclass(frozen=True)
+class RunSummary:
+    """Headline figures of one run (:meth:`Trajectory.run_summary`), typed until they become JSON
+    (:meth:`to_dict`, what ``summary.json`` holds).
+
+    Attributes:
+        scenario, robot, solver: From the run's ``meta`` (``None`` when absent).
+        dt: Control period [s].
+        duration_s: Simulated time [s].
+        ticks: Control ticks (t = 0 included).
+        max_position_error_m, rms_position_error_m, final_position_error_m: ``|x - xd|`` [m].
+        faults: The fault schedule (JSON form).
+        controller_knows_faults: Whether the controller was told the faults (``meta["aware"]``).
+        fallback_ticks: Ticks whose task was unreachable (the least-squares fallback).
+        failed_ticks: Ticks neither optimal nor a fallback.
+        median_solve_us, p99_solve_us: Solve time per tick [µs].
+        wall_time_s: Wall time of the loop [s].
+        max_orientation_error_rad: Pose task: largest orientation error (base frame, log3) [rad].
+        max_abs_error_per_axis: Pose task: largest error per axis (``x_m`` .. ``rz_rad``).
+        from_meta: The :data:`SUMMARY_FROM_META` entries the run's ``meta`` has (task,
+            tolerances, verdicts, detection times, final estimates, limit violation).
+    """
+
+    scenario: str | None
+    robot: str | None
+    solver: str | None
+    dt: float | None
+    duration_s: float
+    ticks: int
+    max_position_error_m: float
+    rms_position_error_m: float
+    final_position_error_m: float
+    faults: list[dict[str, Any]]
+    controller_knows_faults: bool | None
+    fallback_ticks: int
+    failed_ticks: int
+    median_solve_us: float
+    p99_solve_us: float
+    wall_time_s: float | None
+    max_orientation_error_rad: float | None = None
+    max_abs_error_per_axis: dict[str, float] | None = None
+    from_meta: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON form: every field by name (the pose fields only for a pose task), then the
+        ``from_meta`` entries."""
+        out: dict[str, Any] = {}
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if f.name == "from_meta" or (f.name in ("max_orientation_error_rad", "max_abs_error_per_axis")
+                                          and value is None):
+                continue
+            out[f.name] = value
+        out.update(self.from_meta)
+        return out
 
 
 @dataclass
@@ -56,39 +117,43 @@ class Trajectory:
         """``|x - xd|`` per tick [m], (N+1,)."""
         return np.linalg.norm(self.x - self.xd, axis=1)
 
-    def summary(self) -> dict[str, Any]:
-        """Headline figures of the run (SPEC §7), JSON-serialisable."""
+    def run_summary(self) -> RunSummary:
+        """Headline figures of the run, as a typed :class:`RunSummary`."""
         err = self.position_error
         st = self.solve_time_s * 1e6
-        out: dict[str, Any] = {
-            "scenario": self.meta.get("scenario"),
-            "robot": self.meta.get("robot"),
-            "solver": self.meta.get("solver"),
-            "dt": self.meta.get("dt"),
-            "duration_s": float(self.t[-1] - self.t[0]),
-            "ticks": int(self.t.size),
-            "max_position_error_m": float(err.max()),
-            "rms_position_error_m": float(np.sqrt(np.mean(err**2))),
-            "final_position_error_m": float(err[-1]),
-            "faults": self.meta.get("faults", []),
-            "controller_knows_faults": self.meta.get("aware"),
-            "fallback_ticks": int(self.fallback.sum()),
-            "failed_ticks": int(np.sum((self.status != "optimal") & ~self.fallback)),
-            "median_solve_us": float(np.median(st)),
-            "p99_solve_us": float(np.percentile(st, 99)),
-            "wall_time_s": self.meta.get("wall_time_s"),
-        }
+        rot_max: float | None = None
+        per_axis: dict[str, float] | None = None
         if "erx" in self.columns:  # pose task: orientation error (base frame, log3) [rad]
             rot = np.column_stack([self.columns[c] for c in ("erx", "ery", "erz")])
-            out["max_orientation_error_rad"] = float(np.linalg.norm(rot, axis=1).max())
+            rot_max = float(np.linalg.norm(rot, axis=1).max())
             axes = np.abs(np.hstack([self.x - self.xd, rot])).max(axis=0)
-            out["max_abs_error_per_axis"] = dict(
-                zip(("x_m", "y_m", "z_m", "rx_rad", "ry_rad", "rz_rad"), map(float, axes))
-            )
-        for key in ("task", "tolerances", "joint_status", "detection_time_s", "sigma_final", "limit_violation"):
-            if key in self.meta:
-                out[key] = self.meta[key]
-        return out
+            per_axis = dict(zip(("x_m", "y_m", "z_m", "rx_rad", "ry_rad", "rz_rad"), map(float, axes)))
+        meta = self.meta
+        return RunSummary(
+            scenario=meta.get("scenario"),
+            robot=meta.get("robot"),
+            solver=meta.get("solver"),
+            dt=meta.get("dt"),
+            duration_s=float(self.t[-1] - self.t[0]),
+            ticks=int(self.t.size),
+            max_position_error_m=float(err.max()),
+            rms_position_error_m=float(np.sqrt(np.mean(err**2))),
+            final_position_error_m=float(err[-1]),
+            faults=meta.get("faults", []),
+            controller_knows_faults=meta.get("aware"),
+            fallback_ticks=int(self.fallback.sum()),
+            failed_ticks=int(np.sum((self.status != "optimal") & ~self.fallback)),
+            median_solve_us=float(np.median(st)),
+            p99_solve_us=float(np.percentile(st, 99)),
+            wall_time_s=meta.get("wall_time_s"),
+            max_orientation_error_rad=rot_max,
+            max_abs_error_per_axis=per_axis,
+            from_meta={key: meta[key] for key in SUMMARY_FROM_META if key in meta},
+        )
+
+    def summary(self) -> dict[str, Any]:
+        """Headline figures of the run, JSON-serialisable (:meth:`run_summary` as a dict)."""
+        return self.run_summary().to_dict()
 
     def header(self) -> list[str]:
         """CSV header: ``t,q1..qn,qd1..qdn,x,y,z,xd,yd,zd`` then extra columns."""

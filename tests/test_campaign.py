@@ -7,6 +7,7 @@ grid is `ftik campaign` (see README)."""
 from __future__ import annotations
 
 import json
+import warnings
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -15,8 +16,9 @@ import pytest
 
 import ftik
 from ftik.tools import campaign
-from ftik.tools.campaign import RunRow, RunSpec, build_grid, lock_sets, reduced_sigma_min, run_one
+from ftik.tools.campaign import RunRow, RunSpec, build_grid, lock_sets, min_reduced_sigma, reduced_sigma_min, run_one
 from ftik.tools.cli import main
+from tests.conftest import THETA0
 
 distributed = pytest.importorskip("distributed")
 
@@ -85,6 +87,24 @@ def test_reduced_sigma_min_matches_numpy(iiwa: ftik.Robot) -> None:
     assert reduced_sigma_min(iiwa, q[4:], locked[4:])[0] == 0.0
 
 
+def test_min_reduced_sigma_is_the_minimum_of_the_ticks(iiwa: ftik.Robot) -> None:
+    """The bounded search returns bitwise the smallest per-tick value, for smooth motions (many
+    near-equal ticks), near-singular and rank-deficient masks; shapes are checked."""
+    rng = np.random.default_rng(5)
+    for case in range(40):
+        ticks = int(rng.integers(1, 400))
+        t = np.linspace(0.0, 1.0, ticks)[:, None]
+        q = THETA0 + rng.uniform(0.05, 1.0) * np.sin(rng.uniform(1, 6, 7) * t + rng.uniform(0, 3, 7))
+        if case % 4 == 0:
+            q[ticks // 2] = 0.0  # stretched straight up: rank-deficient
+        locked = np.zeros((ticks, 7), dtype=bool)
+        locked[ticks // 3:, rng.choice(7, size=int(rng.integers(0, 4)), replace=False)] = True
+        jac = np.stack([iiwa.jacobian(qk) for qk in q])
+        assert min_reduced_sigma(jac, locked) == float(reduced_sigma_min(iiwa, q, locked).min()), case
+    with pytest.raises(ftik.InvalidInput, match="locked_at"):
+        min_reduced_sigma(np.zeros((3, 3, 7)), np.zeros((3, 6), dtype=bool))
+
+
 def test_run_one_feasible_and_infeasible() -> None:
     ok = run_one(RunSpec("circle", ("joint1",), (1.0,), False, dt=2e-2, duration_s=4.0))
     bad = run_one(RunSpec("circle", ("joint4",), (0.0,), False, dt=2e-2, duration_s=4.0))
@@ -93,6 +113,18 @@ def test_run_one_feasible_and_infeasible() -> None:
     assert not bad.feasible and bad.fallback_ticks and bad.fallback_ticks > 0 and bad.first_fallback_s is not None
     assert bad.max_error_m is not None and bad.max_error_m > 1e-3 and bad.finite
     assert ok.min_sigma_reduced is not None and ok.min_sigma_reduced > 0.0 and ok.ticks == 201
+    # from the ticks' own QP Jacobians: the value recomputed from the angles
+    robot = ftik.load_robot("iiwa7")
+    for spec, row in ((RunSpec("circle", ("joint4",), (0.0,), False, dt=2e-2, duration_s=4.0), bad),
+                      (RunSpec("circle", ("joint1", "joint7"), (1.0, 1.0), True, dt=2e-2, duration_s=4.0), None)):
+        row = row or run_one(spec)
+        path = campaign.PATHS[spec.path](robot.position(THETA0))
+        with warnings.catch_warnings():  # joint 4 locked: infeasible, as the campaign expects
+            warnings.simplefilter("ignore", ftik.InfeasibleTicksWarning)
+            traj = ftik.simulate(robot, path, spec.faults, "exact", dt=spec.dt, duration=spec.duration_s, q0=THETA0,
+                                 aware=not spec.observer, observer=ftik.FaultObserver() if spec.observer else None)
+        locked = ftik.FaultSchedule(spec.faults, robot).frozen_at(traj.t, 7)
+        assert row.min_sigma_reduced == float(reduced_sigma_min(robot, traj.q, locked).min())
     json.dumps(ok.to_dict())  # a row is JSON-ready
 
 

@@ -17,7 +17,16 @@ import pytest
 
 import ftik
 from ftik.faults import JointLock, LossOfEffectiveness
-from ftik.observer import FaultObserver, LsqConfig, PaperConfig, ProbeConfig, VerdictConfig, paper_observer_step
+from ftik.observer import (
+    ColumnBlock,
+    FaultObserver,
+    LsqConfig,
+    PaperConfig,
+    ProbeConfig,
+    VerdictConfig,
+    as_observer,
+    paper_observer_step,
+)
 from ftik.paths import Circle
 from ftik.scenarios import THETA0, run_scenario
 from ftik.simulation import simulate
@@ -614,3 +623,97 @@ def test_cli_run_plant_options(tmp_path: pytest.TempPathFactory, capsys: pytest.
     assert summary["plant"]["delay_ticks"] == 1 and summary["kp"] == 5.0  # min(50, 0.5 / dt), dt = 0.1 s
     assert main(["run", "paper-experiment", "--lag-aware", "--out", str(tmp_path / "bad")]) == 2  # type: ignore[operator]
     assert "--lag-aware needs a plant" in capsys.readouterr().out
+
+
+# --------------------------------------------------------------------------- the Observer seam
+
+
+class SixMethods:
+    """An observer written against the six methods alone (no base class): flags joint 3 at 0.1 s
+    and, if ``weak``, reports joint 2 weakened to 0.5 from then on."""
+
+    def __init__(self, weak: bool = False) -> None:
+        self.weak = weak
+        self.t = 0.0
+
+    def reset(self, robot: ftik.Robot, dt: float) -> None:
+        self.t = 0.0
+
+    def update(self, t: float, qp: ftik.FaultSetQP, command: np.ndarray, measured: np.ndarray,
+               error: np.ndarray) -> None:
+        self.t = t
+
+    def faulty_joints(self) -> list[int]:
+        return [2] if self.t >= 0.1 else []
+
+    def probe(self, t: float, qp: ftik.FaultSetQP, command: np.ndarray) -> np.ndarray:
+        return command
+
+    def columns(self) -> dict[str, float]:
+        return {"seen": self.t}
+
+    def report(self, robot: ftik.Robot) -> dict[str, object]:
+        return {"six": True}
+
+
+@pytest.mark.parametrize("weak", [False, True])
+def test_an_observer_with_the_six_methods_still_works(iiwa: ftik.Robot, circle: Circle, weak: bool) -> None:
+    """Without subclassing ftik.observer.Observer: its verdicts reach the controller, its columns
+    are recorded every tick, its report is merged, and a weakened() of its own (the optional
+    method of the old protocol) is used."""
+    told: list[tuple[tuple[int, ...], float | None]] = []
+
+    def hook(k: int, t: float, q: np.ndarray, known: ftik.KnownFaults, step: ftik.Step) -> None:
+        told.append((known.locked, None if known.effectiveness is None else float(known.effectiveness[1])))
+
+    obs = SixMethods(weak)
+    if weak:
+        obs.weakened = lambda: {1: 0.5} if obs.t >= 0.1 else {}  # type: ignore[attr-defined]
+    traj = simulate(iiwa, circle, [JointLock("joint3", 0.0)], dt=1e-3, duration=0.2, q0=THETA0, aware=False,
+                    observer=obs, on_tick=hook)
+    assert traj.meta["six"] is True
+    np.testing.assert_array_equal(traj.columns["seen"][:-1], traj.t[:-1])
+    assert told[100][0] == () and told[102][0] == (2,)
+    assert told[102][1] == (0.5 if weak else None)
+
+
+def test_observer_seam_errors(iiwa: ftik.Robot, circle: Circle) -> None:
+    class Partial:
+        def reset(self, robot: ftik.Robot, dt: float) -> None: ...
+
+    with pytest.raises(ftik.InvalidInput, match=r"lacks the Observer methods \['update', 'faulty_joints'"):
+        simulate(iiwa, circle, [], dt=1e-3, duration=0.01, q0=THETA0, observer=Partial())  # type: ignore[arg-type]
+
+    class WrongBlock(FaultObserver):
+        def column_block(self, ticks: int) -> ColumnBlock:
+            return ColumnBlock(("a",), np.zeros((1, ticks + 1)))
+
+    with pytest.raises(ftik.InvalidInput, match="column block has shape"):
+        simulate(iiwa, circle, [], dt=1e-3, duration=0.01, q0=THETA0, observer=WrongBlock())
+    with pytest.raises(ftik.InvalidInput, match="probe must be True or False"):
+        FaultObserver(probe="yes")  # type: ignore[arg-type]
+    assert as_observer(FaultObserver()).__class__ is FaultObserver
+
+
+def test_feedback_revision_changes_with_what_the_controller_is_told(iiwa: ftik.Robot, circle: Circle) -> None:
+    """FaultObserver.feedback_revision() moves exactly when faulty_joints() or weakened() does, so
+    simulate asks them only then (a subclass reporting None is asked every tick: same run)."""
+    revisions: list[tuple[int, list[int], dict[int, float]]] = []
+
+    class Watching(FaultObserver):
+        def update(self, *args: object) -> None:
+            super().update(*args)  # type: ignore[arg-type]
+            revisions.append((self.feedback_revision(), self.faulty_joints(), self.weakened()))
+
+    class Asked(FaultObserver):
+        def feedback_revision(self) -> None:  # type: ignore[override]
+            return None
+
+    faults = [LossOfEffectiveness("joint2", 0.2, factor=0.5), JointLock("joint3", 0.4)]
+    plant = ftik.Plant(measurement_noise=1e-3, seed=4)
+    a = run(iiwa, circle, faults, 0.8, Watching(), plant=plant)
+    b = run(iiwa, circle, faults, 0.8, Asked(), plant=ftik.Plant(measurement_noise=1e-3, seed=4))
+    assert np.array_equal(a.q, b.q) and np.array_equal(a.qd_cmd, b.qd_cmd)
+    for (r0, f0, w0), (r1, f1, w1) in zip(revisions, revisions[1:]):
+        assert (r1 != r0) == ((f1, w1) != (f0, w0))
+    assert revisions[-1][1] == [2] and 1 in revisions[-1][2]

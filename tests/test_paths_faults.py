@@ -79,3 +79,16 @@ def test_fault_schedule(iiwa: ftik.Robot) -> None:
         JointLock("joint1", float("nan"))
     with pytest.raises(ftik.InvalidInput, match="factor"):
         LossOfEffectiveness("joint1", 1.0, factor=1.5)
+
+
+def test_frozen_at_is_the_state_at_each_time(iiwa: ftik.Robot) -> None:
+    """FaultSchedule.frozen_at(times) row k is state(times[k]).frozen, onsets on and between ticks."""
+    faults = [ftik.JointLock("joint3", 0.05), ftik.LossOfEffectiveness("joint2", 0.0301, factor=0.0),
+              ftik.LossOfEffectiveness("joint5", 0.07, factor=0.5), ftik.JointLock("joint1", 0.1)]
+    sched = ftik.FaultSchedule(faults, iiwa)
+    times = np.arange(151) * 1e-3
+    got = sched.frozen_at(times, 7)
+    fresh = ftik.FaultSchedule(sched.faults, iiwa)
+    want = np.stack([fresh.state(float(t), 7).frozen for t in times])
+    np.testing.assert_array_equal(got, want)
+    assert got[:30].sum() == 0 and got[-1].tolist() == [True, True, True, False, False, False, False]

@@ -138,3 +138,21 @@ def test_cli_errors_are_clear(tmp_path, capsys) -> None:
     blocker.write_text("x")
     assert main(["run", "paper-experiment", "--out", str(blocker / "sub")]) == 2
     assert "cannot write" in capsys.readouterr().out
+
+
+def test_run_summary_is_a_typed_record(iiwa: ftik.Robot) -> None:
+    """Trajectory.run_summary() is typed; summary() is its JSON form with the same names in the same
+    order as summary.json has always had (pose fields only for a pose task, meta entries last)."""
+    traj = run_scenario("paper-detection", duration=0.2, robot=iiwa)
+    rs = traj.run_summary()
+    assert isinstance(rs, ftik.RunSummary) and rs.ticks == 201 and rs.fallback_ticks == 0
+    assert rs.max_orientation_error_rad is None and rs.from_meta["joint_status"]["joint3"] == "faulty"
+    s = traj.summary()
+    assert s == rs.to_dict()
+    assert list(s) == ["scenario", "robot", "solver", "dt", "duration_s", "ticks", "max_position_error_m",
+                       "rms_position_error_m", "final_position_error_m", "faults", "controller_knows_faults",
+                       "fallback_ticks", "failed_ticks", "median_solve_us", "p99_solve_us", "wall_time_s", "task",
+                       "tolerances", "joint_status", "detection_time_s", "sigma_final", "limit_violation"]
+    json.dumps(s, allow_nan=False)
+    pose = run_scenario("circle-6d", duration=0.05, robot=iiwa).run_summary()
+    assert pose.max_orientation_error_rad is not None and "max_abs_error_per_axis" in pose.to_dict()

@@ -69,7 +69,7 @@ from .io import read_table, write_json, write_table
 from .plot import plot_heatmap
 from .row import Detection, RunRow
 from .summary import summarize
-from .worker import reduced_sigma_min, run_one, worker_check
+from .worker import min_reduced_sigma, reduced_sigma_min, run_one, worker_check
 
 
 @dataclass
@@ -210,6 +210,6 @@ def run_campaign(
 
 __all__ = [
     "BETA", "DEFAULT_DT", "DEFAULT_DURATION", "DEFAULT_LOCK_TIMES", "PATHS", "CampaignResult", "Detection", "LockMode",
-    "ObserverArms", "RunRow", "RunSpec", "build_grid", "lock_sets", "plot_heatmap", "read_table", "reduced_sigma_min",
-    "run_campaign", "run_one", "set_label", "summarize", "write_table",
+    "ObserverArms", "RunRow", "RunSpec", "build_grid", "lock_sets", "min_reduced_sigma", "plot_heatmap", "read_table",
+    "reduced_sigma_min", "run_campaign", "run_one", "set_label", "summarize", "write_table",
 ]
