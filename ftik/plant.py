@@ -261,6 +261,9 @@ class Plant:
         cmd = np.asarray(command, dtype=np.float64)
         q = np.asarray(q, dtype=np.float64)
         n = cmd.shape[0]
+        if not cmd.shape == q.shape == state.frozen.shape == (n,):  # the compiled tick trusts them
+            raise InvalidInput(f"advance needs q, command and the faults' state for the same joints, got "
+                               f"{q.shape}, {cmd.shape} and {state.frozen.shape}")
         if self._v.shape[0] != n:  # the first tick of a run reset without n
             self._allocate(n)
         q_next, actual = np.empty(n), np.empty(n)

@@ -1,6 +1,11 @@
 """Closed-loop simulation: any controller (:class:`ftik.Controller`), fault-aware or not, the
 plant with joint faults (:class:`ftik.Plant`), and an optional fault observer feeding its
 verdicts back into what the controller knows. One plant loop for every controller.
+
+Every per-tick record is preallocated for the run (angles, velocities, positions, status, solve
+time, the observer's column block); per tick the loop calls the controller, the observer's
+``probe``, the plant and the observer's ``update``, and rebuilds what the controller knows only
+when the faults or the observer's feedback change.
 """
 
 from __future__ import annotations
@@ -89,9 +94,12 @@ def simulate(
         aware: Whether the controller is told the faults (the paper's fault-tolerant planning
             case). If ``False`` it plans as if every joint were healthy, unless an observer
             reports them.
-        observer: Fault observer run alongside; its ``faulty`` verdicts join what the controller
-            knows from the next tick on (locked; or, if it has a ``weakened()`` method, with the
-            effectiveness it estimates), and it may add probing motion to the command.
+        observer: Fault observer run alongside (an :class:`ftik.observer.Observer`, or any object
+            with its six methods): its ``faulty_joints()`` join what the controller knows from the
+            next tick on (locked; ``weakened()`` ones with the effectiveness it estimates), asked
+            only when its ``feedback_revision()`` changes; it may add probing motion to the
+            command, and its columns go into the block its ``column_block()`` preallocates (else
+            ``columns()`` is recorded every tick).
         plant: The simulated arm (delay, velocity lag, encoder quantisation, measurement
             noise); default the ideal :class:`ftik.Plant`. The controller reads
             ``plant.sensed(q)``; the trajectory records the true angles and EE positions.

@@ -717,3 +717,36 @@ def test_feedback_revision_changes_with_what_the_controller_is_told(iiwa: ftik.R
     for (r0, f0, w0), (r1, f1, w1) in zip(revisions, revisions[1:]):
         assert (r1 != r0) == ((f1, w1) != (f0, w0))
     assert revisions[-1][1] == [2] and 1 in revisions[-1][2]
+
+
+def test_arrays_of_the_wrong_size_are_refused(iiwa: ftik.Robot) -> None:
+    """The compiled ticks index without bounds checks, so every entry point checks the sizes first
+    (before reset, a command of the wrong length, a Jacobian of another arm)."""
+    from ftik.observer import LsqEstimator, PaperEstimator, VerdictMachine
+
+    qp7 = ftik.FaultSetQP(np.zeros((3, 7)), np.zeros(3), -np.ones(7), np.ones(7))
+    qp6 = ftik.FaultSetQP(np.zeros((3, 6)), np.zeros(3), -np.ones(6), np.ones(6))
+    z7, z3 = np.zeros(7), np.zeros(3)
+    with pytest.raises(ftik.InvalidInput, match="reset"):
+        FaultObserver().update(0.0, qp7, z7, z7, z3)
+    obs = FaultObserver(probe=True)
+    obs.reset(iiwa, DT)
+    for call in (lambda: obs.update(0.0, qp7, np.zeros(6), z7, z3), lambda: obs.update(0.0, qp6, z7, z7, z3),
+                 lambda: obs.probe(0.0, qp6, z7), lambda: obs.probe(0.0, qp7, np.zeros(8))):
+        with pytest.raises(ftik.InvalidInput, match="observer of 7 joints"):
+            call()
+    est, paper, verdicts = LsqEstimator(), PaperEstimator(), VerdictMachine()
+    est.reset(3, DT)
+    paper.reset(3, DT)
+    verdicts.reset(3)
+    for call in (lambda: est.update(np.zeros(4), z3, z3, z3), lambda: est.model(np.zeros(2)),
+                 lambda: paper.update(z3, z3, z3, np.zeros(5)), lambda: verdicts.update(0.1, np.zeros(2), z3 > 0)):
+        with pytest.raises(ftik.InvalidInput, match="one value per joint"):
+            call()
+    assert obs.prober is not None
+    with pytest.raises(ftik.InvalidInput, match="status must name 7 joints"):
+        obs.prober.probe(0.0, qp7, z7, ["healthy"] * 6)
+    with pytest.raises(ftik.InvalidInput, match="unknown joint status 'sick'"):
+        obs.prober.finish(0.0, ["sick"] * 7)
+    with pytest.raises(ftik.InvalidInput, match="same joints"):
+        ftik.Plant().advance(z3, ftik.FaultSchedule([]).state(0.0, 3), np.zeros(4))

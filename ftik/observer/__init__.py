@@ -138,6 +138,8 @@ class FaultObserver(Observer):
         deciding: The one named by ``method``.
         verdicts: The :class:`VerdictMachine`.
         prober: The :class:`Prober`, or ``None`` without probing.
+        state: The :class:`ftik.observer.layout.ObserverState` the four parts share (after
+            :meth:`reset`).
 
     Raises:
         InvalidInput: an unknown method or feedback, a config of the wrong type (the configs check
@@ -266,9 +268,14 @@ class FaultObserver(Observer):
         st = self.state
         f64 = np.float64
         u = np.asarray(command, dtype=f64)
+        y = np.asarray(measured, dtype=f64)
+        lower, upper = qp.lower, qp.upper
+        if not u.shape == y.shape == lower.shape == upper.shape == (self.n,):  # the compiled tick trusts them
+            raise InvalidInput(f"observer of {self.n} joints (reset(robot, dt) first) got command {u.shape}, "
+                               f"measured {y.shape}, box {lower.shape}")
         base = self.paper.bracket_base(u, qp.jacobian, error)
-        if observer_update(t, u, np.asarray(measured, dtype=f64), base, qp.lower, qp.upper, st.params, st.reals,
-                           st.ints, st.counts, st.window, st.queue, st.columns, st.events):
+        if observer_update(t, u, y, base, lower, upper, st.params, st.reals, st.ints, st.counts, st.window, st.queue,
+                           st.columns, st.events):
             self._take(st.drain())
 
     def _take(self, events: list[tuple[Event, int, float, float]]) -> None:
@@ -299,8 +306,12 @@ class FaultObserver(Observer):
             return command
         st = self.state
         out = self._probe_out
-        moved = observer_probe(t, qp.jacobian, qp.lower, qp.upper, np.asarray(command, dtype=np.float64), st.params,
-                               st.reals, st.ints, st.counts, st.events, out)
+        u = np.asarray(command, dtype=np.float64)
+        jac, lower, upper = qp.jacobian, qp.lower, qp.upper
+        if not u.shape == lower.shape == upper.shape == (self.n,) or jac.shape[1] != self.n:
+            raise InvalidInput(f"observer of {self.n} joints (reset(robot, dt) first) got command {u.shape}, "
+                               f"Jacobian {jac.shape}, box {lower.shape}")
+        moved = observer_probe(t, jac, lower, upper, u, st.params, st.reals, st.ints, st.counts, st.events, out)
         if st.counts[Count.EVENTS]:
             self._take(st.drain())
         if not moved:

@@ -75,7 +75,7 @@ from numpy.typing import NDArray
 
 from .._validate import non_negative, positive
 from ..exceptions import InvalidInput
-from ._checks import count
+from ._checks import count, per_joint
 from .kernels import (
     NEWTON_MAX_ITER,
     NEWTON_TOL,
@@ -311,11 +311,12 @@ class PaperEstimator:
         error: Array | None = None,
     ) -> None:
         f64 = np.float64
-        u = np.asarray(command, dtype=f64)
         st = self.state
-        paper_update(st.params, st.reals, st.ints, u, np.asarray(measured, dtype=f64),
-                     np.asarray(self.bracket_base(u, jacobian, error), dtype=f64), np.asarray(lower, dtype=f64),
-                     np.asarray(upper, dtype=f64))
+        u, y = np.asarray(command, dtype=f64), np.asarray(measured, dtype=f64)
+        lo, hi = np.asarray(lower, dtype=f64), np.asarray(upper, dtype=f64)
+        base = np.asarray(self.bracket_base(u, jacobian, error), dtype=f64)
+        per_joint(st.n, command=u, measured=y, lower=lo, upper=hi, base=base)
+        paper_update(st.params, st.reals, st.ints, u, y, base, lo, hi)
 
     @property
     def w(self) -> Array:
@@ -459,7 +460,9 @@ class LsqEstimator:
         """Advance the actuator model by one tick of ``command`` (n,) [rad/s]; return the
         tick-mean velocity it predicts for a healthy joint [rad/s]."""
         st = self.state
-        model_update(st.params, st.reals, st.counts, st.queue, np.asarray(command, dtype=np.float64))
+        u = np.asarray(command, dtype=np.float64)
+        per_joint(st.n, command=u)
+        model_update(st.params, st.reals, st.counts, st.queue, u)
         return self.regressor
 
     def update(
@@ -473,8 +476,9 @@ class LsqEstimator:
         error: Array | None = None,
     ) -> None:
         st = self.state
-        if lsq_update(st.params, st.reals, st.ints, st.counts, st.window, st.queue,
-                      np.asarray(command, dtype=np.float64), np.asarray(measured, dtype=np.float64), st.events):
+        u, y = np.asarray(command, dtype=np.float64), np.asarray(measured, dtype=np.float64)
+        per_joint(st.n, command=u, measured=y)
+        if lsq_update(st.params, st.reals, st.ints, st.counts, st.window, st.queue, u, y, st.events):
             self.take(st.drain())
 
     def take(self, events: list[tuple[Event, int, float, float]]) -> None:

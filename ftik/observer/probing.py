@@ -36,6 +36,7 @@ from .._validate import non_negative, positive
 from ..exceptions import InvalidInput
 from ..qp import FaultSetQP
 from ..robot import Robot
+from ._checks import per_joint
 from .kernels import prober_finish, prober_probe
 from .layout import CODE_NAMES, Count, Event, Int, ObserverState, Real
 
@@ -149,9 +150,11 @@ class Prober:
         ``status`` the current verdicts (``"pending"``: a faulty joint still to be probed on)."""
         st = self.state
         cmd = np.asarray(command, dtype=np.float64)
+        jac, lower, upper = np.asarray(qp.jacobian), np.asarray(qp.lower), np.asarray(qp.upper)
+        per_joint(self.n, command=cmd, lower=lower, upper=upper, jacobian_row=jac[0])
         out = np.empty(self.n)
-        moved = prober_probe(st.params, st.reals, st.ints, st.counts, st.events, float(t), np.asarray(qp.jacobian),
-                             np.asarray(qp.lower), np.asarray(qp.upper), cmd, _codes(status, self.n), out)
+        moved = prober_probe(st.params, st.reals, st.ints, st.counts, st.events, float(t), jac, lower, upper, cmd,
+                             _codes(status, self.n), out)
         self.take(st.drain())
         return out if moved else command
 
@@ -162,6 +165,7 @@ class Prober:
         st = self.state
         given = excited is not None
         now = np.asarray(excited, dtype=np.int64) if given else np.zeros(self.n, dtype=np.int64)
+        per_joint(self.n, excited=now)
         codes = _codes(status, self.n)
         if prober_finish(st.params, st.reals, st.ints, st.counts, st.events, float(t_known), codes, now, given):
             self.take(st.drain())

@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 
 from .._validate import positive
 from ..exceptions import InvalidInput
-from ._checks import count
+from ._checks import count, per_joint
 from .kernels import verdict_update
 from .layout import NO_READING, Code, Event, Int, ObserverState, Real
 
@@ -134,8 +134,9 @@ class VerdictMachine:
         n = st.n
         given = sure is not None
         flags = np.asarray(sure, dtype=np.bool_) if given else np.zeros(n, dtype=np.bool_)
-        if verdict_update(st.params, st.reals, st.ints, st.counts, st.events, float(t_known),
-                          np.asarray(sigma, dtype=np.float64), np.asarray(excited, dtype=np.int64), flags, given):
+        s, e = np.asarray(sigma, dtype=np.float64), np.asarray(excited, dtype=np.int64)
+        per_joint(n, sigma=s, excited=e, sure=flags)
+        if verdict_update(st.params, st.reals, st.ints, st.counts, st.events, float(t_known), s, e, flags, given):
             self.take(st.drain())
 
     def take(self, events: list[tuple[Event, int, float, float]]) -> None:
