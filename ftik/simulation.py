@@ -166,7 +166,7 @@ def simulate(
             cols[name] = np.full(T, np.nan)
         cols[name][k] = value
 
-    known_cache: dict[tuple[int, tuple[int, ...]], KnownFaults] = {}
+    known_cache: dict[tuple[int, tuple[int, ...]], tuple[ScheduleState, KnownFaults]] = {}
     # what the controller knows changes only at fault onsets and when the observer's feedback does
     known: KnownFaults | None = None
     known_state: ScheduleState | None = None
@@ -187,9 +187,12 @@ def simulate(
             known_state, known_revision = state, revision
             observed = () if obs is None else tuple(obs.faulty_joints())
             key = (id(state) if aware else 0, observed)
-            known = known_cache.get(key)
-            if known is None:
-                known = known_cache[key] = known_faults(state if aware else None, n, observed)
+            hit = known_cache.get(key)
+            if hit is not None and hit[0] is state:
+                known = hit[1]
+            else:  # the cache holds the state, so its id is not reused by another one
+                known = known_faults(state if aware else None, n, observed)
+                known_cache[key] = (state, known)
             weak = None if obs is None else obs.weakened()
             if weak:
                 known = _with_weakened(known, weak)
