@@ -112,3 +112,15 @@ def test_bad_options_are_named(iiwa: ftik.Robot, name: str, make: object) -> Non
     """Every public constructor checks its options' types and ranges, naming the option."""
     with pytest.raises(ftik.InvalidInput, match=name.split()[0]):
         make(iiwa)  # type: ignore[operator]
+
+def test_frozen_at_is_the_state_at_each_time(iiwa: ftik.Robot) -> None:
+    """FaultSchedule.frozen_at(times) row k is state(times[k]).frozen, onsets on and between ticks."""
+    faults = [ftik.JointLock("joint3", 0.05), ftik.LossOfEffectiveness("joint2", 0.0301, factor=0.0),
+              ftik.LossOfEffectiveness("joint5", 0.07, factor=0.5), ftik.JointLock("joint1", 0.1)]
+    sched = ftik.FaultSchedule(faults, iiwa)
+    times = np.arange(151) * 1e-3
+    got = sched.frozen_at(times, 7)
+    fresh = ftik.FaultSchedule(sched.faults, iiwa)
+    want = np.stack([fresh.state(float(t), 7).frozen for t in times])
+    np.testing.assert_array_equal(got, want)
+    assert got[:30].sum() == 0 and got[-1].tolist() == [True, True, True, False, False, False, False]
