@@ -58,5 +58,19 @@ class SolverFailed(FtikError):
         self.qp = qp
 
 
+class MissingDependency(FtikError, ImportError):
+    """An optional part of ftik whose packages are not installed.
+
+    Attributes:
+        feature: What needs them (e.g. ``"the MuJoCo plant"``).
+        extra: The pip extra that installs them (``pip install "ftik[extra]"``).
+    """
+
+    def __init__(self, message: str, feature: str, extra: str) -> None:
+        super().__init__(message)
+        self.feature = feature
+        self.extra = extra
+
+
 class InfeasibleTicksWarning(UserWarning):
     """A run had ticks where the path could not be met (least-squares fallback used)."""
