@@ -49,6 +49,19 @@ Q0_CIRCLE_6D = np.array(
 )
 
 
+def physics_plant() -> Plant:
+    """The plant of the physics scenarios: :class:`ftik.physics.MujocoPlant` with its defaults
+    (the MuJoCo arm of the robot the run uses; ``pip install "ftik[physics]"``).
+
+    Raises:
+        MissingDependency: MuJoCo is not installed (names the extra).
+    """
+    from .physics import MujocoPlant, require_mujoco
+
+    require_mujoco()
+    return MujocoPlant()
+
+
 #: Feedback gain [1/s] of the realistic-detection scenario (see its description and the README):
 #: with the plant's 6 ms of delay + lag, the loop stays well damped (kp * 6 ms = 0.3) and an
 #: undetected lock's error, ~|J_j u_j| / kp, stays below 1e-4 m for the 20 ms a detection takes.
@@ -71,7 +84,8 @@ class Scenario:
         task: ``"position"`` (paper) or ``"pose"`` (6-D, tool orientation held at its start).
         paper_result: What the paper reports, for the result table.
         plant: Builds the scenario's plant (:class:`ftik.Plant`); ``None`` for the ideal plant
-            (every paper scenario).
+            (every paper scenario). A plant with a ``controller_options(dt)`` method (the MuJoCo
+            plant) also sets the options of a named QP controller the scenario leaves unset.
         probe: Whether the scenario's observer probes (the watch policy).
         controller_options: Options of the named controller, as ``(name, value)`` pairs.
     """
@@ -158,6 +172,20 @@ SCENARIOS: dict[str, Scenario] = {
             controller_options=(("kp", REALISTIC_KP), ("lead_s", 1e-3), ("lag_s", 5e-3)),
             paper_result="beyond the paper: EE error <= 1e-4 m, every lock faulty, no false alarm",
         ),
+        Scenario(
+            "physics-detection",
+            "paper circle with the paper's locks (joint3 at 5 s, joint5 at 10 s, joint7 at 0 s) on the MuJoCo arm "
+            "(published iiwa7 masses, servo drives with a 2 ms command filter and a 1-tick delay, brakes, encoder "
+            "noise; pip install \"ftik[physics]\"); controller unaware, fault observer with the plant's actuator "
+            "model and watch probing; kp = 50 with a lag-aware feed-forward (the plant's controller_options)",
+            lambda r0: Circle(r0, 0.2, 30.0, "xy"),
+            (JointLock(2, 5.0), JointLock(4, 10.0), JointLock(6, 0.0)),
+            aware=False,
+            observer=True,
+            probe=True,
+            plant=physics_plant,
+            paper_result="beyond the paper: joints 3, 5, 7 faulty within 0.3 s of their locks, no false alarm",
+        ),
     )
 }
 
@@ -200,7 +228,10 @@ def run_scenario(
             ``observer=True`` get a default :class:`ftik.observer.FaultObserver`.
         probe: Let that default observer probe unexcited joints (null-space motion).
         q0: Initial joint angles [rad]; default the scenario's (iiwa) or :data:`HOME`.
-        plant: The plant; default the scenario's (the ideal plant unless it names one).
+        plant: The plant; default the scenario's (the ideal plant unless it names one). A plant
+            with ``controller_options(dt)`` (:meth:`ftik.physics.MujocoPlant.controller_options`)
+            sets the options of a named QP controller that neither the scenario nor
+            ``controller_options`` set (the MuJoCo plant's delay makes the default law unstable).
         progress, on_tick: As for :func:`ftik.simulate`.
         **controller_options: Options of the named controller (e.g. solver tolerances).
 
@@ -224,6 +255,10 @@ def run_scenario(
         if controller not in CONTROLLERS:  # a QP backend: QPController takes the scenario's options
             for key, value in sc.controller_options:
                 controller_options.setdefault(key, value)
+            matched = getattr(plant, "controller_options", None)  # then the plant's (the MuJoCo plant)
+            if callable(matched) and "kp" not in controller_options:
+                for key, value in matched(sc.dt if dt is None else dt).items():
+                    controller_options.setdefault(key, value)
         if sc.task != "position":
             if controller in POSITION_ONLY:
                 raise InvalidInput(

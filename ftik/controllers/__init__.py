@@ -4,6 +4,8 @@
   off-the-shelf QP solvers);
 - :class:`ClosedLoopPDNN` — the paper's closed-loop network (10), a stiff ODE;
 - :class:`~ftik.controllers.pink.PinkController` — pink's ``solve_ik`` on the same task;
+- :class:`~ftik.controllers.mink.MinkController` — mink's ``solve_ik`` on the same task, on the
+  MuJoCo model of the robot (``pip install "ftik[physics]"``);
 - :func:`~ftik.controllers.baselines.pinv_controller`,
   :func:`~ftik.controllers.baselines.unaware_controller` — the baselines.
 
@@ -25,9 +27,9 @@ from .qp import QPController
 #: paper's plain network (7) (``QPController(robot, "pdnn", method="euler")``); ``pdnn-rest``
 #: and ``pdnn-accel``: ``pdnn`` with the repetitive-motion objective (``rest_gain`` 0.5 /s) and
 #: acceleration limits (``accel_limit`` 10 rad/s²) of SPEC §7b.
-CONTROLLERS = ("pdnn-ode", "pink", "pinv", "unaware-qp", "pdnn-euler", "pdnn-rest", "pdnn-accel")
+CONTROLLERS = ("pdnn-ode", "pink", "pinv", "unaware-qp", "pdnn-euler", "pdnn-rest", "pdnn-accel", "mink")
 #: Of those, the ones that track position only (no ``task="pose"``).
-POSITION_ONLY = ("pdnn-ode", "pink")
+POSITION_ONLY = ("pdnn-ode", "pink", "mink")
 
 
 def make_controller(name: str, robot: Robot, **options: Any) -> Controller:
@@ -36,7 +38,7 @@ def make_controller(name: str, robot: Robot, **options: Any) -> Controller:
     Args:
         name: A QP backend (:func:`ftik.available_solvers`: a :class:`QPController` with it),
             ``"pdnn-ode"`` (:class:`ClosedLoopPDNN` with ``gain`` defaulting to
-            :data:`PDNN_ODE_GAIN` ``/ eps``), ``"pink"``, ``"pinv"``, ``"unaware-qp"``,
+            :data:`PDNN_ODE_GAIN` ``/ eps``), ``"pink"``, ``"mink"``, ``"pinv"``, ``"unaware-qp"``,
             ``"pdnn-euler"``, ``"pdnn-rest"`` or ``"pdnn-accel"`` (see :data:`CONTROLLERS`).
         robot: The arm.
         **options: The controller's own options (solver options for a QP backend).
@@ -51,6 +53,10 @@ def make_controller(name: str, robot: Robot, **options: Any) -> Controller:
         from .pink import PinkController
 
         return PinkController(robot, **options)
+    if name == "mink":
+        from .mink import MinkController
+
+        return MinkController(robot, **options)
     if name == "pdnn-euler":
         return QPController(robot, "pdnn", method="euler", **options)
     if name == "pdnn-rest":

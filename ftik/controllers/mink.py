@@ -42,6 +42,7 @@ from __future__ import annotations
 import time
 from typing import Any
 
+import numba as nb
 import numpy as np
 from numpy.typing import NDArray
 
@@ -81,11 +82,18 @@ def mink_available() -> bool:
 def check_answer(u: Array | None, lower: Array, upper: Array, locked: NDArray[np.bool_]) -> bool:
     """Whether ``u`` (n,) [rad/s] is an answer ftik accepts (module doc): finite, inside
     ``[lower, upper]`` (n,) to :data:`BOX_TOL`, and within :data:`BOX_TOL` of 0 on ``locked``."""
-    if u is None or u.shape != lower.shape or not np.all(np.isfinite(u)):
+    if u is None or u.shape != lower.shape or u.dtype != np.float64:
         return False
-    if np.any(u < lower - BOX_TOL) or np.any(u > upper + BOX_TOL):
-        return False
-    return not np.any(np.abs(u[locked]) > BOX_TOL)
+    return bool(_answer_ok(u, lower, upper, locked, BOX_TOL))
+
+
+@nb.njit(cache=True, nogil=True)
+def _answer_ok(u: Array, lower: Array, upper: Array, locked: NDArray[np.bool_], tol: float) -> bool:  # pragma: no cover
+    for j in range(u.shape[0]):
+        x = u[j]
+        if not np.isfinite(x) or x < lower[j] - tol or x > upper[j] + tol or (locked[j] and abs(x) > tol):
+            return False
+    return True
 
 
 class MinkIK:
@@ -147,13 +155,11 @@ class MinkIK:
         self.limits: list[Any] = []
         self.constraints: list[Any] = []
         self.set_dt(dt)
-        self.tolerances: dict[str, float] = {
-            "damping": self.damping,
-            **{k: float(v) for k, v in solver_options.items() if isinstance(v, (int, float)) and not isinstance(v, bool)},
-        }
-        version = _version("mink")
-        self.description = (f"mink {version} solve_ik, FrameTask(position) on the MuJoCo model, "
-                            f"ConfigurationLimit + VelocityLimit, DofFreezingTask for locks, via {qp_solver}")  # fmt: skip
+        numeric = {k: float(v) for k, v in solver_options.items()
+                   if isinstance(v, (int, float)) and not isinstance(v, bool)}  # fmt: skip
+        self.tolerances: dict[str, float] = {"damping": self.damping, **numeric}
+        self.description = (f"mink {_version('mink')} solve_ik, FrameTask(position) on the MuJoCo model, "
+                            f"ConfigurationLimit + VelocityLimit, DofFreezingTask for locks, via {qp_solver}")
 
     def set_dt(self, dt: float) -> None:
         """Use control period ``dt`` [s] (``beta * dt`` must be <= 1: mink's limit gain)."""
@@ -200,8 +206,9 @@ class MinkIK:
         Raises:
             mink.NoSolutionFound: the QP solver reported no solution.
         """
-        u: Array = self._mink.solve_ik(self.configuration, [self.task], self.dt, self.qp_solver, damping=self.damping,
-                                       limits=self.limits, constraints=self.constraints, **self.solver_options)  # fmt: skip
+        u: Array = self._mink.solve_ik(self.configuration, [self.task], self.dt, self.qp_solver,
+                                       damping=self.damping, limits=self.limits, constraints=self.constraints,
+                                       **self.solver_options)  # fmt: skip
         return u
 
     def solve(self, lower: Array, upper: Array, locked: NDArray[np.bool_]) -> Array | None:

@@ -53,7 +53,7 @@ noise of :meth:`ftik.Plant.realistic`.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
@@ -286,7 +286,7 @@ class MujocoPlant(Plant):
         self._rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
         self._normals = np.zeros((0, nq))
         self._row = 0
-        self._queue = np.zeros((self.delay_ticks + 1, nq))
+        self._line = np.zeros((self.delay_ticks + 1, nq))
         self._slot = 0
         self._ctrl = np.zeros((nsub, nq))
         self._mass = np.zeros((nq, nq))
@@ -304,7 +304,7 @@ class MujocoPlant(Plant):
     def _normal(self) -> Array:
         """The next (n,) standard normal draws of the encoder noise (zeros without noise)."""
         if self._row >= self._normals.shape[0]:
-            n = self._queue.shape[1]
+            n = self._line.shape[1]
             if self.angle_noise > 0.0:
                 self._normals = self._rng.standard_normal((self.NORMAL_BLOCK, n))
             else:
@@ -320,10 +320,14 @@ class MujocoPlant(Plant):
                    reading, scratch)  # fmt: skip
         return reading
 
+    def _at(self, q: Array) -> bool:
+        """Whether ``q`` is the angles the arm is at (the array the last tick returned, or equal)."""
+        return q is self._q or (self._q is not None and np.array_equal(q, self._q))
+
     def sensed(self, q: Array) -> Array:
         """The encoder reading of the angles ``q`` [rad] (n,) the arm is at: one reading per tick
         (the one the next :meth:`advance`'s measured velocity starts from)."""
-        if self._reading is None or (q is not self._q and not np.array_equal(q, self._q)):
+        if self._reading is None or not self._at(q):
             self._q = np.array(q, dtype=float)
             self._reading = self._read(self._q)
         return self._reading.copy()
@@ -355,10 +359,10 @@ class MujocoPlant(Plant):
         phases = np.empty((3, t_mid.shape[0]))
         phases[kernels.T_MID], phases[kernels.E_MID], phases[kernels.C_MID] = t_mid, e_mid, c_mid
         scalars = np.empty(5)
-        scalars[kernels.FRICTION_EPS], scalars[kernels.LAG], scalars[kernels.DT] = FRICTION_EPS, self.servo.lag_s, self._dt
-        scalars[kernels.E_END], scalars[kernels.C_END] = e_end, c_end
+        scalars[kernels.FRICTION_EPS], scalars[kernels.LAG] = FRICTION_EPS, self.servo.lag_s
+        scalars[kernels.DT], scalars[kernels.E_END], scalars[kernels.C_END] = self._dt, e_end, c_end
         self._drive = DriveConstants(joints, phases, scalars)
-        if self._reading is None or not np.array_equal(q, self._q):
+        if self._reading is None or not self._at(q):
             self.sensed(q)
         self._started = True
 
@@ -401,7 +405,7 @@ class MujocoPlant(Plant):
             if self.physics is None:
                 raise InvalidInput("call reset(schedule, dt, n) before advance")
             self._start(np.array(q, dtype=float))
-        elif q is not self._q and not np.array_equal(q, self._q):
+        elif not self._at(q):
             raise InvalidInput("advance got angles the arm is not at: the MuJoCo plant owns the state "
                                "(pass the q_next of the previous tick, or reset)")  # fmt: skip
         assert self.physics is not None
@@ -409,13 +413,13 @@ class MujocoPlant(Plant):
             self._faults(state)
         nonlinear = self.effectiveness == "servo" and not state.linear
         if nonlinear:  # a fault with its own map of the command: applied in Python, one tick late like the rest
-            delayed = self._queue[(self._slot + 1) % self._queue.shape[0]] if self.delay_ticks else command
+            delayed = self._line[(self._slot + 1) % self._line.shape[0]] if self.delay_ticks else command
             self._override = np.asarray(state.actual_velocity(np.array(delayed)), dtype=float)
         model, data = self.physics.model, self.data
         self._full_m(model, data, self._mass)
         ctrl = self._ctrl
         joints, phases, scalars = self._drive
-        self._slot = drive_tick(joints, phases, scalars, self._queue, self._slot, command, self._scale, self._override,
+        self._slot = drive_tick(joints, phases, scalars, self._line, self._slot, command, self._scale, self._override,
                                 nonlinear, self._q_f, self._v_f, self._mass, ctrl)  # fmt: skip
         step, target = self._mj_step, data.ctrl
         for s in range(self._nsub):

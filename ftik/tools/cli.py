@@ -64,6 +64,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     plant = make_plant(args)  # refuse bad plant options before creating the output directory
     options = controller_options(args, plant, args.dt if args.dt is not None else sc.dt)
     robot = load_robot(args.robot, ee_frame=args.ee_frame)
+    bind = getattr(plant, "bind", None)
+    if callable(bind):  # the MuJoCo plant builds its model now: a robot it cannot model is refused here
+        bind(robot)
     out = prepare_out_dir(Path(args.out or f"ftik-out/{sc.name}"), args.force)
     with progress_bar() as bar:
         task = bar.add_task(f"{sc.name} [{args.solver}]", total=1)
@@ -112,8 +115,12 @@ def cmd_run(args: argparse.Namespace) -> int:
     table.add_row("infeasible ticks", f"{s['fallback_ticks']} of {s['ticks']} (least-squares fallback)")
     table.add_row("solve time", f"median {s['median_solve_us']:.1f} µs, p99 {s['p99_solve_us']:.1f} µs")
     table.add_row("wall time", f"{s['wall_time_s']:.2f} s")
+    if traj.meta.get("kp") is not None:
+        table.add_row("feedback", f"kp {traj.meta['kp']:g} /s, feed-forward lead {traj.meta.get('lead_s', 0.0):g} s, "
+                      f"lag inverted {traj.meta.get('lag_s', 0.0):g} s")
     if "plant" in traj.meta:
-        table.add_row("plant", ", ".join(f"{k} {v:g}" for k, v in traj.meta["plant"].items()))
+        table.add_row("plant", ", ".join(f"{k} {v:g}" if isinstance(v, (int, float)) else f"{k} {v}"
+                                         for k, v in traj.meta["plant"].items()))  # fmt: skip
     if "joint_status" in s:
         table.add_row("joint status", ", ".join(f"{k}: {v}" for k, v in s["joint_status"].items()))
     table.add_row("files", "\n".join(str(f) for f in files))
@@ -126,13 +133,20 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
-#: ``--plant`` choices: the ideal plant (the paper's) and :meth:`ftik.Plant.realistic`.
-PLANTS = ("ideal", "realistic")
+#: ``--plant`` choices: the ideal plant (the paper's), :meth:`ftik.Plant.realistic` and the
+#: MuJoCo arm (:class:`ftik.physics.MujocoPlant`).
+PLANTS = ("ideal", "realistic", "mujoco")
 
 
 def make_plant(args: argparse.Namespace) -> Plant | None:
     """The plant of ``ftik run``: ``None`` (the scenario's own; ideal for the paper's scenarios)
     unless ``--plant`` or a plant option is given; options override the chosen base plant."""
+    angle_noise = getattr(args, "angle_noise", None)
+    if args.plant == "mujoco":
+        return _mujoco_plant(args)
+    if angle_noise is not None:
+        raise FtikError("--angle-noise is the MuJoCo plant's encoder noise: use it with --plant mujoco "
+                        "(--noise is the kinematic plants' velocity noise)")  # fmt: skip
     over = {k: v for k, v in (("delay_ticks", args.delay_ticks), ("lag_s", args.lag),
                               ("encoder_resolution", args.encoder_resolution),
                               ("measurement_noise", args.noise)) if v is not None}
@@ -142,6 +156,26 @@ def make_plant(args: argparse.Namespace) -> Plant | None:
     fields = {"measurement_noise": base.measurement_noise, "delay_ticks": base.delay_ticks, "lag_s": base.lag_s,
               "encoder_resolution": base.encoder_resolution, **over}
     return Plant(seed=args.seed, **fields)
+
+
+def _mujoco_plant(args: argparse.Namespace) -> Plant:
+    """``--plant mujoco``: :class:`ftik.physics.MujocoPlant` with the plant options given."""
+    from ftik.physics import MujocoPlant, ServoConfig, require_mujoco
+
+    require_mujoco()
+    if args.noise is not None:
+        raise FtikError("the MuJoCo plant's noise is on the encoder angles: use --angle-noise RAD "
+                        "(7.07e-7 rad gives 1e-3 rad/s of velocity noise at 1 kHz), not --noise")  # fmt: skip
+    kw: dict[str, Any] = {"seed": args.seed}
+    if args.delay_ticks is not None:
+        kw["delay_ticks"] = args.delay_ticks
+    if args.encoder_resolution is not None:
+        kw["encoder_resolution"] = args.encoder_resolution
+    if getattr(args, "angle_noise", None) is not None:
+        kw["angle_noise"] = args.angle_noise
+    if args.lag is not None:
+        kw["servo"] = ServoConfig(lag_s=args.lag)
+    return MujocoPlant(**kw)
 
 
 def controller_options(args: argparse.Namespace, plant: Plant | None, dt: float) -> dict[str, Any]:
@@ -279,13 +313,19 @@ def build_parser() -> argparse.ArgumentParser:
         "--probe", action="store_true", help="run the fault observer and probe unexcited joints with null-space motion"
     )
     r.add_argument("--plant", choices=PLANTS, default=None,
-                   help="simulated arm: ideal (the paper's: command applied at once, exact sensors) or realistic "
-                   "(1-tick delay, 5 ms velocity loop, 6e-8 rad encoder, 1e-3 rad/s velocity noise); "
-                   "default the scenario's (ideal except realistic-detection)")
+                   help="simulated arm: ideal (the paper's: command applied at once, exact sensors), realistic "
+                   "(1-tick delay, 5 ms velocity loop, 6e-8 rad encoder, 1e-3 rad/s velocity noise) or mujoco "
+                   "(physics: published iiwa7 masses, servo drives with a 2 ms command filter, 1-tick delay, "
+                   "brakes, encoder noise; the QP controller then runs lag-aware, kp min(50, 0.5/dt); "
+                   "pip install \"ftik[physics]\"); default the scenario's (ideal except realistic-detection "
+                   "and physics-detection)")
     r.add_argument("--delay-ticks", type=int, default=None, help="plant: actuation delay [ticks] (overrides --plant)")
-    r.add_argument("--lag", type=float, default=None, help="plant: joint velocity-loop time constant [s]")
+    r.add_argument("--lag", type=float, default=None,
+                   help="plant: joint velocity-loop time constant [s] (mujoco: the drives' command filter)")
     r.add_argument("--encoder-resolution", type=float, default=None, help="plant: angle quantisation [rad]")
     r.add_argument("--noise", type=float, default=None, help="plant: velocity measurement noise [rad/s]")
+    r.add_argument("--angle-noise", type=float, default=None,
+                   help="mujoco plant: white noise on each encoder reading [rad] (default 7.07e-7)")
     r.add_argument("--seed", type=int, default=0, help="plant: noise seed (default 0)")
     r.add_argument("--kp", type=float, default=None,
                    help="QP controller feedback gain [1/s] (default: aim at the next target, 1/dt)")

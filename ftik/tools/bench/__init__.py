@@ -15,8 +15,9 @@ What is measured
 The runner is picked by the controller object (:mod:`~ftik.tools.bench.runners`), built from
 the names the user gives by :func:`ftik.controllers.make_controller`: a
 :class:`ftik.QPController` (any backend or baseline solver) gets a per-problem solve pass, a
-bare-call pass and a tick pass; pink its own per-problem pass; any other controller (the
-closed-loop PDNN) its closed loop only.
+bare-call pass and a tick pass; pink its own per-problem pass; mink a per-problem pass of
+ftik's checked call beside mink's own ``solve_ik`` (its bare call) and a tick pass; any other
+controller (the closed-loop PDNN) its closed loop only.
 
 Timing (honest by construction)
 -------------------------------
@@ -34,8 +35,11 @@ Timing (honest by construction)
     must pay; ``tick ×FK+J`` is the distance from it.
 
   For pink, ``solve`` is ``pink.solve_ik`` (its ``build_ik`` included) and ``tick`` adds
-  ``Configuration.update``. ``pdnn-ode`` has no separate solve: its tick is
-  ``ClosedLoopPDNN.advance`` as timed by :func:`ftik.simulate`.
+  ``Configuration.update``. For mink, ``solve`` is :meth:`~ftik.controllers.mink.MinkIK.solve`
+  (``mink.solve_ik`` and ftik's check of its answer), ``bare`` is ``mink.solve_ik`` on the same
+  configuration, task and limits, and ``tick`` is
+  :meth:`~ftik.controllers.mink.MinkController.step`. ``pdnn-ode`` has no separate solve: its
+  tick is ``ClosedLoopPDNN.advance`` as timed by :func:`ftik.simulate`.
 * ``repeat`` timed passes, interleaved across controllers and the floor (round 1 of every one,
   then round 2, …) so a slow drift of the machine does not favour one. Every sample is kept:
   p99, p99.9 and max include the outliers (garbage collector and OS preemption included, as in a
@@ -86,7 +90,7 @@ from .results import DEVIATION_BOUND, TIMING_NOTES, BenchRecord, BenchResult, St
 from .runners import FloorRunner, Runner, bare_calls, runner_for
 
 #: Controllers the bench runs beside the registered backends, in table order.
-BENCH_CONTROLLERS = ("pdnn-euler", "pdnn-rest", "pdnn-accel", "pdnn-ode", "pinv", "unaware-qp", "pink")
+BENCH_CONTROLLERS = ("pdnn-euler", "pdnn-rest", "pdnn-accel", "pdnn-ode", "pinv", "unaware-qp", "pink", "mink")
 #: Simulated time of the default (quick) bench [s]; ``--full`` runs the whole scenario.
 QUICK_DURATION_S = 1.5
 

@@ -31,7 +31,8 @@ def machine_info() -> dict[str, Any]:
     except OSError:
         pass
     versions: dict[str, str] = {}
-    for pkg in ("pin", "qpsolvers", "quadprog", "osqp", "proxsuite", "clarabel", "daqp", "numba", "pin-pink", "scipy"):
+    for pkg in ("pin", "qpsolvers", "quadprog", "osqp", "proxsuite", "clarabel", "daqp", "numba", "pin-pink", "scipy",
+                "mujoco", "mink"):
         try:
             versions[pkg] = importlib.metadata.version(pkg)
         except importlib.metadata.PackageNotFoundError:
@@ -64,7 +65,7 @@ def machine_line(machine: dict[str, Any]) -> str:
 
 def compute_ratios(records: list[BenchRecord]) -> dict[str, Any]:
     """Each median over the fastest registered backend's median (filled into the records), and
-    pink and the PDNN against the fastest ftik tick / QP backend."""
+    pink, mink and the PDNN against the fastest ftik tick / QP backend."""
     backends = [r for r in records if r.kind == "backend" and r.median_solve_us is not None]
     out: dict[str, Any] = {}
     if not backends:
@@ -82,6 +83,10 @@ def compute_ratios(records: list[BenchRecord]) -> dict[str, Any]:
             out["pink_solve_ik_over_fastest_tick"] = rr.median_solve_us / fast_tick.median_tick_us
             if rr.median_tick_us is not None:
                 out["pink_tick_over_fastest_tick"] = rr.median_tick_us / fast_tick.median_tick_us
+        if rr.solver == "mink" and rr.median_tick_us is not None and fast_tick.median_tick_us:
+            out["mink_tick_over_fastest_tick"] = rr.median_tick_us / fast_tick.median_tick_us
+            if rr.median_bare_us is not None:
+                out["mink_solve_ik_over_fastest_tick"] = rr.median_bare_us / fast_tick.median_tick_us
         if rr.solver == "pdnn" and rr.median_solve_us is not None:
             qp = [b for b in backends if b.solver != "pdnn"]
             if qp:
@@ -267,6 +272,14 @@ def footnotes(result: BenchResult) -> list[str]:
             f"pink solve_ik / fastest ftik tick = {rt['pink_solve_ik_over_fastest_tick']:.2f}× "
             f"(pink update+solve_ik / fastest tick = "
             f"{rt.get('pink_tick_over_fastest_tick', float('nan')):.2f}×)."
+        )
+    if "mink_tick_over_fastest_tick" in rt:
+        mink = next(r for r in result.records if r.solver == "mink")
+        glue = "N/A" if mink.bare_overhead is None else f"{mink.bare_overhead:.2f}×"
+        out.append(
+            f"mink tick (MinkController.step) / fastest ftik tick = {rt['mink_tick_over_fastest_tick']:.2f}× "
+            f"(mink solve_ik alone / fastest tick = {rt.get('mink_solve_ik_over_fastest_tick', float('nan')):.2f}×; "
+            f"ftik's checked call / mink's bare solve_ik = {glue})."
         )
     if "pdnn_solve_over_fastest_qp_backend" in rt:
         p = rt["pdnn_solve_over_fastest_qp_backend"]

@@ -27,6 +27,9 @@ TIMING_NOTES = {
     "closed-loop-only controllers: by their own fallback flag",
     "pink": "solve = pink.solve_ik (its build_ik included, Configuration.update not); "
     "tick = Configuration.update + target + solve_ik",
+    "mink": "solve = MinkIK.solve (mink.solve_ik + ftik's check of the answer), bare = mink.solve_ik on the same "
+    "configuration, task and limits (overhead = ftik's glue), tick = MinkController.step (box, update, target, "
+    "limits, solve, check, Pinocchio kinematics)",
     "closed-loop": "closed loop only (pdnn-ode): tick = the controller's own timing per tick as recorded by "
     "ftik.simulate (ClosedLoopPDNN.advance, perf_counter)",
     "iterations": "Solution.iterations per problem (Step.iterations per tick for closed-loop-only controllers)",

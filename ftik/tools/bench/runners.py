@@ -6,6 +6,9 @@
   (:meth:`QPController.step` at the recorded states);
 - :class:`PinkRunner` — a :class:`~ftik.controllers.pink.PinkController`: pink's own
   ``solve_ik`` per problem, and ``Configuration.update`` + ``solve_ik`` per tick;
+- :class:`MinkRunner` — a :class:`~ftik.controllers.mink.MinkController`: ftik's checked call of
+  mink's ``solve_ik`` per problem beside the bare ``mink.solve_ik`` on the same configuration
+  (the bare call: their ratio is ftik's glue), and ``MinkController.step`` per tick;
 - :class:`ClosedLoopRunner` — any other :class:`ftik.Controller` (the closed-loop PDNN): no
   per-problem answer, its ticks timed in its closed loop;
 - :class:`FloorRunner` — the FK+J floor: one ``pinocchio.computeFrameJacobian`` per recorded ``q``.
@@ -25,6 +28,7 @@ from numpy.typing import NDArray
 
 from ftik.controllers import Controller, QPController
 from ftik.controllers.baselines import BaselineSolver
+from ftik.controllers.mink import MinkController, MinkIK  # imports mink itself only when one is built
 from ftik.controllers.pink import PinkController
 from ftik.qp import FaultSetQP
 from ftik.scenarios import run_scenario
@@ -45,6 +49,9 @@ NOTES = {
     "closed loop = the plant locks what the unaware QP commands",
     "pink": "soft FrameTask (cost), locks frozen by a custom pink Limit imposing ftik's box; "
     "pink's Jlog6-based task Jacobian differs from J at O(|r_d - r|)",
+    "mink": "soft FrameTask (cost) on the MuJoCo model, mink's ConfigurationLimit (gain beta dt) + VelocityLimit, "
+    "DofFreezingTask for locks; answers checked against ftik's box (rejected: failure); "
+    "mink's jlog-based task Jacobian differs from J at O(|r_d - r|)",
     "pdnn-ode": "closed loop only: no per-problem answer, deviation from exact N/A; "
     "tick = ClosedLoopPDNN.advance timed by ftik.simulate",
 }
@@ -351,6 +358,107 @@ class PinkRunner(Runner):
         return run_scenario(rec.scenario.name, self.controller, robot=rec.robot, duration=duration)
 
 
+class MinkRunner(Runner):
+    """mink on the recorded states (see :class:`ftik.controllers.mink.MinkIK`): per problem,
+    ftik's checked call (``solve``) and, on the same configuration, the bare ``mink.solve_ik``
+    (``bare``); per tick, :meth:`MinkController.step` (``tick``)."""
+
+    per_problem = True
+
+    def __init__(self, name: str, controller: MinkController, rec: Recording, repeat: int) -> None:
+        super().__init__(name, "baseline", rec, repeat)
+        self.controller = controller
+        self.ik = controller.ik
+        self.record.tolerances = dict(controller.tolerances)
+        self.record.description = controller.description
+        self.bare_ns = np.zeros_like(self.solve_ns)
+        self.record.bare_call, self.record.bare_failures = "mink.solve_ik", 0
+
+    def warmup(self) -> None:
+        t0 = time.perf_counter()
+        try:
+            self._pass(None)
+            self._tick_pass(None)
+        except Exception as exc:  # noqa: BLE001
+            self.fail(exc, "warm-up")
+        self.record.warmup_s = time.perf_counter() - t0
+
+    def timed_pass(self, rep: int) -> None:
+        if self.record.error is not None:
+            return
+        try:
+            self._pass(rep)
+            self._tick_pass(rep)
+            self.timed = True
+        except Exception as exc:  # noqa: BLE001
+            self.fail(exc, f"timed pass {rep}")
+
+    def _pass(self, rep: int | None) -> None:
+        rec, ik, clock = self.rec, self.ik, time.perf_counter_ns
+        ik.set_dt(rec.dt)
+        n = rec.robot.nq
+        xs: list[Array] = []
+        found: list[bool] = []
+        bare: list[Array | None] = []
+        out, bare_out = self.solve_ns, self.bare_ns
+        assert bare_out is not None
+        for k, qp in enumerate(rec.qps):
+            known = rec.known[k]
+            ik.update(rec.q[k], rec.targets[k], known)
+            if k % 2:  # alternate which call goes first, so neither always finds the caches warm
+                t2 = clock()
+                xb = _bare(ik)
+                t3 = clock()
+            t0 = clock()
+            x = ik.solve(qp.lower, qp.upper, known.mask)
+            t1 = clock()
+            if not k % 2:
+                t2 = clock()
+                xb = _bare(ik)
+                t3 = clock()
+            if rep is not None:
+                out[rep, k] = t1 - t0
+                bare_out[rep, k] = t3 - t2
+                if rep == 0:
+                    xs.append(np.zeros(n) if x is None else x)
+                    found.append(x is not None)
+                    bare.append(xb)
+        if rep == 0:
+            self.accuracy(xs, found)
+            dev, fails = 0.0, 0
+            for xb, ref, feasible in zip(bare, rec.reference, rec.feasible, strict=True):
+                if xb is None or not np.all(np.isfinite(xb)):
+                    fails += 1
+                elif feasible:
+                    dev = max(dev, float(np.max(np.abs(xb - ref))))
+            self.record.bare_max_deviation_from_exact, self.record.bare_failures = dev, fails
+
+    def _tick_pass(self, rep: int | None) -> None:
+        ctrl, rec, out = self.controller, self.rec, self.tick_ns
+        ctrl.reset(rec.path, rec.dt, rec.q[0])
+        clock = time.perf_counter_ns
+        step = ctrl.step
+        for k in range(len(rec)):
+            q, t, known = rec.q[k], float(rec.t[k]), rec.known[k]
+            t0 = clock()
+            step(q, t, known)
+            t1 = clock()
+            if rep is not None:
+                out[rep, k] = t1 - t0
+
+    def closed_loop(self, duration: float | None) -> Trajectory:
+        rec = self.rec
+        return run_scenario(rec.scenario.name, self.controller, robot=rec.robot, duration=duration)
+
+
+def _bare(ik: MinkIK) -> Array | None:
+    """mink's bare ``solve_ik`` at the last update, ``None`` when it raises."""
+    try:
+        return ik.bare()
+    except Exception:  # noqa: BLE001 - mink's NoSolutionFound or the QP solver's errors
+        return None
+
+
 class ClosedLoopRunner(Runner):
     """A controller with no per-problem answer (the closed-loop PDNN (10)): closed loop only, its
     ticks timed by itself (``Step.solve_time_s``, as :func:`ftik.simulate` records it)."""
@@ -428,4 +536,6 @@ def runner_for(
         return QPRunner(name, controller, rec, repeat, bare.get(name))
     if isinstance(controller, PinkController):
         return PinkRunner(name, controller, rec, repeat)
+    if isinstance(controller, MinkController):
+        return MinkRunner(name, controller, rec, repeat)
     return ClosedLoopRunner(name, controller, rec, repeat)
