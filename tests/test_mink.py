@@ -1,0 +1,176 @@
+"""The mink baseline (ftik.controllers.mink): the fault-set task through mink's own limits and
+DofFreezingTask, its answers checked by ftik, and its rows in ftik bench. Skipped, with the
+reason, without the physics extra."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import ftik
+from ftik.controllers.mink import BOX_TOL, MinkController, MinkIK, check_answer, mink_available
+from ftik.faults import known_faults
+from ftik.tools import bench
+
+pytestmark = pytest.mark.skipif(not mink_available(), reason='mink not installed (pip install "ftik[physics]")')
+
+THETA0 = ftik.scenarios.THETA0
+
+
+@pytest.fixture(scope="module")
+def robot() -> ftik.Robot:
+    return ftik.load_robot("iiwa7")
+
+
+def locked(n: int, joints: list[int]) -> ftik.KnownFaults:
+    return ftik.known_faults(None, n, joints)
+
+
+def test_make_controller_builds_mink_on_the_robots_mujoco_model(robot: ftik.Robot) -> None:
+    ctrl = ftik.make_controller("mink", robot)
+    assert isinstance(ctrl, MinkController) and ctrl.name == "mink"
+    model = ctrl.ik.physics.model
+    assert model.nu == 0 and model.neq == 0  # the plant's model without its drives and brakes
+    assert ctrl.tolerances["qp_solver"] == "daqp" and ctrl.tolerances["primal_tol"] == 1e-12
+    with pytest.raises(ftik.InvalidInput, match="tracks position only"):
+        ftik.run_scenario("circle-6d", "mink", duration=0.01)
+
+
+def test_mink_solves_the_fault_set_problem(robot: ftik.Robot) -> None:
+    """On a reachable tick with joints 3 and 7 locked: locks held exactly, inside ftik's box, and
+    the minimum-norm motion of (6) up to the soft task's bias."""
+    ik = MinkIK(robot, dt=1e-3)
+    known = locked(7, [2, 6])
+    q = THETA0.copy()
+    target = robot.position(q) + np.array([1e-5, -2e-5, 1e-5])
+    ik.update(q, target, known)
+    lower, upper = ftik.fault_box(robot, q, known, 2.0)
+    u = ik.solve(lower, upper, known.mask)
+    assert u is not None and np.max(np.abs(u[[2, 6]])) < 1e-12
+    qp = ftik.FaultSetQP(robot.jacobian(q), (target - robot.position(q)) / 1e-3, lower, upper)
+    exact = ftik.solve(qp, solver="exact").x
+    np.testing.assert_allclose(u, exact, atol=1e-6)
+    np.testing.assert_array_equal(ik.bare(), u)  # the check adds nothing to an accepted answer
+
+
+def test_mink_limits_are_ftiks_box(robot: ftik.Robot) -> None:
+    """Near a position limit and against the velocity limits, mink's own ConfigurationLimit (gain
+    beta dt) and VelocityLimit give ftik's box: the answer equals exact's on it."""
+    q = THETA0.copy()
+    q[3] = robot.q_min[3] + 0.004  # joint 4 close to its limit: beta (q_min - q) = -8 mrad/s binds
+    ik = MinkIK(robot, dt=1e-3)
+    known = locked(7, [6])
+    r = robot.position(q)
+    target = r + 1e-3 * robot.jacobian(q) @ np.array([0.3, -0.2, 0.5, -0.5, 0.4, 0.5, 0.0])
+    ik.update(q, target, known)
+    lower, upper = ftik.fault_box(robot, q, known, 2.0)
+    u = ik.solve(lower, upper, known.mask)
+    assert u is not None
+    exact = ftik.solve(ftik.FaultSetQP(robot.jacobian(q), (target - r) / 1e-3, lower, upper), solver="exact")
+    assert exact.bound_violation == 0.0 and np.isclose(exact.x[3], lower[3])  # the bound is active
+    np.testing.assert_allclose(u, exact.x, atol=1e-6)
+
+
+def test_weakened_joints_get_scaled_velocity_limits(robot: ftik.Robot) -> None:
+    ik = MinkIK(robot, dt=1e-3)
+    eff = np.ones(7)
+    eff[0] = 0.001
+    state = ftik.FaultSchedule([ftik.LossOfEffectiveness("joint1", 0.0, factor=0.001)], robot).state(0.0, 7)
+    known = known_faults(state, 7)
+    q = THETA0.copy()
+    target = robot.position(q) + 1e-3 * robot.jacobian(q) @ np.full(7, 0.5)
+    ik.update(q, target, known)
+    lower, upper = ftik.fault_box(robot, q, known, 2.0)
+    u = ik.solve(lower, upper, known.mask)
+    assert u is not None and abs(u[0]) <= robot.qd_max[0] * 0.001 + BOX_TOL
+
+
+def test_check_answer_rejects_what_ftik_would_not_accept() -> None:
+    lo, hi = -np.ones(3), np.ones(3)
+    lk = np.array([False, False, True])
+    lo[2] = hi[2] = 0.0
+    assert check_answer(np.array([0.5, -1.0, 0.0]), lo, hi, lk)
+    assert check_answer(np.array([1.0 + 0.5 * BOX_TOL, 0.0, 0.0]), lo, hi, lk)
+    for bad in ([np.nan, 0.0, 0.0], [1.0 + 2 * BOX_TOL, 0.0, 0.0], [0.0, 0.0, 2 * BOX_TOL], [0.0, -np.inf, 0.0]):
+        assert not check_answer(np.array(bad), lo, hi, lk)
+    assert not check_answer(None, lo, hi, lk) and not check_answer(np.zeros(2), lo, hi, lk)
+
+
+def test_an_infeasible_tick_is_failed_not_trusted(robot: ftik.Robot) -> None:
+    """A locked joint past its position limit: mink's ConfigurationLimit asks it to move back, its
+    DofFreezingTask to stay, so the QP is infeasible. Whatever DAQP answers (found=False, or
+    found=True with a residual, daqp issue 82), the tick is failed and the arm is told to hold."""
+    ctrl = MinkController(robot)
+    path = ftik.Circle(robot.position(THETA0), 0.2, 30.0)
+    ctrl.reset(path, 1e-3, THETA0)
+    q = THETA0.copy()
+    q[2] = robot.q_max[2] + 0.01
+    step = ctrl.step(q, 0.0, locked(7, [2]))
+    assert step.status == "failed" and not step.fallback
+    np.testing.assert_array_equal(step.command, np.zeros(7))
+    ok = ctrl.step(THETA0.copy(), 0.0, locked(7, [2]))
+    assert ok.status == "optimal" and not ok.fallback
+
+
+def test_a_wrong_found_answer_is_rejected(robot: ftik.Robot, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The answer DAQP gave in daqp issue 82 (found=True, constraints off by 7.5e-5): rejected."""
+    ctrl = MinkController(robot)
+    ctrl.reset(ftik.Circle(robot.position(THETA0), 0.2, 30.0), 1e-3, THETA0)
+    good = ctrl.step(THETA0.copy(), 0.0, locked(7, [2]))
+    wrong = np.array(good.command)
+    wrong[2] = 7.5e-5 / 1e-3  # the locked joint moves by 7.5e-5 rad in the tick
+    monkeypatch.setattr(ctrl.ik, "bare", lambda: wrong)
+    step = ctrl.step(THETA0.copy(), 0.0, locked(7, [2]))
+    assert step.status == "failed"
+    np.testing.assert_array_equal(step.command, np.zeros(7))
+
+
+def test_an_unreachable_target_is_a_fallback_tick(robot: ftik.Robot) -> None:
+    ctrl = MinkController(robot)
+    q = THETA0.copy()
+    far = ftik.CallablePath(lambda t: robot.position(q) + np.array([0.5, 0.0, 0.0]) * min(1.0, t / 1e-3), 1.0)
+    ctrl.reset(far, 1e-3, q)
+    step = ctrl.step(q, 0.0, locked(7, []))
+    assert step.status == "infeasible" and step.fallback  # 500 m/s asked: mink's least-squares motion
+    assert step.qp is not None and step.qp.bound_violation(step.command) <= BOX_TOL
+
+
+def test_mink_closes_the_loop_on_paper_circle(robot: ftik.Robot) -> None:
+    traj = ftik.run_scenario("paper-circle", "mink", duration=0.6)
+    s = traj.summary()
+    assert s["max_position_error_m"] < 1e-6 and s["fallback_ticks"] == 0 and s["failed_ticks"] == 0
+    np.testing.assert_array_equal(traj.q[:, 6], THETA0[6])  # joint 7 locked from 0 s: frozen exactly
+
+
+def test_bench_runs_mink_beside_pink_with_its_bare_call() -> None:
+    result = bench.run_bench("paper-circle", ["exact", "mink"], repeat=1, duration=0.05)
+    mink = result.record("mink")
+    assert mink.error is None and mink.failures == 0 and mink.kind == "baseline"
+    assert mink.max_deviation_from_exact is not None and mink.max_deviation_from_exact < 1e-6
+    assert mink.max_locked_velocity is not None and mink.max_locked_velocity < 1e-12
+    assert mink.bare_call == "mink.solve_ik" and mink.bare_failures == 0
+    assert mink.median_bare_us is not None and mink.bare_overhead is not None and mink.bare_overhead > 0
+    assert mink.median_tick_us is not None and mink.max_position_error_m is not None
+    assert mink.max_position_error_m < 1e-6
+    assert "mink_tick_over_fastest_tick" in result.ratios and "mink_solve_ik_over_fastest_tick" in result.ratios
+    assert "mink tick (MinkController.step) / fastest ftik tick" in bench.markdown_table(result)
+    assert "mink" in bench.BENCH_CONTROLLERS and "mink" in bench.default_solvers()
+
+
+def test_bench_skips_mink_with_the_extra_when_missing(monkeypatch: pytest.MonkeyPatch) -> None:
+    import builtins
+    import sys
+
+    real_import = builtins.__import__
+
+    def no_mink(name: str, globals: object = None, locals: object = None, fromlist: object = (),
+                level: int = 0) -> object:
+        if level == 0 and name.split(".")[0] == "mink":
+            raise ImportError("no mink")
+        return real_import(name, globals, locals, fromlist, level)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(builtins, "__import__", no_mink)
+    monkeypatch.delitem(sys.modules, "mink", raising=False)
+    result = bench.run_bench("paper-circle", ["exact", "mink"], repeat=1, duration=0.02)
+    assert [r.solver for r in result.records] == ["exact"]
+    assert result.skipped and 'pip install "ftik[physics]"' in result.skipped[0]["reason"]
