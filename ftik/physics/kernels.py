@@ -115,21 +115,19 @@ def sense_tick(
     resolution: float,
     previous: Array,
     dt: float,
-    q_next: Array,
-    actual: Array,
-    reading: Array,
-    measured: Array,
+    out: Array,
 ) -> None:  # pragma: no cover - compiled
-    """After the physics steps of a tick from angles ``q`` (n,) [rad]: ``q_next`` = ``qpos``,
-    ``actual`` = the mean velocity ``(q_next - q) / dt`` [rad/s], ``reading`` = the encoder's
-    ``q_next + noise * normal`` rounded to ``resolution`` [rad] (0: not rounded), ``measured`` =
-    ``(reading - previous) / dt`` [rad/s] the velocity a controller derives from its readings."""
+    """After the physics steps of a tick from angles ``q`` (n,) [rad], the rows of ``out`` (4, n):
+    ``q_next`` = ``qpos``; ``actual`` = the mean velocity ``(q_next - q) / dt`` [rad/s];
+    ``reading`` = the encoder's ``q_next + noise * normal`` rounded to ``resolution`` [rad] (0: not
+    rounded); ``measured`` = ``(reading - previous) / dt`` [rad/s], the velocity a controller
+    derives from its readings."""
     for j in range(q.shape[0]):
         x = qpos[j]
-        q_next[j] = x
-        actual[j] = (x - q[j]) / dt
+        out[0, j] = x
+        out[1, j] = (x - q[j]) / dt
         r = x + noise * normal[j]
         if resolution > 0.0:
             r = np.round(r / resolution) * resolution
-        reading[j] = r
-        measured[j] = (r - previous[j]) / dt
+        out[2, j] = r
+        out[3, j] = (r - previous[j]) / dt

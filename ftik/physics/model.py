@@ -242,7 +242,7 @@ def build_model(
     robot: Robot,
     dynamics: ArmDynamics | None = None,
     *,
-    timestep: float = 2.5e-4,
+    timestep: float = 5e-4,
     servo: bool = True,
     brakes: bool = True,
 ) -> PhysicsModel:

@@ -102,10 +102,10 @@ class ServoConfig:
     """
 
     lag_s: float = 2e-3
-    velocity_loop_s: float = 5e-4
-    position_gain: float = 250.0
+    velocity_loop_s: float = 1e-3
+    position_gain: float = 200.0
     friction_compensation: float = 1.0
-    substep_s: float = 2.5e-4
+    substep_s: float = 5e-4
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "lag_s", non_negative(self.lag_s, "lag_s"))
@@ -293,6 +293,8 @@ class MujocoPlant(Plant):
         self._braked = np.zeros(nq, dtype=bool)
         self._scale = np.ones(nq)
         self._override = np.zeros(nq)
+        self._nonlinear = False
+        self._model = model
         self._state: ScheduleState | None = None
         self._q: Array | None = None  # the true angles the plant is at (what advance returned)
         self._reading: Array | None = None
@@ -315,10 +317,10 @@ class MujocoPlant(Plant):
         return row
 
     def _read(self, q: Array) -> Array:
-        reading, scratch = np.empty_like(q), np.empty_like(q)
-        sense_tick(q, q, self._normal(), self.angle_noise, self.encoder_resolution, q, 1.0, scratch, scratch,
-                   reading, scratch)  # fmt: skip
-        return reading
+        """One encoder reading of the angles ``q`` [rad] (n,)."""
+        out = np.empty((4, q.shape[0]))
+        sense_tick(q, q, self._normal(), self.angle_noise, self.encoder_resolution, q, 1.0, out)
+        return out[2]
 
     def _at(self, q: Array) -> bool:
         """Whether ``q`` is the angles the arm is at (the array the last tick returned, or equal)."""
@@ -390,6 +392,7 @@ class MujocoPlant(Plant):
             self._scale = np.where(frozen, 0.0, 1.0)
         else:  # what reaches the drive: s u (a lock passes nothing)
             self._scale = np.array(state.effectiveness, dtype=float)
+        self._nonlinear = self.effectiveness == "servo" and not state.linear
         self._state = state
 
     def advance(self, q: Array, state: ScheduleState, command: Array) -> tuple[Array, Array, Array]:
@@ -408,28 +411,25 @@ class MujocoPlant(Plant):
         elif not self._at(q):
             raise InvalidInput("advance got angles the arm is not at: the MuJoCo plant owns the state "
                                "(pass the q_next of the previous tick, or reset)")  # fmt: skip
-        assert self.physics is not None
         if state is not self._state:
             self._faults(state)
-        nonlinear = self.effectiveness == "servo" and not state.linear
+        nonlinear = self._nonlinear
         if nonlinear:  # a fault with its own map of the command: applied in Python, one tick late like the rest
             delayed = self._line[(self._slot + 1) % self._line.shape[0]] if self.delay_ticks else command
             self._override = np.asarray(state.actual_velocity(np.array(delayed)), dtype=float)
-        model, data = self.physics.model, self.data
+        model, data, ctrl = self._model, self.data, self._ctrl
         self._full_m(model, data, self._mass)
-        ctrl = self._ctrl
         joints, phases, scalars = self._drive
         self._slot = drive_tick(joints, phases, scalars, self._line, self._slot, command, self._scale, self._override,
                                 nonlinear, self._q_f, self._v_f, self._mass, ctrl)  # fmt: skip
         step, target = self._mj_step, data.ctrl
-        for s in range(self._nsub):
-            target[:] = ctrl[s]
+        for row in ctrl:
+            target[:] = row
             step(model, data)
         previous = self._reading
         assert previous is not None
-        n = q.shape[0]
-        q_next, actual, measured, reading = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
-        sense_tick(data.qpos, q, self._normal(), self.angle_noise, self.encoder_resolution, previous, self._dt,
-                   q_next, actual, reading, measured)  # fmt: skip
+        out = np.empty((4, q.shape[0]))  # this tick's q_next, actual, reading, measured (rows)
+        sense_tick(data.qpos, q, self._normal(), self.angle_noise, self.encoder_resolution, previous, self._dt, out)
+        q_next, actual, reading, measured = out
         self._q, self._reading = q_next, reading
         return q_next, actual, measured
