@@ -24,19 +24,18 @@ FRICTION_EPS, LAG, DT, E_END, C_END = range(5)
 
 class DriveConstants(NamedTuple):
     """What the drives keep fixed during a run, in three arrays whose rows the constants above
-    name (three arguments for the compiled tick instead of thirteen: a call's cost grows with them).
+    name (three arguments for the compiled tick instead of thirteen: a call's cost grows with them):
 
-    Attributes:
-        joints: (5, n): ``KP`` position gains [N m/rad], ``KD`` velocity gains [N m s/rad],
-            ``DAMPING`` viscous damping fed forward [N m s/rad] and ``FRICTION`` Coulomb friction fed
-            forward [N m] (the model's times the compensation), ``QD_MAX`` the velocity limits the
-            reference is clipped to [rad/s].
-        phases: (3, nsub): ``T_MID`` the physics substeps' mid-times from the tick's start [s],
-            ``E_MID`` and ``C_MID`` ``exp(-t/lag)`` and ``lag (1 - exp(-t/lag))`` there (0
-            without a filter).
-        scalars: (5,): ``FRICTION_EPS`` the velocity scale of the Coulomb feed-forward,
-            ``F tanh(v / eps)`` [rad/s], ``LAG`` the command-filter time constant [s] (0: none),
-            ``DT`` the control period [s], ``E_END``, ``C_END`` the two factors at ``DT``.
+    - ``joints`` (5, n): ``KP`` position gains [N m/rad], ``KD`` velocity gains [N m s/rad],
+      ``DAMPING`` viscous damping fed forward [N m s/rad] and ``FRICTION`` Coulomb friction fed
+      forward [N m] (the model's times the compensation), ``QD_MAX`` the velocity limits the
+      reference is clipped to [rad/s];
+    - ``phases`` (3, nsub): ``T_MID`` the physics substeps' mid-times from the tick's start [s],
+      ``E_MID`` and ``C_MID`` ``exp(-t/lag)`` and ``lag (1 - exp(-t/lag))`` there (0 without a
+      filter);
+    - ``scalars`` (5,): ``FRICTION_EPS`` the velocity scale of the Coulomb feed-forward,
+      ``F tanh(v / eps)`` [rad/s], ``LAG`` the command-filter time constant [s] (0: none), ``DT``
+      the control period [s], ``E_END``, ``C_END`` the two factors at ``DT``.
     """
 
     joints: Array
