@@ -253,17 +253,23 @@ def test_the_delay_line_and_the_velocity_limit(robot: ftik.Robot) -> None:
     assert actual[:, 6].max() < robot.qd_max[6] * (1 + 1e-3)
 
 
-def test_torque_stays_within_the_effort_limits(robot: ftik.Robot) -> None:
+def test_saturated_drives_keep_their_torque_and_speed_limits(robot: ftik.Robot) -> None:
+    """Full speed from rest, reversed every 50 ms, without a command filter: the drives saturate;
+    torques stay within the effort limits (gravity compensation included), and the following-error
+    limit keeps the catching-up joints near their velocity limits (2.9x without it)."""
     plant = MujocoPlant(robot, angle_noise=0.0, servo=ServoConfig(lag_s=0.0))
     schedule = FaultSchedule([], robot)
     plant.reset(schedule, 1e-3, 7)
     q = THETA0.copy()
-    peak = np.zeros(7)
-    for k in range(30):  # full speed from rest on every joint: the drives saturate
-        q, _, _ = plant.advance(q, schedule.state(k * 1e-3, 7), robot.qd_max.copy())
-        peak = np.maximum(peak, np.abs(plant.data.qfrc_actuator))
+    torque, speed = np.zeros(7), np.zeros(7)
+    for k in range(300):
+        sign = 1.0 if (k // 50) % 2 == 0 else -1.0
+        q, actual, _ = plant.advance(q, schedule.state(k * 1e-3, 7), sign * robot.qd_max)
+        torque = np.maximum(torque, np.abs(plant.data.qfrc_actuator))
+        speed = np.maximum(speed, np.abs(actual) / robot.qd_max)
     effort = np.array(iiwa7.EFFORT)
-    assert np.all(peak <= effort + 1e-9) and np.any(peak > 0.99 * effort)
+    assert np.all(torque <= effort + 1e-9) and np.any(torque > 0.99 * effort)
+    assert np.all(speed < 1.1)
 
 
 def test_a_brake_holds_the_lock_angle(robot: ftik.Robot) -> None:

@@ -54,6 +54,7 @@ def drive_tick(
     scale: Array,
     override: Array,
     use_override: bool,
+    q: Array,
     q_f: Array,
     v_f: Array,
     mass: Array,
@@ -66,6 +67,12 @@ def drive_tick(
     ``ctrl`` (nsub, n) with the servo actuators' controls at each substep and moves the reference
     filter state ``q_f`` [rad], ``v_f`` [rad/s] (n,) to the tick's end. Returns the next slot.
 
+    Following-error limit: the reference first waits for a joint ``q`` (n,) [rad] that has fallen
+    behind it, in the direction it moves, by more than ``(QD_MAX - |v_f|) / K`` (``K = KP / KD``,
+    the position gain; at least 1 % of ``QD_MAX / K``), so that reference velocity and catching up
+    together ask about the velocity limit at most (a saturated drive would otherwise overshoot its
+    speed limit; a real one stops on a following error).
+
     Reference (first-order filter of ``a`` from ``q_f``, ``v_f``, at time ``t``): velocity
     ``a + (v_f - a) e``, position ``q_f + a t + (v_f - a) c``, acceleration
     ``-(v_f - a) e / lag``. The actuator force is ``kp (ctrl - q) - kd qd``, so
@@ -76,6 +83,12 @@ def drive_tick(
     n = command.shape[0]
     for j in range(n):
         queue[slot, j] = command[j]
+        vmax = joints[QD_MAX, j]
+        lag_max = max(vmax - abs(v_f[j]), 0.01 * vmax) * joints[KD, j] / joints[KP, j]
+        if v_f[j] >= 0.0 and q_f[j] - q[j] > lag_max:  # ahead of the joint in its direction: wait
+            q_f[j] = q[j] + lag_max
+        elif v_f[j] <= 0.0 and q[j] - q_f[j] > lag_max:
+            q_f[j] = q[j] - lag_max
     nxt = (slot + 1) % queue.shape[0]
     a = np.empty(n)
     for j in range(n):

@@ -26,7 +26,10 @@ with :math:`k_{d,j} = I_j / T_v`, :math:`k_{p,j} = k_{d,j} K` (velocity loop tim
 :math:`T_v`, position gain :math:`K` [1/s], :math:`I_j = M_{jj}` at the start configuration),
 ``friction_compensation`` :math:`\kappa` of the model's damping :math:`D` and Coulomb friction
 :math:`F` fed forward, and :math:`g(q)` MuJoCo's exact gravity compensation; the torque is
-clipped to the effort limits (gravity compensation included). To the controller such a drive
+clipped to the effort limits (gravity compensation included). A joint the torque limit holds
+back more than ``(qd_max - |v_f|) / K`` behind its reference makes the reference wait (a
+following-error limit: reference velocity and catching up together stay near the velocity
+limit; a real drive would stop on such an error). To the controller such a drive
 is the delay plus the first-order velocity loop of :class:`ftik.Plant` (``delay_ticks``,
 ``lag_s``), which is what :meth:`ftik.observer.FaultObserver.for_plant` models and the QP
 controller's lag-aware feed-forward inverts (:meth:`MujocoPlant.controller_options`); what is
@@ -421,7 +424,7 @@ class MujocoPlant(Plant):
         self._full_m(model, data, self._mass)
         joints, phases, scalars = self._drive
         self._slot = drive_tick(joints, phases, scalars, self._line, self._slot, command, self._scale, self._override,
-                                nonlinear, self._q_f, self._v_f, self._mass, ctrl)  # fmt: skip
+                                nonlinear, q, self._q_f, self._v_f, self._mass, ctrl)  # fmt: skip
         step, target = self._mj_step, data.ctrl
         for row in ctrl:
             target[:] = row
