@@ -20,6 +20,10 @@ KP, KD, DAMPING, FRICTION, QD_MAX = range(5)
 T_MID, E_MID, C_MID = range(3)
 #: ... and of :attr:`DriveConstants.scalars`.
 FRICTION_EPS, LAG, DT, E_END, C_END = range(5)
+#: Rows of the drives' state (4, n) that :func:`drive_tick` reads and updates: the reference
+#: filter's position [rad] and velocity [rad/s], the factor on the delayed command, and the
+#: velocity a non-linear fault made of it [rad/s] (used instead when asked).
+Q_F, V_F, SCALE, OVERRIDE = range(4)
 
 
 class DriveConstants(NamedTuple):
@@ -48,24 +52,22 @@ def drive_tick(
     joints: Array,
     phases: Array,
     scalars: Array,
+    state: Array,
     queue: Array,
     slot: int,
     command: Array,
-    scale: Array,
-    override: Array,
     use_override: bool,
     q: Array,
-    q_f: Array,
-    v_f: Array,
     mass: Array,
     ctrl: Array,
 ) -> int:  # pragma: no cover - compiled
-    """One tick of the drives (``joints``, ``phases``, ``scalars``: a :class:`DriveConstants`):
-    ``command`` (n,) [rad/s] into the delay line ``queue`` (delay + 1, n) at ``slot``; the
-    command leaving it times ``scale`` (n,) (or ``override``, already mapped by the faults, when
-    ``use_override``), clipped to ``±QD_MAX``, is the held velocity ``a`` of the tick; fills
-    ``ctrl`` (nsub, n) with the servo actuators' controls at each substep and moves the reference
-    filter state ``q_f`` [rad], ``v_f`` [rad/s] (n,) to the tick's end. Returns the next slot.
+    """One tick of the drives (``joints``, ``phases``, ``scalars``: a :class:`DriveConstants`;
+    ``state`` (4, n): rows ``Q_F``, ``V_F``, ``SCALE``, ``OVERRIDE``): ``command`` (n,) [rad/s]
+    into the delay line ``queue`` (delay + 1, n) at ``slot``; the command leaving it times
+    ``SCALE`` (or ``OVERRIDE``, already mapped by the faults, when ``use_override``), clipped to
+    ``±QD_MAX``, is the held velocity ``a`` of the tick; fills ``ctrl`` (nsub, n) with the servo
+    actuators' controls at each substep and moves the reference filter state ``q_f = Q_F`` [rad],
+    ``v_f = V_F`` [rad/s] to the tick's end. Returns the next slot.
 
     Following-error limit: the reference first waits for a joint ``q`` (n,) [rad] that has fallen
     behind it, in the direction it moves, by more than ``(QD_MAX - |v_f|) / K`` (``K = KP / KD``,
@@ -81,6 +83,7 @@ def drive_tick(
     joint-space inertia at the tick's start).
     """
     n = command.shape[0]
+    q_f, v_f = state[Q_F], state[V_F]
     for j in range(n):
         queue[slot, j] = command[j]
         vmax = joints[QD_MAX, j]
@@ -92,7 +95,7 @@ def drive_tick(
     nxt = (slot + 1) % queue.shape[0]
     a = np.empty(n)
     for j in range(n):
-        x = override[j] if use_override else queue[nxt, j] * scale[j]
+        x = state[OVERRIDE, j] if use_override else queue[nxt, j] * state[SCALE, j]
         a[j] = min(max(x, -joints[QD_MAX, j]), joints[QD_MAX, j])
     acc = np.empty(n)
     vel = np.empty(n)

@@ -294,10 +294,11 @@ class MujocoPlant(Plant):
         self._ctrl = np.zeros((nsub, nq))
         self._mass = np.zeros((nq, nq))
         self._braked = np.zeros(nq, dtype=bool)
-        self._scale = np.ones(nq)
-        self._override = np.zeros(nq)
+        self._drive_state = np.zeros((4, nq))  # kernels.Q_F, V_F, SCALE, OVERRIDE
+        self._drive_state[kernels.SCALE] = 1.0
         self._nonlinear = False
         self._model = model
+        self._ctrl_in, self._qpos = self.data.ctrl, self.data.qpos  # MuJoCo's arrays, viewed once
         self._state: ScheduleState | None = None
         self._q: Array | None = None  # the true angles the plant is at (what advance returned)
         self._reading: Array | None = None
@@ -355,7 +356,7 @@ class MujocoPlant(Plant):
         kp = kd * self.servo.position_gain
         self.gains = (kp, kd)
         self._set_gains(np.ones(q.shape[0]))
-        self._q_f, self._v_f = np.array(q, dtype=float), np.zeros(q.shape[0])
+        self._drive_state[kernels.Q_F], self._drive_state[kernels.V_F] = q, 0.0
         comp = self.servo.friction_compensation
         t_mid, e_mid, c_mid, e_end, c_end = self._phases
         joints = np.empty((5, q.shape[0]))
@@ -392,9 +393,9 @@ class MujocoPlant(Plant):
         self._braked = frozen.copy()
         if self.effectiveness == "torque":  # the drive's torque is scaled, its command is not
             self._set_gains(np.where(frozen, 1.0, np.asarray(state.effectiveness)))
-            self._scale = np.where(frozen, 0.0, 1.0)
+            self._drive_state[kernels.SCALE] = np.where(frozen, 0.0, 1.0)
         else:  # what reaches the drive: s u (a lock passes nothing)
-            self._scale = np.array(state.effectiveness, dtype=float)
+            self._drive_state[kernels.SCALE] = state.effectiveness
         self._nonlinear = self.effectiveness == "servo" and not state.linear
         self._state = state
 
@@ -411,7 +412,7 @@ class MujocoPlant(Plant):
             if self.physics is None:
                 raise InvalidInput("call reset(schedule, dt, n) before advance")
             self._start(np.array(q, dtype=float))
-        elif not self._at(q):
+        elif q is not self._q and not self._at(q):
             raise InvalidInput("advance got angles the arm is not at: the MuJoCo plant owns the state "
                                "(pass the q_next of the previous tick, or reset)")  # fmt: skip
         if state is not self._state:
@@ -419,20 +420,20 @@ class MujocoPlant(Plant):
         nonlinear = self._nonlinear
         if nonlinear:  # a fault with its own map of the command: applied in Python, one tick late like the rest
             delayed = self._line[(self._slot + 1) % self._line.shape[0]] if self.delay_ticks else command
-            self._override = np.asarray(state.actual_velocity(np.array(delayed)), dtype=float)
+            self._drive_state[kernels.OVERRIDE] = state.actual_velocity(np.array(delayed))
         model, data, ctrl = self._model, self.data, self._ctrl
         self._full_m(model, data, self._mass)
         joints, phases, scalars = self._drive
-        self._slot = drive_tick(joints, phases, scalars, self._line, self._slot, command, self._scale, self._override,
-                                nonlinear, q, self._q_f, self._v_f, self._mass, ctrl)  # fmt: skip
-        step, target = self._mj_step, data.ctrl
+        self._slot = drive_tick(joints, phases, scalars, self._drive_state, self._line, self._slot, command, nonlinear,
+                                q, self._mass, ctrl)  # fmt: skip
+        step, target = self._mj_step, self._ctrl_in
         for row in ctrl:
             target[:] = row
             step(model, data)
         previous = self._reading
         assert previous is not None
         out = np.empty((4, q.shape[0]))  # this tick's q_next, actual, reading, measured (rows)
-        sense_tick(data.qpos, q, self._normal(), self.angle_noise, self.encoder_resolution, previous, self._dt, out)
+        sense_tick(self._qpos, q, self._normal(), self.angle_noise, self.encoder_resolution, previous, self._dt, out)
         q_next, actual, reading, measured = out
         self._q, self._reading = q_next, reading
         return q_next, actual, measured
