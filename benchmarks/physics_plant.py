@@ -13,7 +13,9 @@ Parts (``--part``, default both):
 * ``timing``: the loop per tick on the ideal plant against the MuJoCo plant, same controller
   (``exact`` with the plant's options), same process, runs interleaved (``--repeat`` each): the
   interval between successive ticks of :func:`ftik.simulate` (its ``on_tick`` hook), median / p99 /
-  max, and the ratio of medians. Timings on a shared machine: quote them with its load.
+  max, and the ratio of medians, in wall time and in this thread's CPU time (``thread_time_ns``:
+  what the loop itself costs when other processes share the cores; wall time adds their
+  preemption). Timings on a shared machine: quote them with its load.
 
 Run: ``python benchmarks/physics_plant.py [--part budget|timing] [--duration 30] [--repeat 3]
 [--out ftik-out/physics-plant]``; writes ``physics_plant_<part>.json``.
@@ -102,40 +104,50 @@ def budget(duration: float) -> dict[str, Any]:
     return {"scenario": "paper-circle", "duration_s": duration, "rows": rows}
 
 
-def _loop_ticks(plant: ftik.Plant | None, duration: float) -> np.ndarray:
-    """Per-tick loop intervals [µs] of one paper-circle run (successive on_tick calls)."""
+def _loop_ticks(plant: ftik.Plant | None, duration: float) -> tuple[np.ndarray, np.ndarray]:
+    """Per-tick loop intervals [µs] of one paper-circle run (successive on_tick calls): wall time
+    and this thread's CPU time."""
     robot = ftik.load_robot("iiwa7")
-    stamps: list[int] = []
-    clock = time.perf_counter_ns
+    wall: list[int] = []
+    cpu: list[int] = []
+    wall_clock, cpu_clock = time.perf_counter_ns, time.thread_time_ns
 
     def hook(*_: Any) -> None:
-        stamps.append(clock())
+        wall.append(wall_clock())
+        cpu.append(cpu_clock())
 
     ctrl = ftik.QPController(robot, "exact", **_options(_plant("mujoco"), 1e-3))
     ftik.run_scenario("paper-circle", ctrl, plant=plant, duration=duration, on_tick=hook)
-    return np.diff(np.array(stamps, dtype=np.int64)) / 1e3
+    return np.diff(np.array(wall, dtype=np.int64)) / 1e3, np.diff(np.array(cpu, dtype=np.int64)) / 1e3
 
 
 def timing(duration: float, repeat: int) -> dict[str, Any]:
     _loop_ticks(None, 0.2)  # warm-up: compiled kernels load
     _loop_ticks(_plant("mujoco"), 0.2)
-    samples: dict[str, list[np.ndarray]] = {"ideal": [], "mujoco": []}
+    samples: dict[str, dict[str, list[np.ndarray]]] = {"ideal": {"wall": [], "cpu": []},
+                                                       "mujoco": {"wall": [], "cpu": []}}  # fmt: skip
     for _ in range(repeat):  # interleaved so a drift of the machine's load does not favour one
-        for kind in samples:
-            samples[kind].append(_loop_ticks(_plant(kind), duration))
-    stats = {}
+        for kind, runs in samples.items():
+            wall, cpu = _loop_ticks(_plant(kind), duration)
+            runs["wall"].append(wall)
+            runs["cpu"].append(cpu)
+    stats: dict[str, dict[str, dict[str, float]]] = {}
     for kind, runs in samples.items():
-        v = np.concatenate(runs)
-        stats[kind] = {"ticks": int(v.size), "median_us": float(np.median(v)), "p99_us": float(np.percentile(v, 99)),
-                       "max_us": float(v.max())}  # fmt: skip
-    ratio = stats["mujoco"]["median_us"] / stats["ideal"]["median_us"]
-    for kind, st in stats.items():
-        print(f"{kind:7s} loop per tick: median {st['median_us']:.1f} µs, p99 {st['p99_us']:.1f} µs, "
-              f"max {st['max_us']:.0f} µs ({st['ticks']} ticks)")
-    print(f"MuJoCo plant / ideal plant, median loop per tick: {ratio:.2f}x "
+        stats[kind] = {}
+        for clock, values in runs.items():
+            v = np.concatenate(values)
+            stats[kind][clock] = {"ticks": int(v.size), "median_us": float(np.median(v)),
+                                  "p99_us": float(np.percentile(v, 99)), "max_us": float(v.max())}  # fmt: skip
+    ratios = {clock: stats["mujoco"][clock]["median_us"] / stats["ideal"][clock]["median_us"]
+              for clock in ("wall", "cpu")}  # fmt: skip
+    for kind, by_clock in stats.items():
+        for clock, st in by_clock.items():
+            print(f"{kind:7s} loop per tick ({clock:4s}): median {st['median_us']:.1f} µs, p99 {st['p99_us']:.1f} µs, "
+                  f"max {st['max_us']:.0f} µs ({st['ticks']} ticks)")
+    print(f"MuJoCo plant / ideal plant, median loop per tick: {ratios['wall']:.2f}x wall, {ratios['cpu']:.2f}x CPU "
           f"(load avg {os.getloadavg()[0]:.2f}, {os.cpu_count()} cores)")
     return {"controller": "QPController(exact, kp=50, lead_s=1e-3, lag_s=2e-3)", "duration_s": duration,
-            "repeat": repeat, "stats": stats, "ratio_median": ratio, "loadavg_1min": os.getloadavg()[0]}
+            "repeat": repeat, "stats": stats, "ratio_median": ratios, "loadavg_1min": os.getloadavg()[0]}
 
 
 def main(argv: list[str] | None = None) -> int:
