@@ -123,6 +123,12 @@ class Robot:
         pin.framesForwardKinematics(self.model, self.data, qv)
         return np.array(self.data.oMf[self._fid].translation)
 
+    def position_unchecked(self, qv: NDArray[np.float64]) -> NDArray[np.float64]:
+        """:meth:`position` without input validation (bitwise the same), for loops whose ``qv`` is
+        a finite float64 (nq,) array by construction (the simulation loop's true angles)."""
+        pin.framesForwardKinematics(self.model, self.data, qv)
+        return np.array(self.data.oMf[self._fid].translation)
+
     def jacobian(self, q: ArrayLike) -> NDArray[np.float64]:
         """Position Jacobian d position / d q in the base frame, shape (3, nq) [m/rad]."""
         return self.kinematics(q)[1]

@@ -183,7 +183,7 @@ def simulate(
         t0 = clock()
         step = ctrl.step(q_read, t, known)
         elapsed = clock() - t0
-        pos = step.position if step.position is not None and exact_sensing else robot.position(q)
+        pos = step.position if step.position is not None and exact_sensing else robot.position_unchecked(q)
         command = step.command
         if on_tick is not None:
             on_tick(k, t, q, known, step)
