@@ -70,7 +70,7 @@ from ..paths import Path, sample_positions, sample_velocities
 from ..qp import FaultSetQP, Solution
 from ..robot import Robot
 from ..solvers import Solver
-from ..solvers.tick.layouts import Ctrl, Out
+from ..solvers.tick.layouts import Ctrl
 from ..solvers.tick.settle import INFEASIBLE, OPTIMAL, STATUS, TIME_LIMIT
 from .base import Step
 
@@ -422,10 +422,10 @@ class TickStep(Step):
         repetitive-motion shift)."""
         qp = self._qp
         if qp is _UNBUILT:
-            out = self._out
-            qp = self._qp = FaultSetQP.trusted(
-                Out.JACOBIAN.view(out), Out.TARGET.view(out), Out.LOWER.view(out), Out.UPPER.view(out)
-            )
+            out, owner = self._out, self._owner
+            idx = owner._idx
+            jac = out[idx.jacobian].reshape(owner.m, owner._n)
+            qp = self._qp = FaultSetQP.trusted(jac, out[idx.target], out[idx.lower], out[idx.upper])
         return qp
 
     @qp.setter
