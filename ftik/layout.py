@@ -31,7 +31,7 @@ field is one line in the declaration.
 from __future__ import annotations
 
 from enum import IntEnum
-from typing import Any
+from typing import Any, cast
 
 import numba as nb
 import numpy as np
@@ -43,6 +43,14 @@ Array = NDArray[np.float64]
 HEADER = 3
 #: How :meth:`Layout.table` encodes a dimension name (negative; a non-negative entry is a size).
 DIM_CODES = {"n": -1, "m": -2, "rows": -3, "width": -4, "k": -5}
+
+
+def constant(value: int | bool) -> Any:
+    """``value`` as a numpy scalar, for module constants that compiled code passes to other
+    compiled functions: numba types a Python int or bool as a literal and compiles the callee
+    once per value, but a numpy scalar as a plain ``int64`` / ``bool``. Typed for Python as the
+    value's own type."""
+    return cast(Any, np.bool_(value) if isinstance(value, bool) else np.int64(value))
 
 
 class Layout(IntEnum):
@@ -164,7 +172,7 @@ class Index:
         raise AttributeError(name)
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
 def vec(buf: Array, field: int) -> Array:  # pragma: no cover - compiled
     """Field ``field`` of ``buf`` as a flat view (a matrix row-major)."""
     k = HEADER * field
@@ -172,7 +180,7 @@ def vec(buf: Array, field: int) -> Array:  # pragma: no cover - compiled
     return buf[o : o + int(buf[k + 1]) * int(buf[k + 2])]
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
 def mat(buf: Array, field: int) -> Array:  # pragma: no cover - compiled
     """Field ``field`` of ``buf`` as a (rows, columns) view."""
     k = HEADER * field
@@ -182,19 +190,19 @@ def mat(buf: Array, field: int) -> Array:  # pragma: no cover - compiled
     return buf[o : o + rows * cols].reshape((rows, cols))
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
 def get(buf: Array, field: int) -> float:  # pragma: no cover - compiled
     """Scalar field ``field`` of ``buf``."""
     return buf[int(buf[HEADER * field])]
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
 def put(buf: Array, field: int, value: float) -> None:  # pragma: no cover - compiled
     """Write scalar field ``field`` of ``buf``."""
     buf[int(buf[HEADER * field])] = value
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
 def _size(code: int, n: int, m: int, rows: int, width: int, k: int) -> int:  # pragma: no cover - compiled
     if code >= 0:
         return code
@@ -209,7 +217,7 @@ def _size(code: int, n: int, m: int, rows: int, width: int, k: int) -> int:  # p
     return k
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
 def stamp(
     buf: Array, table: tuple[tuple[int, int], ...], n: int, m: int, rows: int, width: int, k: int
 ) -> None:  # pragma: no cover - compiled

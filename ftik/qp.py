@@ -159,13 +159,13 @@ class FaultSetQP:
 _F64 = np.dtype(np.float64)
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def _in_range(x: float) -> bool:  # pragma: no cover - compiled
     a = abs(x)
     return a == 0.0 or (MIN_MAGNITUDE <= a <= MAX_MAGNITUDE)  # False for NaN and inf
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def _pack_checked(jac: Array, v: Array, lo: Array, hi: Array, buf: Array) -> bool:  # pragma: no cover - compiled
     """Whether every entry is finite and in the accepted range and ``lo <= hi``; if so the four
     arrays are copied into ``buf`` (``J`` row-major, ``v``, ``lo``, ``hi``). One call for what
@@ -238,7 +238,7 @@ class Solution:
     info: dict[str, Any] = field(default_factory=dict)
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def box_kernel(
     q: Array,
     beta: float,
@@ -264,7 +264,7 @@ def box_kernel(
         upper[j] = min(max(hi, -vmax[j]), vmax[j])
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def accel_window(lower: Array, upper: Array, u_prev: Array, dv: Array) -> int:  # pragma: no cover - compiled
     """Intersect the box ``[lower, upper]`` (n,, in place) with the acceleration window
     ``[u_prev - dv, u_prev + dv]`` [rad/s] (any window around a centre ``u_prev``); where they do

@@ -222,7 +222,7 @@ class QPController:
         robot = self.robot
         self._model, self._data = robot.model, robot.data
         self._views = robot.joint_jacobian_views()
-        self._tick, self._state, idx = self.solver.tick_function(self.m, self._n)
+        self._tick, self._state, idx = self.solver.tick_function(self.m, self._n, self.degraded == "smooth")
         self._idx, self._out_size = idx, idx.size
         self._command, self._position, self._iterations = idx.command, idx.position, idx.iterations
         self._status, self._clamped, self._rot_err = idx.status, idx.clamped, idx.rotation_error

@@ -14,7 +14,7 @@ from numpy.typing import NDArray
 ACCEPT_TOLERANCE = 1e-6
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def residuals(
     jac: NDArray[np.float64],
     v: NDArray[np.float64],
@@ -47,7 +47,7 @@ def residuals(
     return eq, bound, vmax, finite
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def accept(
     jac: NDArray[np.float64],
     v: NDArray[np.float64],
@@ -66,7 +66,7 @@ def accept(
 DESC_HEAD = 10
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def pack_free(
     jac: NDArray[np.float64],
     v: NDArray[np.float64],
@@ -125,7 +125,7 @@ def pack_free(
     return True
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def expand_accept(
     x: NDArray[np.float64],
     x_free: NDArray[np.float64],

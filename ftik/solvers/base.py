@@ -96,7 +96,9 @@ class Kernel:
 
     Attributes:
         tick: The controller tick, ``tick(q, jac6, rot, trans, ctrl, state, i, out) ->
-            status`` (:mod:`ftik.solvers.tick.stages` around the solve, then the settle stage).
+            status`` (:mod:`ftik.solvers.tick.stages` around the solve, then the settle stage),
+            with the smooth degraded mode.
+        tick_ls: The same with the least-squares fallback (each compiles only its own mode).
         solve: One checked solve, ``solve(jac, v, lo, hi, state, out) -> status``.
         run: The backend's own answer, unchecked, ``run(jac, v, lo, hi, state, out) -> raw
             code`` (:meth:`Backend.run`).
@@ -106,18 +108,19 @@ class Kernel:
         extras: Reads the backend's ``Out.EXTRAS`` into :attr:`ftik.Solution.info` (optional).
     """
 
-    __slots__ = ("tick", "solve", "run", "options", "warm_start", "extras", "_alone")
+    __slots__ = ("tick", "tick_ls", "solve", "run", "options", "warm_start", "extras", "_alone")
 
     def __init__(
         self,
         tick: TickFn,
+        tick_ls: TickFn,
         solve: SolveFn,
         run: SolveFn,
         options: Array,
         warm_start: bool,
         extras: Callable[[Array], dict[str, Any]] | None = None,
     ) -> None:
-        self.tick, self.solve, self.run = tick, solve, run
+        self.tick, self.tick_ls, self.solve, self.run = tick, tick_ls, solve, run
         self.options, self.warm_start, self.extras = options, warm_start, extras
         self._alone = States(self)
 

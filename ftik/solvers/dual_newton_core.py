@@ -159,7 +159,7 @@ POLISH_EQUALITY = 2
 POLISH_GAP = 3
 
 
-@nb.njit(cache=True, nogil=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
 def ldl_solve(a: Array, b: Array, x: Array) -> bool:  # pragma: no cover - compiled
     """Solve ``a x = b`` for a symmetric positive definite (m, m) ``a`` by LDLᵀ, in place on
     ``a`` (destroyed). Returns ``False`` on a non-positive pivot (then ``x`` is unusable)."""
@@ -191,7 +191,7 @@ def ldl_solve(a: Array, b: Array, x: Array) -> bool:  # pragma: no cover - compi
     return True
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def jacobi_svd(w: Array, vm: Array, sweeps: int) -> int:  # pragma: no cover - compiled
     """One-sided Jacobi SVD, in place: on return the columns of ``w`` (k, p) are mutually
     orthogonal and ``w_in = w_out vm^T`` with ``vm`` (p, p) orthogonal (so the singular values
@@ -235,7 +235,7 @@ def jacobi_svd(w: Array, vm: Array, sweeps: int) -> int:  # pragma: no cover - c
     return sweeps
 
 
-@nb.njit(cache=True, nogil=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
 def dual_point(
     jac: Array, v: Array, lo: Array, hi: Array, lam: Array, ik: float, dead: BoolArray, z: Array, u: Array, g: Array
 ) -> tuple[float, float]:  # pragma: no cover - compiled
@@ -264,7 +264,7 @@ def dual_point(
     return gmax, gap * ik
 
 
-@nb.njit(cache=True, nogil=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
 def certifies_infeasible(jac: Array, v: Array, lo: Array, hi: Array, y: Array) -> bool:  # pragma: no cover
     r"""Farkas: no ``u`` in the box has ``J u = v`` if, for ``c = J^T y`` (``y`` (m,), any scale),
     :math:`\sum_j \min(c_j lo_j, c_j hi_j) > y^T v` (every box point has ``y^T J u = c^T u`` at
@@ -292,7 +292,7 @@ def certifies_infeasible(jac: Array, v: Array, lo: Array, hi: Array, y: Array) -
     return lhs - yv > CERTIFICATE_MARGIN * scale and scale > 0.0
 
 
-@nb.njit(cache=True, nogil=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
 def line_search(a: Array, z0: Array, lo: Array, hi: Array, sv: float) -> tuple[float, bool]:  # pragma: no cover
     """Maximiser ``t >= 0`` of the dual along a ray, with ``a = J^T s / k`` (n,), ``z0`` the
     current ``z`` (n,) (so ``z(t) = z0 - t a``) and ``sv = s^T v / k``. ``phi'(t) / k = sum_j a_j
@@ -338,7 +338,7 @@ def line_search(a: Array, z0: Array, lo: Array, hi: Array, sv: float) -> tuple[f
     return t_a, True
 
 
-@nb.njit(cache=True, nogil=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
 def newton_step(
     jac: Array, v: Array, lo: Array, hi: Array, z: Array, g: Array, dead: BoolArray, ik: float, rho: float,
     gram: Array, rho_gram: float, mat: Array, s: Array, a: Array,
@@ -387,7 +387,7 @@ def newton_step(
     return t, RAY_FLAT
 
 
-@nb.njit(cache=True, nogil=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
 def moves(lam: Array, t: float, s: Array) -> bool:  # pragma: no cover - compiled
     """Whether the step ``lam + t s`` changes ``lam`` (m,) in floating point (it does not when
     ``t s`` is below the rounding of a huge ``lam``)."""
@@ -397,7 +397,7 @@ def moves(lam: Array, t: float, s: Array) -> bool:  # pragma: no cover - compile
     return False
 
 
-@nb.njit(cache=True, nogil=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
 def _dot(x: Array, y: Array) -> float:  # pragma: no cover - compiled
     acc = 0.0
     for i in range(x.shape[0]):
@@ -405,7 +405,7 @@ def _dot(x: Array, y: Array) -> float:  # pragma: no cover - compiled
     return acc
 
 
-@nb.njit(cache=True, nogil=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
 def _gap_along(
     q: Array, b: Array, hold: NDArray[np.int8], width: Array, shift0: float, shift1: float, sigma: float
 ) -> float:  # pragma: no cover - compiled
@@ -430,7 +430,7 @@ def _gap_along(
     return gap
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def polish(
     jac: Array, v: Array, lo: Array, hi: Array, z: Array, lam_n: Array, dead: BoolArray, eq_tol: float,
     gap_rel: float, count_shift: bool, u: Array, lam: Array,

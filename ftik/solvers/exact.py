@@ -50,6 +50,7 @@ import numba as nb
 import numpy as np
 from numpy.typing import NDArray
 
+from ..layout import constant
 from .dual_newton_core import (
     CERTIFICATE_MARGIN,
     DUAL_SLACK,
@@ -88,11 +89,13 @@ OPTIMAL = 0
 INFEASIBLE = 1
 MAX_ITER = 2
 FAILED = 3
+#: ``polish``'s flag as a numpy bool (a Python bool would be a numba literal: one more compile).
+_NO = constant(False)
 #: Status strings of the codes, indexed by code.
 STATUS = ("optimal", "infeasible", "max_iter", "failed")
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def dual_newton_kernel(
     jac: Array, v: Array, lo: Array, hi: Array, lam: Array, u: Array, tol: float, max_iter: int
 ) -> tuple[int, int]:  # pragma: no cover - compiled
@@ -161,7 +164,7 @@ def dual_newton_kernel(
         # a warm start (lam != 0 on entry) usually has the new optimum's active set already:
         # the polish then certifies it without a Newton step
         if gmax <= POLISH_GATE * (stop + EPS * jmax * lmax) or (same and it > 0) or (it == 0 and lmax > 0.0):
-            if polish(jac, v, lo, hi, z, lam, dead, stop, GAP_TOLERANCE, False, u, lam) == POLISHED:
+            if polish(jac, v, lo, hi, z, lam, dead, stop, GAP_TOLERANCE, _NO, u, lam) == POLISHED:
                 return OPTIMAL, it
             if gmax <= stop:
                 # the polish could not certify (|lambda| so large that J^T lambda is only known
@@ -182,7 +185,7 @@ def dual_newton_kernel(
             # no ascent left along s, or a step below the rounding of lambda (a warm start with a
             # huge multiplier from an unrelated problem ends here, not at the cap): one more
             # polish try, then stop
-            if polish(jac, v, lo, hi, z, lam, dead, stop, GAP_TOLERANCE, False, u, lam) == POLISHED:
+            if polish(jac, v, lo, hi, z, lam, dead, stop, GAP_TOLERANCE, _NO, u, lam) == POLISHED:
                 return OPTIMAL, it + 1
             return MAX_ITER, it + 1
         for i in range(m):

@@ -11,7 +11,7 @@ from ..qp import FaultSetQP
 from .base import Array, Backend, Kernel, RawResult
 from .exact import OPTIMAL, STATUS, TOLERANCE, dual_newton_kernel
 from .tick.layouts import Options, Out, State
-from .tick.settle import conclude, hold, settle, shortcut, warm_start
+from .tick.settle import RAW_SKIPPED, conclude, degrade, hold, settle, shortcut, skip, warm_start
 from .tick.stages import begin, finish, prepare
 
 
@@ -22,7 +22,7 @@ class ExactOptions(Options):
     MAX_ITER = "", "Newton iteration cap"
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
 def _exact(
     jac: Array, v: Array, lo: Array, hi: Array, state: Array, out: Array, u: Array, lam: Array
 ) -> tuple[int, bool]:  # pragma: no cover - compiled
@@ -43,7 +43,7 @@ def _exact(
     return code, code == OPTIMAL
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def exact_solve(jac: Array, v: Array, lo: Array, hi: Array, state: Array, out: Array) -> int:  # pragma: no cover
     """One :meth:`ftik.Solver.solve` of ``exact``, compiled: the solve and the settle stage
     into a fresh ``out`` (:class:`~ftik.solvers.tick.layouts.Out`); the settled status code."""
@@ -54,20 +54,37 @@ def exact_solve(jac: Array, v: Array, lo: Array, hi: Array, state: Array, out: A
     return settle(state, jac, v, lo, hi, lam, out, raw, answer)
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def exact_tick(
     q: Array, jac6: Array, rot: Array, trans: Array, ctrl: Array, state: Array, i: int, out: Array
 ) -> int:  # pragma: no cover - compiled
     """One controller tick of ``exact`` after Pinocchio's ``computeJointJacobians``, compiled:
-    the stages of :mod:`ftik.solvers.tick.stages` around the exact solve; the status code."""
+    the stages of :mod:`ftik.solvers.tick.stages` around the exact solve, the smooth degraded
+    mode on unreachable ticks; the status code."""
     jac, v, lo, hi, u, lam = prepare(q, jac6, rot, trans, ctrl, i, out)
-    if not shortcut(ctrl, state, jac, v, lo, hi, out):
+    raw = RAW_SKIPPED
+    if not shortcut(ctrl, out):
         raw, answer = _exact(jac, v, lo, hi, state, out, u, lam)
-        conclude(ctrl, state, jac, v, lo, hi, lam, out, raw, answer)
+        if conclude(ctrl, state, jac, v, lo, hi, lam, out, raw, answer):
+            return finish(ctrl, out)
+    degrade(ctrl, jac, v, lo, hi, out, raw)  # the degraded problem, by this same exact kernel
     return finish(ctrl, out)
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, error_model="numpy")
+def exact_tick_ls(
+    q: Array, jac6: Array, rot: Array, trans: Array, ctrl: Array, state: Array, i: int, out: Array
+) -> int:  # pragma: no cover - compiled
+    """:func:`exact_tick` with the least-squares fallback on unreachable ticks (``degraded=
+    "least-squares"``; a separate entry so that each mode compiles only its own code)."""
+    jac, v, lo, hi, u, lam = prepare(q, jac6, rot, trans, ctrl, i, out)
+    if not skip(state, jac, v, lo, hi, out):
+        raw, answer = _exact(jac, v, lo, hi, state, out, u, lam)
+        settle(state, jac, v, lo, hi, lam, out, raw, answer)
+    return finish(ctrl, out)
+
+
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def exact_run(jac: Array, v: Array, lo: Array, hi: Array, state: Array, out: Array) -> int:  # pragma: no cover
     """The backend's own answer, unchecked (:meth:`ExactBackend.run`): the solve alone, its
     multiplier held on an optimum and dropped otherwise; the raw code."""
@@ -99,7 +116,7 @@ class ExactBackend(Backend):
         self.max_iter = positive_int(max_iter, "max_iter")
         self.warm_start = bool(warm_start)
         options = ExactOptions.pack(tol=self.tolerances["equality_tol"], max_iter=self.max_iter)
-        self.kernel = Kernel(exact_tick, exact_solve, exact_run, options, self.warm_start)
+        self.kernel = Kernel(exact_tick, exact_tick_ls, exact_solve, exact_run, options, self.warm_start)
 
     def run(self, qp: FaultSetQP) -> RawResult:
         """Solve ``qp`` alone (outside a :class:`ftik.Solver`: unchecked), warm from this

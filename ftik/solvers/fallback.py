@@ -35,6 +35,7 @@ import numba as nb
 import numpy as np
 from numpy.typing import NDArray
 
+from ..layout import constant
 from ..qp import FaultSetQP
 from .dual_newton_core import RCOND, jacobi_svd
 from .exact import OPTIMAL, TOLERANCE, as_kernel_array, dual_newton_kernel
@@ -50,6 +51,9 @@ PIN_TOLERANCE = 1e-9
 #: Stage-1 optimality: a bound joint may be freed only when its gradient points into the box by
 #: more than this relative to ``max|J| (max|J u - v_d| + eps max|v|)``.
 GRADIENT_TOLERANCE = 1e-12
+#: Newton iteration cap of stage 2 (a numpy integer: a Python int would be a numba literal,
+#: compiling the exact kernel a second time).
+STAGE2_MAX_ITER = constant(100)
 #: Stage-2 answer accepted only if it meets ``J u = w`` to this, relative to ``1 + max|w|``.
 STAGE2_TOLERANCE = 1e-12
 
@@ -104,7 +108,7 @@ class FallbackState:
         self.last_code = code
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def _lstsq_free(
     jac: Array, cols: NDArray[np.int64], nf: int, r: Array, z: Array
 ) -> None:  # pragma: no cover - compiled
@@ -136,7 +140,7 @@ def _lstsq_free(
             z[a] += c * w[a, i]
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def bvls_kernel(
     jac: Array, b: Array, lo: Array, hi: Array, status: Array, x: Array, warm: bool, max_iter: int
 ) -> tuple[int, int]:  # pragma: no cover - compiled
@@ -251,7 +255,7 @@ def bvls_kernel(
     return 1, solves
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def least_squares_kernel(
     jac: Array,
     v: Array,
@@ -288,7 +292,7 @@ def least_squares_kernel(
     return code, short
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def _lex_motion(
     jac: Array,
     v: Array,
@@ -406,11 +410,11 @@ def _lex_motion(
     if not warm:
         for i in range(m):
             lam[i] = 0.0
-    code2, _ = dual_newton_kernel(jr, tr, lr, hr, lam, ur, TOLERANCE, 100)
+    code2, _ = dual_newton_kernel(jr, tr, lr, hr, lam, ur, TOLERANCE, STAGE2_MAX_ITER)
     if code2 != OPTIMAL and warm:
         for i in range(m):
             lam[i] = 0.0
-        code2, _ = dual_newton_kernel(jr, tr, lr, hr, lam, ur, TOLERANCE, 100)
+        code2, _ = dual_newton_kernel(jr, tr, lr, hr, lam, ur, TOLERANCE, STAGE2_MAX_ITER)
     if code2 != OPTIMAL:
         for i in range(m):
             lam[i] = 0.0

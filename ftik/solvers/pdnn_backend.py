@@ -11,24 +11,33 @@ import numpy as np
 
 from .._validate import positive, positive_int
 from ..exceptions import InvalidInput
-from ..layout import get, put, vec
+from ..layout import constant, get, put, vec
 from ..qp import FaultSetQP
 from .base import Array, Backend, Kernel, RawResult
 from .pdnn import MAX_ITER, NEWTON_MAX_ITER, STEP, TOLERANCE, pdnn_kernel, pdnn_solve_kernel
-from .tick.layouts import Options, Out, State
+from .tick.layouts import Ctrl, Options, Out, State
 from .tick.settle import (
     RAW_DIVERGED,
     RAW_INFEASIBLE,
     RAW_MAX_ITER,
     RAW_OPTIMAL,
+    RAW_SKIPPED,
     RAW_STATUS,
     conclude,
+    degraded_answer,
+    degraded_problem,
     hold,
     settle,
     shortcut,
+    skip,
     warm_start,
 )
 from .tick.stages import begin, finish, prepare
+
+#: The degraded problem's step cap and certificate flag (numpy scalars: numba would compile the
+#: kernel once more for Python literals).
+NEWTON_CAP = constant(NEWTON_MAX_ITER)
+_NO_CERTIFICATE = constant(False)
 
 #: Names of the integrators of (7) that :class:`PdnnBackend` offers (``method=``).
 METHODS = ("newton", "euler")
@@ -49,7 +58,7 @@ class PdnnOptions(Options):
 _POLISHED, _RESIDUAL_EQ, _TAU, _H = 0, 1, 2, 3
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
 def _raw(code: int) -> int:  # pragma: no cover - compiled
     """pdnn's codes (0 optimal, 1 step cap, 2 diverged, 3 infeasible) as raw codes."""
     if code == 0:
@@ -61,7 +70,7 @@ def _raw(code: int) -> int:  # pragma: no cover - compiled
     return RAW_INFEASIBLE
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
 def _newton(
     jac: Array, v: Array, lo: Array, hi: Array, state: Array, out: Array, u: Array, lam: Array
 ) -> tuple[int, bool]:  # pragma: no cover - compiled
@@ -81,7 +90,7 @@ def _newton(
     return raw, raw != RAW_DIVERGED
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
 def _euler(
     jac: Array, v: Array, lo: Array, hi: Array, state: Array, out: Array, u: Array, lam: Array
 ) -> tuple[int, bool]:  # pragma: no cover - compiled
@@ -112,7 +121,21 @@ def _euler(
     return raw, raw != RAW_DIVERGED
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
+def _degrade(ctrl: Array, jac: Array, v: Array, lo: Array, hi: Array, out: Array, raw: int) -> None:  # pragma: no cover
+    """A degraded tick (:func:`ftik.solvers.tick.settle.degraded_problem`) solved by the
+    preconditioned network itself (k = 1, its own tolerance), warm from the last degraded tick."""
+    ja, rhs, la, ha, centre = degraded_problem(ctrl, jac, v, lo, hi, out)
+    lam = vec(ctrl, Ctrl.DLS_LAMBDA)
+    x = np.empty(ja.shape[1])
+    code, _, _, _, _ = pdnn_solve_kernel(ja, rhs, la, ha, x, lam, 1.0, TOLERANCE, NEWTON_CAP, _NO_CERTIFICATE)
+    if code != 0:
+        lam[:] = 0.0
+        code, _, _, _, _ = pdnn_solve_kernel(ja, rhs, la, ha, x, lam, 1.0, TOLERANCE, NEWTON_CAP, _NO_CERTIFICATE)
+    degraded_answer(ctrl, jac, v, lo, hi, out, raw, x, code == 0, centre)
+
+
+@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
 def _scale_dual(state: Array, lam: Array) -> None:  # pragma: no cover - compiled
     """The dual reported is the multiplier of (6), ``lambda / k`` (the held one stays ``lambda``)."""
     k = vec(state, State.OPTIONS)[PdnnOptions.K]
@@ -121,7 +144,7 @@ def _scale_dual(state: Array, lam: Array) -> None:  # pragma: no cover - compile
             lam[r] /= k
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def newton_solve(jac: Array, v: Array, lo: Array, hi: Array, state: Array, out: Array) -> int:  # pragma: no cover
     """One checked solve of the preconditioned network into a fresh ``out``; the status code."""
     m, n = jac.shape
@@ -133,21 +156,37 @@ def newton_solve(jac: Array, v: Array, lo: Array, hi: Array, state: Array, out: 
     return status
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def newton_tick(
     q: Array, jac6: Array, rot: Array, trans: Array, ctrl: Array, state: Array, i: int, out: Array
 ) -> int:  # pragma: no cover - compiled
     """One controller tick of the preconditioned network after ``computeJointJacobians``: the
     stages of :mod:`ftik.solvers.tick.stages` around the solve; the status code."""
     jac, v, lo, hi, u, lam = prepare(q, jac6, rot, trans, ctrl, i, out)
-    if not shortcut(ctrl, state, jac, v, lo, hi, out):
+    raw = RAW_SKIPPED
+    if not shortcut(ctrl, out):
         raw, answer = _newton(jac, v, lo, hi, state, out, u, lam)
-        conclude(ctrl, state, jac, v, lo, hi, lam, out, raw, answer)
+        if conclude(ctrl, state, jac, v, lo, hi, lam, out, raw, answer):
+            _scale_dual(state, lam)
+            return finish(ctrl, out)
+    _degrade(ctrl, jac, v, lo, hi, out, raw)
+    return finish(ctrl, out)
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy")
+def newton_tick_ls(
+    q: Array, jac6: Array, rot: Array, trans: Array, ctrl: Array, state: Array, i: int, out: Array
+) -> int:  # pragma: no cover - compiled
+    """:func:`newton_tick` with the least-squares fallback on unreachable ticks."""
+    jac, v, lo, hi, u, lam = prepare(q, jac6, rot, trans, ctrl, i, out)
+    if not skip(state, jac, v, lo, hi, out):
+        raw, answer = _newton(jac, v, lo, hi, state, out, u, lam)
+        settle(state, jac, v, lo, hi, lam, out, raw, answer)
         _scale_dual(state, lam)
     return finish(ctrl, out)
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def newton_run(jac: Array, v: Array, lo: Array, hi: Array, state: Array, out: Array) -> int:  # pragma: no cover
     """The preconditioned network's own answer, unchecked; the raw code."""
     m, n = jac.shape
@@ -160,7 +199,7 @@ def newton_run(jac: Array, v: Array, lo: Array, hi: Array, state: Array, out: Ar
     return raw
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def euler_solve(jac: Array, v: Array, lo: Array, hi: Array, state: Array, out: Array) -> int:  # pragma: no cover
     """One checked solve of the plain network into a fresh ``out``; the status code."""
     m, n = jac.shape
@@ -172,20 +211,36 @@ def euler_solve(jac: Array, v: Array, lo: Array, hi: Array, state: Array, out: A
     return status
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def euler_tick(
     q: Array, jac6: Array, rot: Array, trans: Array, ctrl: Array, state: Array, i: int, out: Array
 ) -> int:  # pragma: no cover - compiled
     """One controller tick of the plain network (``method="euler"``); the status code."""
     jac, v, lo, hi, u, lam = prepare(q, jac6, rot, trans, ctrl, i, out)
-    if not shortcut(ctrl, state, jac, v, lo, hi, out):
+    raw = RAW_SKIPPED
+    if not shortcut(ctrl, out):
         raw, answer = _euler(jac, v, lo, hi, state, out, u, lam)
-        conclude(ctrl, state, jac, v, lo, hi, lam, out, raw, answer)
+        if conclude(ctrl, state, jac, v, lo, hi, lam, out, raw, answer):
+            _scale_dual(state, lam)
+            return finish(ctrl, out)
+    _degrade(ctrl, jac, v, lo, hi, out, raw)
+    return finish(ctrl, out)
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy")
+def euler_tick_ls(
+    q: Array, jac6: Array, rot: Array, trans: Array, ctrl: Array, state: Array, i: int, out: Array
+) -> int:  # pragma: no cover - compiled
+    """:func:`euler_tick` with the least-squares fallback on unreachable ticks."""
+    jac, v, lo, hi, u, lam = prepare(q, jac6, rot, trans, ctrl, i, out)
+    if not skip(state, jac, v, lo, hi, out):
+        raw, answer = _euler(jac, v, lo, hi, state, out, u, lam)
+        settle(state, jac, v, lo, hi, lam, out, raw, answer)
         _scale_dual(state, lam)
     return finish(ctrl, out)
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def euler_run(jac: Array, v: Array, lo: Array, hi: Array, state: Array, out: Array) -> int:  # pragma: no cover
     """The plain network's own answer, unchecked; the raw code."""
     m, n = jac.shape
@@ -256,9 +311,11 @@ class PdnnBackend(Backend):
         options = PdnnOptions.pack(k=self.k, tol=tol_f, max_iter=self.max_iter, certify=self.detect_infeasible,
                                    step=self.step)  # fmt: skip
         if method == "newton":
-            self.kernel = Kernel(newton_tick, newton_solve, newton_run, options, self.warm_start, self.info)
+            self.kernel = Kernel(newton_tick, newton_tick_ls, newton_solve, newton_run, options, self.warm_start,
+                                 self.info)
         else:
-            self.kernel = Kernel(euler_tick, euler_solve, euler_run, options, self.warm_start, self.info)
+            self.kernel = Kernel(euler_tick, euler_tick_ls, euler_solve, euler_run, options, self.warm_start,
+                                 self.info)
 
     def info(self, out: Array) -> dict[str, Any]:
         """``Solution.info`` of a solve from its ``Out`` array."""

@@ -95,7 +95,7 @@ class QpsolversBackend(Backend):
             self.options[TIME_OPTIONS[self.solver]] = float(seconds)
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def scale_rows(
     jac: NDArray[np.float64], target: NDArray[np.float64], scale: NDArray[np.float64]
 ) -> None:  # pragma: no cover - compiled

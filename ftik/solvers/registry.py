@@ -20,12 +20,14 @@ from ..qp import FaultSetQP, Solution
 from .base import Array, Backend, Kernel, RawResult, States, TickFn
 from .tick.built import (
     build_tick,
+    build_tick_ls,
     finish_tick,
     open_solve,
     put_answer,
     put_reduced,
     settle_solve,
     settle_tick,
+    settle_tick_ls,
 )
 from .tick.layouts import Out
 from .tick.settle import (
@@ -271,28 +273,41 @@ class Solver:
 
     # ------------------------------------------------------------------ ticks
 
-    def tick_function(self, m: int, n: int) -> tuple[TickFn, Array, Index]:
+    def tick_function(self, m: int, n: int, smooth: bool = True) -> tuple[TickFn, Array, Index]:
         """The controller tick of this solver for ``m`` task rows and ``n`` joints, and the state
         it runs on: ``(tick, state)`` with ``tick(q, jac6, rot, trans, ctrl, state, i, out) ->
         status code`` (:mod:`ftik.solvers.tick`). A backend with a kernel gives its compiled
         tick itself; any other gets :meth:`_built_tick` (the QP built by the same compiled
         stages, the library called, its answer settled by the same policy). Also where the fields
-        of the tick's ``Out`` array sit (:class:`ftik.layout.Index`)."""
+        of the tick's ``Out`` array sit (:class:`ftik.layout.Index`). ``smooth``: the smooth
+        degraded mode, else the least-squares fallback (:class:`ftik.QPController`'s
+        ``degraded``)."""
         slot = self.states.slot(m, n)
         if self.kernel is not None:
-            return self.kernel.tick, slot.state, slot.out
-        return self._built_tick, slot.state, slot.out
+            return (self.kernel.tick if smooth else self.kernel.tick_ls), slot.state, slot.out
+        return (self._built_tick if smooth else self._built_tick_ls), slot.state, slot.out
 
     def _built_tick(
         self, q: Array, jac6: Array, rot: Array, trans: Array, ctrl: Array, state: Array, i: int, out: Array
     ) -> int:
-        """The tick of a backend without a kernel (:meth:`tick_function`)."""
+        """The tick of a backend without a kernel (:meth:`tick_function`), smooth degraded mode."""
         if not build_tick(q, jac6, rot, trans, ctrl, state, i, out):
             return finish_tick(ctrl, out)
         qp = FaultSetQP.trusted(*solved_views(out))
         raw, answer = self._run_into(out, qp)
         self._tick_info = (out, raw.info)
         return settle_tick(ctrl, state, out, RAW_CODES.get(raw.status, RAW_FAILED), answer)
+
+    def _built_tick_ls(
+        self, q: Array, jac6: Array, rot: Array, trans: Array, ctrl: Array, state: Array, i: int, out: Array
+    ) -> int:
+        """:meth:`_built_tick` with the least-squares fallback."""
+        if not build_tick_ls(q, jac6, rot, trans, ctrl, state, i, out):
+            return finish_tick(ctrl, out)
+        qp = FaultSetQP.trusted(*solved_views(out))
+        raw, answer = self._run_into(out, qp)
+        self._tick_info = (out, raw.info)
+        return settle_tick_ls(ctrl, state, out, RAW_CODES.get(raw.status, RAW_FAILED), answer)
 
     def _run_into(self, out: Array, qp: FaultSetQP) -> tuple[RawResult, bool]:
         """The library backend on ``qp``, its answer written into ``out``."""

@@ -67,7 +67,7 @@ STEP = 0.88
 CERTIFICATE_EVERY = 32
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def _lambda_max_gram(jac: Array, lo: Array, hi: Array) -> float:  # pragma: no cover - compiled
     """Largest eigenvalue of ``J_U J_U^T`` (U: joints with ``lo < hi``)."""
     m, n = jac.shape
@@ -103,7 +103,7 @@ def _lambda_max_gram(jac: Array, lo: Array, hi: Array) -> float:  # pragma: no c
     return np.linalg.eigvalsh(g)[-1] * (1.0 + 1e-12)
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def pdnn_kernel(
     jac: Array,
     v: Array,

@@ -106,6 +106,7 @@ import math
 import numba as nb
 import numpy as np
 
+from ...layout import constant
 from ..dual_newton_core import (
     POLISHED,
     RAY_INFEASIBLE,
@@ -121,6 +122,8 @@ from .status import CAPPED, DIVERGED, INFEASIBLE, OPTIMAL
 
 #: Default KKT residual tolerance [rad/s, m/s].
 TOLERANCE = 1e-10
+#: ``polish``'s flag as a numpy bool (a Python bool would be a numba literal: one more compile).
+_YES = constant(True)
 #: Default step cap of the preconditioned network (measured worst case: module doc).
 NEWTON_MAX_ITER = 200
 #: Tikhonov floor of the preconditioner, relative to ``trace(J_U J_U^T) / k``.
@@ -134,7 +137,7 @@ POLISH_GAP_FACTOR = 5.0
 STALL_STEPS = 3
 
 
-@nb.njit(cache=True, nogil=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
 def _col_norm2(jac: Array, j: int) -> float:  # pragma: no cover - compiled
     s = 0.0
     for i in range(jac.shape[0]):
@@ -142,7 +145,7 @@ def _col_norm2(jac: Array, j: int) -> float:  # pragma: no cover - compiled
     return s
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def _polish_face(
     jac: Array, v: Array, lo: Array, hi: Array, z: Array, lam: Array, k: float, dead: BoolArray, tol: float, u: Array
 ) -> bool:  # pragma: no cover - compiled
@@ -155,14 +158,14 @@ def _polish_face(
     lam_e = np.empty(m)
     for i in range(m):
         lam_e[i] = lam[i] / k
-    if polish(jac, v, lo, hi, z, lam_e, dead, tol, POLISH_GAP_FACTOR * tol, True, u, lam_e) != POLISHED:
+    if polish(jac, v, lo, hi, z, lam_e, dead, tol, POLISH_GAP_FACTOR * tol, _YES, u, lam_e) != POLISHED:
         return False
     for i in range(m):
         lam[i] = k * lam_e[i]
     return True
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def pdnn_solve_kernel(
     jac: Array,
     v: Array,

@@ -11,13 +11,13 @@ from numpy.typing import NDArray
 from ...layout import put, vec
 from .._residuals import DESC_HEAD
 from .layouts import Out
-from .settle import conclude, settle, shortcut, solved_problem
+from .settle import RAW_SKIPPED, conclude, degrade, settle, shortcut, skip, solved_problem
 from .stages import begin, finish, prepare
 
 Array = NDArray[np.float64]
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def build_tick(
     q: Array, jac6: Array, rot: Array, trans: Array, ctrl: Array, state: Array, i: int, out: Array
 ) -> bool:  # pragma: no cover - compiled
@@ -25,25 +25,46 @@ def build_tick(
     solve it (``False``: inside an infeasible stretch the fallback settled the tick, call
     :func:`finish_tick` directly)."""
     jac, v, lo, hi, _, _ = prepare(q, jac6, rot, trans, ctrl, i, out)
-    return not shortcut(ctrl, state, jac, v, lo, hi, out)
+    if shortcut(ctrl, out):
+        degrade(ctrl, jac, v, lo, hi, out, RAW_SKIPPED)
+        return False
+    return True
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def settle_tick(ctrl: Array, state: Array, out: Array, raw: int, have_x: bool) -> int:  # pragma: no cover
     """Settle the backend's answer (already in ``out.U``, ``out.DUAL``; raw code ``raw``), then
     stage 5; the status code."""
     jac, v, lo, hi = solved_problem(out)
-    conclude(ctrl, state, jac, v, lo, hi, vec(out, Out.DUAL), out, raw, have_x)
+    if not conclude(ctrl, state, jac, v, lo, hi, vec(out, Out.DUAL), out, raw, have_x):
+        degrade(ctrl, jac, v, lo, hi, out, raw)
     return finish(ctrl, out)
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True)
+def build_tick_ls(
+    q: Array, jac6: Array, rot: Array, trans: Array, ctrl: Array, state: Array, i: int, out: Array
+) -> bool:  # pragma: no cover - compiled
+    """:func:`build_tick` of the least-squares mode (its infeasible-stretch shortcut)."""
+    jac, v, lo, hi, _, _ = prepare(q, jac6, rot, trans, ctrl, i, out)
+    return not skip(state, jac, v, lo, hi, out)
+
+
+@nb.njit(cache=True, error_model="numpy", nogil=True)
+def settle_tick_ls(ctrl: Array, state: Array, out: Array, raw: int, have_x: bool) -> int:  # pragma: no cover
+    """:func:`settle_tick` of the least-squares mode."""
+    jac, v, lo, hi = solved_problem(out)
+    settle(state, jac, v, lo, hi, vec(out, Out.DUAL), out, raw, have_x)
+    return finish(ctrl, out)
+
+
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def finish_tick(ctrl: Array, out: Array) -> int:  # pragma: no cover - compiled
     """Stage 5 of a tick settled without the backend; the status code."""
     return finish(ctrl, out)
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def settle_solve(
     jac: Array, v: Array, lo: Array, hi: Array, state: Array, out: Array, raw: int, have_x: bool
 ) -> int:  # pragma: no cover - compiled
@@ -52,7 +73,7 @@ def settle_solve(
     return settle(state, jac, v, lo, hi, vec(out, Out.DUAL), out, raw, have_x)
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def open_solve(out: Array, n: int, m: int) -> None:  # pragma: no cover - compiled
     """A fresh ``out`` for one library solve: the header, the flags, ``U`` and ``DUAL`` zeroed."""
     begin(out, n, m)
@@ -60,7 +81,7 @@ def open_solve(out: Array, n: int, m: int) -> None:  # pragma: no cover - compil
     vec(out, Out.DUAL)[:] = 0.0
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def put_answer(out: Array, x: Array, dual: Array, iterations: int) -> bool:  # pragma: no cover - compiled
     """Write a library's answer ``x`` (n,) and multiplier ``dual`` (m,; empty if none) into
     ``out``; whether ``x`` had the right length (else nothing is written)."""
@@ -75,7 +96,7 @@ def put_answer(out: Array, x: Array, dual: Array, iterations: int) -> bool:  # p
     return True
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def put_reduced(
     out: Array, lower: Array, x_free: Array, desc: NDArray[np.int64], iterations: int
 ) -> bool:  # pragma: no cover - compiled

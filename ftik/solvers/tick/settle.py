@@ -31,7 +31,7 @@ import numba as nb
 import numpy as np
 from numpy.typing import NDArray
 
-from ...layout import get, mat, put, vec
+from ...layout import constant, get, mat, put, vec
 from .._residuals import ACCEPT_TOLERANCE, accept, residuals
 from ..exact import OPTIMAL as EXACT_OPTIMAL
 from ..exact import TOLERANCE as EXACT_TOLERANCE
@@ -41,29 +41,32 @@ from .layouts import Ctrl, Out, State
 
 Array = NDArray[np.float64]
 
-#: Settled status codes (``Out.STATUS``).
-OPTIMAL = 0
-INFEASIBLE = 1
-FAILED = 2
-FALLBACK_OPTIMAL = 3
-FALLBACK_FAILED = 4
-TIME_LIMIT = 5
+#: Settled status codes (``Out.STATUS``). numpy integers, not Python ints: numba types a Python
+#: int passed to a compiled function as a literal and compiles that function once per value.
+OPTIMAL = constant(0)
+INFEASIBLE = constant(1)
+FAILED = constant(2)
+FALLBACK_OPTIMAL = constant(3)
+FALLBACK_FAILED = constant(4)
+TIME_LIMIT = constant(5)
 #: Status strings of the settled codes (``"optimal"`` for a fallback motion that met ``J u = v``).
 STATUS = ("optimal", "infeasible", "failed", "optimal", "failed", "time_limit")
 
 #: Raw codes: what the backend reported (``Out.RAW``).
-RAW_OPTIMAL = 0
-RAW_INFEASIBLE = 1
-RAW_MAX_ITER = 2
-RAW_FAILED = 3
-RAW_SKIPPED = 4
-RAW_DIVERGED = 5
-RAW_TIME_LIMIT = 6
+RAW_OPTIMAL = constant(0)
+RAW_INFEASIBLE = constant(1)
+RAW_MAX_ITER = constant(2)
+RAW_FAILED = constant(3)
+RAW_SKIPPED = constant(4)
+RAW_DIVERGED = constant(5)
+RAW_TIME_LIMIT = constant(6)
+#: Newton iteration cap of the degraded mode's damped least squares.
+DEGRADED_MAX_ITER = constant(100)
 #: Raw status strings, indexed by raw code.
 RAW_STATUS = ("optimal", "infeasible", "max_iter", "failed", "skipped", "diverged", "time_limit")
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
 def warm_start(state: Array, lam: Array) -> bool:  # pragma: no cover - compiled
     """Write the held multiplier into ``lam`` (m,) when one of m rows is held and the backend
     warm-starts, else zeros; whether it did."""
@@ -75,7 +78,7 @@ def warm_start(state: Array, lam: Array) -> bool:  # pragma: no cover - compiled
     return held
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
 def keep_warm(state: Array, lam: Array) -> None:  # pragma: no cover - compiled
     """Hold ``lam`` (m,) as the next warm start (when the backend warm-starts)."""
     if get(state, State.WARM) == 0.0:
@@ -85,7 +88,7 @@ def keep_warm(state: Array, lam: Array) -> None:  # pragma: no cover - compiled
     put(state, State.HELD_M, float(lam.shape[0]))
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
 def hold(state: Array, lam: Array, ok: bool) -> None:  # pragma: no cover - compiled
     """Keep ``lam`` as the next warm start if ``ok``, else drop the held one."""
     if ok:
@@ -94,14 +97,14 @@ def hold(state: Array, lam: Array, ok: bool) -> None:  # pragma: no cover - comp
         drop_warm(state)
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
 def drop_warm(state: Array) -> None:  # pragma: no cover - compiled
     """Forget the held warm start (the multiplier and a held primal state)."""
     put(state, State.HELD_M, 0.0)
     put(state, State.HELD_U, 0.0)
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
 def _fallback(
     state: Array, jac: Array, v: Array, lo: Array, hi: Array, out: Array
 ) -> tuple[float, float]:  # pragma: no cover - compiled
@@ -121,7 +124,7 @@ def _fallback(
     return shortfall, vmax
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
 def skip(state: Array, jac: Array, v: Array, lo: Array, hi: Array, out: Array) -> bool:  # pragma: no cover
     """Inside an infeasible stretch (the last tick was infeasible), the fallback first: when its
     shortfall certifies this problem infeasible too, settle the tick with it (raw code
@@ -140,7 +143,7 @@ def skip(state: Array, jac: Array, v: Array, lo: Array, hi: Array, out: Array) -
     return False
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
 def _write(out: Array, jac: Array, v: Array, lo: Array, hi: Array, status: int, raw: int) -> None:  # pragma: no cover
     """Residuals of ``out.U`` on the solved problem and the codes."""
     eq, bound, _, _ = residuals(jac, v, lo, hi, vec(out, Out.U))
@@ -150,7 +153,7 @@ def _write(out: Array, jac: Array, v: Array, lo: Array, hi: Array, status: int, 
     put(out, Out.RAW, float(raw))
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
 def settle(
     state: Array, jac: Array, v: Array, lo: Array, hi: Array, lam: Array, out: Array, raw: int, have_x: bool
 ) -> int:  # pragma: no cover - compiled
@@ -189,7 +192,7 @@ def settle(
     return status
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
 def aim(ctrl: Array, out: Array, vd: Array) -> bool:  # pragma: no cover - compiled
     r"""The degraded mode's task velocity into ``vd`` (m,): the target's feed-forward plus its
     correction capped, per block of three rows (position, then orientation),
@@ -223,31 +226,35 @@ def aim(ctrl: Array, out: Array, vd: Array) -> bool:  # pragma: no cover - compi
     return exact
 
 
-@nb.njit(cache=True, nogil=True)
-def degrade(ctrl: Array, jac: Array, v: Array, lo: Array, hi: Array, out: Array, raw: int) -> None:  # pragma: no cover
-    r"""The smooth degraded mode on an unreachable tick: the damped least-squares step
+@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
+def degraded_problem(
+    ctrl: Array, jac: Array, v: Array, lo: Array, hi: Array, out: Array
+) -> tuple[Array, Array, Array, Array, Array]:  # pragma: no cover - compiled
+    r"""The smooth degraded mode's problem on an unreachable tick: the damped least-squares step
 
     .. math:: \min_u \|u - u_{prev}\|^2 + \|J u - \bar v\|^2 / \mu \quad \text{over the box}
 
-    into ``out.U``, where the box already holds the acceleration and jerk windows around the
-    previous commands (:func:`ftik.solvers.tick.stages.box`) and :math:`\bar v` is the task
-    velocity with its correction capped (:func:`aim`). Strictly convex, so its solution is unique
-    and continuous in the data: no corner chatter. Damped toward the previous command (a
-    Levenberg-Marquardt step), it has no steady-state error where the capped target is
-    reachable: each tick closes the fraction :math:`\sigma^2 / (\sigma^2 + \mu)` of the gap
-    along a direction of singular value :math:`\sigma` of ``J``, so weakly reachable directions
-    (near a singular pose) move slowly. Solved as the fault-set QP (6) in ``(w, s)``, ``w = u -
-    u_prev``, with :math:`J w - \sqrt\mu\, s = \bar v - J u_{prev}` (``s`` free: always
-    feasible) by the exact dual Newton kernel, warm from the last degraded tick. ``v`` is the
-    problem as solved (shifted by the repetitive-motion objective if on; the cap's change of the
-    task velocity is applied to it)."""
+    where the box already holds the acceleration and jerk windows around the previous commands
+    (:func:`ftik.solvers.tick.stages.box`) and :math:`\bar v` is the task velocity with its
+    correction capped (:func:`aim`). Strictly convex, so its solution is unique and continuous in
+    the data: no corner chatter. Damped toward the previous command (a Levenberg-Marquardt step),
+    it has no steady-state error where the capped target is reachable: each tick closes the
+    fraction :math:`\sigma^2 / (\sigma^2 + \mu)` of the gap along a direction of singular
+    value :math:`\sigma` of ``J``, so weakly reachable directions (near a singular pose) move
+    slowly. It is a fault-set QP (6) itself, in ``x = (u - u_prev, s)``: :math:`J w - \sqrt\mu\,
+    s = \bar v - J u_{prev}` (``s`` free, so always feasible), which the tick's own backend
+    solves. ``v`` is the problem as solved (shifted by the repetitive-motion objective if on;
+    the cap's change of the task velocity is applied to it).
+
+    Returns ``(jacobian, target, lower, upper)`` of that QP, (m, n + m), (m,), (n + m,), (n + m,),
+    and the centre ``u_prev`` (n,) in the solved problem's coordinates."""
     m, n = jac.shape
     mu = get(ctrl, Ctrl.DAMPING)
     rt = math.sqrt(mu)
     vd = np.empty(m)
     aim(ctrl, out, vd)
     task_target = vec(out, Out.TARGET)
-    centre = vec(ctrl, Ctrl.U_PREV).copy()  # u_prev in the solved problem's coordinates
+    centre = vec(ctrl, Ctrl.U_PREV).copy()
     if get(out, Out.SHIFTED) != 0.0:
         d = vec(out, Out.SHIFT)
         for j in range(n):
@@ -275,64 +282,83 @@ def degrade(ctrl: Array, jac: Array, v: Array, lo: Array, hi: Array, out: Array,
     bound = 2.0 * math.sqrt(bound) + 1.0
     for i in range(m):
         la[n + i], ha[n + i] = -bound, bound
-    lam = vec(ctrl, Ctrl.DLS_LAMBDA)
-    x = np.empty(n + m)
-    code, _ = dual_newton_kernel(ja, rhs, la, ha, lam, x, EXACT_TOLERANCE, 100)
-    if code != EXACT_OPTIMAL:
-        lam[:] = 0.0
-        code, _ = dual_newton_kernel(ja, rhs, la, ha, lam, x, EXACT_TOLERANCE, 100)
+    return ja, rhs, la, ha, centre
+
+
+@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
+def degraded_answer(
+    ctrl: Array, jac: Array, v: Array, lo: Array, hi: Array, out: Array, raw: int, x: Array, solved: bool,
+    centre: Array,
+) -> int:  # pragma: no cover - compiled
+    """Write the degraded tick's command ``u = u_prev + x[:n]`` (``solved``: the backend's
+    answer ``x`` of :func:`degraded_problem`; else ``u_prev`` held, clipped into the box) and
+    its residuals on the task's own target; the status: ``INFEASIBLE`` when the backend certified
+    the QP infeasible (or was not called: ``RAW_SKIPPED``), ``FAILED`` when it failed without a
+    certificate."""
+    n = jac.shape[1]
     u = vec(out, Out.U)
-    for j in range(n):  # never met otherwise so far (the problem is well conditioned): hold u_prev
-        u[j] = min(max(centre[j] + (x[j] if code == EXACT_OPTIMAL else 0.0), lo[j]), hi[j])
-    if code != EXACT_OPTIMAL:
-        lam[:] = 0.0
+    for j in range(n):
+        u[j] = min(max(centre[j] + (x[j] if solved else 0.0), lo[j]), hi[j])
+    if not solved:
+        vec(ctrl, Ctrl.DLS_LAMBDA)[:] = 0.0
     put(ctrl, Ctrl.DEGRADED, 1.0)
     put(out, Out.DEGRADED, 1.0)
     eq, _, _, _ = residuals(jac, v, lo, hi, u)
     put(out, Out.SHORTFALL, eq)
     put(out, Out.FALLBACK_RAN, 0.0)
-    _write(out, jac, v, lo, hi, INFEASIBLE, raw)
-
-
-@nb.njit(cache=True, nogil=True)
-def conclude(
-    ctrl: Array, state: Array, jac: Array, v: Array, lo: Array, hi: Array, lam: Array, out: Array, raw: int,
-    have_x: bool,
-) -> int:  # pragma: no cover - compiled
-    """The settle stage of a controller tick: :func:`settle`, and in the smooth degraded mode
-    (``Ctrl.DEGRADE``) an unreachable tick's command from :func:`degrade` instead of the
-    least-squares fallback. Returns the settled status code."""
-    if get(ctrl, Ctrl.DEGRADE) == 0.0:
-        return settle(state, jac, v, lo, hi, lam, out, raw, have_x)
-    if raw == RAW_INFEASIBLE:  # certified: no least-squares motion needed to know it
-        drop_warm(state)
-        degrade(ctrl, jac, v, lo, hi, out, raw)
-        return INFEASIBLE
-    status = settle(state, jac, v, lo, hi, lam, out, raw, have_x)
-    if status == INFEASIBLE:
-        degrade(ctrl, jac, v, lo, hi, out, raw)
-    else:
-        put(ctrl, Ctrl.DEGRADED, 0.0)
+    status = INFEASIBLE if raw == RAW_INFEASIBLE or raw == RAW_SKIPPED else FAILED
+    _write(out, jac, v, lo, hi, status, raw)
     return status
 
 
-@nb.njit(cache=True, nogil=True)
-def shortcut(
-    ctrl: Array, state: Array, jac: Array, v: Array, lo: Array, hi: Array, out: Array
+@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
+def degrade(ctrl: Array, jac: Array, v: Array, lo: Array, hi: Array, out: Array, raw: int) -> int:  # pragma: no cover
+    """The degraded tick with the exact kernel solving :func:`degraded_problem` (ticks of
+    backends without a compiled solve, and ``exact``'s); the status."""
+    ja, rhs, la, ha, centre = degraded_problem(ctrl, jac, v, lo, hi, out)
+    lam = vec(ctrl, Ctrl.DLS_LAMBDA)
+    x = np.empty(ja.shape[1])
+    code, _ = dual_newton_kernel(ja, rhs, la, ha, lam, x, EXACT_TOLERANCE, DEGRADED_MAX_ITER)
+    if code != EXACT_OPTIMAL:
+        lam[:] = 0.0
+        code, _ = dual_newton_kernel(ja, rhs, la, ha, lam, x, EXACT_TOLERANCE, DEGRADED_MAX_ITER)
+    return degraded_answer(ctrl, jac, v, lo, hi, out, raw, x, code == EXACT_OPTIMAL, centre)
+
+
+@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
+def conclude(
+    ctrl: Array, state: Array, jac: Array, v: Array, lo: Array, hi: Array, lam: Array, out: Array, raw: int,
+    have_x: bool,
 ) -> bool:  # pragma: no cover - compiled
-    """Settle the tick without the backend when that is known to be unreachable: in the smooth
-    degraded mode, a degraded tick whose correction is still capped (:func:`aim`: the arm is
-    away from the path, ``J u = v`` would re-demand the whole error in one tick) goes straight
-    to :func:`degrade`; in the least-squares mode, :func:`skip`. Whether it did."""
-    if get(ctrl, Ctrl.DEGRADE) == 0.0:
-        return skip(state, jac, v, lo, hi, out)
-    if get(ctrl, Ctrl.DEGRADED) != 0.0 and not aim(ctrl, out, np.empty(v.shape[0])):
-        degrade(ctrl, jac, v, lo, hi, out, RAW_SKIPPED)
-        return True
+    """The settle stage of a controller tick in the smooth degraded mode (the default; the
+    least-squares mode's is :func:`settle`): a checked optimum is kept, ends a degraded stretch
+    and returns ``True``; anything else drops the warm start and returns ``False``: the tick is
+    then degraded (:func:`degraded_problem`), without a least-squares motion to tell whether the
+    backend failed on a feasible problem."""
+    if raw == RAW_OPTIMAL and have_x:
+        eq, bound, ok = accept(jac, v, lo, hi, vec(out, Out.U), ACCEPT_TOLERANCE)
+        if ok:
+            keep_warm(state, lam)
+            put(ctrl, Ctrl.DEGRADED, 0.0)
+            put(out, Out.EQUALITY, eq)
+            put(out, Out.BOUND, bound)
+            put(out, Out.STATUS, float(OPTIMAL))
+            put(out, Out.RAW, float(raw))
+            return True
+    drop_warm(state)
     return False
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
+def shortcut(ctrl: Array, out: Array) -> bool:  # pragma: no cover - compiled
+    """Whether the tick is degraded without calling the backend (the smooth degraded mode's
+    shortcut; the least-squares mode's is :func:`skip`): a degraded stretch whose correction is
+    still capped (:func:`aim`: the arm is away from the path, ``J u = v`` would re-demand the
+    whole error in one tick)."""
+    return get(ctrl, Ctrl.DEGRADED) != 0.0 and not aim(ctrl, out, np.empty(vec(out, Out.TARGET).shape[0]))
+
+
+@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
 def over_budget(jac: Array, v: Array, lo: Array, hi: Array, out: Array) -> bool:  # pragma: no cover - compiled
     """A solve that ran over its time budget without a checked optimum: where the problem was
     feasible (the backend failed on it) the fallback motion, which meets ``J u = v`` to the
@@ -345,7 +371,7 @@ def over_budget(jac: Array, v: Array, lo: Array, hi: Array, out: Array) -> bool:
     return True
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
 def solved_problem(out: Array) -> tuple[Array, Array, Array, Array]:  # pragma: no cover - compiled
     """The problem a tick's backend solved, from ``out``: ``(jacobian, target, lower, upper)``
     (the shifted ones when ``SHIFTED``)."""

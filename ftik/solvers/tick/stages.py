@@ -33,14 +33,16 @@ import numba as nb
 import numpy as np
 from numpy.typing import NDArray
 
-from ...layout import get, mat, put, stamp, vec
+from ...layout import constant, get, mat, put, stamp, vec
 from ...qp import accel_window, box_kernel
 from .layouts import OUT_TABLE, Ctrl, Out
 
 Array = NDArray[np.float64]
+#: An unused dimension of :func:`ftik.layout.stamp` (a numpy integer: a Python 0 would be a numba literal).
+_NONE = constant(0)
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
 def log3(r: Array, out: Array) -> None:  # pragma: no cover - compiled
     r"""The rotation vector :math:`\theta a` of the rotation matrix ``r`` (3, 3) into ``out``
     (3,) [rad], :math:`\theta \in [0, \pi]` (Pinocchio's ``log3``; near :math:`\pi` the axis
@@ -77,11 +79,11 @@ def log3(r: Array, out: Array) -> None:  # pragma: no cover - compiled
         out[i] = sign * theta * a[i] / norm
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
 def begin(out: Array, n: int, m: int) -> None:  # pragma: no cover - compiled
     """Write the header of a fresh tick array ``out`` (:class:`~.layouts.Out`, ``n`` joints,
     ``m`` rows) and clear the flags a tick may not set."""
-    stamp(out, OUT_TABLE, n, m, 0, 0, 0)
+    stamp(out, OUT_TABLE, n, m, _NONE, _NONE, _NONE)
     put(out, Out.SHIFTED, 0.0)
     put(out, Out.FALLBACK_RAN, 0.0)
     put(out, Out.CLAMPED, 0.0)
@@ -90,7 +92,7 @@ def begin(out: Array, n: int, m: int) -> None:  # pragma: no cover - compiled
     put(out, Out.ITERATIONS, -1.0)
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
 def task(jac6: Array, rot: Array, trans: Array, ctrl: Array, i: int, out: Array) -> None:  # pragma: no cover
     """Stage 1 (module doc): position, task Jacobian and target velocity into ``out``.
 
@@ -145,7 +147,7 @@ def task(jac6: Array, rot: Array, trans: Array, ctrl: Array, i: int, out: Array)
             err[3 + r] = w[3 + r] * rot_err[r]
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
 def _pose_rows(
     jac6: Array, rot: Array, ctrl: Array, jac: Array, target: Array, err: Array, dt: float
 ) -> None:  # pragma: no cover - compiled
@@ -174,7 +176,7 @@ def _pose_rows(
         target[r] = w[r] * target[r]
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
 def box(q: Array, ctrl: Array, out: Array) -> None:  # pragma: no cover - compiled
     """Stage 2 (module doc): the box into ``out``'s ``LOWER``, ``UPPER``.
 
@@ -199,14 +201,14 @@ def box(q: Array, ctrl: Array, out: Array) -> None:  # pragma: no cover - compil
     if get(ctrl, Ctrl.ACCEL) != 0.0:
         clamped += accel_window(lower, upper, u_prev, vec(ctrl, Ctrl.ACCEL_STEP))
     if get(ctrl, Ctrl.DEGRADE) != 0.0 and get(ctrl, Ctrl.DEGRADED) != 0.0:
-        clamped += _robot_window(ctrl, lower, upper, True)
+        clamped += _robot_window(ctrl, lower, upper)
     put(out, Out.CLAMPED, float(clamped))
 
 
-@nb.njit(cache=True, nogil=True)
-def _robot_window(ctrl: Array, lower: Array, upper: Array, jerk: bool) -> int:  # pragma: no cover - compiled
-    """Intersect ``[lower, upper]`` with the robot's acceleration window (and jerk window) around
-    the previous commands; the joints pinned by an empty intersection."""
+@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
+def _robot_window(ctrl: Array, lower: Array, upper: Array) -> int:  # pragma: no cover - compiled
+    """Intersect ``[lower, upper]`` with the robot's acceleration and jerk windows around the
+    previous commands; returns the joints pinned by an empty intersection."""
     dt = get(ctrl, Ctrl.DT)
     u_prev = vec(ctrl, Ctrl.U_PREV)
     n = u_prev.shape[0]
@@ -215,17 +217,15 @@ def _robot_window(ctrl: Array, lower: Array, upper: Array, jerk: bool) -> int:  
     for j in range(n):
         dv[j] = qdd[j] * dt
     clamped = accel_window(lower, upper, u_prev, dv)
-    if jerk:
-        u_prev2, qddd = vec(ctrl, Ctrl.U_PREV2), vec(ctrl, Ctrl.QDDD_MAX)
-        centre, dj = np.empty(n), np.empty(n)
-        for j in range(n):
-            centre[j] = u_prev[j] + (u_prev[j] - u_prev2[j])  # the previous acceleration held
-            dj[j] = qddd[j] * dt * dt
-        clamped += accel_window(lower, upper, centre, dj)
-    return clamped
+    u_prev2, qddd = vec(ctrl, Ctrl.U_PREV2), vec(ctrl, Ctrl.QDDD_MAX)
+    centre, dj = np.empty(n), np.empty(n)
+    for j in range(n):
+        centre[j] = u_prev[j] + (u_prev[j] - u_prev2[j])  # the previous acceleration held
+        dj[j] = qddd[j] * dt * dt
+    return clamped + accel_window(lower, upper, centre, dj)
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
 def shift(q: Array, ctrl: Array, out: Array) -> tuple[Array, Array, Array]:  # pragma: no cover
     """Stage 3 (module doc): with the repetitive-motion gain ``c`` > 0, write the problem in
     ``w = u + d`` (``d = c (q - q_rest)``, 0 on known-locked joints) into the ``SHIFTED_*``
@@ -254,7 +254,7 @@ def shift(q: Array, ctrl: Array, out: Array) -> tuple[Array, Array, Array]:  # p
     return st, sl, su
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
 def prepare(
     q: Array, jac6: Array, rot: Array, trans: Array, ctrl: Array, i: int, out: Array
 ) -> tuple[Array, Array, Array, Array, Array, Array]:  # pragma: no cover - compiled
@@ -269,7 +269,7 @@ def prepare(
     return mat(out, Out.JACOBIAN), target, lower, upper, vec(out, Out.U), vec(out, Out.DUAL)
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
 def finish(ctrl: Array, out: Array) -> int:  # pragma: no cover - compiled
     """Stage 5 (module doc): ``u = clip(w - d, lower, upper)`` when the problem was shifted,
     the previous commands kept for the windows, and the command ``u / s`` on weakened joints (0
