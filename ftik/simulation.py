@@ -259,7 +259,8 @@ def simulate(
         idx = np.flatnonzero(fallback)
         warnings.warn(
             f"{idx.size} of {T} ticks could not meet the path (t = {t_arr[idx[0]]:.3g}..{t_arr[idx[-1]]:.3g} s): "
-            "the faults or the workspace make it unreachable there; the least-squares-feasible motion was used",
+            "the faults or the workspace make it unreachable there; the controller's best effort was used "
+            "(QPController: the smooth degraded mode, or the least-squares motion with degraded='least-squares')",
             InfeasibleTicksWarning,
             stacklevel=2,
         )

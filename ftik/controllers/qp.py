@@ -25,8 +25,10 @@ the lag inverted, the lead is the delay alone: use ``lead_s = delay_ticks * dt``
 an abrupt stop each cost about ``|v_d| D``).
 
 With ``task="pose"`` the QP tracks the full 6-D pose (beyond the paper, which names it future
-work): the 6×n frame Jacobian, the orientation error :math:`\log_3(R_d R^T)` (base frame,
-``pin.log3``) divided by ``dt`` as angular velocity, and rows weighted by
+work): the 6×n frame Jacobian, the orientation error :math:`\log_3(R_d R^T)` (base frame, as
+``pin.log3``) divided by ``dt`` as angular velocity (times ``kp`` instead with the feedback
+law, so that a plant with a delay does not make the orientation loop diverge), and rows
+weighted by
 ``diag(w_p I_3, w_o I_3)``. The weights leave a feasible QP's solution unchanged and decide
 the trade-off of the least-squares fallback when the pose cannot be met.
 

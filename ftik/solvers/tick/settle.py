@@ -211,7 +211,7 @@ def aim(ctrl: Array, out: Array, vd: Array) -> bool:  # pragma: no cover - compi
     for block in range(m // 3):
         vmax = get(ctrl, Ctrl.SPEED_LIMIT) if block == 0 else get(ctrl, Ctrl.TURN_LIMIT)
         acc = get(ctrl, Ctrl.APPROACH_ACCEL) if block == 0 else get(ctrl, Ctrl.TURN_ACCEL)
-        gain = kp if block == 0 and kp > 0.0 else 1.0 / dt
+        gain = kp if kp > 0.0 else 1.0 / dt
         s = 0.0
         for r in range(3 * block, 3 * block + 3):
             s += (err[r] / w[r]) ** 2

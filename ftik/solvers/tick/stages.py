@@ -151,8 +151,8 @@ def task(jac6: Array, rot: Array, trans: Array, ctrl: Array, i: int, out: Array)
 def _pose_rows(
     jac6: Array, rot: Array, ctrl: Array, jac: Array, target: Array, err: Array, dt: float
 ) -> None:  # pragma: no cover - compiled
-    """The pose task's angular rows (``J_ang``, target ``log3(R_d R^T) / dt``) and the row
-    weights on all six rows."""
+    """The pose task's angular rows (``J_ang``, target ``log3(R_d R^T) / dt``, or times ``kp``
+    with the feedback law) and the row weights on all six rows."""
     n = jac6.shape[1]
     rp = mat(ctrl, Ctrl.EE_ROTATION)
     rd = mat(ctrl, Ctrl.ORIENTATION)
@@ -166,8 +166,9 @@ def _pose_rows(
         for b in range(3):
             rel[a, b] = rd[a, 0] * ree[b, 0] + rd[a, 1] * ree[b, 1] + rd[a, 2] * ree[b, 2]
     log3(rel, err)
-    for r in range(3):
-        target[3 + r] = err[r] / dt
+    kp = get(ctrl, Ctrl.KP)
+    for r in range(3):  # the orientation error fed back at 1/dt (the secant aim) or at kp
+        target[3 + r] = err[r] / dt if kp == 0.0 else kp * err[r]
         for j in range(n):
             jac[3 + r, j] = jac6[3 + r, j]
     for r in range(6):
