@@ -73,6 +73,24 @@ def replay(ctrl: Any, rec: Any, known: list[KnownFaults] | None = None) -> Calla
     return tick
 
 
+class Timed:
+    """A controller that times its inner controller's ``step`` [ns] (the same small overhead for
+    every configuration)."""
+
+    def __init__(self, ctrl: Any) -> None:
+        self.ctrl, self.ns = ctrl, []  # type: ignore[var-annotated]
+
+    def reset(self, path: Any, dt: float, q0: Any) -> None:
+        self.ctrl.reset(path, dt, q0)
+        self.ns = []
+
+    def step(self, q: Any, t: float, known: Any) -> Any:
+        t0 = time.perf_counter_ns()
+        out = self.ctrl.step(q, t, known)
+        self.ns.append(time.perf_counter_ns() - t0)
+        return out
+
+
 def weakened(known: list[KnownFaults], joint: int, factor: float) -> list[KnownFaults]:
     """``known`` with ``joint`` weakened to ``factor`` (unless locked)."""
     out = []
@@ -118,20 +136,39 @@ def main() -> None:
     fkj = per_tick_ns(lambda k: pin.computeFrameJacobian(model, data, qs[k], fid, pin.LOCAL_WORLD_ALIGNED), n)
 
     rows: list[tuple[str, np.ndarray]] = []
-    plain = per_tick_ns(replay(ftik.QPController(robot, solver), rec), n)
+    sc = ftik.scenarios.get_scenario("paper-circle")
+    path = sc.make_path(robot.position(sc.q0))
+    dur = args.duration
+
+    def closed_loop(make: Callable[[], Any], faults: list[Any] | None = None, scenario: str = "paper-circle",
+                    duration: float | None = None) -> tuple[np.ndarray, Any]:
+        """Per-tick ``step`` times [ns] of a closed-loop run (the controller's own trajectory),
+        three runs, per tick the median; and the last run's trajectory."""
+        s_ = ftik.scenarios.get_scenario(scenario)
+        p_ = s_.make_path(robot.position(s_.q0))
+        runs = []
+        for _ in range(4):
+            timed = Timed(make())
+            traj = ftik.simulate(robot, p_, list(s_.faults) if faults is None else faults, timed, dt=s_.dt,
+                                 duration=duration or dur, q0=s_.q0)
+            runs.append(np.array(timed.ns, dtype=float))
+        return np.median(np.array(runs[1:]), axis=0), traj
+
+    plain, _ = closed_loop(lambda: ftik.QPController(robot, solver))
     rows.append((f"plain tick ({solver})", plain))
-    configs: list[tuple[str, dict[str, Any], list[KnownFaults] | None]] = [
+    weak_faults = [*sc.faults, ftik.LossOfEffectiveness("joint2", 0.0, factor=0.5)]
+    configs: list[tuple[str, dict[str, Any], list[Any] | None]] = [
         ('task="pose"', {"task": "pose"}, None),
         ("rest_gain=0.5", {"rest_gain": 0.5}, None),
         ("accel_limit=10", {"accel_limit": 10.0}, None),
         ("kp=50, lead_s, lag_s", {"kp": 50.0, "lead_s": 1e-3, "lag_s": 5e-3}, None),
-        ("weakened joint2 (0.5)", {}, weakened(rec.known, 1, 0.5)),
+        ("weakened joint2 (0.5)", {}, weak_faults),
     ]
-    for label, opts, known in configs:
-        rows.append((label, per_tick_ns(replay(ftik.QPController(robot, solver, **opts), rec, known), n)))
+    for label, opts, faults in configs:
+        rows.append((label, closed_loop(lambda opts=opts: ftik.QPController(robot, solver, **opts), faults)[0]))
+    # the library API per tick, on the recorded states (each a QP of its own: no closed loop needed)
     for name in ("exact", solver):
-        ctrl = ftik.QPController(robot, name)
-        ticks = per_tick_ns(replay(ctrl, rec), n)
+        ticks = per_tick_ns(replay(ftik.QPController(robot, name), rec), n)
         lib_solver = ftik.Solver(name)
         locked = [list(kn.locked) for kn in rec.known]
         targets = [qp.target_velocity.copy() for qp in rec.qps]
@@ -139,23 +176,20 @@ def main() -> None:
         def library(k: int, s: ftik.Solver = lib_solver, v: list = targets, lk: list = locked) -> object:
             return s.solve(ftik.build_qp(robot, qs[k], v[k], locked=lk[k]))
 
-        rows.append((f"QPController.step ({name})", ticks))
+        rows.append((f"QPController.step ({name}, recorded states)", ticks))
         rows.append((f"build_qp + Solver.solve ({name})", per_tick_ns(library, n)))
     qp_args = [(qp.jacobian.copy(), qp.target_velocity.copy(), qp.lower.copy(), qp.upper.copy()) for qp in rec.qps]
     rows.append(("FaultSetQP(J, v, lo, hi)", per_tick_ns(lambda k: ftik.FaultSetQP(*qp_args[k]), n)))
     cold = ftik.Solver("exact", warm_start=False)
     rows.append(("exact solve of it (cold)", per_tick_ns(lambda k: cold.solve(rec.qps[k]), n)))
+    inf_ticks, inf_traj = closed_loop(lambda: ftik.QPController(robot, solver), scenario="circle-joint4-lock",
+                                      duration=max(args.duration, 3.0))
+    unreachable = np.asarray(inf_traj.fallback, dtype=bool)
+    rows.append(("circle-joint4-lock feasible ticks", inf_ticks[~unreachable]))
+    rows.append(("circle-joint4-lock infeasible ticks", inf_ticks[unreachable]))
 
-    again = per_tick_ns(replay(ftik.QPController(robot, solver), rec), n)
-    if float(np.median(again)) < float(np.median(plain)):  # the quieter of two passes is the base
-        plain = again
-        rows[0] = (f"plain tick ({solver})", plain)
-    inf = record_problems("circle-joint4-lock", max(args.duration, 2.5), robot)
-    inf_ticks = per_tick_ns(replay(ftik.QPController(robot, solver), inf), len(inf))
-    rows.append(("circle-joint4-lock feasible ticks", inf_ticks[inf.feasible]))
-    rows.append(("circle-joint4-lock infeasible ticks", inf_ticks[~inf.feasible]))
-
-    print(f"\nper tick, {n} ticks of paper-circle replayed ({args.duration:g} s), median of 3 passes per tick")
+    print(f"\nper tick [µs]: QPController.step in closed loop ({args.duration:g} s of paper-circle, per tick the median"
+          f" of 3 runs; the library loop and FK+J on {n} recorded states)")
     base = float(np.median(plain))
     print(f"{'what':40s} {'median':>8s} {'p99':>8s} {'max':>8s} {'/plain':>7s}   [µs]")
     print(
@@ -172,7 +206,7 @@ def main() -> None:
     for label, _, _ in configs:
         print(f"  {label + ' / plain':40s} {med[label] / base:6.2f}")
     for name in ("exact", solver):
-        r = med[f"build_qp + Solver.solve ({name})"] / med[f"QPController.step ({name})"]
+        r = med[f"build_qp + Solver.solve ({name})"] / med[f"QPController.step ({name}, recorded states)"]
         print(f"  {'library loop / step (' + name + ')':40s} {r:6.2f}")
     r = med["FaultSetQP(J, v, lo, hi)"] / med["exact solve of it (cold)"]
     print(f"  {'FaultSetQP(...) / exact cold solve':40s} {r:6.2f}")
@@ -180,9 +214,7 @@ def main() -> None:
     print(f"  {'infeasible / feasible tick':40s} {r:6.2f}")
 
     # whole loops
-    sc = ftik.scenarios.get_scenario("paper-circle")
-    path = sc.make_path(robot.position(sc.q0))
-    dt, dur = sc.dt, args.duration
+    dt = sc.dt
     T = int(round(dur / dt)) + 1
     schedule = ftik.FaultSchedule.of(list(sc.faults), robot)
     known_at = [ftik.faults.known_faults(schedule.state(k * dt, robot.nq), robot.nq, ()) for k in range(T)]

@@ -56,6 +56,7 @@ class Ctrl(Layout):
     U_PREV = ("n",), "rad/s", "previous tick's planned velocity (acceleration window)"
     U_PREV2 = ("n",), "rad/s", "the one before (jerk window)"
     DEGRADED = (), "", "1: the last tick was unreachable (degraded mode)"
+    RECOVER = (), "", "1: tracking again after degraded ticks, the windows kept until they stop binding"
     DLS_LAMBDA = ("m",), "", "warm start of the degraded mode's damped least squares"
     FF_PREV = (3,), "m/s", "previous tick's feed-forward velocity (lag inversion; 0 at the start)"
     TARGETS = ("rows", "width"), "m, m/s", "targets sampled ahead, one row per tick"

@@ -38,6 +38,7 @@ from ..exact import TOLERANCE as EXACT_TOLERANCE
 from ..exact import dual_newton_kernel
 from ..fallback import FEASIBILITY_TOLERANCE, NONFINITE, least_squares_kernel
 from .layouts import Ctrl, Out, State
+from .stages import robot_window
 
 Array = NDArray[np.float64]
 
@@ -60,6 +61,10 @@ RAW_FAILED = constant(3)
 RAW_SKIPPED = constant(4)
 RAW_DIVERGED = constant(5)
 RAW_TIME_LIMIT = constant(6)
+#: The degraded mode's damping grows below this smallest singular value of ``J`` [m/rad]
+#: (:func:`degraded_problem`), and never falls below ``MIN_DAMPING`` [m^2/rad^2].
+SINGULAR_SIGMA = 0.07
+MIN_DAMPING = 1e-8
 #: Newton iteration cap of the degraded mode's damped least squares.
 DEGRADED_MAX_ITER = constant(100)
 #: Raw status strings, indexed by raw code.
@@ -193,72 +198,164 @@ def settle(
 
 
 @nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
-def aim(ctrl: Array, out: Array, vd: Array) -> bool:  # pragma: no cover - compiled
-    r"""The degraded mode's task velocity into ``vd`` (m,): the target's feed-forward plus its
-    correction capped, per block of three rows (position, then orientation),
+def aim(ctrl: Array, out: Array, vd: Array, jac: Array, lo: Array, hi: Array) -> bool:  # pragma: no cover
+    r"""The degraded mode's task velocity into ``vd`` (m,): the target's feed-forward plus a
+    capped correction, per block of three rows (position, then orientation). Where the whole
+    error ``e`` can be closed at the target's own gain ``g`` (``1/dt``, or ``kp``) within the caps
+    (:math:`g |e| \le \min(\sqrt{2 a |e|}, v_{max})`) the target is kept as it is; otherwise the
+    correction is
 
-    .. math:: c = e \min\left(g, \sqrt{2 a / |e|}, v_{max} / |e|\right)
+    .. math:: c = p \min\left(g, \sqrt{2 a / |p|}, v_{max} / |p|\right), \qquad
+              p = J_F J_F^T (J_F J_F^T + \mu I)^{-1} e,
 
-    with ``e`` the error, ``g`` the target's own gain (``1/dt``, or ``kp``), ``a`` the approach
-    acceleration and ``v_max`` the speed cap: an unreachable target is approached at a bounded
-    speed, slowing down to stop at it within ``a`` (no overshoot), instead of being re-demanded at
-    ``g``. Returns whether no cap was active (then ``vd`` is the target itself, to rounding)."""
-    m = vd.shape[0]
+    the part of the error the arm can act on at this pose (``p -> 0`` at the best reachable
+    point, where ``e`` is orthogonal to what ``J`` reaches), approached at no more than ``v_max``
+    and slowing down to stop at it within the acceleration ``a``: an unreachable target is
+    neither re-demanded at ``g`` nor pushed against (which made the arm swing about the best
+    reachable point). Returns whether no cap was active."""
+    m, n = jac.shape
     w = vec(ctrl, Ctrl.ROW_WEIGHTS)
     ffw, err = vec(out, Out.FEEDFORWARD), vec(out, Out.ERROR)
     dt, kp = get(ctrl, Ctrl.DT), get(ctrl, Ctrl.KP)
+    gain = kp if kp > 0.0 else 1.0 / dt
     exact = True
     for block in range(m // 3):
         vmax = get(ctrl, Ctrl.SPEED_LIMIT) if block == 0 else get(ctrl, Ctrl.TURN_LIMIT)
         acc = get(ctrl, Ctrl.APPROACH_ACCEL) if block == 0 else get(ctrl, Ctrl.TURN_ACCEL)
-        gain = kp if kp > 0.0 else 1.0 / dt
         s = 0.0
         for r in range(3 * block, 3 * block + 3):
             s += (err[r] / w[r]) ** 2
         e = math.sqrt(s)
-        scale = gain
-        if e > 0.0:
-            scale = min(gain, math.sqrt(2.0 * acc / e), vmax / e)
-        if scale < gain:
+        if gain * e > min(math.sqrt(2.0 * acc * e), vmax):
             exact = False
+    if exact:
+        for r in range(m):
+            vd[r] = ffw[r] + gain * err[r]
+        return True
+    # p = J_F J_F^T (J_F J_F^T + mu I)^-1 e (F: the joints free to move) by Cholesky of (m, m)
+    mu = get(ctrl, Ctrl.DAMPING)
+    gram = _free_gram(jac, lo, hi)
+    chol = gram.copy()
+    for a in range(m):
+        chol[a, a] += mu
+    for a in range(m):
+        for b in range(a + 1):
+            t = chol[a, b]
+            for k in range(b):
+                t -= chol[a, k] * chol[b, k]
+            chol[a, b] = math.sqrt(max(t, 1e-300)) if a == b else t / chol[b, b]
+    y = np.empty(m)
+    for a in range(m):
+        t = err[a]
+        for k in range(a):
+            t -= chol[a, k] * y[k]
+        y[a] = t / chol[a, a]
+    for a in range(m - 1, -1, -1):
+        t = y[a]
+        for k in range(a + 1, m):
+            t -= chol[k, a] * y[k]
+        y[a] = t / chol[a, a]
+    p = np.empty(m)
+    for a in range(m):
+        t = 0.0
+        for b in range(m):
+            t += gram[a, b] * y[b]
+        p[a] = t
+    for block in range(m // 3):
+        vmax = get(ctrl, Ctrl.SPEED_LIMIT) if block == 0 else get(ctrl, Ctrl.TURN_LIMIT)
+        acc = get(ctrl, Ctrl.APPROACH_ACCEL) if block == 0 else get(ctrl, Ctrl.TURN_ACCEL)
+        s = 0.0
         for r in range(3 * block, 3 * block + 3):
-            vd[r] = ffw[r] + scale * err[r]
-    return exact
+            s += (p[r] / w[r]) ** 2
+        e = math.sqrt(s)
+        scale = min(gain, math.sqrt(2.0 * acc / e), vmax / e) if e > 0.0 else gain
+        for r in range(3 * block, 3 * block + 3):
+            vd[r] = ffw[r] + scale * p[r]
+    return False
+
+
+@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
+def _free_gram(jac: Array, lo: Array, hi: Array) -> Array:  # pragma: no cover - compiled
+    """``J_F J_F^T`` (m, m) over the joints with ``lo < hi``."""
+    m, n = jac.shape
+    g = np.zeros((m, m))
+    for j in range(n):
+        if lo[j] < hi[j]:
+            for a in range(m):
+                for b in range(m):
+                    g[a, b] += jac[a, j] * jac[b, j]
+    return g
+
+
+@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
+def min_singular2(jac: Array, lo: Array, hi: Array) -> float:  # pragma: no cover - compiled
+    """The smallest eigenvalue of ``J_F J_F^T`` (m, m), ``F`` the joints the box lets move
+    (``lo < hi``; a locked joint's column does not count): the square of the free Jacobian's
+    smallest singular value [m^2/rad^2] (closed form for three rows, LAPACK otherwise)."""
+    g = _free_gram(jac, lo, hi)
+    m = g.shape[0]
+    if m != 3:
+        return max(0.0, np.linalg.eigvalsh(g)[0])
+    # symmetric 3x3: the trigonometric method
+    p1 = g[0, 1] ** 2 + g[0, 2] ** 2 + g[1, 2] ** 2
+    q = (g[0, 0] + g[1, 1] + g[2, 2]) / 3.0
+    p2 = (g[0, 0] - q) ** 2 + (g[1, 1] - q) ** 2 + (g[2, 2] - q) ** 2 + 2.0 * p1
+    if p2 <= 1e-300:
+        return max(0.0, q)
+    p = math.sqrt(p2 / 6.0)
+    b00, b11, b22 = (g[0, 0] - q) / p, (g[1, 1] - q) / p, (g[2, 2] - q) / p
+    b01, b02, b12 = g[0, 1] / p, g[0, 2] / p, g[1, 2] / p
+    det = b00 * (b11 * b22 - b12 * b12) - b01 * (b01 * b22 - b12 * b02) + b02 * (b01 * b12 - b11 * b02)
+    r = min(1.0, max(-1.0, 0.5 * det))
+    return max(0.0, q + 2.0 * p * math.cos(math.acos(r) / 3.0 + 2.0 * math.pi / 3.0))
 
 
 @nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
 def degraded_problem(
     ctrl: Array, jac: Array, v: Array, lo: Array, hi: Array, out: Array
 ) -> tuple[Array, Array, Array, Array, Array]:  # pragma: no cover - compiled
-    r"""The smooth degraded mode's problem on an unreachable tick: the damped least-squares step
+    r"""The smooth degraded mode's problem on an unreachable tick: the damped least-squares motion
 
-    .. math:: \min_u \|u - u_{prev}\|^2 + \|J u - \bar v\|^2 / \mu \quad \text{over the box}
+    .. math:: \min_u \|u\|^2 + \|J u - \bar v\|^2 / \mu(J) \quad \text{over the box}
 
     where the box already holds the acceleration and jerk windows around the previous commands
     (:func:`ftik.solvers.tick.stages.box`) and :math:`\bar v` is the task velocity with its
     correction capped (:func:`aim`). Strictly convex, so its solution is unique and continuous in
-    the data: no corner chatter. Damped toward the previous command (a Levenberg-Marquardt step),
-    it has no steady-state error where the capped target is reachable: each tick closes the
-    fraction :math:`\sigma^2 / (\sigma^2 + \mu)` of the gap along a direction of singular
-    value :math:`\sigma` of ``J``, so weakly reachable directions (near a singular pose) move
-    slowly. It is a fault-set QP (6) itself, in ``x = (u - u_prev, s)``: :math:`J w - \sqrt\mu\,
-    s = \bar v - J u_{prev}` (``s`` free, so always feasible), which the tick's own backend
-    solves. ``v`` is the problem as solved (shifted by the repetitive-motion objective if on;
-    the cap's change of the task velocity is applied to it).
+    the data: no corner chatter. The damping grows only near a singular pose,
+    :math:`\mu(J) = \mu_0 \max(0, 1 - \sigma_{min}^2 / \sigma_0^2) + \mu_{min}` with
+    :math:`\sigma_{min}` the smallest singular value of ``J`` (Chiaverini's variable damping,
+    :data:`SINGULAR_SIGMA` = :math:`\sigma_0`): away from singularities the motion tracks the
+    capped target with no steady-state error, near one the joint velocities stay bounded (about
+    :math:`|\bar v| / (2 \sqrt{\mu_0})`) instead of swinging through it. It is a fault-set
+    QP (6) itself, in ``x = (u, s)``: :math:`J u - \sqrt\mu\, s = \bar v` (``s`` free, so
+    always feasible), which the tick's own backend solves. ``v`` is the problem as solved
+    (shifted by the repetitive-motion objective if on; the cap's change of the task velocity is
+    applied to it).
 
     Returns ``(jacobian, target, lower, upper)`` of that QP, (m, n + m), (m,), (n + m,), (n + m,),
-    and the centre ``u_prev`` (n,) in the solved problem's coordinates."""
+    and the centre (zeros: ``u`` is ``x[:n]``)."""
     m, n = jac.shape
-    mu = get(ctrl, Ctrl.DAMPING)
+    mu = get(ctrl, Ctrl.DAMPING) * max(0.0, 1.0 - min_singular2(jac, lo, hi) / SINGULAR_SIGMA**2) + MIN_DAMPING
     rt = math.sqrt(mu)
     vd = np.empty(m)
-    aim(ctrl, out, vd)
+    aim(ctrl, out, vd, jac, lo, hi)
     task_target = vec(out, Out.TARGET)
-    centre = vec(ctrl, Ctrl.U_PREV).copy()
-    if get(out, Out.SHIFTED) != 0.0:
+    centre = np.zeros(n)
+    if get(ctrl, Ctrl.DEGRADED) == 0.0 and get(ctrl, Ctrl.RECOVER) == 0.0:
+        # the first degraded tick: its box was built without the windows, add them (in the task's
+        # coordinates, as the box stage does)
+        shifted = get(out, Out.SHIFTED) != 0.0
         d = vec(out, Out.SHIFT)
-        for j in range(n):
-            centre[j] += d[j]
+        lo, hi = lo.copy(), hi.copy()
+        if shifted:
+            for j in range(n):
+                lo[j] -= d[j]
+                hi[j] -= d[j]
+        robot_window(ctrl, lo, hi)
+        if shifted:
+            for j in range(n):
+                lo[j] += d[j]
+                hi[j] += d[j]
     ja = np.zeros((m, n + m))
     rhs = np.empty(m)
     la, ha = np.empty(n + m), np.empty(n + m)
@@ -302,6 +399,7 @@ def degraded_answer(
     if not solved:
         vec(ctrl, Ctrl.DLS_LAMBDA)[:] = 0.0
     put(ctrl, Ctrl.DEGRADED, 1.0)
+    put(ctrl, Ctrl.RECOVER, 0.0)
     put(out, Out.DEGRADED, 1.0)
     eq, _, _, _ = residuals(jac, v, lo, hi, u)
     put(out, Out.SHORTFALL, eq)
@@ -339,7 +437,9 @@ def conclude(
         eq, bound, ok = accept(jac, v, lo, hi, vec(out, Out.U), ACCEPT_TOLERANCE)
         if ok:
             keep_warm(state, lam)
-            put(ctrl, Ctrl.DEGRADED, 0.0)
+            if get(ctrl, Ctrl.DEGRADED) != 0.0:  # reachable again: the windows stay until unneeded
+                put(ctrl, Ctrl.DEGRADED, 0.0)
+                put(ctrl, Ctrl.RECOVER, 1.0)
             put(out, Out.EQUALITY, eq)
             put(out, Out.BOUND, bound)
             put(out, Out.STATUS, float(OPTIMAL))
@@ -355,7 +455,9 @@ def shortcut(ctrl: Array, out: Array) -> bool:  # pragma: no cover - compiled
     shortcut; the least-squares mode's is :func:`skip`): a degraded stretch whose correction is
     still capped (:func:`aim`: the arm is away from the path, ``J u = v`` would re-demand the
     whole error in one tick)."""
-    return get(ctrl, Ctrl.DEGRADED) != 0.0 and not aim(ctrl, out, np.empty(vec(out, Out.TARGET).shape[0]))
+    jac = mat(out, Out.JACOBIAN)
+    degraded = get(ctrl, Ctrl.DEGRADED) != 0.0
+    return degraded and not aim(ctrl, out, np.empty(jac.shape[0]), jac, vec(out, Out.LOWER), vec(out, Out.UPPER))
 
 
 @nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")

@@ -187,9 +187,9 @@ def box(q: Array, ctrl: Array, out: Array) -> None:  # pragma: no cover - compil
     intersection pins the joint to its own bound nearest the window (counted in ``CLAMPED``):
 
     * ``accel_limit`` (``ACCEL``): every tick, with those limits;
-    * the smooth mode (``DEGRADE``) on a degraded tick (the last one was unreachable): the
-      robot's limits and a jerk window ``|u - 2 u_prev + u_prev2| <= j dt^2`` (feasible
-      tracking is the plain QP's).
+    * the smooth mode (``DEGRADE``) on a degraded tick (the last one was unreachable) and after
+      one until they stop binding: the robot's limits and a jerk window ``|u - 2 u_prev +
+      u_prev2| <= j dt^2`` (feasible tracking is otherwise the plain QP's).
     """
     vmax = vec(ctrl, Ctrl.QD_MAX)
     if get(ctrl, Ctrl.WEAK) != 0.0:
@@ -201,13 +201,13 @@ def box(q: Array, ctrl: Array, out: Array) -> None:  # pragma: no cover - compil
     u_prev = vec(ctrl, Ctrl.U_PREV)
     if get(ctrl, Ctrl.ACCEL) != 0.0:
         clamped += accel_window(lower, upper, u_prev, vec(ctrl, Ctrl.ACCEL_STEP))
-    if get(ctrl, Ctrl.DEGRADE) != 0.0 and get(ctrl, Ctrl.DEGRADED) != 0.0:
-        clamped += _robot_window(ctrl, lower, upper)
+    if get(ctrl, Ctrl.DEGRADE) != 0.0 and (get(ctrl, Ctrl.DEGRADED) != 0.0 or get(ctrl, Ctrl.RECOVER) != 0.0):
+        clamped += robot_window(ctrl, lower, upper)
     put(out, Out.CLAMPED, float(clamped))
 
 
 @nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
-def _robot_window(ctrl: Array, lower: Array, upper: Array) -> int:  # pragma: no cover - compiled
+def robot_window(ctrl: Array, lower: Array, upper: Array) -> int:  # pragma: no cover - compiled
     """Intersect ``[lower, upper]`` with the robot's acceleration and jerk windows around the
     previous commands; returns the joints pinned by an empty intersection."""
     dt = get(ctrl, Ctrl.DT)
@@ -282,6 +282,18 @@ def finish(ctrl: Array, out: Array) -> int:  # pragma: no cover - compiled
         for j in range(n):
             u[j] = min(max(u[j] - d[j], lower[j]), upper[j])
     u_prev, u_prev2 = vec(ctrl, Ctrl.U_PREV), vec(ctrl, Ctrl.U_PREV2)
+    if get(ctrl, Ctrl.RECOVER) != 0.0 and get(out, Out.DEGRADED) == 0.0:
+        # tracking again after degraded ticks: the windows go once neither binds (the plain QP
+        # then gives the same u)
+        dt = get(ctrl, Ctrl.DT)
+        qdd, qddd = vec(ctrl, Ctrl.QDD_MAX), vec(ctrl, Ctrl.QDDD_MAX)
+        free = True
+        for j in range(n):
+            acc = u[j] - u_prev[j]
+            if abs(acc) > 0.5 * qdd[j] * dt or abs(acc - (u_prev[j] - u_prev2[j])) > 0.5 * qddd[j] * dt * dt:
+                free = False
+        if free:
+            put(ctrl, Ctrl.RECOVER, 0.0)
     u_prev2[:] = u_prev
     u_prev[:] = u
     if get(ctrl, Ctrl.WEAK) != 0.0:
