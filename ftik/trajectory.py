@@ -1,19 +1,247 @@
-"""A simulated run: per-tick arrays, its summary, CSV/JSON output."""
+r"""A simulated run: per-tick arrays, its summary (tracking error and the smoothness of the
+commanded motion), CSV/JSON output.
+
+Smoothness of the commanded motion
+----------------------------------
+:meth:`Trajectory.smoothness` scores the commanded joint velocity ``qd_cmd`` (T, n) the way IK
+bake-offs do, per joint, from finite differences over the tick times ``t`` (T,):
+
+.. math::
+
+    \ddot q_k = \frac{\dot q^{cmd}_{k} - \dot q^{cmd}_{k-1}}{t_k - t_{k-1}}, \qquad
+    \dddot q_k = \frac{\ddot q_k - \ddot q_{k-1}}{(t_k - t_{k-2})/2}
+
+that is, at a constant period ``dt``, ``acc[k] = (qd_cmd[k+1] - qd_cmd[k]) / dt`` and the jerk
+from the second difference, ``(qd_cmd[k+2] - 2 qd_cmd[k+1] + qd_cmd[k]) / dt**2``. Each sample
+belongs to the latest tick it uses (``acc[k]`` to tick ``k+1``, whose command made the change),
+and is *feasible* or *unreachable* by that tick's ``fallback`` flag.
+
+- **peak acceleration** ``max |acc|`` [rad/s²] and **peak jerk** ``max |jerk|`` [rad/s³];
+- **acceleration sign flips**: consecutive samples ``acc[k-1]``, ``acc[k]`` of opposite sign with
+  ``|acc| > 1 rad/s²`` on both sides (:data:`FLIP_THRESHOLD_RAD_S2`), counted per joint and divided
+  by the time of the ticks counted (the run's duration ``t[-1] - t[0]`` for the whole run; the
+  time of its feasible or unreachable ticks for those);
+- **peak over limit** ``max |acc| / qdd_max`` (the robot's :attr:`~ftik.Robot.qdd_max`).
+
+Every figure is given twice: over all ticks, and without the **lock ticks** -- the tick where a
+fault starts, whose command stops the locked joint at once (the one velocity step a real arm
+takes; its acceleration sample, and the jerk and flips that use it, are left out).
+"""
 
 from __future__ import annotations
 
 import csv
 import json
-from dataclasses import dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
+from ._validate import as_vector
 from .exceptions import InvalidInput
 
 Array = NDArray[np.float64]
+
+#: A sign change of the commanded acceleration counts as a flip only when ``|acc|`` exceeds this
+#: on both sides [rad/s²] (rounding-level wobble around zero is not a flip).
+FLIP_THRESHOLD_RAD_S2 = 1.0
+
+
+@dataclass(frozen=True)
+class MotionFigures:
+    """Smoothness of the commanded motion over one class of ticks (module doc); every list has one
+    entry per joint.
+
+    Attributes:
+        ticks: Ticks of the class that complete an acceleration sample (ticks ``k >= 1``).
+        duration_s: Their time, the sum of ``t[k] - t[k-1]`` over them [s] (for the whole run,
+            ``t[-1] - t[0]``).
+        peak_accel_rad_s2: ``max |acc|`` [rad/s²] per joint; ``None`` when the class has no sample.
+        peak_accel_time_s: Time of the tick each peak belongs to [s] (the first, on ties).
+        peak_jerk_rad_s3: ``max |jerk|`` [rad/s³] per joint; ``None`` without a sample.
+        accel_flips: Acceleration sign flips per joint.
+        accel_flips_per_s: ``accel_flips / duration_s`` [1/s]; ``None`` when ``duration_s`` is 0.
+        peak_accel_over_limit: ``peak_accel_rad_s2 / qdd_max`` per joint; ``None`` without limits
+            or samples.
+    """
+
+    ticks: int
+    duration_s: float
+    peak_accel_rad_s2: list[float] | None
+    peak_accel_time_s: list[float] | None
+    peak_jerk_rad_s3: list[float] | None
+    accel_flips: list[int]
+    accel_flips_per_s: list[float] | None
+    peak_accel_over_limit: list[float] | None
+
+
+@dataclass(frozen=True)
+class MotionSplit:
+    """:class:`MotionFigures` of the whole run and of its feasible and unreachable ticks apart.
+
+    Attributes:
+        run: Every tick.
+        feasible: Ticks whose task was met (``fallback`` false).
+        unreachable: Ticks whose task was unreachable (``fallback`` true: the degraded mode).
+    """
+
+    run: MotionFigures
+    feasible: MotionFigures
+    unreachable: MotionFigures
+
+
+@dataclass(frozen=True)
+class Smoothness:
+    """How smooth a run's commanded joint motion is (:meth:`Trajectory.smoothness`; the
+    definitions are in the module doc).
+
+    Attributes:
+        joint_names: The joints the lists follow.
+        flip_threshold_rad_s2: :data:`FLIP_THRESHOLD_RAD_S2`.
+        qdd_max_rad_s2: The acceleration limits the ratios use [rad/s²] (``None``: no ratios).
+        onset_ticks: The lock ticks: the tick where each fault starts (first tick at or after its
+            onset), sorted, without repeats.
+        onset_times_s: Their times [s].
+        lock_peak_accel_rad_s2: ``max |acc|`` per joint over the lock ticks' own samples [rad/s²]
+            (the velocity step of the locks); ``None`` when no fault starts after the first tick.
+        lock_peak_accel_over_limit: The same over ``qdd_max`` (``None`` without limits).
+        with_onsets: Over every tick.
+        without_onsets: The same without the lock ticks (their acceleration sample, and the jerk
+            and flips that use it).
+    """
+
+    joint_names: list[str]
+    flip_threshold_rad_s2: float
+    qdd_max_rad_s2: list[float] | None
+    onset_ticks: list[int]
+    onset_times_s: list[float]
+    lock_peak_accel_rad_s2: list[float] | None
+    lock_peak_accel_over_limit: list[float] | None
+    with_onsets: MotionSplit
+    without_onsets: MotionSplit
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON form (``summary.json``'s ``"smoothness"``): the fields by name, nested."""
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Smoothness:
+        """The record :meth:`to_dict` wrote."""
+        splits = {key: MotionSplit(**{part: MotionFigures(**data[key][part]) for part in ("run", "feasible",
+                                                                                          "unreachable")})
+                  for key in ("with_onsets", "without_onsets")}  # fmt: skip
+        return cls(**{**data, **splits})
+
+
+def command_smoothness(
+    t: ArrayLike,
+    qd_cmd: ArrayLike,
+    fallback: ArrayLike | None = None,
+    onset_times_s: ArrayLike = (),
+    qdd_max: ArrayLike | None = None,
+    joint_names: list[str] | None = None,
+    flip_threshold: float = FLIP_THRESHOLD_RAD_S2,
+) -> Smoothness:
+    """Score commanded joint velocities (module doc).
+
+    Args:
+        t: Tick times [s], (T,), increasing.
+        qd_cmd: Commanded joint velocity [rad/s], (T, n).
+        fallback: Whether each tick's task was unreachable, (T,) bool; default none was.
+        onset_times_s: Fault onsets [s]; each marks the first tick at or after it (1e-9 s
+            tolerance, as :class:`ftik.FaultSchedule`) as a lock tick.
+        qdd_max: Acceleration limits [rad/s²], (n,) or one number; ``None``: no ratios.
+        joint_names: Names of the n joints; default ``q1..qn``.
+        flip_threshold: ``|acc|`` both sides of a flip must exceed [rad/s²].
+
+    Raises:
+        InvalidInput: arrays of the wrong shape, non-increasing ``t``, non-finite ``t`` or onset
+            times, limits that are not finite and > 0.
+    """
+    times = as_vector(t, None, "t")
+    try:
+        cmd = np.asarray(qd_cmd, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInput(f"qd_cmd must be a numeric (T, n) array, got {type(qd_cmd).__name__}") from exc
+    if cmd.ndim != 2 or cmd.shape[0] != times.shape[0]:
+        raise InvalidInput(f"qd_cmd must have shape ({times.shape[0]}, n), got {cmd.shape}")
+    T, n = cmd.shape
+    if T > 1 and not np.all(np.diff(times) > 0):
+        raise InvalidInput("t must be strictly increasing")
+    fb = np.zeros(T, dtype=bool) if fallback is None else np.asarray(fallback, dtype=bool)
+    if fb.shape != (T,):
+        raise InvalidInput(f"fallback must have shape ({T},), got {fb.shape}")
+    onsets = as_vector(np.ravel(onset_times_s), None, "onset_times_s")
+    limits: Array | None = None
+    if qdd_max is not None:
+        limits = as_vector(np.full(n, qdd_max) if np.ndim(qdd_max) == 0 else qdd_max, n, "qdd_max")
+        if not np.all(limits > 0):
+            raise InvalidInput(f"qdd_max must be > 0, got {limits.tolist()}")
+    names = list(joint_names) if joint_names is not None else [f"q{i}" for i in range(1, n + 1)]
+    if len(names) != n:
+        raise InvalidInput(f"joint_names has {len(names)} names for {n} joints")
+
+    # per tick k: the acceleration into k (k >= 1), the jerk and the flip completed at k (k >= 2)
+    acc = np.full((T, n), np.nan)
+    jerk = np.full((T, n), np.nan)
+    flip = np.zeros((T, n), dtype=bool)
+    step = np.diff(times)
+    if T > 1:
+        acc[1:] = np.diff(cmd, axis=0) / step[:, None]
+    if T > 2:
+        jerk[2:] = (acc[2:] - acc[1:-1]) / (0.5 * (times[2:] - times[:-2]))[:, None]
+        big = np.abs(acc) > flip_threshold
+        flip[2:] = (np.sign(acc[2:]) * np.sign(acc[1:-1]) < 0) & big[2:] & big[1:-1]
+    ticks = np.arange(T)
+    lock = np.unique(np.searchsorted(times, onsets - 1e-9, side="left"))
+    lock = lock[lock < T]
+    lock_acc = np.isin(ticks, lock)  # the acceleration sample of a lock tick ...
+    lock_pair = lock_acc | np.isin(ticks, lock + 1)  # ... and the jerk and flips that use it
+    interval = np.concatenate([[0.0], step])
+
+    def figures(cls: NDArray[np.bool_], skip: bool) -> MotionFigures:
+        has_acc = cls & (ticks >= 1)
+        has_pair = cls & (ticks >= 2)
+        if skip:
+            has_acc, has_pair = has_acc & ~lock_acc, has_pair & ~lock_pair
+        duration = float(interval[cls].sum())
+        peak_acc = peak_time = None
+        if has_acc.any():
+            rows = np.flatnonzero(has_acc)
+            where = np.abs(acc[rows]).argmax(axis=0)
+            peak_acc, peak_time = np.abs(acc[rows[where], np.arange(n)]), times[rows[where]]
+        peak_jerk = np.abs(jerk[has_pair]).max(axis=0) if has_pair.any() else None
+        flips = flip[has_pair].sum(axis=0).astype(int)
+        ratio = None if peak_acc is None or limits is None else peak_acc / limits
+        return MotionFigures(
+            ticks=int((cls & (ticks >= 1)).sum()),
+            duration_s=duration,
+            peak_accel_rad_s2=None if peak_acc is None else peak_acc.tolist(),
+            peak_accel_time_s=None if peak_time is None else peak_time.tolist(),
+            peak_jerk_rad_s3=None if peak_jerk is None else peak_jerk.tolist(),
+            accel_flips=flips.tolist(),
+            accel_flips_per_s=(flips / duration).tolist() if duration > 0 else None,
+            peak_accel_over_limit=None if ratio is None else ratio.tolist(),
+        )
+
+    def split(skip: bool) -> MotionSplit:
+        return MotionSplit(figures(np.ones(T, dtype=bool), skip), figures(~fb, skip), figures(fb, skip))
+
+    at_lock = lock_acc & (ticks >= 1)
+    lock_peak = np.abs(acc[at_lock]).max(axis=0) if at_lock.any() else None
+    return Smoothness(
+        joint_names=names,
+        flip_threshold_rad_s2=float(flip_threshold),
+        qdd_max_rad_s2=None if limits is None else limits.tolist(),
+        onset_ticks=lock.tolist(),
+        onset_times_s=times[lock].tolist(),
+        lock_peak_accel_rad_s2=None if lock_peak is None else lock_peak.tolist(),
+        lock_peak_accel_over_limit=None if lock_peak is None or limits is None else (lock_peak / limits).tolist(),
+        with_onsets=split(False),
+        without_onsets=split(True),
+    )
 
 
 #: ``meta`` entries a summary carries over when the run has them (in this order).
@@ -39,6 +267,9 @@ class RunSummary:
         wall_time_s: Wall time of the loop [s].
         max_orientation_error_rad: Pose task: largest orientation error (base frame, log3) [rad].
         max_abs_error_per_axis: Pose task: largest error per axis (``x_m`` .. ``rz_rad``).
+        smoothness: Peak acceleration, peak jerk and acceleration sign flips of the commanded
+            motion per joint, feasible and unreachable ticks apart, with and without the lock
+            ticks (:class:`Smoothness`; ``None`` only in records made without it).
         from_meta: The :data:`SUMMARY_FROM_META` entries the run's ``meta`` has (task,
             tolerances, verdicts, detection times, final estimates, limit violation).
     """
@@ -61,18 +292,19 @@ class RunSummary:
     wall_time_s: float | None
     max_orientation_error_rad: float | None = None
     max_abs_error_per_axis: dict[str, float] | None = None
+    smoothness: Smoothness | None = None
     from_meta: dict[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
-        """The JSON form: every field by name (the pose fields only for a pose task), then the
-        ``from_meta`` entries."""
+        """The JSON form: every field by name (the pose fields only for a pose task; the
+        smoothness as :meth:`Smoothness.to_dict`), then the ``from_meta`` entries."""
         out: dict[str, Any] = {}
         for f in fields(self):
             value = getattr(self, f.name)
-            if f.name == "from_meta" or (f.name in ("max_orientation_error_rad", "max_abs_error_per_axis")
-                                          and value is None):
+            if f.name == "from_meta" or (f.name in ("max_orientation_error_rad", "max_abs_error_per_axis",
+                                                    "smoothness") and value is None):
                 continue
-            out[f.name] = value
+            out[f.name] = value.to_dict() if isinstance(value, Smoothness) else value
         out.update(self.from_meta)
         return out
 
@@ -117,8 +349,31 @@ class Trajectory:
         """``|x - xd|`` per tick [m], (N+1,)."""
         return np.linalg.norm(self.x - self.xd, axis=1)
 
-    def run_summary(self) -> RunSummary:
-        """Headline figures of the run, as a typed :class:`RunSummary`."""
+    def smoothness(self, qdd_max: ArrayLike | None = None) -> Smoothness:
+        """Peak acceleration, peak jerk and acceleration sign flips of the commanded motion
+        ``qd_cmd``, per joint, feasible and unreachable ticks apart, with and without the lock
+        ticks (the ticks where the faults of ``meta["faults"]`` start); see the module doc.
+
+        Args:
+            qdd_max: Acceleration limits for the ratios [rad/s²], (n,) or one number; default
+                ``meta["qdd_max"]``, else the limits the smooth degraded mode recorded
+                (``meta["degraded_mode"]["qdd_max"]``), else no ratios.
+
+        Raises:
+            InvalidInput: limits that are not finite and > 0 or of the wrong shape.
+        """
+        if qdd_max is None:
+            qdd_max = self.meta.get("qdd_max", (self.meta.get("degraded_mode") or {}).get("qdd_max"))
+        onsets = [float(f["time_s"]) for f in self.meta.get("faults", []) if "time_s" in f]
+        return command_smoothness(self.t, self.qd_cmd, self.fallback, onsets, qdd_max, self.joint_names)
+
+    def run_summary(self, qdd_max: ArrayLike | None = None) -> RunSummary:
+        """Headline figures of the run, as a typed :class:`RunSummary`.
+
+        Args:
+            qdd_max: Acceleration limits [rad/s²] for the smoothness ratios (the robot's
+                :attr:`~ftik.Robot.qdd_max`); default as :meth:`smoothness`.
+        """
         err = self.position_error
         st = self.solve_time_s * 1e6
         rot_max: float | None = None
@@ -148,12 +403,13 @@ class Trajectory:
             wall_time_s=meta.get("wall_time_s"),
             max_orientation_error_rad=rot_max,
             max_abs_error_per_axis=per_axis,
+            smoothness=self.smoothness(qdd_max),
             from_meta={key: meta[key] for key in SUMMARY_FROM_META if key in meta},
         )
 
-    def summary(self) -> dict[str, Any]:
+    def summary(self, qdd_max: ArrayLike | None = None) -> dict[str, Any]:
         """Headline figures of the run, JSON-serialisable (:meth:`run_summary` as a dict)."""
-        return self.run_summary().to_dict()
+        return self.run_summary(qdd_max).to_dict()
 
     def header(self) -> list[str]:
         """CSV header: ``t,q1..qn,qd1..qdn,x,y,z,xd,yd,zd`` then extra columns."""
@@ -235,8 +491,8 @@ class Trajectory:
             columns={name: data[:, i].copy() for name, i in cols.items() if name not in known},
         )
 
-    def write_summary(self, path: str | Path) -> Path:
-        """Write :meth:`summary` as JSON."""
+    def write_summary(self, path: str | Path, qdd_max: ArrayLike | None = None) -> Path:
+        """Write :meth:`summary` as JSON (``qdd_max`` [rad/s²] as for :meth:`run_summary`)."""
         path = Path(path)
-        path.write_text(json.dumps(self.summary(), indent=2) + "\n")
+        path.write_text(json.dumps(self.summary(qdd_max), indent=2) + "\n")
         return path

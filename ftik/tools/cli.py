@@ -1,49 +1,160 @@
 """The ``ftik`` command line: ``ftik run``, ``ftik bench``, ``ftik campaign``, ``ftik view``,
-``ftik scenarios``, ``ftik solvers``."""
+``ftik scenarios``, ``ftik solvers``, ``ftik --version``.
+
+Output is plain text through rich with markup off, so a message is printed exactly as written
+(``pip install 'ftik[viewer]'``, units such as ``[m]``). Every name and option is checked before
+anything runs or any progress bar is drawn; the run's numba kernels are then compiled (first run
+only) or loaded from the cache behind a status line, before the progress bar.
+
+Output directories: a command writes its result files (:data:`RESULT_FILES`) into ``--out DIR``
+(default ``ftik-out/<name>``). Into a directory that does not exist or is empty it writes; in
+its own default directory it replaces its earlier results with a note saying so (re-running
+the quick start just works); a directory given with ``--out`` that holds earlier results, or a
+directory that holds files ftik did not write, is refused unless ``--force`` (which replaces
+the result files and leaves any other file alone).
+"""
 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
+import threading
+import time
 import warnings
-from collections.abc import Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from rich.table import Table
+from rich.text import Text
 
+from ftik import __version__
 from ftik._validate import positive
-from ftik.exceptions import FtikError, InfeasibleTicksWarning
+from ftik.exceptions import FtikError, InfeasibleTicksWarning, SolverNotFound
 from ftik.plant import Plant
+from ftik.trajectory import Smoothness
 
-console = Console()
+#: Where everything is printed: markup off, so text in square brackets is printed as written.
+console = Console(markup=False, highlight=False)
+
+#: The solver of ``ftik run`` when ``--solver`` is not given: the paper's primal-dual neural
+#: network (7) on the fault-set QP (6).
+DEFAULT_SOLVER = "pdnn"
+
+#: The files each command writes into its output directory: what counts as its earlier results.
+RESULT_FILES = {
+    "run": ("trajectory.csv", "summary.json", "joints.png", "path.png", "observer.png"),
+    "bench": ("bench.json", "bench.png"),
+    "campaign": ("runs.parquet", "summary.json", "max_error.png"),
+}
 
 
-def prepare_out_dir(out: Path, force: bool) -> Path:
-    """Create ``out``; refuse to overwrite earlier results unless ``force``.
+def error(message: str) -> None:
+    """Print ``ftik: error: message`` on one line (never wrapped), markup-free."""
+    console.print(Text.assemble(("ftik: error: ", "bold red"), message), soft_wrap=True)
+
+
+def note(message: str, label: str = "note", style: str = "cyan") -> None:
+    """Print ``label: message``, markup-free."""
+    console.print(Text.assemble((f"{label}: ", style), message))
+
+
+def _names(paths: Sequence[Path], limit: int = 4) -> str:
+    names = [p.name for p in paths[:limit]] + (["…"] if len(paths) > limit else [])
+    return ", ".join(names)
+
+
+def check_out_dir(out: Path, force: bool, results: Sequence[str], default: bool = False) -> list[Path]:
+    """Whether ``out`` may take a command's results, decided before anything runs (nothing is
+    created or removed here).
+
+    Args:
+        out: The output directory.
+        force: ``--force``: replace earlier results (other files are left alone).
+        results: The names of the files the command writes (:data:`RESULT_FILES`).
+        default: ``out`` is the command's default directory (no ``--out``): its earlier results
+            are replaced.
+
+    Returns:
+        The earlier result files :func:`prepare_out_dir` removes.
 
     Raises:
-        FtikError: ``out`` holds results and ``force`` is off, or cannot be created/written.
+        FtikError: ``out`` is a file or under one; it holds earlier results (a directory given
+            with ``--out``) or files ftik did not write, and ``force`` is off.
     """
     if out.exists() and not out.is_dir():
         raise FtikError(f"output path {out} exists and is not a directory")
-    if out.is_dir() and any(out.iterdir()) and not force:
-        raise FtikError(f"output directory {out} already holds results; pass --force to overwrite, or --out elsewhere")
+    parent = out
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if parent.exists() and not parent.is_dir():
+        raise FtikError(f"cannot write to output directory {out}: {parent} is a file")
+    if not out.is_dir():
+        return []
+    entries = sorted(out.iterdir())
+    ours = [p for p in entries if p.name in results and p.is_file()]
+    foreign = [p for p in entries if p not in ours]
+    if force or (default and not foreign):
+        return ours
+    if ours and foreign:
+        raise FtikError(f"output directory {out} holds earlier results and files ftik did not write "
+                        f"({_names(foreign)}); move those, give another --out, or pass --force to replace "
+                        "the results (other files are left alone)")  # fmt: skip
+    if ours:
+        raise FtikError(f"output directory {out} already holds results ({_names(ours)}); pass --force to "
+                        "overwrite them, or --out elsewhere")  # fmt: skip
+    raise FtikError(f"output directory {out} is not empty and holds no ftik results ({_names(foreign)}); "
+                    "give a new or empty --out, or pass --force to write ftik's files beside them "
+                    "(they are left alone)")  # fmt: skip
+
+
+def prepare_out_dir(out: Path, replace: Sequence[Path] = ()) -> Path:
+    """Create ``out`` (checked by :func:`check_out_dir`) and remove the earlier result files
+    ``replace``.
+
+    Raises:
+        FtikError: ``out`` cannot be created or written.
+    """
     try:
         out.mkdir(parents=True, exist_ok=True)
         probe = out / ".ftik-write-test"
         probe.write_text("")
         probe.unlink()
+        for old in replace:
+            old.unlink(missing_ok=True)
     except OSError as exc:
         raise FtikError(f"cannot write to output directory {out}: {exc.strerror or exc}") from exc
     return out
 
 
+def output_dir(given: str | None, default: str, force: bool, command: str) -> Callable[[], Path]:
+    """Check the output directory of ``command`` now; the returned call creates it (and replaces
+    earlier results, with a note) once the run is about to write.
+
+    Raises:
+        FtikError: as :func:`check_out_dir`.
+    """
+    out = Path(given or default)
+    replace = check_out_dir(out, force, RESULT_FILES[command], default=given is None)
+
+    def create() -> Path:
+        prepare_out_dir(out, replace)
+        if replace and given is None:
+            note(f"replaced the earlier results in {out} (give --out DIR to keep runs apart)")
+        return out
+
+    return create
+
+
 def progress_bar() -> Progress:
+    """The progress bar of a run (markup off: the description is printed as written)."""
     return Progress(
-        TextColumn("[bold]{task.description}"),
+        TextColumn("{task.description}", style="bold", markup=False),
         BarColumn(),
         TextColumn("{task.percentage:>5.1f}%"),
         TimeElapsedColumn(),
@@ -53,42 +164,235 @@ def progress_bar() -> Progress:
     )
 
 
+# --------------------------------------------------------------------------------------------
+# Kernels: compiled on the first run, loaded from numba's cache later
+
+
+@dataclass(frozen=True)
+class KernelReport:
+    """What getting a run's kernels ready took.
+
+    Attributes:
+        seconds: Wall time of the warm-up run [s].
+        compiled: Kernels numba compiled (not in its cache, or the cache was stale).
+        loaded: Kernels numba loaded from its cache.
+    """
+
+    seconds: float
+    compiled: int
+    loaded: int
+
+
+def kernel_counts() -> tuple[int, int]:
+    """``(compiled, loaded)``: how many of ftik's numba kernels this process has compiled and
+    loaded from numba's on-disk cache so far (numba's dispatcher cache statistics)."""
+    try:
+        from numba.core.registry import CPUDispatcher
+    except ImportError:  # pragma: no cover - numba is a dependency
+        return 0, 0
+    compiled = loaded = 0
+    for name, module in list(sys.modules.items()):
+        if name != "ftik" and not name.startswith("ftik."):
+            continue
+        for obj in list(vars(module).values()):
+            if isinstance(obj, CPUDispatcher) and getattr(obj, "__module__", None) == name:
+                stats = obj.stats
+                compiled += sum(stats.cache_misses.values())
+                loaded += sum(stats.cache_hits.values())
+    return compiled, loaded
+
+
+#: A warm-up that takes longer than this shows the "compiling kernels" status line [s].
+STATUS_DELAY_S = 0.4
+#: Ticks of the warm-up run.
+WARMUP_TICKS = 3
+
+
+@contextmanager
+def compiling_status(message: str = "compiling kernels (first run only; numba caches them for later runs) …",
+                     delay: float = STATUS_DELAY_S) -> Iterator[None]:
+    """Show a spinner with ``message`` while the block runs, once it has run ``delay`` seconds
+    (so a warm start, which only loads cached kernels, shows nothing); terminals only."""
+    if not console.is_terminal:
+        yield
+        return
+    from rich.live import Live
+    from rich.spinner import Spinner
+
+    with Live(Text(""), console=console, transient=True, refresh_per_second=8) as live:
+        timer = threading.Timer(delay, lambda: live.update(Spinner("dots", text=Text(message))))
+        timer.daemon = True
+        timer.start()
+        try:
+            yield
+        finally:
+            timer.cancel()
+
+
+def warm_up(run: Callable[[], object]) -> KernelReport:
+    """Call ``run`` (a few ticks of the real run's own configuration: it compiles exactly the
+    kernels the run uses, or loads them from numba's cache) behind :func:`compiling_status`,
+    then say what it compiled."""
+    before = kernel_counts()
+    t0 = time.perf_counter()
+    with compiling_status(), warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # a few ticks' warnings; the run itself reports its own
+        run()
+    seconds = time.perf_counter() - t0
+    after = kernel_counts()
+    report = KernelReport(seconds, after[0] - before[0], after[1] - before[1])
+    if report.compiled:
+        note(f"compiled {report.compiled} kernels in {report.seconds:.1f} s (first run only: numba caches "
+             "them, later runs load them in well under a second)")  # fmt: skip
+    return report
+
+
+# --------------------------------------------------------------------------------------------
+# ftik run
+
+
+def check_solver(name: str) -> str:
+    """``name`` if it is a ``--solver`` ftik knows (a QP backend or a controller; whether its
+    package is installed is checked when it is built).
+
+    Raises:
+        SolverNotFound: unknown name (the message lists the known ones).
+    """
+    from ftik.controllers import CONTROLLERS
+    from ftik.solvers import registered_solvers
+
+    backends = registered_solvers()
+    if name in backends or name in CONTROLLERS:
+        return name
+    raise SolverNotFound(f"unknown solver {name!r}; QP backends: {', '.join(backends)}; controllers: "
+                         f"{', '.join(CONTROLLERS)} (see `ftik solvers`)", name)  # fmt: skip
+
+
+def compact(value: float | None) -> str:
+    """A figure in at most 7 characters: 3 significant digits from 0.01 to 1000, the integer to
+    9999, else 2 (``1.1e5``, ``-1.4e-11``); ``-`` for none."""
+    if value is None or not math.isfinite(value):
+        return "-"
+    if value == 0.0:
+        return "0"
+    if 1e3 <= abs(value) < 1e4:
+        return f"{value:.0f}"
+    if 1e-2 <= abs(value) < 1e3:
+        return f"{value:.3g}"
+    mantissa, exponent = f"{value:.1e}".split("e")
+    return f"{mantissa}e{int(exponent)}"
+
+
+def _worst(values: list[float] | None) -> int | None:
+    return None if values is None else max(range(len(values)), key=lambda i: values[i])
+
+
+def smoothness_rows(sm: Smoothness) -> list[tuple[str, str]]:
+    """Headline rows of the run table: the peak commanded acceleration and the sign flips, worst
+    joint, feasible and unreachable ticks apart, lock ticks left out; the locks' own peak."""
+    names = sm.joint_names
+    split = sm.without_onsets
+    accel, flips = [], []
+    for label, fig in (("feasible", split.feasible), ("unreachable", split.unreachable)):
+        j = _worst(fig.peak_accel_rad_s2)
+        if j is None or fig.peak_accel_rad_s2 is None:
+            accel.append(f"{label}: no ticks")
+        else:
+            ratio = "" if fig.peak_accel_over_limit is None else f" = {fig.peak_accel_over_limit[j]:.2f}× qdd_max"
+            when = "" if fig.peak_accel_time_s is None else f" at {fig.peak_accel_time_s[j]:.3f} s"
+            accel.append(f"{label}: {fig.peak_accel_rad_s2[j]:.3g} rad/s²{ratio} ({names[j]}{when})")
+        k = _worst(fig.accel_flips_per_s)
+        if k is None or fig.accel_flips_per_s is None:
+            flips.append(f"{label}: no ticks")
+        else:
+            flips.append(f"{label}: max {fig.accel_flips_per_s[k]:.3g} /s ({names[k]})")
+    lock = ", ".join(f"{t:g}" for t in sm.onset_times_s)
+    rows = [("peak accel", "; ".join(accel) + (f"; lock ticks (t = {lock} s) left out" if lock else ""))]
+    j = _worst(sm.lock_peak_accel_rad_s2)
+    if j is not None and sm.lock_peak_accel_rad_s2 is not None:
+        ratio = "" if sm.lock_peak_accel_over_limit is None else f" = {sm.lock_peak_accel_over_limit[j]:.2f}× qdd_max"
+        rows.append(("  at the locks", f"{sm.lock_peak_accel_rad_s2[j]:.3g} rad/s²{ratio} ({names[j]}; the one "
+                                       "velocity step: a locked joint stops at once)"))  # fmt: skip
+    rows.append(("accel sign flips", "; ".join(flips) + f" (|acc| > {sm.flip_threshold_rad_s2:g} rad/s² both sides)"))
+    return rows
+
+
+def smoothness_table(sm: Smoothness) -> Table:
+    """Per joint (columns): the peak commanded acceleration, its ratio to ``qdd_max``, the peak
+    jerk and the acceleration sign flips per second, feasible and unreachable ticks apart, lock
+    ticks left out; and the peak acceleration of the lock ticks themselves."""
+    from rich import box
+
+    split = sm.without_onsets
+    fe, un = split.feasible, split.unreachable
+    lock = ", ".join(f"{t:g}" for t in sm.onset_times_s)
+    caption = ("acc = (qd_cmd[k+1] - qd_cmd[k]) / dt, jerk = its difference / dt, flips = sign changes of acc with "
+               f"|acc| > {sm.flip_threshold_rad_s2:g} rad/s² on both sides, per second of those ticks; feasible and "
+               "unreachable (fallback) ticks apart"
+               + (f"; lock ticks (t = {lock} s) left out, their own peak in 'locks'" if lock else ""))  # fmt: skip
+    table = Table(title="peak commanded motion per joint", caption=caption, caption_justify="left",
+                  box=box.SIMPLE_HEAD, show_edge=False, padding=(0, 0, 0, 1))  # fmt: skip
+    table.add_column("", no_wrap=True)
+    for name in sm.joint_names:
+        table.add_column(name, justify="right", no_wrap=True)
+
+    def row(label: str, values: list[float] | None) -> None:
+        table.add_row(label, *(compact(None if values is None else values[j]) for j in range(len(sm.joint_names))))
+
+    row("qdd_max [rad/s²]", sm.qdd_max_rad_s2)
+    groups = (("|acc| [rad/s²]", "peak_accel_rad_s2"), ("|acc| / qdd_max", "peak_accel_over_limit"),
+              ("|jerk| [rad/s³]", "peak_jerk_rad_s3"), ("acc flips [1/s]", "accel_flips_per_s"))
+    for title, key in groups:
+        table.add_row(title, end_section=False)
+        row("  feasible", getattr(fe, key))
+        row("  unreachable", getattr(un, key))
+        if key == "peak_accel_rad_s2" and sm.lock_peak_accel_rad_s2 is not None:
+            row("  locks", sm.lock_peak_accel_rad_s2)
+    return table
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     from ftik.robot import load_robot
     from ftik.scenarios import get_scenario, run_scenario
     from ftik.tools import plots
 
+    # every name and option first: nothing runs, is created or drawn before they are all valid
     sc = get_scenario(args.scenario)
+    solver = check_solver(args.solver)
     if args.dt is not None:
-        positive(args.dt, "--dt")  # refuse before creating the output directory
-    plant = make_plant(args)  # refuse bad plant options before creating the output directory
+        positive(args.dt, "--dt")
+    plant = make_plant(args)
     options = controller_options(args, plant, args.dt if args.dt is not None else sc.dt)
     robot = load_robot(args.robot, ee_frame=args.ee_frame)
     bind = getattr(plant, "bind", None)
     if callable(bind):  # the MuJoCo plant builds its model now: a robot it cannot model is refused here
         bind(robot)
-    out = prepare_out_dir(Path(args.out or f"ftik-out/{sc.name}"), args.force)
+    create_out = output_dir(args.out, f"ftik-out/{sc.name}", args.force, "run")
+    aware = False if args.unaware else None
+    dt = sc.dt if args.dt is None else args.dt
+
+    def run(duration: float | None, run_plant: Plant | None, progress: Callable[[int, int], None] | None = None
+            ) -> Any:  # fmt: skip
+        return run_scenario(sc.name, solver, dt=args.dt, robot=robot, duration=duration, progress=progress,
+                            aware=aware, probe=args.probe, plant=run_plant, **options)  # fmt: skip
+
+    # a few ticks of the same run (its own controller, plant and observer): compiles what it uses,
+    # and refuses what only building the controller can tell (a missing package, a pose scenario
+    # with a position-only controller) before the progress bar
+    warm_up(lambda: run(WARMUP_TICKS * dt, make_plant(args)))
+    out = create_out()
     with progress_bar() as bar:
-        task = bar.add_task(f"{sc.name} [{args.solver}]", total=1)
+        task = bar.add_task(f"{sc.name} [{solver}]", total=1)
 
         def report(done: int, total: int) -> None:
             bar.update(task, completed=done, total=total)
 
         with warnings.catch_warnings():  # the result table below reports infeasible ticks itself
             warnings.simplefilter("ignore", InfeasibleTicksWarning)
-            traj = run_scenario(
-                sc.name,
-                args.solver,
-                dt=args.dt,
-                robot=robot,
-                progress=report,
-                aware=False if args.unaware else None,
-                probe=args.probe,
-                plant=plant,
-                **options,
-            )
+            traj = run(None, plant, report)
+    rs = traj.run_summary(robot.qdd_max)
     traj.to_csv(out / "trajectory.csv")
-    traj.write_summary(out / "summary.json")
+    traj.write_summary(out / "summary.json", robot.qdd_max)
     extra = {k: traj.meta[k] for k in ("plant", "kp", "lead_s", "lag_s", "effectiveness") if k in traj.meta}
     if extra:  # the plant and feedback of a non-default run, and the observer's effectiveness estimates
         import json
@@ -98,21 +402,25 @@ def cmd_run(args: argparse.Namespace) -> int:
     files = [
         out / "trajectory.csv",
         out / "summary.json",
-        plots.plot_joints(traj, out / "joints.png"),
+        plots.plot_joints(traj, out / "joints.png", qdd_max=robot.qdd_max),
         plots.plot_path(traj, robot, out / "path.png"),
     ]
     obs = plots.plot_observer(traj, out / "observer.png")
     if obs is not None:
         files.append(obs)
-    s = traj.summary()
+    s = rs.to_dict()
     table = Table(title=f"ftik run {sc.name}", show_header=False)
     table.add_row("scenario", sc.description)
     knows = "knows" if s["controller_knows_faults"] else "does not know"
-    table.add_row("solver / dt", f"{s['solver']} / {s['dt']} s, controller {knows} the faults")
+    degraded = f", degraded mode {traj.meta['degraded']}" if "degraded" in traj.meta else ""
+    table.add_row("solver / dt", f"{s['solver']} / {s['dt']} s, controller {knows} the faults{degraded}")
     table.add_row("faults", ", ".join(f"{f['joint']} {f['kind']} @ {f['time_s']:g} s" for f in s["faults"]))
     table.add_row("max EE error", f"{s['max_position_error_m']:.3e} m   (paper: {sc.paper_result})")
     table.add_row("rms EE error", f"{s['rms_position_error_m']:.3e} m")
-    table.add_row("infeasible ticks", f"{s['fallback_ticks']} of {s['ticks']} (least-squares fallback)")
+    table.add_row("infeasible ticks", f"{s['fallback_ticks']} of {s['ticks']} (degraded mode)")
+    if rs.smoothness is not None:
+        for label, text in smoothness_rows(rs.smoothness):
+            table.add_row(label, text)
     table.add_row("solve time", f"median {s['median_solve_us']:.1f} µs, p99 {s['p99_solve_us']:.1f} µs")
     table.add_row("wall time", f"{s['wall_time_s']:.2f} s")
     if traj.meta.get("kp") is not None:
@@ -125,11 +433,14 @@ def cmd_run(args: argparse.Namespace) -> int:
         table.add_row("joint status", ", ".join(f"{k}: {v}" for k, v in s["joint_status"].items()))
     table.add_row("files", "\n".join(str(f) for f in files))
     console.print(table)
+    if rs.smoothness is not None:
+        console.print(smoothness_table(rs.smoothness))
     if s["fallback_ticks"]:
-        console.print(
-            f"[yellow]warning:[/] {s['fallback_ticks']} ticks could not meet the path (task infeasible "
-            "with these faults); the least-squares-feasible motion was used there."
-        )
+        mode = traj.meta.get("degraded")
+        how = {"smooth": "a smooth degraded motion (damped least squares inside the acceleration and jerk limits)",
+               "least-squares": "the least-squares-feasible motion"}.get(str(mode), "the controller's best effort")
+        note(f"{s['fallback_ticks']} ticks could not meet the path (task infeasible with these faults); "
+             f"{how} was used there.", label="warning", style="yellow")  # fmt: skip
     return 0
 
 
@@ -178,10 +489,28 @@ def _mujoco_plant(args: argparse.Namespace) -> Plant:
     return MujocoPlant(**kw)
 
 
+#: ``--solver`` names that are not a :class:`ftik.QPController` (the QP options do not apply).
+NOT_QP = ("pdnn-ode", "pink", "mink")
+
+
 def controller_options(args: argparse.Namespace, plant: Plant | None, dt: float) -> dict[str, Any]:
-    """QPController options from ``--kp`` and ``--lag-aware`` (which aims the feed-forward past
-    the plant's delay and inverts its lag, ftik.controllers.qp; default kp min(50, 0.5/dt) there)."""
+    """QPController options from ``--kp``, ``--lag-aware`` (which aims the feed-forward past the
+    plant's delay and inverts its lag, ftik.controllers.qp; default kp min(50, 0.5/dt) there) and
+    ``--degraded``.
+
+    Raises:
+        FtikError: one of them with a controller that is not a QP controller, or a bad value.
+    """
+    given = [flag for flag, value in (("--kp", args.kp), ("--lag-aware", args.lag_aware or None),
+                                      ("--degraded", getattr(args, "degraded", None))) if value is not None]
+    solver = getattr(args, "solver", None)
+    if given and solver in NOT_QP:
+        raise FtikError(f"{', '.join(given)} set(s) the QP controller's options; {solver!r} is not a QP controller "
+                        "(use a QP backend such as pdnn or exact, or pdnn-euler, pdnn-rest, pdnn-accel, pinv, "
+                        "unaware-qp)")  # fmt: skip
     out: dict[str, Any] = {}
+    if getattr(args, "degraded", None) is not None:
+        out["degraded"] = args.degraded
     if args.kp is not None:
         out["kp"] = positive(args.kp, "--kp")
     if args.lag_aware:
@@ -196,7 +525,8 @@ def controller_options(args: argparse.Namespace, plant: Plant | None, dt: float)
 def cmd_bench(args: argparse.Namespace) -> int:
     from ftik.tools.bench import run_bench_cli
 
-    return run_bench_cli(args, console, progress_bar, prepare_out_dir)
+    return run_bench_cli(args, console, progress_bar,
+                         lambda given, default, force: output_dir(given, default, force, "bench"))
 
 
 def cmd_campaign(args: argparse.Namespace) -> int:
@@ -213,7 +543,8 @@ def cmd_campaign(args: argparse.Namespace) -> int:
                         probe=args.probe)
     if args.workers < 1:
         raise InvalidInput(f"--workers must be >= 1, got {args.workers}")
-    out = prepare_out_dir(Path(args.out or "ftik-out/campaign"), args.force)
+    create_out = output_dir(args.out, "ftik-out/campaign", args.force, "campaign")
+    out = create_out()
     with progress_bar() as bar:
         task = bar.add_task("campaign", total=1)
         res = campaign.run_campaign(
@@ -246,7 +577,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     table.add_row("files", "\n".join(str(f) for f in files))
     console.print(table)
     if s["errors"]:
-        console.print(f"[yellow]warning:[/] {len(s['errors'])} runs failed; see summary.json")
+        note(f"{len(s['errors'])} runs failed; see summary.json", label="warning", style="yellow")
     return 1 if s["errors"] else 0
 
 
@@ -260,23 +591,71 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_solvers(args: argparse.Namespace) -> int:
+#: What each controller name of :data:`ftik.controllers.CONTROLLERS` runs (``ftik solvers``).
+CONTROLLER_DESCRIPTIONS = {
+    "pdnn-ode": "the paper's closed-loop network (10) integrated as a stiff ODE (ClosedLoopPDNN)",
+    "pink": "pink's solve_ik on the same task (soft FrameTask, ftik's box as a pink limit)",
+    "mink": "mink's solve_ik on the same task, on the robot's MuJoCo model",
+    "pinv": "baseline: damped pseudoinverse, no bounds",
+    "unaware-qp": "baseline: the fault-unaware QP (plans with every joint free)",
+    "pdnn-euler": "the paper's plain network (7), forward Euler (QPController pdnn, method='euler')",
+    "pdnn-rest": "pdnn with the repetitive-motion objective (rest_gain 0.5 /s)",
+    "pdnn-accel": "pdnn with acceleration limits on every tick (accel_limit 10 rad/s²)",
+}
+
+
+def _option(key: str, value: Any) -> str:
+    if isinstance(value, float) and value.is_integer() and "iter" in key:
+        return f"{key}={int(value)}"  # an iteration cap is a count
+    if isinstance(value, float):
+        return f"{key}={value:g}"
+    return f"{key}={value}"
+
+
+def solver_rows() -> list[tuple[str, str, str, str, str]]:
+    """``(name, kind, installed, tolerances, description)`` of every ``--solver`` name: the
+    registered QP backends, then the controllers; the default marked ``(default)``."""
+    from ftik.controllers import CONTROLLERS, make_controller
+    from ftik.robot import load_robot
     from ftik.solvers import Solver, available_solvers, backend_spec, registered_solvers
-
-    table = Table("solver", "installed", "tolerances", "description")
-    avail = set(available_solvers())
-    for name in registered_solvers():
-        spec = backend_spec(name) if name in avail else None
-        tol = str(Solver(name).tolerances) if spec else f"pip install {_pkg(name)}"
-        table.add_row(name, "yes" if spec else "no", tol, spec.description if spec else "")
-    console.print(table)
-    return 0
-
-
-def _pkg(name: str) -> str:
     from ftik.solvers.registry import _REGISTRY
 
-    return str(_REGISTRY[name].package)
+    def tolerances(values: dict[str, Any]) -> str:
+        return ", ".join(_option(k, v) for k, v in values.items()) or "-"
+
+    def label(name: str) -> str:
+        return name + (" (default)" if name == DEFAULT_SOLVER else "")
+
+    rows = []
+    avail = set(available_solvers())
+    for name in registered_solvers():
+        if name in avail:
+            rows.append((label(name), "QP backend", "yes", tolerances(Solver(name).tolerances),
+                         backend_spec(name).description))
+        else:
+            rows.append((label(name), "QP backend", "no", f"pip install {_REGISTRY[name].package}", ""))
+    robot = load_robot("iiwa7")
+    for name in CONTROLLERS:
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                ctrl = make_controller(name, robot)
+        except FtikError as exc:  # its package is missing: the message names it
+            rows.append((label(name), "controller", "no", str(exc), CONTROLLER_DESCRIPTIONS.get(name, "")))
+            continue
+        rows.append((label(name), "controller", "yes", tolerances(dict(getattr(ctrl, "tolerances", {}) or {})),
+                     CONTROLLER_DESCRIPTIONS.get(name, "")))
+    return rows
+
+
+def cmd_solvers(args: argparse.Namespace) -> int:
+    """``ftik solvers``: every ``--solver`` name, whether it is installed, what it runs with."""
+    table = Table("solver", "kind", "installed", "tolerances", "description",
+                  title=f"--solver names (ftik run's default: {DEFAULT_SOLVER})")
+    for row in solver_rows():
+        table.add_row(*row)
+    console.print(table)
+    return 0
 
 
 def cmd_view(args: argparse.Namespace) -> int:
@@ -286,7 +665,7 @@ def cmd_view(args: argparse.Namespace) -> int:
     from ftik.tools.viewer import replay
 
     handle = replay(args.dir, port=args.port, speed=args.speed)
-    console.print(f"replaying [bold]{args.dir}[/] at {handle.url}  (Ctrl-C to stop)")
+    console.print(f"replaying {args.dir} at {handle.url}  (Ctrl-C to stop)")
     if not args.no_browser:
         webbrowser.open(handle.url)
     try:
@@ -299,13 +678,25 @@ def cmd_view(args: argparse.Namespace) -> int:
 def build_parser() -> argparse.ArgumentParser:
     """The ``ftik`` argument parser with its subcommands (the docs' CLI page is generated from it)."""
     p = argparse.ArgumentParser(prog="ftik", description="Fault-tolerant inverse kinematics of redundant arms")
+    p.add_argument("--version", action="version", version=f"ftik {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
-    r = sub.add_parser("run", help="run a scenario, print its result, write CSV/JSON/PNG")
+    r = sub.add_parser("run", help="run a scenario, print its result, write CSV/JSON/PNG",
+                       description="Run a scenario in closed loop, print its result table (tracking error, "
+                       "infeasible ticks, smoothness of the commanded motion) and write trajectory.csv, "
+                       "summary.json, joints.png and path.png into --out.")  # fmt: skip
     r.add_argument("scenario", help="scenario name (see `ftik scenarios`)")
-    r.add_argument("--solver", default="exact", help="QP backend (see `ftik solvers`) or pdnn-ode")
+    r.add_argument("--solver", default=DEFAULT_SOLVER,
+                   help="QP backend or controller (see `ftik solvers`; default: %(default)s, the paper's "
+                   "primal-dual neural network)")  # fmt: skip
+    r.add_argument("--degraded", choices=("smooth", "least-squares"), default=None,
+                   help="QP controller: what an unreachable tick commands: a smooth motion inside the "
+                   "robot's acceleration and jerk limits (the default) or the paper's least-squares fallback")
     r.add_argument("--dt", type=float, default=None, help="control period [s] (default: the scenario's)")
-    r.add_argument("--out", default=None, help="output directory (default ./ftik-out/SCENARIO)")
-    r.add_argument("--force", action="store_true", help="overwrite an output directory that holds results")
+    r.add_argument("--out", default=None,
+                   help="output directory (default ./ftik-out/SCENARIO, where a re-run replaces ftik's earlier "
+                   "results; a directory given here that holds results or other files is refused without --force)")
+    r.add_argument("--force", action="store_true",
+                   help="write into an output directory that holds results (replaced) or other files (left alone)")
     r.add_argument("--unaware", action="store_true", help="hide the faults from the controller (baseline)")
     r.add_argument("--robot", default="iiwa7", help="iiwa7 (default), panda, xarm7, or a URDF path with --ee-frame")
     r.add_argument("--ee-frame", default=None, help="end-effector frame name (needed for a URDF path)")
@@ -362,10 +753,12 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--scheduler", default=None, help="Dask scheduler address (default: a local cluster)")
     c.add_argument("--workers", type=int, default=2, help="workers of the local cluster")
     c.add_argument("--out", default=None, help="output directory (default ./ftik-out/campaign)")
-    c.add_argument("--force", action="store_true", help="overwrite an output directory that holds results")
+    c.add_argument("--force", action="store_true",
+                   help="write into an output directory that holds results (replaced) or other files (left alone)")
     c.set_defaults(func=cmd_campaign)
     sub.add_parser("scenarios", help="list scenarios").set_defaults(func=cmd_scenarios)
-    sub.add_parser("solvers", help="list QP backends and their tolerances").set_defaults(func=cmd_solvers)
+    sub.add_parser("solvers", help="list every --solver name: QP backends and controllers, installed or not, "
+                   "with their tolerances").set_defaults(func=cmd_solvers)
     v = sub.add_parser("view", help="replay a run (trajectory.csv + summary.json) in a browser 3-D view")
     v.add_argument("dir", help="run folder, e.g. ftik-out/paper-circle")
     v.add_argument("--port", type=int, default=8080, help="port on 127.0.0.1 (next free one if taken)")
@@ -381,10 +774,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.func(args))
     except FtikError as exc:
-        console.print(f"[red]ftik: error:[/] {exc}", soft_wrap=True)  # one line, never wrapped at 80 columns
+        error(str(exc))
         return 2
     except KeyboardInterrupt:
-        console.print("[red]interrupted[/]")
+        console.print("interrupted", style="red")
         return 130
 
 

@@ -9,9 +9,12 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from numpy.typing import ArrayLike, NDArray  # noqa: E402
 
 from ftik.robot import Robot  # noqa: E402
 from ftik.trajectory import Trajectory  # noqa: E402
+
+Array = NDArray[np.float64]
 
 
 def _fault_lines(ax: plt.Axes, traj: Trajectory) -> None:
@@ -19,9 +22,19 @@ def _fault_lines(ax: plt.Axes, traj: Trajectory) -> None:
         ax.axvline(float(f["time_s"]), color="0.5", ls="--", lw=0.8)
 
 
-def plot_joints(traj: Trajectory, path: str | Path) -> Path:
-    """Joint angles over time with fault onsets marked (paper Figs 1, 2)."""
-    fig, ax = plt.subplots(figsize=(8, 4.5), constrained_layout=True)
+def commanded_acceleration(traj: Trajectory) -> tuple[Array, Array]:
+    """``(t, acc)``: the commanded joint acceleration ``(qd_cmd[k+1] - qd_cmd[k]) / dt``
+    [rad/s²], (T-1, n), at the tick each belongs to (``t[1:]`` [s]); see
+    :mod:`ftik.trajectory`."""
+    return traj.t[1:], np.diff(traj.qd_cmd, axis=0) / np.diff(traj.t)[:, None]
+
+
+def plot_joints(traj: Trajectory, path: str | Path, qdd_max: ArrayLike | None = None) -> Path:
+    """Joint angles over time with fault onsets marked (paper Figs 1, 2), and under them the
+    commanded joint acceleration (symmetric log scale, linear within ±1 rad/s²; unreachable
+    ticks shaded; ``±max(qdd_max)`` dotted when the limits [rad/s²] are given)."""
+    fig, (ax, ax_a) = plt.subplots(2, 1, figsize=(8, 7.5), sharex=True, constrained_layout=True,
+                                   gridspec_kw={"height_ratios": [3, 2]})  # fmt: skip
     for i, name in enumerate(traj.joint_names):
         ax.plot(traj.t, traj.q[:, i], label=name)
     _fault_lines(ax, traj)
@@ -35,11 +48,34 @@ def plot_joints(traj: Trajectory, path: str | Path) -> Path:
             ha="right",
             color="0.3",
         )
-    ax.set(xlabel="t [s]", ylabel="joint angle [rad]", title=f"{traj.meta.get('scenario') or 'run'}: joint angles")
+    ax.set(ylabel="joint angle [rad]", title=f"{traj.meta.get('scenario') or 'run'}: joint angles")
     ax.legend(ncol=4, fontsize=8)
+    if traj.t.size > 1:
+        t_acc, acc = commanded_acceleration(traj)
+        for i, name in enumerate(traj.joint_names):
+            ax_a.plot(t_acc, acc[:, i], lw=0.8, label=name)
+        _shade_unreachable(ax_a, traj)
+        if qdd_max is not None:
+            top = float(np.max(qdd_max))
+            for sign in (1.0, -1.0):
+                ax_a.axhline(sign * top, color="0.3", ls=":", lw=0.8)
+        ax_a.set_yscale("symlog", linthresh=1.0)
+    _fault_lines(ax_a, traj)
+    ax_a.set(xlabel="t [s]", ylabel="commanded accel. [rad/s²]",
+             title="commanded joint acceleration (qd_cmd[k+1] - qd_cmd[k]) / dt"
+             + ("; unreachable ticks shaded" if traj.fallback.any() else ""))  # fmt: skip
+    ax_a.grid(True, which="major", alpha=0.3)
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return Path(path)
+
+
+def _shade_unreachable(ax: plt.Axes, traj: Trajectory) -> None:
+    """Shade the stretches of unreachable (fallback) ticks."""
+    fb = np.concatenate([[False], traj.fallback, [False]]).astype(np.int8)
+    starts, ends = np.flatnonzero(np.diff(fb) == 1), np.flatnonzero(np.diff(fb) == -1) - 1
+    for a, b in zip(starts, ends, strict=True):
+        ax.axvspan(float(traj.t[a]), float(traj.t[b]), color="tab:orange", alpha=0.12, lw=0)
 
 
 def plot_path(traj: Trajectory, robot: Robot, path: str | Path, snapshots: int = 8) -> Path:

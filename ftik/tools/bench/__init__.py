@@ -47,6 +47,10 @@ Timing (honest by construction)
   apart: an unreachable stretch (scenario ``circle-joint4-lock``) costs a fallback per tick.
 * Ratios are against the fastest registered backend **measured in the same run**.
 
+Smoothness of each closed loop (:meth:`ftik.Trajectory.smoothness`): peak commanded
+acceleration, its ratio to the robot's ``qdd_max``, peak jerk and acceleration sign flips per
+second per joint, feasible and unreachable ticks apart, with and without the lock ticks.
+
 Accuracy (SPEC §7): ``max_deviation_from_exact`` = max over ticks of ``max|u - u_exact|``
 [rad/s]; ``max_equality_residual`` = max ``|J u - v_d|`` [m/s] over the ticks whose problem is
 feasible; ``max_bound_violation`` [rad/s]; ``max_position_error_m`` of the closed loop [m].
@@ -59,6 +63,7 @@ from __future__ import annotations
 
 import argparse
 import gc
+import math
 import shlex
 import sys
 import time
@@ -66,6 +71,9 @@ import warnings
 from collections.abc import Callable
 from pathlib import Path as FsPath
 from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
 
 from ftik.controllers import CONTROLLERS, Controller, make_controller
 from ftik.exceptions import FtikError, InfeasibleTicksWarning, SolverNotFound
@@ -81,7 +89,9 @@ from .report import (
     machine_line,
     markdown_table,
     plot_bench,
+    rich_smoothness_table,
     rich_table,
+    smoothness_rows,
     table_rows,
     tail_rows,
     write_json,
@@ -115,6 +125,29 @@ def command_line(
     return shlex.join(parts)
 
 
+def check_arguments(scenario: str, solvers: list[str] | None, repeat: int, duration: float | None) -> list[str]:
+    """The controller names a bench runs (``solvers`` without repeats, default
+    :func:`default_solvers`), once every argument is valid.
+
+    Raises:
+        FtikError: ``repeat < 1``, ``duration`` not finite and > 0, an unknown scenario or
+            solver name.
+    """
+    if repeat < 1:
+        raise FtikError(f"--repeat must be >= 1, got {repeat}")
+    if duration is not None and not (math.isfinite(duration) and duration > 0):
+        raise FtikError(f"--duration must be a finite number of seconds > 0, got {duration}")
+    get_scenario(scenario)
+    names = default_solvers() if solvers is None else list(dict.fromkeys(solvers))
+    if not names:
+        raise FtikError("--solvers names no solver")
+    known = set(registered_solvers()) | set(CONTROLLERS)
+    unknown = [n for n in names if n not in known]
+    if unknown:
+        raise SolverNotFound(f"unknown solver(s) {unknown}; known: {sorted(known)}", unknown[0])
+    return names
+
+
 def run_bench(
     scenario: str = "paper-circle",
     solvers: list[str] | None = None,
@@ -143,15 +176,7 @@ def run_bench(
     Raises:
         FtikError: ``repeat < 1``, an unknown solver or scenario name.
     """
-    if repeat < 1:
-        raise FtikError(f"--repeat must be >= 1, got {repeat}")
-    get_scenario(scenario)
-    names = default_solvers() if solvers is None else list(dict.fromkeys(solvers))
-    known = set(registered_solvers()) | set(CONTROLLERS)
-    unknown = [n for n in names if n not in known]
-    if unknown:
-        raise SolverNotFound(f"unknown solver(s) {unknown}; known: {sorted(known)}", unknown[0])
-
+    names = check_arguments(scenario, solvers, repeat, duration)
     wall0 = time.perf_counter()
     machine = machine_info()
     robot = load_robot("iiwa7")
@@ -214,7 +239,7 @@ def run_bench(
     for r in per_problem:
         r.finish(floor_stats)
     for r in runners:
-        _closed_loop(r, duration)
+        _closed_loop(r, duration, robot.qdd_max)
         if not r.per_problem:
             r.finish_floor(floor_stats)
         step(f"closed loop {r.name}")
@@ -248,8 +273,9 @@ def run_bench(
     )
 
 
-def _closed_loop(r: Runner, duration: float | None) -> None:
-    """Run ``r``'s closed loop and fill the closed-loop columns of its record."""
+def _closed_loop(r: Runner, duration: float | None, qdd_max: NDArray[np.float64]) -> None:
+    """Run ``r``'s closed loop and fill the closed-loop columns of its record (``qdd_max``
+    [rad/s²]: the robot's acceleration limits, for the smoothness ratios)."""
     try:
         with warnings.catch_warnings():  # the table reports the fallback ticks
             warnings.simplefilter("ignore", InfeasibleTicksWarning)
@@ -259,8 +285,10 @@ def _closed_loop(r: Runner, duration: float | None) -> None:
         return
     if traj is None:
         return
-    s = traj.summary()
+    summary = traj.run_summary(qdd_max)
+    s = summary.to_dict()
     rr = r.record
+    rr.smoothness = summary.smoothness
     rr.max_position_error_m, rr.rms_position_error_m = s["max_position_error_m"], s["rms_position_error_m"]
     rr.wall_s, rr.ticks = s["wall_time_s"], s["ticks"]
     rr.closed_loop_failed_ticks, rr.closed_loop_fallback_ticks = s["failed_ticks"], s["fallback_ticks"]
@@ -291,16 +319,27 @@ def run_bench_cli(
     args: argparse.Namespace,
     console: Any,
     progress_bar: Callable[[], Any],
-    prepare_out_dir: Callable[[FsPath, bool], FsPath],
+    output_dir: Callable[[str | None, str, bool], Callable[[], FsPath]],
 ) -> int:
-    """``ftik bench``: run, print the tables, write ``bench.json`` and ``bench.png``."""
+    """``ftik bench``: check every argument and the output directory, run, print the tables,
+    write ``bench.json`` and ``bench.png``.
+
+    Args:
+        args: The parsed ``ftik bench`` options (:func:`add_arguments`).
+        console: Where the tables go (a :class:`rich.console.Console`).
+        progress_bar: Makes the progress bar.
+        output_dir: ``output_dir(--out, default, --force)`` checks the output directory and
+            returns the call that creates it (:func:`ftik.tools.cli.output_dir`).
+    """
     solvers = None if args.solvers is None else [s.strip() for s in args.solvers.split(",") if s.strip()]
-    get_scenario(args.scenario)
     duration = None if args.full else (QUICK_DURATION_S if args.duration is None else args.duration)
-    out = prepare_out_dir(FsPath(args.out or f"ftik-out/bench-{args.scenario}"), args.force)
+    check_arguments(args.scenario, solvers, args.repeat, duration)
+    create_out = output_dir(args.out, f"ftik-out/bench-{args.scenario}", args.force)
+    out = create_out()
     cmd = command_line(args.scenario, solvers, args.repeat, duration, args.out)
     with progress_bar() as bar:
-        task = bar.add_task(f"bench {args.scenario}", total=1)
+        task = bar.add_task(f"bench {args.scenario}: recording the problems with exact (a first run compiles "
+                            "kernels)", total=1)  # fmt: skip
 
         def report(desc: str, done: int, total: int) -> None:
             bar.update(task, completed=done, total=total, description=desc)
@@ -308,6 +347,7 @@ def run_bench_cli(
         result = run_bench(args.scenario, solvers, args.repeat, duration, report, cmd)
     files = [write_json(result, out / "bench.json"), plot_bench(result, out / "bench.png")]
     console.print(rich_table(result))
+    console.print(rich_smoothness_table(result))
     console.print("files: " + ", ".join(str(f) for f in files))
     return 0
 
@@ -331,9 +371,12 @@ __all__ = [
     "markdown_table",
     "plot_bench",
     "record_problems",
+    "check_arguments",
+    "rich_smoothness_table",
     "rich_table",
     "run_bench",
     "run_bench_cli",
+    "smoothness_rows",
     "table_rows",
     "tail_rows",
     "write_json",

@@ -226,6 +226,72 @@ def tail_rows(result: BenchResult) -> tuple[list[str], list[list[str]]]:
     return header, rows
 
 
+def _max_over_joints(values: list[float] | None, names: list[str], spec: str = ".3g") -> str:
+    if values is None:
+        return "-"
+    j = int(np.argmax(values))
+    return f"{values[j]:{spec}} ({names[j]})"
+
+
+def smoothness_rows(result: BenchResult) -> tuple[list[str], list[list[str]]]:
+    """Header and rows of the closed-loop smoothness table: per controller, the tracking error
+    and, over the joints, the largest peak commanded acceleration, its ratio to ``qdd_max``, the
+    largest peak jerk and the most acceleration sign flips per second, feasible and unreachable
+    ticks apart, lock ticks left out; then the peak acceleration over every tick (locks in).
+    ``-``: no such ticks; N/A: no closed loop."""
+    header = [
+        "solver",
+        "closed-loop max err [m]",
+        "ticks feasible / unreachable",
+        "peak |acc| [rad/s²] feasible",
+        "unreachable",
+        "peak |acc| / qdd_max feasible",
+        "unreachable",
+        "peak |jerk| [rad/s³] feasible",
+        "unreachable",
+        "acc sign flips [1/s] feasible",
+        "unreachable",
+        "peak |acc| [rad/s²], lock ticks in",
+    ]
+    rows = []
+    for r in result.records:
+        sm = r.smoothness
+        if sm is None:
+            rows.append([r.solver, _fmt(r.max_position_error_m)] + ["N/A"] * (len(header) - 2))
+            continue
+        names, fe, un = sm.joint_names, sm.without_onsets.feasible, sm.without_onsets.unreachable
+        rows.append(
+            [
+                r.solver,
+                _fmt(r.max_position_error_m),
+                f"{fe.ticks} / {un.ticks}",
+                _max_over_joints(fe.peak_accel_rad_s2, names),
+                _max_over_joints(un.peak_accel_rad_s2, names),
+                _max_over_joints(fe.peak_accel_over_limit, names, ".2f"),
+                _max_over_joints(un.peak_accel_over_limit, names, ".2f"),
+                _max_over_joints(fe.peak_jerk_rad_s3, names),
+                _max_over_joints(un.peak_jerk_rad_s3, names),
+                _max_over_joints(fe.accel_flips_per_s, names),
+                _max_over_joints(un.accel_flips_per_s, names),
+                _max_over_joints(sm.with_onsets.run.peak_accel_rad_s2, names),
+            ]
+        )
+    return header, rows
+
+
+def _lock_note(result: BenchResult) -> str:
+    times = next((r.smoothness.onset_times_s for r in result.records if r.smoothness is not None), [])
+    locks = ", ".join(f"{t:g}" for t in times)
+    return (
+        "Smoothness of the closed loops' commanded joint velocity: acc = (qd_cmd[k+1] - qd_cmd[k]) / dt, jerk its "
+        "difference / dt, a flip = a sign change of acc with |acc| > 1 rad/s² on both sides, per joint per second of "
+        "the ticks counted; each cell is the largest over the joints (which one in brackets); feasible and "
+        "unreachable (fallback) ticks apart; "
+        + (f"lock ticks (the tick where a fault starts: t = {locks} s) left out except in the last column."
+           if locks else "no lock ticks.")
+    )
+
+
 def _markdown(header: list[str], rows: list[list[str]]) -> list[str]:
     lines = ["| " + " | ".join(h.replace("|", "\\|") for h in header) + " |", "|" + "---|" * len(header)]
     lines += ["| " + " | ".join(c.replace("|", "\\|") for c in row) + " |" for row in rows]
@@ -233,11 +299,13 @@ def _markdown(header: list[str], rows: list[list[str]]) -> list[str]:
 
 
 def markdown_table(result: BenchResult) -> str:
-    """The result table in Markdown, the worst-tick table, then the machine line, the command and
-    the notes."""
+    """The result table in Markdown, the worst-tick table, the closed-loop smoothness table, then
+    the machine line, the command and the notes."""
     lines = _markdown(*table_rows(result))
     lines.append("")
     lines += _markdown(*tail_rows(result))
+    lines.append("")
+    lines += _markdown(*smoothness_rows(result))
     lines.append("")
     lines += footnotes(result)
     return "\n".join(lines)
@@ -255,6 +323,7 @@ def footnotes(result: BenchResult) -> list[str]:
         "on the same QP (ftik.tools.bench.bare), solve ×bare = ftik's adapter overhead (medians, feasible problems); "
         "tick = Controller.step (FK + Jacobian + box + QP build + solve). ✗ = deviation above "
         f"{result.deviation_bound:g}. failures = identical problems / closed-loop ticks.",
+        _lock_note(result),
     ]
     if floor is not None:
         out.append(
@@ -299,6 +368,7 @@ def rich_table(result: BenchResult) -> Any:
     so it fits a terminal), the worst ticks, and the tolerances each solver ran with."""
     from rich.console import Group
     from rich.table import Table
+    from rich.text import Text
 
     header, rows = table_rows(result)
     short = [
@@ -319,23 +389,40 @@ def rich_table(result: BenchResult) -> Any:
     ]
     table = Table(title=f"ftik bench {result.scenario}")
     for h in short:
-        table.add_column(h, overflow="fold")
-    tols = Table("solver", "tolerances", title="tolerances (published with the results)")
+        table.add_column(Text(h), overflow="fold")  # Text: printed as written ("[m]" is no markup)
+    tols = Table(title="tolerances (published with the results)")
+    tols.add_column(Text("solver"))
+    tols.add_column(Text("tolerances"))
     for r, row in zip(result.records, rows, strict=True):
         style = "red" if (r.within_bound is False or r.error) else None
-        table.add_row(row[0], *row[2:], style=style)
-        tols.add_row(row[0], row[1])
+        table.add_row(*map(Text, [row[0], *row[2:]]), style=style)
+        tols.add_row(Text(row[0]), Text(row[1]))
     t_header, t_rows = tail_rows(result)
     tail = Table(
         title="worst ticks: p99.9 / max, feasible and infeasible ticks apart",
-        caption="\n".join(footnotes(result)),
+        caption=Text("\n".join(footnotes(result))),
         caption_justify="left",
     )
     for h in t_header:
-        tail.add_column(h, overflow="fold")
+        tail.add_column(Text(h), overflow="fold")
     for row in t_rows:
-        tail.add_row(*row)
+        tail.add_row(*map(Text, row))
     return Group(table, tail, tols)
+
+
+def rich_smoothness_table(result: BenchResult) -> Any:
+    """:func:`smoothness_rows` as a :class:`rich.table.Table` (cells printed as written)."""
+    from rich.table import Table
+    from rich.text import Text
+
+    header, rows = smoothness_rows(result)
+    table = Table(title="closed loop: smoothness of the commanded motion (max over joints)",
+                  caption=Text(_lock_note(result)), caption_justify="left")  # fmt: skip
+    for h in header:
+        table.add_column(Text(h), overflow="fold")
+    for row in rows:
+        table.add_row(*map(Text, row))
+    return table
 
 
 # --------------------------------------------------------------------------------------------
@@ -356,9 +443,37 @@ def _mpl_at_least(version: str, major: int, minor: int) -> bool:
         return True
 
 
+def _smoothness_panel(ax: Any, recs: list[BenchRecord], y: Any) -> None:
+    """Closed-loop peak |acc| / qdd_max (max over joints, lock ticks left out), feasible and
+    unreachable ticks as bars; the most acceleration sign flips per second written beside."""
+
+    def worst(values: list[float] | None) -> float:
+        return float(max(values)) if values else np.nan
+
+    for offset, part, color in ((-0.2, "feasible", "tab:green"), (0.2, "unreachable", "tab:purple")):
+        ratio = [np.nan if r.smoothness is None else worst(getattr(r.smoothness.without_onsets, part)
+                                                                .peak_accel_over_limit) for r in recs]  # fmt: skip
+        ax.barh(y + offset, np.maximum(ratio, 1e-6), 0.4, color=color, label=f"{part} ticks")
+        for i, r in enumerate(recs):
+            if r.smoothness is None:
+                continue
+            flips = getattr(r.smoothness.without_onsets, part).accel_flips_per_s
+            if flips and np.isfinite(ratio[i]):
+                ax.annotate(f"{max(flips):.3g} flips/s", (max(ratio[i], 1e-6), i + offset), fontsize=6,
+                            xytext=(3, 0), textcoords="offset points", va="center")  # fmt: skip
+    ax.axvline(1.0, color="0.3", ls="--", lw=0.8, label="qdd_max")
+    ax.set(xscale="log", yticks=y, yticklabels=[r.solver for r in recs],
+           xlabel="max over joints of peak |acc| / qdd_max",
+           title="closed loop: commanded acceleration (lock ticks left out)")  # fmt: skip
+    ax.set_ylim(len(recs) - 0.5, -0.5)
+    ax.legend(fontsize=8, loc="lower right")
+
+
 def plot_bench(result: BenchResult, path: FsPath) -> FsPath:
-    """Two panels: accuracy (deviation from exact, closed-loop error) and per-call time (solve
-    box plots, bare-call and tick medians, the FK+J floor)."""
+    """Three panels: accuracy (deviation from exact, closed-loop error), per-call time (solve
+    box plots, bare-call and tick medians, the FK+J floor) and the closed loops' smoothness
+    (peak commanded acceleration over ``qdd_max`` and sign flips, feasible and unreachable ticks
+    apart)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -367,7 +482,7 @@ def plot_bench(result: BenchResult, path: FsPath) -> FsPath:
     recs = result.records
     names = [r.solver for r in recs]
     y = np.arange(len(recs))
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(13, 0.45 * len(recs) + 2.5), constrained_layout=True)
+    fig, (ax1, ax2, ax3) = plt.subplots(1, 3, figsize=(18, 0.45 * len(recs) + 2.5), constrained_layout=True)
     tiny = 1e-17
     dev = [
         max(r.max_deviation_from_exact or 0.0, tiny) if r.max_deviation_from_exact is not None else np.nan
@@ -412,6 +527,7 @@ def plot_bench(result: BenchResult, path: FsPath) -> FsPath:
     )
     ax2.set_ylim(len(recs) - 0.5, -0.5)
     ax2.legend(fontsize=8, loc="lower right")
+    _smoothness_panel(ax3, recs, y)
     fig.suptitle(f"ftik bench {result.scenario} — {machine_line(result.machine)}", fontsize=9)
     fig.savefig(path, dpi=120)
     plt.close(fig)

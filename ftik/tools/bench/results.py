@@ -10,6 +10,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ftik.trajectory import Smoothness
+
 #: Accuracy bound against ``exact`` every QP backend should meet with its documented tolerances.
 DEVIATION_BOUND = 1e-6
 
@@ -37,6 +39,10 @@ TIMING_NOTES = {
     "order": "timed passes interleaved across controllers and the floor; each pass resets the solver "
     "(warm starts within a pass)",
     "ratios": "median / median of the fastest registered backend, measured in the same run",
+    "smoothness": "closed loop, commanded joint velocity qd_cmd: acc[k] = (qd_cmd[k+1] - qd_cmd[k]) / dt, jerk its "
+    "difference / dt, flips = sign changes of acc with |acc| > 1 rad/s^2 on both sides per joint per second; "
+    "feasible and unreachable (fallback) ticks apart; the table's figures are the max over joints without the "
+    "lock ticks (the tick where a fault starts), records[].smoothness has them per joint with and without",
 }
 
 
@@ -135,6 +141,9 @@ class BenchRecord:
         failures: Identical problems without a usable answer (``found=False`` or an exception).
         closed_loop_failed_ticks, closed_loop_fallback_ticks: From the closed-loop run.
         limit_violation: Closed loop: joint position [rad] / velocity [rad/s] limit overshoot.
+        smoothness: Closed loop: peak commanded acceleration, peak jerk and acceleration sign
+            flips per joint, feasible and unreachable ticks apart, with and without the lock ticks
+            (:class:`ftik.trajectory.Smoothness`, the robot's ``qdd_max`` for the ratios).
         warmup_s: Wall time of the untimed warm-up pass [s] (numba compile included).
         notes: Caveats of this row.
         error: Set when the solver raised (the row is then partial).
@@ -186,6 +195,7 @@ class BenchRecord:
     closed_loop_failed_ticks: int | None = None
     closed_loop_fallback_ticks: int | None = None
     limit_violation: dict[str, float] | None = None
+    smoothness: Smoothness | None = None
     warmup_s: float | None = None
     notes: list[str] = field(default_factory=list)
     error: str | None = None
@@ -210,6 +220,8 @@ class BenchRecord:
             value = getattr(out, key)
             if isinstance(value, dict):
                 setattr(out, key, TimingSplit(**value))
+        if isinstance(out.smoothness, dict):
+            out.smoothness = Smoothness.from_dict(out.smoothness)
         return out
 
 
