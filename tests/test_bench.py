@@ -365,3 +365,31 @@ def test_bench_shows_both_pdnn_variants_and_the_beyond_paper_controllers() -> No
         err = recs[n].max_position_error_m
         # the circle starts at full speed: from rest, 10 rad/s² needs ~10 ms to reach it (7.5e-5 m)
         assert err is not None and err < (2e-4 if n == "pdnn-accel" else 2e-5), (n, err)
+
+
+def test_closed_loops_report_their_smoothness(unreachable: bench.BenchResult, bench_json: dict,
+                                              iiwa: ftik.Robot) -> None:
+    """Every closed loop carries the smoothness of its commanded motion (the library's figures
+    of the same run), in the JSON per joint and in the table, feasible and unreachable apart."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ftik.InfeasibleTicksWarning)
+        traj = run_scenario("circle-joint4-lock", "exact", robot=iiwa, duration=1.5)
+    exact = unreachable.record("exact")
+    assert exact.smoothness == traj.smoothness(iiwa.qdd_max)
+    split = exact.smoothness.without_onsets
+    assert split.unreachable.ticks == exact.closed_loop_fallback_ticks > 0
+    assert split.feasible.ticks + split.unreachable.ticks == exact.ticks - 1  # every tick after the first
+    header, rows = bench.smoothness_rows(unreachable)
+    assert header[3].startswith("peak |acc|") and "flips" in header[9]
+    row = rows[[r.solver for r in unreachable.records].index("exact")]
+    worst = int(np.argmax(split.unreachable.peak_accel_rad_s2))
+    assert row[4] == f"{split.unreachable.peak_accel_rad_s2[worst]:.3g} (joint{worst + 1})"
+    md = bench.markdown_table(unreachable)
+    assert "acc sign flips [1/s] feasible" in md and "lock ticks (the tick where a fault starts: t = 1 s)" in md
+    for r in bench_json["records"]:
+        sm = r["smoothness"]
+        assert len(sm["without_onsets"]["feasible"]["peak_accel_rad_s2"]) == 7, r["solver"]
+        assert sm["qdd_max_rad_s2"] == pytest.approx(iiwa.qdd_max.tolist())
+        assert sm["onset_ticks"] == [0], r["solver"]  # 0.3 s of the paper circle: joint 7's lock at t = 0

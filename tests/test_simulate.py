@@ -141,8 +141,9 @@ def test_cli_errors_are_clear(tmp_path, capsys) -> None:
 
 
 def test_run_summary_is_a_typed_record(iiwa: ftik.Robot) -> None:
-    """Trajectory.run_summary() is typed; summary() is its JSON form with the same names in the same
-    order as summary.json has always had (pose fields only for a pose task, meta entries last)."""
+    """Trajectory.run_summary() is typed; summary() is its JSON form with the names summary.json has
+    always had in the same order, the smoothness added (pose fields only for a pose task, meta
+    entries last)."""
     traj = run_scenario("paper-detection", duration=0.2, robot=iiwa)
     rs = traj.run_summary()
     assert isinstance(rs, ftik.RunSummary) and rs.ticks == 201 and rs.fallback_ticks == 0
@@ -151,7 +152,8 @@ def test_run_summary_is_a_typed_record(iiwa: ftik.Robot) -> None:
     assert s == rs.to_dict()
     assert list(s) == ["scenario", "robot", "solver", "dt", "duration_s", "ticks", "max_position_error_m",
                        "rms_position_error_m", "final_position_error_m", "faults", "controller_knows_faults",
-                       "fallback_ticks", "failed_ticks", "median_solve_us", "p99_solve_us", "wall_time_s", "task",
+                       "fallback_ticks", "failed_ticks", "median_solve_us", "p99_solve_us", "wall_time_s",
+                       "smoothness", "task",
                        "tolerances", "joint_status", "detection_time_s", "sigma_final", "limit_violation"]
     json.dumps(s, allow_nan=False)
     pose = run_scenario("circle-6d", duration=0.05, robot=iiwa).run_summary()
