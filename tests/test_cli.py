@@ -42,6 +42,16 @@ def test_messages_are_printed_as_written(tmp_path: Path, capsys: pytest.CaptureF
     assert capsys.readouterr().out.splitlines() == ["x [rad/s]", "y [m] [bold]z[/]"]
 
 
+def test_view_without_viser_names_the_extra(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                            monkeypatch: pytest.MonkeyPatch) -> None:
+    out = tmp_path / "run"
+    assert main(["run", "paper-experiment", "--out", str(out)]) == 0
+    capsys.readouterr()
+    monkeypatch.setitem(sys.modules, "viser", None)  # import viser fails as if it were not installed
+    code, text = run_cli(["view", str(out), "--no-browser"], capsys)
+    assert code == 2 and "pip install 'ftik[viewer]'" in text, text
+
+
 def test_version_and_help_show_the_default_solver(capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(SystemExit) as info:
         main(["--version"])

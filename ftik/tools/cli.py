@@ -268,6 +268,25 @@ def check_solver(name: str) -> str:
                          f"{', '.join(CONTROLLERS)} (see `ftik solvers`)", name)  # fmt: skip
 
 
+def check_ticks(duration: float, dt: float) -> int:
+    """The ticks of a run of ``duration`` [s] at ``dt`` [s], checked as :func:`ftik.simulate`
+    checks them (so a bad ``--dt`` is refused before anything runs).
+
+    Raises:
+        InvalidInput: fewer than one tick, or more than :data:`ftik.simulation.MAX_TICKS`.
+    """
+    from ftik.exceptions import InvalidInput
+    from ftik.simulation import MAX_TICKS
+
+    ticks = int(round(duration / dt))
+    if ticks < 1:
+        raise InvalidInput(f"--dt {dt:g} s is longer than the scenario ({duration:g} s): not one tick")
+    if ticks > MAX_TICKS:
+        raise InvalidInput(f"--dt {dt:g} s gives {ticks} ticks over the scenario's {duration:g} s, "
+                           f"more than {MAX_TICKS}")
+    return ticks
+
+
 def compact(value: float | None) -> str:
     """A figure in at most 7 characters: 3 significant digits from 0.01 to 1000, the integer to
     9999, else 2 (``1.1e5``, ``-1.4e-11``); ``-`` for none."""
@@ -304,6 +323,8 @@ def smoothness_rows(sm: Smoothness) -> list[tuple[str, str]]:
         k = _worst(fig.accel_flips_per_s)
         if k is None or fig.accel_flips_per_s is None:
             flips.append(f"{label}: no ticks")
+        elif fig.accel_flips_per_s[k] == 0.0:
+            flips.append(f"{label}: none")
         else:
             flips.append(f"{label}: max {fig.accel_flips_per_s[k]:.3g} /s ({names[k]})")
     lock = ", ".join(f"{t:g}" for t in sm.onset_times_s)
@@ -367,9 +388,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     bind = getattr(plant, "bind", None)
     if callable(bind):  # the MuJoCo plant builds its model now: a robot it cannot model is refused here
         bind(robot)
+    dt = sc.dt if args.dt is None else args.dt
+    ticks = check_ticks(sc.duration, dt)
     create_out = output_dir(args.out, f"ftik-out/{sc.name}", args.force, "run")
     aware = False if args.unaware else None
-    dt = sc.dt if args.dt is None else args.dt
 
     def run(duration: float | None, run_plant: Plant | None, progress: Callable[[int, int], None] | None = None
             ) -> Any:  # fmt: skip
@@ -379,7 +401,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     # a few ticks of the same run (its own controller, plant and observer): compiles what it uses,
     # and refuses what only building the controller can tell (a missing package, a pose scenario
     # with a position-only controller) before the progress bar
-    warm_up(lambda: run(WARMUP_TICKS * dt, make_plant(args)))
+    warm_up(lambda: run(min(WARMUP_TICKS, ticks) * dt, make_plant(args)))
     out = create_out()
     with progress_bar() as bar:
         task = bar.add_task(f"{sc.name} [{solver}]", total=1)
