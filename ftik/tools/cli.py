@@ -439,7 +439,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     table.add_row("faults", ", ".join(f"{f['joint']} {f['kind']} @ {f['time_s']:g} s" for f in s["faults"]))
     table.add_row("max EE error", f"{s['max_position_error_m']:.3e} m   (paper: {sc.paper_result})")
     table.add_row("rms EE error", f"{s['rms_position_error_m']:.3e} m")
-    table.add_row("infeasible ticks", f"{s['fallback_ticks']} of {s['ticks']} (degraded mode)")
+    unreachable = "unreachable: the degraded mode" if "degraded" in traj.meta else "unreachable"
+    table.add_row("infeasible ticks", f"{s['fallback_ticks']} of {s['ticks']} ({unreachable})")
     if rs.smoothness is not None:
         for label, text in smoothness_rows(rs.smoothness):
             table.add_row(label, text)

@@ -1,5 +1,5 @@
 r"""``ftik bench``: the PDNN against the QP backends and the baselines, on identical problems and
-in closed loop, timed against the libraries' bare calls and the FK+J floor (SPEC §7).
+in closed loop, timed against the libraries' bare calls and the FK+J floor.
 
 What is measured
 ----------------
@@ -51,7 +51,7 @@ Smoothness of each closed loop (:meth:`ftik.Trajectory.smoothness`): peak comman
 acceleration, its ratio to the robot's ``qdd_max``, peak jerk and acceleration sign flips per
 second per joint, feasible and unreachable ticks apart, with and without the lock ticks.
 
-Accuracy (SPEC §7): ``max_deviation_from_exact`` = max over ticks of ``max|u - u_exact|``
+Accuracy: ``max_deviation_from_exact`` = max over ticks of ``max|u - u_exact|``
 [rad/s]; ``max_equality_residual`` = max ``|J u - v_d|`` [m/s] over the ticks whose problem is
 feasible; ``max_bound_violation`` [rad/s]; ``max_position_error_m`` of the closed loop [m].
 
