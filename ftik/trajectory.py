@@ -21,6 +21,10 @@ and is *feasible* or *unreachable* by that tick's ``fallback`` flag.
   ``|acc| > 1 rad/s²`` on both sides (:data:`FLIP_THRESHOLD_RAD_S2`), counted per joint and divided
   by the time of the ticks counted (the run's duration ``t[-1] - t[0]`` for the whole run; the
   time of its feasible or unreachable ticks for those);
+- **acceleration reversals**: the same sign changes, but between successive samples with
+  ``|acc| > 1 rad/s²``, the samples at or below it skipped: a reversal that passes through zero
+  over a few ticks (a jerk-limited oscillation) counts once here and not at all as a flip;
+  per joint, per second as the flips;
 - **peak over limit** ``max |acc| / qdd_max`` (the robot's :attr:`~ftik.Robot.qdd_max`).
 
 Every figure is given twice: over all ticks, and without the **lock ticks** -- the tick where a
@@ -63,6 +67,9 @@ class MotionFigures:
         peak_jerk_rad_s3: ``max |jerk|`` [rad/s³] per joint; ``None`` without a sample.
         accel_flips: Acceleration sign flips per joint.
         accel_flips_per_s: ``accel_flips / duration_s`` [1/s]; ``None`` when ``duration_s`` is 0.
+        accel_reversals: Acceleration reversals per joint (sign changes between successive
+            samples above the threshold; each belongs to the tick of its second sample).
+        accel_reversals_per_s: ``accel_reversals / duration_s`` [1/s]; ``None`` as the flips.
         peak_accel_over_limit: ``peak_accel_rad_s2 / qdd_max`` per joint; ``None`` without limits
             or samples.
     """
@@ -74,6 +81,8 @@ class MotionFigures:
     peak_jerk_rad_s3: list[float] | None
     accel_flips: list[int]
     accel_flips_per_s: list[float] | None
+    accel_reversals: list[int]
+    accel_reversals_per_s: list[float] | None
     peak_accel_over_limit: list[float] | None
 
 
@@ -214,6 +223,12 @@ def command_smoothness(
             peak_acc, peak_time = np.abs(acc[rows[where], np.arange(n)]), times[rows[where]]
         peak_jerk = np.abs(jerk[has_pair]).max(axis=0) if has_pair.any() else None
         flips = flip[has_pair].sum(axis=0).astype(int)
+        usable = (ticks >= 1) & ~(lock_acc if skip else np.zeros(T, dtype=bool))
+        reversals = np.zeros(n, dtype=int)
+        for j in range(n):  # the significant samples of joint j in order; a reversal at each sign change
+            seq = np.flatnonzero(usable & (np.abs(acc[:, j]) > flip_threshold))
+            turns = seq[1:][np.sign(acc[seq[1:], j]) != np.sign(acc[seq[:-1], j])]
+            reversals[j] = int(cls[turns].sum())
         ratio = None if peak_acc is None or limits is None else peak_acc / limits
         return MotionFigures(
             ticks=int((cls & (ticks >= 1)).sum()),
@@ -223,6 +238,8 @@ def command_smoothness(
             peak_jerk_rad_s3=None if peak_jerk is None else peak_jerk.tolist(),
             accel_flips=flips.tolist(),
             accel_flips_per_s=(flips / duration).tolist() if duration > 0 else None,
+            accel_reversals=reversals.tolist(),
+            accel_reversals_per_s=(reversals / duration).tolist() if duration > 0 else None,
             peak_accel_over_limit=None if ratio is None else ratio.tolist(),
         )
 

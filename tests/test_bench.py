@@ -382,7 +382,7 @@ def test_closed_loops_report_their_smoothness(unreachable: bench.BenchResult, be
     assert split.unreachable.ticks == exact.closed_loop_fallback_ticks > 0
     assert split.feasible.ticks + split.unreachable.ticks == exact.ticks - 1  # every tick after the first
     header, rows = bench.smoothness_rows(unreachable)
-    assert header[3].startswith("peak |acc|") and "flips" in header[9]
+    assert header[3].startswith("peak |acc|") and "flips" in header[9] and "reversals" in header[11]
     row = rows[[r.solver for r in unreachable.records].index("exact")]
     worst = int(np.argmax(split.unreachable.peak_accel_rad_s2))
     assert row[4] == f"{split.unreachable.peak_accel_rad_s2[worst]:.3g} (joint{worst + 1})"

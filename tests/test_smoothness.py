@@ -62,7 +62,16 @@ def reference(t: np.ndarray, cmd: np.ndarray, fallback: np.ndarray, lock_ticks: 
     peak_acc = [None] * n
     peak_jerk = [None] * n
     flips = [0] * n
+    reversals = [0] * n
     for j in range(n):
+        last = 0.0  # the sign of the last sample above the threshold
+        for k, a in enumerate(acc):
+            tick = k + 1
+            if (skip_locks and tick in lock_ticks) or abs(a[j]) <= threshold:
+                continue
+            if last * a[j] < 0 and counted(tick):
+                reversals[j] += 1
+            last = np.sign(a[j])
         for k, a in enumerate(acc):
             tick = k + 1
             if counted(tick) and not (skip_locks and tick in lock_ticks):
@@ -77,7 +86,8 @@ def reference(t: np.ndarray, cmd: np.ndarray, fallback: np.ndarray, lock_ticks: 
                 flips[j] += 1
     ticks = [k for k in range(1, len(t)) if counted(k)]
     duration = (t[-1] - t[0]) if part == "run" else len(ticks) * dt
-    return {"ticks": len(ticks), "duration": duration, "peak_acc": peak_acc, "peak_jerk": peak_jerk, "flips": flips}
+    return {"ticks": len(ticks), "duration": duration, "peak_acc": peak_acc, "peak_jerk": peak_jerk, "flips": flips,
+            "reversals": reversals}
 
 
 def check(fig: MotionFigures, ref: dict[str, Any]) -> None:
@@ -87,6 +97,8 @@ def check(fig: MotionFigures, ref: dict[str, Any]) -> None:
     assert fig.peak_jerk_rad_s3 == pytest.approx(ref["peak_jerk"], rel=1e-12, abs=1e-9)
     assert fig.accel_flips == ref["flips"]
     assert fig.accel_flips_per_s == pytest.approx([f / ref["duration"] for f in ref["flips"]], rel=1e-12)
+    assert fig.accel_reversals == ref["reversals"]
+    assert fig.accel_reversals_per_s == pytest.approx([r / ref["duration"] for r in ref["reversals"]], rel=1e-12)
     assert fig.peak_accel_over_limit == pytest.approx(np.array(ref["peak_acc"]) / QDD_MAX, rel=1e-12)
 
 
@@ -133,6 +145,25 @@ def test_figures_known_by_construction() -> None:
     assert low.with_onsets.run.accel_flips[0] == 100  # ticks 601..700
     assert low.with_onsets.run.accel_flips == reference(t, cmd, fallback, {500}, "run", False, 0.1)["flips"]
     assert low.qdd_max_rad_s2 is None and low.with_onsets.run.peak_accel_over_limit is None
+    # the chatter's every flip is a reversal too
+    assert with_.run.accel_reversals[1] == 200 and with_.unreachable.accel_reversals[1] == 199
+
+
+def test_reversals_count_an_oscillation_that_passes_through_zero() -> None:
+    """A jerk-limited square wave of the acceleration: +-5 rad/s² for 50 ticks, through 0.5 and
+    -0.5 rad/s² between: no tick-to-tick flip above 1 rad/s², one reversal per half period."""
+    period = [5.0] * 50 + [0.5, -0.5] + [-5.0] * 50 + [-0.5, 0.5]
+    acc = np.array(period * 10)  # 10 periods, 20 reversals, the first sample positive
+    t = np.arange(acc.size + 1) * DT
+    cmd = np.concatenate([[0.0], np.cumsum(acc) * DT])[:, None]
+    sm = command_smoothness(t, cmd)
+    run = sm.with_onsets.run
+    assert run.accel_flips == [0]
+    assert run.accel_reversals == [19]  # every half period after the first
+    assert run.accel_reversals_per_s == pytest.approx([19 / (acc.size * DT)])
+    assert run.peak_accel_rad_s2 == pytest.approx([5.0])
+    ref = reference(t, cmd, np.zeros(t.size, dtype=bool), set(), "run", False)
+    assert ref["flips"] == [0] and ref["reversals"] == [19]
 
 
 def test_edge_cases() -> None:
@@ -203,7 +234,8 @@ def test_summary_carries_the_smoothness_and_round_trips() -> None:
     assert back == rs.smoothness
     keys = list(s["smoothness"]["without_onsets"]["unreachable"])
     assert keys == ["ticks", "duration_s", "peak_accel_rad_s2", "peak_accel_time_s", "peak_jerk_rad_s3",
-                    "accel_flips", "accel_flips_per_s", "peak_accel_over_limit"]
+                    "accel_flips", "accel_flips_per_s", "accel_reversals", "accel_reversals_per_s",
+                    "peak_accel_over_limit"]
 
 
 def test_a_closed_loop_run_is_scored_from_its_commands(iiwa: ftik.Robot) -> None:
@@ -219,6 +251,6 @@ def test_a_closed_loop_run_is_scored_from_its_commands(iiwa: ftik.Robot) -> None
     for part in ("feasible", "unreachable"):
         ref = reference(traj.t, traj.qd_cmd, traj.fallback, {lock}, part, True)
         fig = getattr(sm.without_onsets, part)
-        assert fig.accel_flips == ref["flips"]
+        assert fig.accel_flips == ref["flips"] and fig.accel_reversals == ref["reversals"]
         assert fig.peak_accel_rad_s2 == pytest.approx(ref["peak_acc"], rel=1e-12, abs=1e-12)
         assert fig.peak_accel_over_limit == pytest.approx(np.array(ref["peak_acc"]) / iiwa.qdd_max, rel=1e-12)

@@ -311,8 +311,9 @@ def smoothness_rows(sm: Smoothness) -> list[tuple[str, str]]:
     joint, feasible and unreachable ticks apart, lock ticks left out; the locks' own peak."""
     names = sm.joint_names
     split = sm.without_onsets
-    accel, flips = [], []
+    accel, flips, reversals = [], [], []
     for label, fig in (("feasible", split.feasible), ("unreachable", split.unreachable)):
+        reversals.append(_most(label, fig.accel_reversals_per_s, names))
         j = _worst(fig.peak_accel_rad_s2)
         if j is None or fig.peak_accel_rad_s2 is None:
             accel.append(f"{label}: no ticks")
@@ -320,13 +321,7 @@ def smoothness_rows(sm: Smoothness) -> list[tuple[str, str]]:
             ratio = "" if fig.peak_accel_over_limit is None else f" = {fig.peak_accel_over_limit[j]:.2f}× qdd_max"
             when = "" if fig.peak_accel_time_s is None else f" at {fig.peak_accel_time_s[j]:.3f} s"
             accel.append(f"{label}: {fig.peak_accel_rad_s2[j]:.3g} rad/s²{ratio} ({names[j]}{when})")
-        k = _worst(fig.accel_flips_per_s)
-        if k is None or fig.accel_flips_per_s is None:
-            flips.append(f"{label}: no ticks")
-        elif fig.accel_flips_per_s[k] == 0.0:
-            flips.append(f"{label}: none")
-        else:
-            flips.append(f"{label}: max {fig.accel_flips_per_s[k]:.3g} /s ({names[k]})")
+        flips.append(_most(label, fig.accel_flips_per_s, names))
     lock = ", ".join(f"{t:g}" for t in sm.onset_times_s)
     rows = [("peak accel", "; ".join(accel) + (f"; lock ticks (t = {lock} s) left out" if lock else ""))]
     j = _worst(sm.lock_peak_accel_rad_s2)
@@ -334,8 +329,20 @@ def smoothness_rows(sm: Smoothness) -> list[tuple[str, str]]:
         ratio = "" if sm.lock_peak_accel_over_limit is None else f" = {sm.lock_peak_accel_over_limit[j]:.2f}× qdd_max"
         rows.append(("  at the locks", f"{sm.lock_peak_accel_rad_s2[j]:.3g} rad/s²{ratio} ({names[j]}; the one "
                                        "velocity step: a locked joint stops at once)"))  # fmt: skip
-    rows.append(("accel sign flips", "; ".join(flips) + f" (|acc| > {sm.flip_threshold_rad_s2:g} rad/s² both sides)"))
+    threshold = f"{sm.flip_threshold_rad_s2:g} rad/s²"
+    rows.append(("accel sign flips", "; ".join(flips) + f" (tick to tick, |acc| > {threshold} both sides)"))
+    rows.append(("accel reversals", "; ".join(reversals) + f" (sign changes of |acc| > {threshold}, the "
+                                                           "samples in between skipped)"))  # fmt: skip
     return rows
+
+
+def _most(label: str, per_s: list[float] | None, names: list[str]) -> str:
+    k = _worst(per_s)
+    if k is None or per_s is None:
+        return f"{label}: no ticks"
+    if per_s[k] == 0.0:
+        return f"{label}: none"
+    return f"{label}: max {per_s[k]:.3g} /s ({names[k]})"
 
 
 def smoothness_table(sm: Smoothness) -> Table:
@@ -347,9 +354,10 @@ def smoothness_table(sm: Smoothness) -> Table:
     split = sm.without_onsets
     fe, un = split.feasible, split.unreachable
     lock = ", ".join(f"{t:g}" for t in sm.onset_times_s)
-    caption = ("acc = (qd_cmd[k+1] - qd_cmd[k]) / dt, jerk = its difference / dt, flips = sign changes of acc with "
-               f"|acc| > {sm.flip_threshold_rad_s2:g} rad/s² on both sides, per second of those ticks; feasible and "
-               "unreachable (fallback) ticks apart"
+    caption = ("acc = (qd_cmd[k+1] - qd_cmd[k]) / dt, jerk = its difference / dt, flips = sign changes of acc from "
+               f"one tick to the next with |acc| > {sm.flip_threshold_rad_s2:g} rad/s² on both sides, reversals = "
+               "sign changes between the samples above that (the ones in between skipped), per second of those "
+               "ticks; feasible and unreachable (fallback) ticks apart"
                + (f"; lock ticks (t = {lock} s) left out, their own peak in 'locks'" if lock else ""))  # fmt: skip
     table = Table(title="peak commanded motion per joint", caption=caption, caption_justify="left",
                   box=box.SIMPLE_HEAD, show_edge=False, padding=(0, 0, 0, 1))  # fmt: skip
@@ -362,7 +370,8 @@ def smoothness_table(sm: Smoothness) -> Table:
 
     row("qdd_max [rad/s²]", sm.qdd_max_rad_s2)
     groups = (("|acc| [rad/s²]", "peak_accel_rad_s2"), ("|acc| / qdd_max", "peak_accel_over_limit"),
-              ("|jerk| [rad/s³]", "peak_jerk_rad_s3"), ("acc flips [1/s]", "accel_flips_per_s"))
+              ("|jerk| [rad/s³]", "peak_jerk_rad_s3"), ("acc flips [1/s]", "accel_flips_per_s"),
+              ("acc reversals [1/s]", "accel_reversals_per_s"))
     for title, key in groups:
         table.add_row(title, end_section=False)
         row("  feasible", getattr(fe, key))

@@ -230,13 +230,13 @@ def _max_over_joints(values: list[float] | None, names: list[str], spec: str = "
     if values is None:
         return "-"
     j = int(np.argmax(values))
-    return f"{values[j]:{spec}} ({names[j]})"
+    return "0" if values[j] == 0.0 else f"{values[j]:{spec}} ({names[j]})"
 
 
 def smoothness_rows(result: BenchResult) -> tuple[list[str], list[list[str]]]:
     """Header and rows of the closed-loop smoothness table: per controller, the tracking error
     and, over the joints, the largest peak commanded acceleration, its ratio to ``qdd_max``, the
-    largest peak jerk and the most acceleration sign flips per second, feasible and unreachable
+    largest peak jerk and the most acceleration sign flips and reversals per second, feasible and unreachable
     ticks apart, lock ticks left out; then the peak acceleration over every tick (locks in).
     ``-``: no such ticks; N/A: no closed loop."""
     header = [
@@ -250,6 +250,8 @@ def smoothness_rows(result: BenchResult) -> tuple[list[str], list[list[str]]]:
         "peak |jerk| [rad/s³] feasible",
         "unreachable",
         "acc sign flips [1/s] feasible",
+        "unreachable",
+        "acc reversals [1/s] feasible",
         "unreachable",
         "peak |acc| [rad/s²], lock ticks in",
     ]
@@ -273,6 +275,8 @@ def smoothness_rows(result: BenchResult) -> tuple[list[str], list[list[str]]]:
                 _max_over_joints(un.peak_jerk_rad_s3, names),
                 _max_over_joints(fe.accel_flips_per_s, names),
                 _max_over_joints(un.accel_flips_per_s, names),
+                _max_over_joints(fe.accel_reversals_per_s, names),
+                _max_over_joints(un.accel_reversals_per_s, names),
                 _max_over_joints(sm.with_onsets.run.peak_accel_rad_s2, names),
             ]
         )
@@ -284,9 +288,10 @@ def _lock_note(result: BenchResult) -> str:
     locks = ", ".join(f"{t:g}" for t in times)
     return (
         "Smoothness of the closed loops' commanded joint velocity: acc = (qd_cmd[k+1] - qd_cmd[k]) / dt, jerk its "
-        "difference / dt, a flip = a sign change of acc with |acc| > 1 rad/s² on both sides, per joint per second of "
-        "the ticks counted; each cell is the largest over the joints (which one in brackets); feasible and "
-        "unreachable (fallback) ticks apart; "
+        "difference / dt, a flip = a sign change of acc from one tick to the next with |acc| > 1 rad/s² on both "
+        "sides, a reversal = a sign change between the samples with |acc| > 1 rad/s² (those in between skipped), "
+        "per joint per second of the ticks counted; each cell is the largest over the joints (which one in "
+        "brackets); feasible and unreachable (fallback) ticks apart; "
         + (f"lock ticks (the tick where a fault starts: t = {locks} s) left out except in the last column."
            if locks else "no lock ticks.")
     )

@@ -40,9 +40,10 @@ TIMING_NOTES = {
     "(warm starts within a pass)",
     "ratios": "median / median of the fastest registered backend, measured in the same run",
     "smoothness": "closed loop, commanded joint velocity qd_cmd: acc[k] = (qd_cmd[k+1] - qd_cmd[k]) / dt, jerk its "
-    "difference / dt, flips = sign changes of acc with |acc| > 1 rad/s^2 on both sides per joint per second; "
-    "feasible and unreachable (fallback) ticks apart; the table's figures are the max over joints without the "
-    "lock ticks (the tick where a fault starts), records[].smoothness has them per joint with and without",
+    "difference / dt, flips = sign changes of acc from one tick to the next with |acc| > 1 rad/s^2 on both sides, "
+    "reversals = sign changes between the samples with |acc| > 1 rad/s^2 (those in between skipped), per joint "
+    "per second; feasible and unreachable (fallback) ticks apart; the table's figures are the max over joints "
+    "without the lock ticks (the tick where a fault starts), records[].smoothness has them per joint with and without",
 }
 
 
