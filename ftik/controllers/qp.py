@@ -25,8 +25,10 @@ the lag inverted, the lead is the delay alone: use ``lead_s = delay_ticks * dt``
 an abrupt stop each cost about ``|v_d| D``).
 
 With ``task="pose"`` the QP tracks the full 6-D pose (beyond the paper, which names it future
-work): the 6×n frame Jacobian, the orientation error :math:`\log_3(R_d R^T)` (base frame,
-``pin.log3``) divided by ``dt`` as angular velocity, and rows weighted by
+work): the 6×n frame Jacobian, the orientation error :math:`\log_3(R_d R^T)` (base frame, as
+``pin.log3``) divided by ``dt`` as angular velocity (times ``kp`` instead with the feedback
+law, so that a plant with a delay does not make the orientation loop diverge), and rows
+weighted by
 ``diag(w_p I_3, w_o I_3)``. The weights leave a feasible QP's solution unchanged and decide
 the trade-off of the least-squares fallback when the pose cannot be met.
 
@@ -70,7 +72,7 @@ from ..paths import Path, sample_positions, sample_velocities
 from ..qp import FaultSetQP, Solution
 from ..robot import Robot
 from ..solvers import Solver
-from ..solvers.tick.layouts import Ctrl, Out
+from ..solvers.tick.layouts import Ctrl
 from ..solvers.tick.settle import INFEASIBLE, OPTIMAL, STATUS, TIME_LIMIT
 from .base import Step
 
@@ -222,7 +224,7 @@ class QPController:
         robot = self.robot
         self._model, self._data = robot.model, robot.data
         self._views = robot.joint_jacobian_views()
-        self._tick, self._state, idx = self.solver.tick_function(self.m, self._n)
+        self._tick, self._state, idx = self.solver.tick_function(self.m, self._n, self.degraded == "smooth")
         self._idx, self._out_size = idx, idx.size
         self._command, self._position, self._iterations = idx.command, idx.position, idx.iterations
         self._status, self._clamped, self._rot_err = idx.status, idx.clamped, idx.rotation_error
@@ -422,10 +424,10 @@ class TickStep(Step):
         repetitive-motion shift)."""
         qp = self._qp
         if qp is _UNBUILT:
-            out = self._out
-            qp = self._qp = FaultSetQP.trusted(
-                Out.JACOBIAN.view(out), Out.TARGET.view(out), Out.LOWER.view(out), Out.UPPER.view(out)
-            )
+            out, owner = self._out, self._owner
+            idx = owner._idx
+            jac = out[idx.jacobian].reshape(owner.m, owner._n)
+            qp = self._qp = FaultSetQP.trusted(jac, out[idx.target], out[idx.lower], out[idx.upper])
         return qp
 
     @qp.setter
