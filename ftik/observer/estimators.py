@@ -496,7 +496,7 @@ class LsqEstimator:
 
     @property
     def regressor(self) -> Array:
-        """The last tick's regressor (n,): the command through the actuator model [rad/s]."""
+        """The last tick's regressor (n,), the command through the actuator model [rad/s]."""
         return self.state.reals[Real.LSQ_REGRESSOR].copy()
 
     @property

@@ -91,7 +91,9 @@ class VerdictMachine:
     the one a :class:`ftik.observer.FaultObserver` shares among its parts); the tick is the
     compiled :func:`ftik.observer.kernels.verdict_stage`.
 
-    Attributes (after :meth:`reset`):
+    Its attributes are set by :meth:`reset`.
+
+    Attributes:
         status: Current status per joint (a new list on each read).
         history: Per joint, the ``(time [s], status)`` changes, starting with ``(0, "unexcited")``.
         detection_time: {joint index: time first judged faulty [s]}, rounded to 1e-12 s, in the
