@@ -1,4 +1,4 @@
-"""Adapter overhead: ``Solver(name).solve(qp)`` against the library's bare call (SPEC §7).
+"""Adapter overhead: ``Solver(name).solve(qp)`` against the library's bare call (docs/design.md, metrics).
 
 Records the paper-circle QPs once (closed loop with ``exact``), then for every pair (ftik
 backend, bare call from :data:`ftik.tools.bench.bare.FTIK_TO_BARE`) replays them through both in

@@ -1,4 +1,4 @@
-"""Beyond the paper (SPEC §7b): figures for the README.
+"""Beyond the paper (docs/design.md, beyond the paper): the figures of docs/results/beyond.md.
 
 1. **Repeatable motion.** The paper circle with its locks (joint 3 at 5 s, 5 at 10 s, 7 at 0 s)
    repeated ``--turns`` times (default 120 = 1 h at 1 kHz), minimum-norm objective against the
@@ -6,10 +6,11 @@
    joint drift per turn ``max_j |q_j(kT) - q_j((k-1)T)|`` [rad], tracking error [m], wall time.
    Figure: drift per turn, log scale (``repeatable.png``).
 2. **Smooth degraded mode.** The paper circle with joint 4 locked at 5 s (unreachable from
-   then on), without and with acceleration limits ``--accel`` [rad/s^2] (default 10): max
-   commanded acceleration per joint, sign changes of the acceleration per second, max error
-   against the unconstrained fallback's. Figure: joint velocities with and without
-   (``degraded.png``).
+   ~12.9 s on), with the paper's least-squares fallback (``degraded="least-squares"``), the
+   smooth degraded mode (the default) and the smooth mode with acceleration limits on every tick
+   (``--accel`` [rad/s^2], default 10): max commanded acceleration per joint, sign changes of the
+   acceleration per second, max error, fallback ticks. Figure: the joint-velocity commands of
+   each (``degraded.png``).
 
 Run: ``python benchmarks/beyond_paper.py [--turns 120] [--dt 1e-3] [--solver pdnn] [--parts repeatable,degraded]
 [--out DIR]`` (the 1 h soak of part 1 takes ~8 min of wall time).
@@ -65,8 +66,9 @@ def repeatable(robot: ftik.Robot, turns: int, dt: float, solver: str, gain: floa
 def degraded(robot: ftik.Robot, dt: float, solver: str, accel: float) -> tuple[dict, dict]:
     path = ftik.Circle(robot.position(THETA0), 0.2, PERIOD_S)
     out, trajs = {}, {}
-    for label, ctrl in (("unconstrained", ftik.QPController(robot, solver)),
-                        (f"|du/dt| <= {accel:g}", ftik.QPController(robot, solver, accel_limit=accel))):
+    for label, ctrl in (("least-squares fallback", ftik.QPController(robot, solver, degraded="least-squares")),
+                        ("smooth (default)", ftik.QPController(robot, solver)),
+                        (f"smooth, |du/dt| <= {accel:g}", ftik.QPController(robot, solver, accel_limit=accel))):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", ftik.InfeasibleTicksWarning)
             traj = ftik.simulate(robot, path, [ftik.JointLock(3, 5.0)], ctrl, dt=dt, q0=THETA0)
@@ -83,7 +85,7 @@ def degraded(robot: ftik.Robot, dt: float, solver: str, accel: float) -> tuple[d
             "accel_sign_changes_per_s": flips.round(2).tolist(),
             "clamped_ticks": int((~ok).sum()),
         }
-        print(f"{label:>14}: max error {out[label]['max_error_m']:.4f} m, max |acc| "
+        print(f"{label:>22}: max error {out[label]['max_error_m']:.4f} m, max |acc| "
               f"{max(out[label]['max_abs_accel_rad_s2']):.2f} rad/s2, sign changes/s "
               f"{max(out[label]['accel_sign_changes_per_s']):.2f}, clamped ticks {out[label]['clamped_ticks']}")
     return out, trajs
@@ -129,7 +131,7 @@ def plot_repeatable(rep: dict, out: Path) -> None:
 
 
 def plot_degraded(trajs: dict, out: Path) -> None:
-    fig, axes = plt.subplots(2, 1, figsize=(8, 5.5), sharex=True)
+    fig, axes = plt.subplots(len(trajs), 1, figsize=(8, 2.6 * len(trajs) + 0.6), sharex=True)
     for ax, (label, traj) in zip(axes, trajs.items()):
         ax.plot(traj.t, traj.qd_cmd, lw=0.7)
         ax.axvline(5.0, color="k", ls=":", lw=0.8)

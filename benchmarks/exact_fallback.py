@@ -1,6 +1,6 @@
 """Per-call time of the exact solver and of the least-squares fallback, on closed-loop QPs.
 
-Feasible QPs: :func:`ftik.tools.bench.record_problems` of ``paper-circle`` (SPEC §6), the first
+Feasible QPs: :func:`ftik.tools.bench.record_problems` of ``paper-circle`` (docs/design.md, scenarios), the first
 ``--circle`` seconds. Rows:
 
 - ``solve exact (feasible tick)``: ``ftik.Solver("exact").solve(qp)``, the registry's whole

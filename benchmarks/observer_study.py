@@ -1,6 +1,6 @@
 """Fault-observer study: the paper's observer (13) against the windowed least-squares estimator.
 
-Setting (SPEC §5/§6): iiwa, theta0, the paper's circle (r = 0.2 m, one CCW turn in 30 s), exact
+Setting (docs/design.md: observer, scenarios): iiwa, theta0, the paper's circle (r = 0.2 m, one CCW turn in 30 s), exact
 solver, 1 kHz, controller *unaware* of the faults, default feedback (aim at the next target).
 
 Method. A lock changes nothing in the loop until the observer first says ``faulty`` (that is the

@@ -8,7 +8,7 @@ Euler network) and each problem set, in one process:
   variant, as a controller would call it;
 * ``random`` / ``hard``: ``tests/qp_problems.random_iiwa_qps()`` (150) and ``hard_iiwa_qps()``
   (300), each solved cold (``Solver.reset()`` before every problem) and judged by
-  ``check_answer(qp, sol.x, reference_optimum(qp))`` (SPEC §7).
+  ``check_answer(qp, sol.x, reference_optimum(qp))`` (docs/design.md, metrics).
 
 Printed per set and variant: steps (median, p99, max), solve time of exactly ``solver.solve(qp)``
 with ``time.perf_counter_ns`` (median, p99, max) [µs], the p99/median ratio, the count of
@@ -128,7 +128,7 @@ def main() -> None:
         qps = gen()
         refs = [reference_optimum(qp) for qp in qps]
         strict = [exact_residual_reference(qp) for qp in qps]
-        report(f"{label}_iiwa_qps, {len(qps)} QPs, cold (reset before each); bad = not optimal or fails SPEC §7 "
+        report(f"{label}_iiwa_qps, {len(qps)} QPs, cold (reset before each); bad = not optimal or fails the check "
                "against reference_optimum, bad* = against the exact-residual reference",
                run_set(methods, qps, warm=False, refs=refs, strict_refs=strict))
 

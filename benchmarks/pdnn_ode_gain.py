@@ -1,7 +1,7 @@
 """Gain study of the closed-loop PDNN (10): max end-effector error on paper-circle and paper-square
 for several gains ``c`` on the tracking error.
 
-Scenarios (SPEC §6): iiwa, theta0 = 1.5·[pi/8, pi/6, 0, -pi/3, 0, -pi/8, pi/6], 30 s, paths in
+Scenarios (docs/design.md, scenarios): iiwa, theta0 = 1.5·[pi/8, pi/6, 0, -pi/3, 0, -pi/8, pi/6], 30 s, paths in
 the X–Y plane starting at r(0); box = locked joints + velocity limits + position limits
 (beta = 2 s^-1) from :func:`ftik.velocity_bounds`, recomputed at each tick start; a locked joint
 has effectiveness 0 in the plant from its lock time on. The controller knows the locks (this is

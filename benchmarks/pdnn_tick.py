@@ -1,6 +1,6 @@
 """Per-tick solve time of the PDNN backend beside the QP backends, on one sequence of QPs (6).
 
-The sequence comes from a closed-loop run of the paper circle (SPEC §6: iiwa, theta0, radius
+The sequence comes from a closed-loop run of the paper circle (docs/design.md, scenarios: iiwa, theta0, radius
 0.2 m, one CCW turn in 30 s; joint 7 locked at 0 s, joint 3 at 5 s, joint 5 at 10 s) with the
 exact solver, 1 kHz, ``v = dr_d/dt + Kp (r_d - r)`` (Kp = 20 s^-1) and the box of
 :func:`ftik.velocity_bounds` (beta = 2 s^-1). Every backend then solves the same QPs in order with

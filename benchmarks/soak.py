@@ -1,7 +1,7 @@
 """Soak run: a long closed-loop run with a random fault schedule, checked for error growth and
 memory growth.
 
-Path: the paper's circle (SPEC §6: iiwa from ``THETA0``, radius 0.2 m in the X–Y plane, centre
+Path: the paper's circle (docs/design.md, scenarios: iiwa from ``THETA0``, radius 0.2 m in the X–Y plane, centre
 ``r(0) - (0.2, 0, 0)``, one CCW turn per 30 s) repeated for the whole run (20 turns in 10 min),
 as a :class:`ftik.CallablePath` with its analytic velocity.
 

@@ -2,7 +2,7 @@
 The paper's circle
 ==================
 
-The paper's first scenario (SPEC §6): the iiwa's end effector draws a 0.2 m circle in 30 s
+The paper's first scenario (:ref:`design-scenarios`): the iiwa's end effector draws a 0.2 m circle in 30 s
 while joint 7 is locked from the start, joint 3 locks at 5 s and joint 5 at 10 s. The
 controller knows the faults (they are pinned to zero in the box of the QP (6)) and solves the
 QP with the primal–dual neural network (7) at 1 kHz.

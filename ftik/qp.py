@@ -208,7 +208,7 @@ class Solution:
         equality_residual: ``max |J x - v_d|`` [m/s] against the requested ``v_d``.
         bound_violation: ``max(u_lo - x, x - u_hi, 0)`` [rad/s].
         feasible: Whether ``J u = v_d`` could be met inside the box.
-        fallback: Whether ``x`` is the least-squares-feasible fallback (SPEC §2).
+        fallback: Whether ``x`` is the least-squares-feasible fallback (:ref:`design-qp`).
         iterations: Iterations used, where the backend reports them.
         dual: Equality multipliers ``lambda`` (m,), where the backend gives them.
         raw_status: What the backend itself reported, before ftik checked its answer

@@ -1,4 +1,4 @@
-"""The paper's scenarios (SPEC §6) with its parameters as defaults."""
+"""The paper's scenarios (:ref:`design-scenarios`) with its parameters as defaults."""
 
 from __future__ import annotations
 
@@ -144,7 +144,7 @@ SCENARIOS: dict[str, Scenario] = {
         Scenario(
             "circle-joint4-lock",
             "paper circle with joint4 locked at 1 s: the circle is out of reach from ~1.07 s on "
-            "(SPEC §5), so most later ticks are infeasible (least-squares fallback)",
+            "(docs/design.md, infeasible ticks), so most later ticks are infeasible (degraded mode)",
             lambda r0: Circle(r0, 0.2, 30.0, "xy"),
             (JointLock(3, 1.0),),
             paper_result="beyond the paper: unreachable stretches, reported as fallback ticks",

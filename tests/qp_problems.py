@@ -1,4 +1,4 @@
-"""Seeded generators of fault-set QPs a controller meets, and the SPEC §7 answer check.
+"""Seeded generators of fault-set QPs a controller meets, and the answer check of docs/design.md, metrics.
 
 ``random_iiwa_qps``: real iiwa position Jacobians at random poses, 0–3 random locked joints,
 tight velocity boxes; feasible by construction (``v = J u0``, ``u0`` in the box).
@@ -12,7 +12,7 @@ With ``frame_jacobian=True`` the same draws with the Jacobian of ``computeFrameJ
 
 ``reference_optimum`` gives the best answer several independent solvers agree on (the smallest
 ``|u|^2`` among the candidates that meet ``J u = v`` to 1e-13 and the box), and ``check_answer`` applies
-SPEC §7: ``|J x - v| <= 1e-9 (1 + |v|)``, ``x`` in the box, ``|x|^2 <= |u*|^2 + 1e-9``, and
+The check: ``|J x - v| <= 1e-9 (1 + |v|)``, ``x`` in the box, ``|x|^2 <= |u*|^2 + 1e-9``, and
 ``|x - u*| <= 1e-6`` where ``sigma_min`` of the free Jacobian at ``u*`` is at least 1e-3.
 """
 
@@ -22,7 +22,7 @@ import numpy as np
 
 import ftik
 
-#: iiwa joint velocity limits [rad/s] (KUKA data sheet, SPEC §1).
+#: iiwa joint velocity limits [rad/s] (KUKA data sheet; docs/design.md, robot).
 QD_MAX = np.deg2rad([98.0, 98.0, 100.0, 130.0, 140.0, 180.0, 180.0])
 #: iiwa joint position limits [rad].
 Q_MAX = np.deg2rad([170.0, 120.0, 170.0, 120.0, 170.0, 120.0, 175.0])
@@ -139,7 +139,7 @@ def free_sigma_min(qp: ftik.FaultSetQP, u: np.ndarray, margin: float = 1e-12) ->
 
 
 def check_answer(qp: ftik.FaultSetQP, x: np.ndarray, u_star: np.ndarray) -> str | None:
-    """``None`` when ``x`` is a correct answer by SPEC §7, else what is wrong."""
+    """``None`` when ``x`` is a correct answer by that check, else what is wrong."""
     v = qp.target_velocity
     eq = float(np.max(np.abs(qp.jacobian @ x - v)))
     if not np.all(np.isfinite(x)):

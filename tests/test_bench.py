@@ -1,7 +1,7 @@
 """``ftik bench`` end to end on a short run, and the baselines on their own.
 
 No timing is asserted here (timings belong in ``benchmarks/``): only that the timing fields are
-filled, and the accuracy bounds of SPEC §4/§7.
+filled, and the accuracy bounds of docs/design.md, metrics.
 """
 
 from __future__ import annotations

@@ -1,5 +1,5 @@
-"""Beyond the paper (SPEC §7b): drift-free repeated motion and acceleration-limited degraded mode,
-through every kind of backend."""
+"""Beyond the paper (docs/design.md, beyond the paper): drift-free repeated motion and
+acceleration-limited degraded mode, through every kind of backend."""
 
 from __future__ import annotations
 

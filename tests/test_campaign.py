@@ -138,7 +138,7 @@ def test_run_one_with_observer_reports_verdicts() -> None:
     assert row.error is None and row.aware is False and row.detection is not None
     cols = row.to_dict()
     assert cols["status_joint1"] == "faulty" and cols["delay_joint1_s"] > 0.0
-    assert cols["status_joint7"] == "unexcited"  # SPEC §1: zero Jacobian column, never commanded
+    assert cols["status_joint7"] == "unexcited"  # docs/design.md, joint 7: zero Jacobian column, never commanded
     assert cols["delay_joint7_s"] is None
     assert row.detection.n_detected == 1 and row.detection.n_unexcited_locked == 1
     assert row.detection.n_false_alarms == 0
@@ -163,7 +163,7 @@ def test_campaign_on_scheduler_address_writes_table_summary_plot(scheduler: str,
     s = res.summary()
     assert s["scheduler"] == scheduler and s["runs"] == 14
     circle = s["feasibility"]["circle"]
-    assert "4" in circle["infeasible"] and "1" in circle["tolerated"]  # SPEC §5: joint 4 at 0 s
+    assert "4" in circle["infeasible"] and "1" in circle["tolerated"]  # docs/design.md: joint 4 at 0 s
     assert circle["n_tolerated"] + circle["n_infeasible"] == 7
     files = res.write(tmp_path)
     assert [f.name for f in files] == ["runs.parquet", "summary.json", "max_error.png"]

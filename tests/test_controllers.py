@@ -14,7 +14,7 @@ from tests.conftest import THETA0
 
 
 def numpy_box(robot: ftik.Robot, q: np.ndarray, locked: np.ndarray, scale: np.ndarray, beta: float) -> tuple:
-    """SPEC §2 written out independently of ftik's kernel."""
+    """The box of docs/design.md, the QP, written out independently of ftik's kernel."""
     vmax = robot.qd_max * scale
     lo = np.maximum(-vmax, np.minimum(vmax, beta * (robot.q_min - q)))
     hi = np.minimum(vmax, np.maximum(-vmax, beta * (robot.q_max - q)))
@@ -147,7 +147,7 @@ def test_pink_runs_through_simulate_with_loss_of_effectiveness(iiwa: ftik.Robot)
 
 
 def test_pdnn_ode_reports_infeasible_stretches_like_the_qp_controllers(iiwa: ftik.Robot) -> None:
-    """Joint 4 locked makes the circle unreachable (SPEC §5): the closed-loop PDNN flags those
+    """Joint 4 locked makes the circle unreachable (docs/design.md, infeasible ticks): the closed-loop PDNN flags those
     ticks and simulate warns, as for exact."""
     path = ftik.Circle(iiwa.position(THETA0), 0.2, 30.0)
     runs = {}

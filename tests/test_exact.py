@@ -22,9 +22,9 @@ def sensitivity_slack(qp: ftik.FaultSetQP, x: np.ndarray, lam: np.ndarray, ref: 
     """How much ``|u|^2`` may differ between two answers that meet ``J u = v`` only up to their
     residuals: the optimal value moves by ``-2 lambda^T dv`` when the target moves by ``dv``, so
     ``2 |lambda|_1 (|J x - v| + |J ref - v|)`` (first order). For multipliers of 1e10 and more
-    (free Jacobian near rank 2) a residual of 1e-12, well inside SPEC §7's 1e-9, buys a visibly
-    smaller norm; ``reference_optimum`` takes the smallest-norm candidate, which is then the one
-    that spent the most residual."""
+    (free Jacobian near rank 2) a residual of 1e-12, well inside the answer check's 1e-9
+    (docs/design.md, metrics), buys a visibly smaller norm; ``reference_optimum`` takes the
+    smallest-norm candidate, which is then the one that spent the most residual."""
     return 2.0 * float(np.abs(lam).sum()) * (qp.equality_residual(x) + qp.equality_residual(ref))
 
 
@@ -34,7 +34,7 @@ def sensitivity_slack(qp: ftik.FaultSetQP, x: np.ndarray, lam: np.ndarray, ref: 
     ids=["random", "hard", "hard-frame"],
 )
 def test_exact_succeeds_on_every_generated_problem(generator: Callable[[], list[ftik.FaultSetQP]]) -> None:
-    """Status optimal and SPEC §7's check on every problem; the norm criterion is judged with
+    """Status optimal and the answer check (docs/design.md, metrics) on every problem; the norm criterion is judged with
     the first-order sensitivity of the optimal value to the residuals (see
     :func:`sensitivity_slack`). The equality, the box and the distance to ``u*`` on
     well-conditioned optima are checked exactly as ``check_answer`` does."""

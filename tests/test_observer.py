@@ -53,7 +53,7 @@ def run(iiwa: ftik.Robot, path: Circle, faults: list, duration: float, observer:
 def _coupled_run(sigma_true: np.ndarray, sign: float, steps: int = 300) -> np.ndarray:
     """V along the observer's backward-Euler step, coupled with the paper's plant model (12)
     ``eps qdd = diag(sigma) g`` discretised the same way (``qd+ = qd + h sigma g(w+)``, g at the
-    observer's state as in SPEC §5). Returns V per step, shape (steps + 1,)."""
+    observer's state as in docs/design.md, observer). Returns V per step, shape (steps + 1,)."""
     n = sigma_true.size
     lo, hi = np.full(n, -10.0), np.full(n, 10.0)
     w = np.array([0.2, -0.1, 0.3])[:n]
@@ -131,7 +131,7 @@ def test_backward_euler_step_is_stable_and_close_to_rk4() -> None:
     for u in us:
         w, s, _ = paper_observer_step(w, s, np.zeros(1), np.array([u]), *box, H, 1.0, K1, K2)
         be.append(s[0])
-    assert np.max(np.abs(np.asarray(be) - ref)) < 0.004  # SPEC §5: within 0.004 of RK4
+    assert np.max(np.abs(np.asarray(be) - ref)) < 0.004  # docs/design.md, observer: within 0.004 of RK4
     assert ref[-1] < 0.3  # sigma did move a lot (locked: sigma -> 0)
     # Forward Euler at the same rate diverges (step factor 1 - h k1 = -99).
     w_fe, s_fe = 0.0, 1.0
@@ -245,7 +245,7 @@ def test_zero_column_probe_leaves_the_ee_exactly_where_it_was(iiwa: ftik.Robot, 
     assert [p["joint"] for p in pr] == ["joint7"] and pr[0]["start_s"] == pytest.approx(0.1)
     if locked:
         assert st == "faulty"
-        # SPEC: ~30 ms with the paper's observer; the least-squares one needs `confirm` ticks.
+        # ~30 ms with the paper's observer; the least-squares one needs `confirm` ticks.
         assert probed.meta["detection_time_s"]["joint7"] - 0.1 <= 0.03
         assert np.all(probed.q[:, 6] == THETA0[6])
     else:
@@ -299,7 +299,7 @@ def test_paper_detection_short_with_probe() -> None:
 
 
 def test_paper_observer_is_slow_on_weakly_commanded_joints(iiwa: ftik.Robot, circle: Circle) -> None:
-    """SPEC §5 comparison: the paper's observer needs ~k1 eps/(k2 u^2) to see a lock, so joint 3
+    """The comparison of docs/design.md, observer: the paper's observer needs ~k1 eps/(k2 u^2) to see a lock, so joint 3
     (~25 mrad/s) takes tens of ms and joint 5 (~3.5 mrad/s) is still unresolved after 1 s, where
     the least-squares estimator takes ~15 ms."""
     paper3 = run(iiwa, circle, [JointLock("joint3", 0.0)], 0.3, FaultObserver("paper"))
@@ -320,7 +320,7 @@ def test_paper_observer_is_slow_on_weakly_commanded_joints(iiwa: ftik.Robot, cir
 def test_no_faults_no_faulty_verdicts(iiwa: ftik.Robot, circle: Circle, noise: float) -> None:
     """Whole circle without faults: no `faulty` verdict, noise-free or with 1e-3 rad/s white noise
     on the measured velocity. The paper's observer runs alongside (``paper_sigma`` columns):
-    noise-free it stays at 1; with noise it drifts down on every joint (SPEC §5: a false alarm
+    noise-free it stays at 1; with noise it drifts down on every joint (docs/design.md, observer: a false alarm
     after ~71 s), which is why it does not decide by default."""
     traj = run(iiwa, circle, [], 30.0, FaultObserver(), plant=ftik.Plant(measurement_noise=noise, seed=7))
     st = traj.meta["joint_status"]
@@ -363,7 +363,7 @@ def test_single_lock_detected_promptly(iiwa: ftik.Robot, circle: Circle, joint: 
 def test_joint4_lock_detected_then_task_infeasible_whatever_the_detector(iiwa: ftik.Robot,
                                                                          circle: Circle) -> None:
     """Joint 4 locked at 5 s: detected in ~12 ms; from ~12.9 s the circle is out of reach with
-    the elbow locked (SPEC: at best 152 mm away), exactly as for a controller that knew the
+    the elbow locked (at best 152 mm away), exactly as for a controller that knew the
     fault from the start: fallback ticks, not a detection failure."""
     obs = run(iiwa, circle, [JointLock("joint4", 5.0)], 13.5, FaultObserver())
     known = run(iiwa, circle, [JointLock("joint4", 5.0)], 13.5, aware=True)
@@ -385,7 +385,7 @@ def test_joint6_is_unexcited_at_5s_then_detected_once_commanded(iiwa: ftik.Robot
     """Joint 6 is genuinely unexcited when it locks: on this circle its command stays below the
     gate (sum u^2 over 20 ticks < (12 noise)^2, i.e. rms < 2.7 mrad/s) from 0 s until ~12.2 s,
     when the arm reconfigures. Its verdict must be `unexcited` (never `healthy`) until then, and
-    `faulty` promptly once it is commanded. The task then becomes infeasible later (SPEC: 77 mm),
+    `faulty` promptly once it is commanded. The task then becomes infeasible later (77 mm),
     as for a controller that knew the fault (fallback ticks), which the 15-s run shows begins."""
     traj = run(iiwa, circle, [JointLock("joint6", 5.0)], 15.2, FaultObserver())
     first = traj.meta["observer"]["first_excited_s"]["joint6"]
@@ -418,7 +418,7 @@ def test_loss_of_effectiveness_estimated(iiwa: ftik.Robot, circle: Circle, joint
 
 
 def test_paper_observer_reads_a_partial_loss_as_a_lock(iiwa: ftik.Robot, circle: Circle) -> None:
-    """SPEC §5: (13) has no equilibrium at sigma = 0.5 with this plant (the velocity, not the
+    """(13) has no equilibrium at sigma = 0.5 with this plant (the velocity, not the
     acceleration, is scaled): its estimate keeps falling past the true 0.5."""
     obs = FaultObserver("paper", verdicts=VerdictConfig(fault_threshold=0.01, healthy_threshold=0.9))  # never lock
     traj = run(iiwa, circle, [LossOfEffectiveness("joint1", 0.0, factor=0.5)], 1.0, obs)

@@ -276,7 +276,7 @@ def test_iiwa_ticks_agree_with_exact_and_converge_fast(iiwa: ftik.Robot) -> None
         assert a.x[6] == 0.0 and (i < 100 or a.x[2] == 0.0)
         iters.append(int(a.iterations or 0))
         q = q + 1e-3 * b.x
-    assert np.median(iters[1:]) < 300  # SPEC §3: ~150 warm-started steps per tick
+    assert np.median(iters[1:]) < 300  # the plain network's ~150 warm-started steps per tick (docs/design.md, PDNN)
 
 
 @pytest.mark.parametrize("m", [1, 2, 4, 6])

@@ -64,7 +64,7 @@ def test_loss_of_effectiveness_known_to_controller(iiwa: ftik.Robot) -> None:
 
 
 def test_infeasible_path_gives_fallback_ticks_not_a_crash(iiwa: ftik.Robot) -> None:
-    # joint 4 locked at 0 s leaves the circle unreachable (SPEC §5: ~0.15 m off)
+    # joint 4 locked at 0 s leaves the circle unreachable (docs/design.md, infeasible ticks: ~0.15 m off)
     path = Circle(iiwa.position(THETA0), 0.2, 30.0)
     traj = ftik.simulate(iiwa, path, [JointLock("joint4", 0.0)], q0=THETA0, duration=10.0, dt=1e-2)
     s = traj.summary()

@@ -26,7 +26,7 @@ from .qp import QPController
 #: Controller names of :func:`make_controller` besides the QP backends. ``pdnn-euler``: the
 #: paper's plain network (7) (``QPController(robot, "pdnn", method="euler")``); ``pdnn-rest``
 #: and ``pdnn-accel``: ``pdnn`` with the repetitive-motion objective (``rest_gain`` 0.5 /s) and
-#: acceleration limits (``accel_limit`` 10 rad/s²) of SPEC §7b.
+#: acceleration limits (``accel_limit`` 10 rad/s²) of :ref:`design-beyond`.
 CONTROLLERS = ("pdnn-ode", "pink", "pinv", "unaware-qp", "pdnn-euler", "pdnn-rest", "pdnn-accel", "mink")
 #: Of those, the ones that track position only (no ``task="pose"``).
 POSITION_ONLY = ("pdnn-ode", "pink", "mink")

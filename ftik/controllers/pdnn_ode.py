@@ -387,7 +387,7 @@ class ClosedLoopPDNN:
         eps: Network time constant ``epsilon`` [s] (> 0).
         k: Network gain ``k`` (> 0).
         gain: ``c`` in (10) [rad²/(m²·s)], so that ``c J^T (r - r_d)`` is a joint velocity;
-            ``None`` -> ``1/eps`` (SPEC §3). The steady error scales as ``1/c``, the stiffness
+            ``None`` -> ``1/eps`` (:ref:`design-closed-loop`). The steady error scales as ``1/c``, the stiffness
             (and the substeps) as ``sqrt(c)``.
         max_substep: SDIRK2 step cap [s]; ``None`` -> ``rho / omega`` (see the module doc).
         rho: The step as a fraction of the inverse fastest modal rate when ``max_substep`` is

@@ -4,7 +4,7 @@ observer (13) and a windowed least-squares estimate, behind one small interface
 estimate to mean anything; :mod:`ftik.observer.verdicts` turns both into statuses.
 
 The paper's observer (:class:`PaperEstimator`, :class:`PaperConfig`) — (13) of Li et al. 2020
-with the signs of SPEC §5:
+with the signs of :ref:`design-observer`:
 
 .. math::
 
@@ -15,12 +15,12 @@ with ``w`` (n,) the estimated joint velocity [rad/s], :math:`\dot\theta` the mea
 ``g`` the commanded acceleration direction, the bracket of (10)/(12)–(13),
 :math:`g = -w + P_\Omega(w - k w - J^T\lambda)`. The controller here is an exact QP solver
 rather than the PDNN, and its optimum is :math:`u = P_\Omega(-J^T\lambda)` with
-:math:`\lambda` the QP multiplier (SPEC §4); so with :math:`-J^T\lambda = u_{cmd}` the bracket
+:math:`\lambda` the QP multiplier (:ref:`design-exact`); so with :math:`-J^T\lambda = u_{cmd}` the bracket
 becomes :math:`g = -w + P_\Omega(u_{cmd} + (1 - k) w)`, which for the paper's ``k = 1`` is exactly
-:math:`g = u_{cmd} - w` (``bracket="command"``, the default). SPEC §5 measured that this works,
+:math:`g = u_{cmd} - w` (``bracket="command"``, the default). This works (:ref:`design-observer`),
 whereas ``g = u_cmd`` flags every moving healthy joint within 0.1 s. The literal bracket with the
 tracking error in place of :math:`\lambda` (``bracket="error"``,
-:math:`\lambda = (r - r_d)/\epsilon`, SPEC §3) is offered for comparison only: with a controller
+:math:`\lambda = (r - r_d)/\epsilon`, :ref:`design-closed-loop`) is offered for comparison only: with a controller
 that keeps ``|r - r_d|`` at 1e-8 m it carries no information about the command.
 
 With :math:`e = \dot\theta - w` and :math:`\tilde\sigma = \sigma - \hat\sigma`, and a plant
@@ -53,7 +53,7 @@ instead of following :math:`\epsilon\ddot\theta = \sigma g`, which raises a heal
 negligible for smooth commands (1e-4 over a run), large when a fallback makes the command chatter.
 
 The least-squares estimator (:class:`LsqEstimator`, :class:`LsqConfig`) — a windowed
-least-squares estimate (SPEC §5) of the plant model :math:`\dot\theta_i = \sigma_i u_i`:
+least-squares estimate (:ref:`design-observer`) of the plant model :math:`\dot\theta_i = \sigma_i u_i`:
 
 .. math:: \hat\sigma_i = \frac{\sum_{w} u_i \dot\theta_i}{\sum_{w} u_i^2}
 
@@ -154,7 +154,7 @@ def paper_observer_step(
     tol: float = NEWTON_TOL,
     max_iter: int = NEWTON_MAX_ITER,
 ) -> tuple[Array, Array, Array]:
-    r"""One backward-Euler step of the observer (13) (SPEC §5 signs), solved per joint.
+    r"""One backward-Euler step of the observer (13) (the signs of :ref:`design-observer`), solved per joint.
 
     Solves, for every joint independently (all arrays shape (n,)),
 
@@ -347,12 +347,12 @@ class LsqConfig:
     """Parameters of the least-squares estimator.
 
     Attributes:
-        window: Window [ticks], >= 2 (SPEC: 20). The windowed estimate decides the verdicts:
+        window: Window [ticks], >= 2 (default 20). The windowed estimate decides the verdicts:
             right for seeing a change, too short to say how large it is.
         noise: Assumed measurement-noise level of the joint velocity [rad/s], > 0; scales the
             excitation gate ``sum(u^2) >= (gate * noise)^2`` and the refined estimate's
             lock test.
-        gate: Gate factor ``c`` [-], > 0 (SPEC: 12; sigma is then known to about 1/c).
+        gate: Gate factor ``c`` [-], > 0 (default 12; sigma is then known to about 1/c).
         delay_ticks: The observer's model of the actuation delay [ticks], >= 0 (the plant's
             ``delay_ticks``; 0 for the ideal plant).
         lag_s: The observer's model of the joints' first-order velocity loop [s], >= 0 (the

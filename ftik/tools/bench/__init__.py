@@ -1,5 +1,5 @@
 r"""``ftik bench``: the PDNN against the QP backends and the baselines, on identical problems and
-in closed loop, timed against the libraries' bare calls and the FK+J floor (SPEC §7).
+in closed loop, timed against the libraries' bare calls and the FK+J floor (:ref:`design-metrics`).
 
 What is measured
 ----------------
@@ -47,7 +47,7 @@ Timing (honest by construction)
   apart: an unreachable stretch (scenario ``circle-joint4-lock``) costs a fallback per tick.
 * Ratios are against the fastest registered backend **measured in the same run**.
 
-Accuracy (SPEC §7): ``max_deviation_from_exact`` = max over ticks of ``max|u - u_exact|``
+Accuracy (:ref:`design-metrics`): ``max_deviation_from_exact`` = max over ticks of ``max|u - u_exact|``
 [rad/s]; ``max_equality_residual`` = max ``|J u - v_d|`` [m/s] over the ticks whose problem is
 feasible; ``max_bound_violation`` [rad/s]; ``max_position_error_m`` of the closed loop [m].
 

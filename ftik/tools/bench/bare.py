@@ -1,5 +1,5 @@
 """Bare calls: what a user would write to solve the fault-set QP (6) with each library directly,
-without ftik (SPEC §7, "fair timing against a library's bare call").
+without ftik (the fair-timing rule of :ref:`design-metrics`).
 
 Each entry of :data:`BARE_CALLS` is a factory taking no arguments and returning a callable
 ``call(qp) -> x``: ``qp`` a :class:`ftik.FaultSetQP` (``J`` (m, n), ``v`` (m,), box (n,)), ``x``
@@ -167,7 +167,7 @@ def proxqp_dense(precondition: bool = True) -> BareCall:
 
 def proxqp_bounded() -> BareCall:
     """:func:`proxqp_dense` with the settings ftik's ``proxqp-native`` runs with (preconditioner
-    off): the same-settings comparison of SPEC §7, so that the ratio measures glue only."""
+    off): the same-settings comparison of :ref:`design-metrics`, so that the ratio measures glue only."""
     return proxqp_dense(precondition=False)
 
 

@@ -13,7 +13,7 @@ The grid (issue 7) is
     other at ``lock_times[0], lock_times[1], ...`` (a cascade of failures: the first at 0 s, the
     second at 10 s, the third at 20 s). Needs ``len(lock_times) >= max_locked``.
 
-- **paths**: ``"circle"`` and ``"square"`` of SPEC §6 (30 s, from the paper's ``THETA0``);
+- **paths**: ``"circle"`` and ``"square"`` of :ref:`design-scenarios` (30 s, from the paper's ``THETA0``);
 - **arms**: ``observer=False`` — the controller knows the faults (``aware=True``, the paper's
   fault-tolerant planning); ``observer=True`` — the controller does not know them
   (``aware=False``) and a :class:`ftik.observer.FaultObserver` feeds its verdicts back into the

@@ -21,7 +21,7 @@ from ftik.simulation import MAX_TICKS
 
 Array = NDArray[np.float64]
 
-#: Paths of SPEC §6 by campaign name, built from the start point ``r(0)`` [m].
+#: The paper's paths (:ref:`design-scenarios`) by campaign name, built from the start point ``r(0)`` [m].
 PATHS: dict[str, Callable[[Array], Circle | Polyline]] = {
     "circle": lambda r0: Circle(r0, 0.2, 30.0, "xy"),
     "square": lambda r0: square(r0, 0.2, 30.0),
