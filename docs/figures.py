@@ -55,10 +55,12 @@ def circle() -> Path:
         joints.plot(traj.t, traj.q[:, i], lw=1.1, label=f"{i + 1}")
     _faults(joints, traj)
     for fault in traj.meta["faults"]:
-        joints.annotate(f"{fault['joint']} locks", (fault["time_s"], 1.0), xycoords=("data", "axes fraction"),
-                        rotation=90, va="top", ha="right", fontsize=7, color="0.35")
-    joints.set(xlabel="t [s]", ylabel="joint angle [rad]", title="joint angles (locked joints stay flat)")
-    joints.legend(title="joint", ncol=7, fontsize=7, title_fontsize=7, loc="lower center")
+        joints.annotate(f"{fault['joint']} locks", (fault["time_s"], 0.02), xycoords=("data", "axes fraction"),
+                        rotation=90, va="bottom", ha="right", fontsize=7, color="0.35")
+    low, high = joints.get_ylim()
+    joints.set(xlabel="t [s]", ylabel="joint angle [rad]", title="joint angles (locked joints stay flat)",
+               ylim=(low, high + 0.22 * (high - low)))
+    joints.legend(title="joint", ncol=7, fontsize=7, title_fontsize=7, loc="upper center", columnspacing=1.0)
     e = traj.position_error
     err.semilogy(traj.t, np.maximum(e, 1e-12), color="tab:red", lw=0.8)
     _faults(err, traj)
@@ -88,14 +90,18 @@ def observer() -> Path:
     err.legend(fontsize=8, loc="upper left")
     traj = runs["FaultObserver()"]
     near = (traj.t > 4.95) & (traj.t < 5.06)
-    sig.plot(1e3 * (traj.t[near] - 5.0), traj.columns["sigma3"][near], color="tab:green", label="joint 3")
+    sig.plot(1e3 * (traj.t[near] - 5.0), traj.columns["sigma3"][near], color="tab:green",
+             label="windowed (20 ticks)")
+    sig.plot(1e3 * (traj.t[near] - 5.0), traj.columns["sigma_refined3"][near], "k--", lw=1,
+             label="refined (since the last change)")
+    sig.legend(fontsize=8, loc="lower left")
     sig.axhline(0.7, color="0.5", ls=":", lw=0.8)
     found = traj.meta["detection_time_s"]["joint3"]
     sig.axvline(1e3 * (found - 5.0), color="tab:red", lw=0.8)
     sig.annotate(f" faulty at +{1e3 * (found - 5.0):.0f} ms", (1e3 * (found - 5.0), 0.9), color="tab:red",
                  fontsize=8)
     sig.set(xlabel="time after the lock [ms]", ylabel="estimated effectiveness σ",
-            title="the observer's estimate (threshold 0.7 dotted)", ylim=(-0.1, 1.2))
+            title="joint 3's estimates (threshold 0.7 dotted)", ylim=(-0.1, 1.2))
     return _save(fig, "tutorial-observer.png")
 
 

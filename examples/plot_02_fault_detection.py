@@ -29,19 +29,35 @@ print("probes:", [(p["joint"], p["kind"], p["outcome"]) for p in traj.meta["obse
 # %%
 # The least-squares effectiveness estimates
 # -----------------------------------------
-# σ is only plotted once the joint is excited (before that its estimate means nothing). Joint 3
-# drops to 0 within 10 ms of the start; joints 6 and 7 are seen only once the probe moves them
-# at 0.1 s.
-fig, ax = plt.subplots(figsize=(8, 4), constrained_layout=True)
+# σ is only plotted once the joint is excited (before that its estimate means nothing). Left,
+# the first 40 ms: joint 3's least-squares estimate reads 0 from its first excited tick and the
+# verdict ``faulty`` follows at 2 ms; the paper's observer (13), dashed, barely moves before the
+# QP stops commanding joint 3 — the paper's "σ3 does not converge". Right, the whole second:
+# joints 6 and 7 are seen only once the probes move them, from 0.1 s.
+fig, (zoom, whole) = plt.subplots(1, 2, figsize=(9, 3.8), constrained_layout=True,
+                                  gridspec_kw={"width_ratios": [1, 1.4]})
 for i, name in enumerate(traj.joint_names, start=1):
     first = traj.meta["observer"]["first_excited_s"].get(name)
     if first is None:
         continue
     seen = traj.t >= first
-    ax.plot(traj.t[seen], traj.columns[f"sigma{i}"][seen], label=name)
-ax.axhline(0.7, color="0.5", ls=":", lw=0.8)
-ax.set(xlabel="t [s]", ylabel="estimated effectiveness σ", title="observer: least-squares σ", ylim=(-0.1, 1.2))
-ax.legend(ncol=4, fontsize=8)
+    early = seen & (traj.t <= 0.04)
+    zoom.plot(1e3 * traj.t[early], traj.columns[f"sigma{i}"][early], ".-", ms=3, label=name)
+    whole.plot(traj.t[seen], traj.columns[f"sigma{i}"][seen], label=name)
+early = traj.t <= 0.04
+(paper,) = zoom.plot(1e3 * traj.t[early], traj.columns["paper_sigma3"][early], "k--", lw=1,
+                     label="joint3, the paper's (13)")
+found = traj.meta["detection_time_s"]["joint3"]
+zoom.axvline(1e3 * found, color="tab:red", lw=0.8)
+zoom.annotate(f" joint3 faulty\n at {1e3 * found:.0f} ms", (1e3 * found, 0.3), color="tab:red",
+              fontsize=8)
+for ax in (zoom, whole):
+    ax.axhline(0.7, color="0.5", ls=":", lw=0.8)
+    ax.set(ylim=(-0.1, 1.2))
+zoom.set(xlabel="t [ms]", ylabel="estimated effectiveness σ", title="the first 40 ms")
+zoom.legend(handles=[paper], fontsize=8, loc="center right")
+whole.set(xlabel="t [s]", title="the whole second (probes from 0.1 s)")
+whole.legend(ncol=4, fontsize=8)
 plt.show()
 
 
