@@ -42,7 +42,8 @@ for name in ftik.available_solvers():
     dev = float(np.max(np.abs(sol.x - reference.x)))
     rows.append((name, 1e6 * float(np.median(times)), dev, sol.equality_residual, sol.status))
     print(
-        f"{name:16s} {rows[-1][1]:8.1f} µs  |u - u*| = {dev:.1e}  |Ju - v| = {sol.equality_residual:.1e}  {sol.status}"
+        f"{name:16s} {rows[-1][1]:8.1f} µs  |u - u*| = {dev:.1e}  "
+        f"|Ju - v| = {sol.equality_residual:.1e}  {sol.status}"
     )
 
 # %%
@@ -53,7 +54,9 @@ names = [r[0] for r in rows]
 fig, (left, right) = plt.subplots(1, 2, figsize=(9, 4), constrained_layout=True)
 left.barh(names, [r[1] for r in rows], color=["C3" if n == "pdnn" else "C0" for n in names])
 left.set(xscale="log", xlabel="solve time [µs] (median of 50)", title="time per solve")
-right.barh(names, [max(r[2], 1e-17) for r in rows], color=["C3" if n == "pdnn" else "C0" for n in names])
-right.set(xscale="log", xlabel="max |u - u*| [rad/s] (0 drawn at 1e-17)", title="distance to the exact optimum")
+colors = ["C3" if n == "pdnn" else "C0" for n in names]
+right.barh(names, [max(r[2], 1e-17) for r in rows], color=colors)
+right.set(xscale="log", xlabel="max |u - u*| [rad/s] (0 drawn at 1e-17)",
+          title="distance to the exact optimum")
 right.tick_params(labelleft=False)
 plt.show()

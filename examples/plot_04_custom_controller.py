@@ -43,12 +43,15 @@ path = ftik.Circle(robot.position(q0), radius=0.2, duration=30.0)
 faults = [ftik.JointLock("joint3", 0.5)]
 runs = {
     "observer on": ftik.simulate(
-        robot, path, faults, DampedPinv(robot), duration=2.0, q0=q0, aware=False, observer=ftik.FaultObserver()
+        robot, path, faults, DampedPinv(robot), duration=2.0, q0=q0, aware=False,
+        observer=ftik.FaultObserver(),
     ),
-    "no observer": ftik.simulate(robot, path, faults, DampedPinv(robot), duration=2.0, q0=q0, aware=False),
+    "no observer": ftik.simulate(robot, path, faults, DampedPinv(robot), duration=2.0, q0=q0,
+                                 aware=False),
 }
 observed = runs["observer on"].meta
-print("joint3:", observed["joint_status"]["joint3"], "at", observed["detection_time_s"]["joint3"], "s")
+print("joint3:", observed["joint_status"]["joint3"], "at",
+      observed["detection_time_s"]["joint3"], "s")
 for label, traj in runs.items():
     print(f"{label}: max EE error after 1 s {traj.position_error[traj.t > 1.0].max():.2e} m")
 

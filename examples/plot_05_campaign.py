@@ -22,7 +22,8 @@ from ftik.tools.campaign import CampaignResult, build_grid, run_campaign
 
 
 def tiny_campaign() -> CampaignResult:
-    grid = build_grid(paths=("circle", "square"), max_locked=1, lock_times=(0.0,), dt=0.05, duration=1.0)
+    grid = build_grid(paths=("circle", "square"), max_locked=1, lock_times=(0.0,), dt=0.05,
+                      duration=1.0)
     specs = [spec for spec in grid if spec.locked == ("joint3",)]
     return run_campaign(specs=specs, n_workers=1)
 
@@ -44,6 +45,7 @@ if __name__ == "__main__":
 if __name__ == "__main__":
     labels = [f"{r.path}\n{'observer' if r.observer else 'aware'}" for r in result.rows]
     fig, ax = plt.subplots(figsize=(7, 3.5), constrained_layout=True)
-    ax.bar(labels, [r.max_error_m for r in result.rows], color=["C1" if r.observer else "C0" for r in result.rows])
+    colors = ["C1" if r.observer else "C0" for r in result.rows]
+    ax.bar(labels, [r.max_error_m for r in result.rows], color=colors)
     ax.set(yscale="log", ylabel="max EE error [m]", title="joint 3 locked at 0 s, dt = 50 ms, 1 s")
     plt.show()

@@ -26,7 +26,8 @@ ideal = ftik.run_scenario("paper-circle", "exact", duration=6.0)
 physics = ftik.run_scenario("paper-circle", "exact", duration=6.0, plant=plant)
 for name, traj in (("ideal plant", ideal), ("MuJoCo plant", physics)):
     s = traj.summary()
-    print(f"{name:13s} max EE error {s['max_position_error_m']:.2e} m, rms {s['rms_position_error_m']:.2e} m, "
+    print(f"{name:13s} max EE error {s['max_position_error_m']:.2e} m, "
+          f"rms {s['rms_position_error_m']:.2e} m, "
           f"fallback ticks {s['fallback_ticks']}")
 print("controller on the MuJoCo plant:", {k: physics.meta[k] for k in ("kp", "lead_s", "lag_s")})
 
