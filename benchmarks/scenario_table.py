@@ -1,5 +1,6 @@
-"""The README's scenario table: every scenario with exact, pdnn and pdnn-ode (and the
-fault-unaware baseline), max/RMS EE error, infeasible ticks and simulation wall time.
+"""The scenario table of docs/results/index.md: every scenario with exact, pdnn and pdnn-ode (and
+the fault-unaware baseline), max/RMS EE error, infeasible ticks and simulation wall time (after a
+ten-tick warm-up run of the same controller, so numba's compilation is not in it).
 
     python benchmarks/scenario_table.py            # all scenarios
     python benchmarks/scenario_table.py paper-circle paper-square
@@ -28,6 +29,7 @@ def rows(names: list[str]) -> list[str]:
         for solver, aware in runs:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", ftik.InfeasibleTicksWarning)
+                ftik.run_scenario(name, solver, aware=aware, duration=10 * sc.dt)  # compiles the kernels
                 s = ftik.run_scenario(name, solver, aware=aware).summary()
             knows = "observer" if sc.observer else ("yes" if s["controller_knows_faults"] else "no")
             out.append(
