@@ -93,9 +93,9 @@ sphinx_gallery_conf = {
 # ``import ftik`` exports under its ``ftik.`` name, then the theme's modules). Each module page
 # documents what the module defines beyond those exports. Internals (compiled stages, layouts,
 # benchmark plumbing) have their own page, outside the themed index. A module is placed by the
-# first rule of ``INTERNAL`` or ``THEMES`` whose prefix matches its dotted name, so a new module
-# gets a page without editing this file; a name of ``ftik.__all__`` that no theme claims stops
-# the build.
+# first rule of ``INTERNAL`` or ``THEMES`` whose prefix matches its dotted name (else on the
+# internals page), so a new module gets a page without editing this file; a name of
+# ``ftik.__all__`` whose module no theme claims stops the build.
 API = HERE / "api"
 
 #: (slug, title, intro, module prefixes, more objects for the summary table)
@@ -214,12 +214,13 @@ def _under(module: str, prefix: str) -> bool:
 
 
 def _theme_of_module(module: str) -> str:
+    """The theme page a module is listed on; a module no rule names goes to the internals page."""
     if any(_under(module, p) for p in INTERNAL):
         return "internals"
     for slug, _, _, prefixes, _ in THEMES:
         if any(_under(module, p) for p in prefixes):
             return slug
-    raise RuntimeError(f"docs/conf.py: module {module} belongs to no API theme (THEMES or INTERNAL)")
+    return "internals"
 
 
 def _exported() -> dict[str, list[str]]:
@@ -232,7 +233,10 @@ def _exported() -> dict[str, list[str]]:
         module = getattr(obj, "__module__", None)
         if not (inspect.isclass(obj) or inspect.isfunction(obj)) or not isinstance(module, str):
             continue
-        out[_theme_of_module(module)].append(name)
+        theme = _theme_of_module(module)
+        if theme not in out:
+            raise RuntimeError(f"docs/conf.py: ftik.{name} is defined in {module}, which no API theme names")
+        out[theme].append(name)
     order = [n for n in READING_ORDER if n in ftik.__all__]
     for slug in out:
         out[slug].sort(key=lambda n: (order.index(n) if n in order else len(order), n))
