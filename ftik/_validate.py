@@ -9,7 +9,11 @@ from .exceptions import InvalidInput
 
 
 def _reject_complex(value: ArrayLike, name: str) -> None:
-    if np.iscomplexobj(value):
+    try:
+        complex_ = np.iscomplexobj(value)
+    except (TypeError, ValueError) as exc:  # a ragged nested list
+        raise InvalidInput(f"{name} must be a numeric array, got {type(value).__name__}: {exc}") from exc
+    if complex_:
         raise InvalidInput(f"{name} must be real, got a complex array")
 
 

@@ -265,6 +265,26 @@ def box_kernel(
 
 
 @nb.njit(cache=True, error_model="numpy", nogil=True)
+def box_checked(
+    q: Array,
+    beta: float,
+    q_min: Array,
+    q_max: Array,
+    vmax: Array,
+    locked: NDArray[Any],
+    lower: Array,
+    upper: Array,
+) -> bool:  # pragma: no cover - compiled
+    """:func:`box_kernel` if every entry of ``q`` is finite (returns True); False, with
+    ``lower``/``upper`` unwritten, otherwise."""
+    for j in range(q.shape[0]):
+        if not np.isfinite(q[j]):
+            return False
+    box_kernel(q, beta, q_min, q_max, vmax, locked, lower, upper)
+    return True
+
+
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def accel_window(lower: Array, upper: Array, u_prev: Array, dv: Array) -> int:  # pragma: no cover - compiled
     """Intersect the box ``[lower, upper]`` (n,, in place) with the acceleration window
     ``[u_prev - dv, u_prev + dv]`` [rad/s] (any window around a centre ``u_prev``); where they do
@@ -390,11 +410,22 @@ def build_qp(
         beta: Position-limit gain [1/s].
         jacobian: Precomputed (3, nq) Jacobian at ``q``; computed if ``None``.
     """
-    qv = as_vector(q, robot.nq, "q")
-    b = positive(beta, "beta")
-    mask = np.zeros(robot.nq, dtype=np.bool_)
-    mask[robot.joint_indices(list(locked))] = True
+    n = robot.nq
+    # a float64 (n,) q is checked by the compiled box call itself (finite or not); anything else
+    # is validated first, with a message naming what is wrong
+    fast = type(q) is np.ndarray and q.dtype is _F64 and q.shape == (n,)
+    qv: Array = q if fast else as_vector(q, n, "q")  # type: ignore[assignment]
+    b = beta if type(beta) is float and 0.0 < beta < np.inf else positive(beta, "beta")
+    mask = robot.joint_mask(locked)
+    lower, upper = np.empty(n), np.empty(n)
+    # (the robot's limits are valid by construction)
+    if not box_checked(qv, b, robot.q_min, robot.q_max, robot.qd_max, mask, lower, upper):
+        as_vector(q, n, "q")  # raises, naming the non-finite entries
     jac = robot.kinematics_unchecked(qv)[1] if jacobian is None else np.asarray(jacobian)
-    lower, upper = np.empty(robot.nq), np.empty(robot.nq)
-    box_kernel(qv, b, robot.q_min, robot.q_max, robot.qd_max, mask, lower, upper)  # the robot's limits are valid
-    return FaultSetQP(jac, np.asarray(target_velocity), lower, upper)
+    v = target_velocity
+    if type(v) is not np.ndarray:
+        try:
+            v = np.asarray(v)  # a list of floats takes the constructor's compiled path
+        except (TypeError, ValueError):
+            pass  # the constructor names what is wrong
+    return FaultSetQP(jac, v, lower, upper)

@@ -6,7 +6,7 @@ so a ``Robot`` must not be shared between threads (make one per thread with :fun
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -61,6 +61,9 @@ def robots_dir() -> Path:
 
 
 Array = NDArray[np.float64]
+
+#: How many distinct joint tuples :meth:`Robot.joint_mask` keeps resolved.
+MASK_CACHE = 256
 
 
 @dataclass
@@ -158,6 +161,30 @@ class Robot:
     def joint_indices(self, joints: Sequence[int | str]) -> list[int]:
         """0-based indices of several joints (see :meth:`joint_index`)."""
         return [self.joint_index(j) for j in joints]
+
+    def joint_mask(self, joints: Iterable[int | str]) -> NDArray[np.bool_]:
+        """Read-only bool mask (nq,), True at the given joints (names or 0-based indices, see
+        :meth:`joint_index`). Masks of up to :data:`MASK_CACHE` distinct joint tuples are kept,
+        so that a per-tick loop passing the same locked joints resolves them once.
+
+        Raises:
+            InvalidInput: an unknown name or an index out of range.
+        """
+        if isinstance(joints, str):
+            joints = (joints,)  # one joint by name
+        try:
+            key = joints if type(joints) is tuple else tuple(joints)
+        except TypeError:
+            raise InvalidInput(f"joints must be a list of joint names or 0-based indices, got {joints!r}") from None
+        masks = self.__dict__.setdefault("_masks", {})
+        mask = masks.get(key) if all(type(j) is int or type(j) is str for j in key) else None
+        if mask is None:
+            mask = np.zeros(self.nq, dtype=np.bool_)
+            mask[self.joint_indices(list(key))] = True
+            mask.setflags(write=False)
+            if len(masks) < MASK_CACHE and all(type(j) is int or type(j) is str for j in key):
+                masks[key] = mask
+        return mask
 
     def _check_q(self, q: ArrayLike) -> NDArray[np.float64]:
         return as_vector(q, self.nq, "q")

@@ -40,6 +40,31 @@ def test_build_qp_by_name_and_index(iiwa: ftik.Robot) -> None:
         ftik.build_qp(iiwa, THETA0, [0, 0, 0], locked=["elbow"])
 
 
+def test_build_qp_fast_path_checks_what_the_slow_path_does(iiwa: ftik.Robot) -> None:
+    """The float64 fast path (a (7,) q array, a cached joint mask) gives the same QP as lists and
+    still names bad input: non-finite q entries, unknown or out-of-range joints, a bool index."""
+    ref = ftik.build_qp(iiwa, THETA0.tolist(), [0.01, 0, 0], locked=("joint3",))
+    for _ in range(2):  # the second call reads the cached mask
+        qp = ftik.build_qp(iiwa, THETA0, np.array([0.01, 0.0, 0.0]), locked="joint3")
+        np.testing.assert_array_equal(qp.lower, ref.lower)
+        np.testing.assert_array_equal(qp.upper, ref.upper)
+        np.testing.assert_array_equal(qp.jacobian, ref.jacobian)
+        assert qp.locked.tolist() == ref.locked.tolist() == [False, False, True, False, False, False, False]
+    bad = THETA0.copy()
+    bad[4] = np.nan
+    with pytest.raises(ftik.InvalidInput, match=r"q has non-finite entries .* indices \[4\]"):
+        ftik.build_qp(iiwa, bad, [0, 0, 0])
+    with pytest.raises(ftik.InvalidInput, match="out of range"):
+        ftik.build_qp(iiwa, THETA0, [0, 0, 0], locked=(7,))
+    with pytest.raises(ftik.InvalidInput, match="a joint is a name or a 0-based index"):
+        ftik.build_qp(iiwa, THETA0, [0, 0, 0], locked=(True,))
+    with pytest.raises(ftik.InvalidInput, match="joint names or 0-based indices"):
+        ftik.build_qp(iiwa, THETA0, [0, 0, 0], locked=3)  # type: ignore[arg-type]
+    with pytest.raises(ftik.InvalidInput, match="target_velocity"):
+        ftik.build_qp(iiwa, THETA0, [0, [1, 2], 0])
+    assert ftik.build_qp(iiwa, THETA0, [0, 0, 0], locked=[1]).locked[1]  # not the (True,) mask
+
+
 @pytest.mark.parametrize(
     ("args", "match"),
     [

@@ -11,7 +11,7 @@ import numpy as np
 
 from .._validate import positive, positive_int
 from ..exceptions import InvalidInput
-from ..layout import constant, get, put, vec
+from ..layout import HEADER, constant, get, put, vec
 from ..qp import FaultSetQP
 from .base import Array, Backend, Kernel, RawResult
 from .pdnn import MAX_ITER, NEWTON_MAX_ITER, STEP, TOLERANCE, pdnn_kernel, pdnn_solve_kernel
@@ -56,6 +56,8 @@ class PdnnOptions(Options):
 #: ``Out.EXTRAS`` of ``pdnn``: polished (newton) / projection residual (euler), equality
 #: residual, fast time travelled tau, Euler step h (euler; 0 for newton).
 _POLISHED, _RESIDUAL_EQ, _TAU, _H = 0, 1, 2, 3
+#: Where the header holds the offsets of the fields :meth:`PdnnBackend.info` reads.
+_EXTRAS_AT, _ITERATIONS_AT, _WARM_AT = (HEADER * int(f) for f in (Out.EXTRAS, Out.ITERATIONS, Out.WARM_STARTED))
 
 
 @nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
@@ -319,22 +321,22 @@ class PdnnBackend(Backend):
 
     def info(self, out: Array) -> dict[str, Any]:
         """``Solution.info`` of a solve from its ``Out`` array."""
-        extras = Out.EXTRAS.view(out)
-        it = int(Out.ITERATIONS.get(out))
-        tau = float(extras[_TAU])
+        o = int(out[_EXTRAS_AT])  # the fields' offsets from the array's header (a per-solve read)
+        polished, residual_eq, tau = out[o + _POLISHED : o + _TAU + 1].tolist()
+        it = int(out[int(out[_ITERATIONS_AT])])
         info: dict[str, Any] = {
             "method": self.method,
             "iterations": it,
-            "residual_projection": 0.0 if self.method == "newton" else float(extras[_POLISHED]),
-            "residual_equality": float(extras[_RESIDUAL_EQ]),
+            "residual_projection": 0.0 if self.method == "newton" else polished,
+            "residual_equality": residual_eq,
             # newton: the mean lambda-step (exact line search); euler: the fixed step h
             "step": tau / it if it else 0.0,
             "network_time_s": self.eps * tau,
-            "warm_started": bool(Out.WARM_STARTED.get(out)),
+            "warm_started": bool(out[int(out[_WARM_AT])]),
             "lambda_raw": Out.DUAL.view(out) * self.k,  # the network's own lambda (the dual is lambda / k)
         }
         if self.method == "newton":
-            info["polished"] = bool(extras[_POLISHED])
+            info["polished"] = polished != 0.0
         return info
 
     def run(self, qp: FaultSetQP) -> RawResult:
