@@ -87,12 +87,17 @@ class FaultSetQP:
                 if m and n and v.shape == (m,) and lo.shape == (n,) and hi.shape == (n,):
                     buf = np.empty(m * n + m + 2 * n)
                     if _pack_checked(jac, v, lo, hi, buf):
-                        buf.setflags(write=False)
-                        a, b = m * n, m * n + m
-                        self.__dict__.update(jacobian=buf[:a].reshape(m, n), target_velocity=buf[a:b],
-                                             lower=buf[b : b + n], upper=buf[b + n :])  # fmt: skip
+                        self._adopt(buf, m, n)
                         return
         self._checked(jacobian, target_velocity, lower, upper)
+
+    def _adopt(self, buf: Array, m: int, n: int) -> None:
+        """Take over ``buf`` (``J`` (m, n) row-major, ``v``, ``lo``, ``hi``, checked) as the
+        QP's frozen fields."""
+        buf.setflags(write=False)
+        a, b = m * n, m * n + m
+        self.__dict__.update(jacobian=buf[:a].reshape(m, n), target_velocity=buf[a:b], lower=buf[b : b + n],
+                             upper=buf[b + n :])  # fmt: skip
 
     def _checked(self, jacobian: ArrayLike, target_velocity: ArrayLike, lower: ArrayLike, upper: ArrayLike) -> None:
         """Validate with a message naming what is wrong; keep frozen copies."""
@@ -285,6 +290,23 @@ def box_checked(
 
 
 @nb.njit(cache=True, error_model="numpy", nogil=True)
+def _build_packed(
+    q: Array, beta: float, q_min: Array, q_max: Array, vmax: Array, locked: NDArray[Any], jac: Array, v: Array,
+    buf: Array,
+) -> bool:  # pragma: no cover - compiled
+    """:func:`build_qp`'s usual case in one call: whether ``q`` is finite and the QP's entries
+    pass :func:`_pack_checked`'s checks; if so ``buf`` holds ``J``, ``v`` and the box of
+    :func:`box_kernel` (the :class:`FaultSetQP` layout)."""
+    m, n = jac.shape
+    for j in range(n):
+        if not np.isfinite(q[j]):
+            return False
+    k = m * n + m
+    box_kernel(q, beta, q_min, q_max, vmax, locked, buf[k : k + n], buf[k + n : k + 2 * n])
+    return _pack_checked(jac, v, buf[k : k + n], buf[k + n : k + 2 * n], buf)
+
+
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def accel_window(lower: Array, upper: Array, u_prev: Array, dv: Array) -> int:  # pragma: no cover - compiled
     """Intersect the box ``[lower, upper]`` (n,, in place) with the acceleration window
     ``[u_prev - dv, u_prev + dv]`` [rad/s] (any window around a centre ``u_prev``); where they do
@@ -411,18 +433,26 @@ def build_qp(
         jacobian: Precomputed (3, nq) Jacobian at ``q``; computed if ``None``.
     """
     n = robot.nq
-    # a float64 (n,) q is checked by the compiled box call itself (finite or not); anything else
-    # is validated first, with a message naming what is wrong
+    # float64 arrays of the right shapes: one compiled call checks q, builds the box and packs the
+    # QP (the checks of the constructor); anything else, or a failed check, takes the path below,
+    # which names what is wrong
     fast = type(q) is np.ndarray and q.dtype is _F64 and q.shape == (n,)
-    qv: Array = q if fast else as_vector(q, n, "q")  # type: ignore[assignment]
     b = beta if type(beta) is float and 0.0 < beta < np.inf else positive(beta, "beta")
     mask = robot.joint_mask(locked)
+    v = target_velocity
+    if fast and jacobian is None and type(v) is np.ndarray and v.dtype is _F64 and v.shape == (3,):
+        jac = robot.kinematics_unchecked(q)[1]  # type: ignore[arg-type]
+        buf = np.empty(3 * n + 3 + 2 * n)
+        if _build_packed(q, b, robot.q_min, robot.q_max, robot.qd_max, mask, jac, v, buf):  # type: ignore[arg-type]
+            qp = object.__new__(FaultSetQP)
+            qp._adopt(buf, 3, n)
+            return qp
+    qv: Array = q if fast else as_vector(q, n, "q")  # type: ignore[assignment]
     lower, upper = np.empty(n), np.empty(n)
     # (the robot's limits are valid by construction)
     if not box_checked(qv, b, robot.q_min, robot.q_max, robot.qd_max, mask, lower, upper):
         as_vector(q, n, "q")  # raises, naming the non-finite entries
     jac = robot.kinematics_unchecked(qv)[1] if jacobian is None else np.asarray(jacobian)
-    v = target_velocity
     if type(v) is not np.ndarray:
         try:
             v = np.asarray(v)  # a list of floats takes the constructor's compiled path

@@ -1,6 +1,6 @@
 """Every Python block of the docs' Markdown pages runs as written (one namespace per page, in a
 scratch directory), so the tutorial and the how-tos cannot rot. The Sphinx build itself
-(``sphinx-build -W``, in .ci/run after the tests) executes the examples."""
+(``sphinx-build -W``, in .ci/run beside the tests) executes the examples."""
 
 from __future__ import annotations
 

@@ -57,7 +57,9 @@ class PdnnOptions(Options):
 #: residual, fast time travelled tau, Euler step h (euler; 0 for newton).
 _POLISHED, _RESIDUAL_EQ, _TAU, _H = 0, 1, 2, 3
 #: Where the header holds the offsets of the fields :meth:`PdnnBackend.info` reads.
-_EXTRAS_AT, _ITERATIONS_AT, _WARM_AT = (HEADER * int(f) for f in (Out.EXTRAS, Out.ITERATIONS, Out.WARM_STARTED))
+_EXTRAS_AT, _ITERATIONS_AT, _WARM_AT, _DUAL_AT = (
+    HEADER * int(f) for f in (Out.EXTRAS, Out.ITERATIONS, Out.WARM_STARTED, Out.DUAL)
+)
 
 
 @nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
@@ -324,6 +326,7 @@ class PdnnBackend(Backend):
         o = int(out[_EXTRAS_AT])  # the fields' offsets from the array's header (a per-solve read)
         polished, residual_eq, tau = out[o + _POLISHED : o + _TAU + 1].tolist()
         it = int(out[int(out[_ITERATIONS_AT])])
+        d = int(out[_DUAL_AT])
         info: dict[str, Any] = {
             "method": self.method,
             "iterations": it,
@@ -333,7 +336,8 @@ class PdnnBackend(Backend):
             "step": tau / it if it else 0.0,
             "network_time_s": self.eps * tau,
             "warm_started": bool(out[int(out[_WARM_AT])]),
-            "lambda_raw": Out.DUAL.view(out) * self.k,  # the network's own lambda (the dual is lambda / k)
+            # the network's own lambda (the dual is lambda / k)
+            "lambda_raw": out[d : d + int(out[_DUAL_AT + 1])] * self.k,
         }
         if self.method == "newton":
             info["polished"] = polished != 0.0
