@@ -184,7 +184,11 @@ def pinv_controller(robot: Robot, **options: object) -> QPController:
 def unaware_controller(robot: Robot, **options: object) -> QPController:
     """The fault-unaware QP as a controller: it plans with every joint free and the plant's locks
     stop what it commands to the locked joints, i.e. ``simulate(..., aware=False)`` with
-    ``exact``."""
+    ``exact``. As the paper's baseline it keeps the paper's least-squares fallback on unreachable
+    ticks (``degraded="least-squares"``, overridable): the smooth degraded mode trusts the
+    controller's model of the arm, which a controller blind to a lock does not have (on
+    ``circle-joint4-lock`` it drifts to 0.42 m, against 0.13 m)."""
+    options = {"degraded": "least-squares", **options}
     return QPController(robot, baseline_solver("unaware-qp", robot), **options)  # type: ignore[arg-type]
 
 
