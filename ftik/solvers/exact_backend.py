@@ -22,7 +22,7 @@ class ExactOptions(Options):
     MAX_ITER = "", "Newton iteration cap"
 
 
-@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def _exact(
     jac: Array, v: Array, lo: Array, hi: Array, state: Array, out: Array, u: Array, lam: Array
 ) -> tuple[int, bool]:  # pragma: no cover - compiled

@@ -74,7 +74,7 @@ def _raw(code: int) -> int:  # pragma: no cover - compiled
     return RAW_INFEASIBLE
 
 
-@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def _newton(
     jac: Array, v: Array, lo: Array, hi: Array, state: Array, out: Array, u: Array, lam: Array
 ) -> tuple[int, bool]:  # pragma: no cover - compiled
@@ -94,7 +94,7 @@ def _newton(
     return raw, raw != RAW_DIVERGED
 
 
-@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def _euler(
     jac: Array, v: Array, lo: Array, hi: Array, state: Array, out: Array, u: Array, lam: Array
 ) -> tuple[int, bool]:  # pragma: no cover - compiled
@@ -125,7 +125,7 @@ def _euler(
     return raw, raw != RAW_DIVERGED
 
 
-@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def _degrade(ctrl: Array, jac: Array, v: Array, lo: Array, hi: Array, out: Array, raw: int) -> None:  # pragma: no cover
     """A degraded tick (:func:`ftik.solvers.tick.settle.degraded_problem`) solved by the
     preconditioned network itself (k = 1, its own tolerance), warm from the last degraded tick."""

@@ -109,7 +109,7 @@ def drop_warm(state: Array) -> None:  # pragma: no cover - compiled
     put(state, State.HELD_U, 0.0)
 
 
-@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def _fallback(
     state: Array, jac: Array, v: Array, lo: Array, hi: Array, out: Array
 ) -> tuple[float, float]:  # pragma: no cover - compiled
@@ -129,7 +129,7 @@ def _fallback(
     return shortfall, vmax
 
 
-@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def skip(state: Array, jac: Array, v: Array, lo: Array, hi: Array, out: Array) -> bool:  # pragma: no cover
     """Inside an infeasible stretch (the last tick was infeasible), the fallback first: when its
     shortfall certifies this problem infeasible too, settle the tick with it (raw code
@@ -158,7 +158,7 @@ def _write(out: Array, jac: Array, v: Array, lo: Array, hi: Array, status: int, 
     put(out, Out.RAW, float(raw))
 
 
-@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def settle(
     state: Array, jac: Array, v: Array, lo: Array, hi: Array, lam: Array, out: Array, raw: int, have_x: bool
 ) -> int:  # pragma: no cover - compiled
@@ -197,7 +197,7 @@ def settle(
     return status
 
 
-@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def aim(ctrl: Array, out: Array, vd: Array, jac: Array, lo: Array, hi: Array) -> bool:  # pragma: no cover
     r"""The degraded mode's task velocity into ``vd`` (m,): the target's feed-forward plus a
     capped correction, per block of three rows (position, then orientation). Where the whole
@@ -287,7 +287,7 @@ def _free_gram(jac: Array, lo: Array, hi: Array) -> Array:  # pragma: no cover -
     return g
 
 
-@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def min_singular2(jac: Array, lo: Array, hi: Array) -> float:  # pragma: no cover - compiled
     """The smallest eigenvalue of ``J_F J_F^T`` (m, m), ``F`` the joints the box lets move
     (``lo < hi``; a locked joint's column does not count): the square of the free Jacobian's
@@ -310,7 +310,7 @@ def min_singular2(jac: Array, lo: Array, hi: Array) -> float:  # pragma: no cove
     return max(0.0, q + 2.0 * p * math.cos(math.acos(r) / 3.0 + 2.0 * math.pi / 3.0))
 
 
-@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def degraded_problem(
     ctrl: Array, jac: Array, v: Array, lo: Array, hi: Array, out: Array
 ) -> tuple[Array, Array, Array, Array, Array]:  # pragma: no cover - compiled
@@ -382,7 +382,7 @@ def degraded_problem(
     return ja, rhs, la, ha, centre
 
 
-@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def degraded_answer(
     ctrl: Array, jac: Array, v: Array, lo: Array, hi: Array, out: Array, raw: int, x: Array, solved: bool,
     centre: Array,
@@ -409,7 +409,7 @@ def degraded_answer(
     return status
 
 
-@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def degrade(ctrl: Array, jac: Array, v: Array, lo: Array, hi: Array, out: Array, raw: int) -> int:  # pragma: no cover
     """The degraded tick with the exact kernel solving :func:`degraded_problem` (ticks of
     backends without a compiled solve, and ``exact``'s); the status."""
@@ -423,7 +423,7 @@ def degrade(ctrl: Array, jac: Array, v: Array, lo: Array, hi: Array, out: Array,
     return degraded_answer(ctrl, jac, v, lo, hi, out, raw, x, code == EXACT_OPTIMAL, centre)
 
 
-@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def conclude(
     ctrl: Array, state: Array, jac: Array, v: Array, lo: Array, hi: Array, lam: Array, out: Array, raw: int,
     have_x: bool,
@@ -449,7 +449,7 @@ def conclude(
     return False
 
 
-@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def shortcut(ctrl: Array, out: Array) -> bool:  # pragma: no cover - compiled
     """Whether the tick is degraded without calling the backend (the smooth degraded mode's
     shortcut; the least-squares mode's is :func:`skip`): a degraded stretch whose correction is
@@ -460,7 +460,7 @@ def shortcut(ctrl: Array, out: Array) -> bool:  # pragma: no cover - compiled
     return degraded and not aim(ctrl, out, np.empty(jac.shape[0]), jac, vec(out, Out.LOWER), vec(out, Out.UPPER))
 
 
-@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def over_budget(jac: Array, v: Array, lo: Array, hi: Array, out: Array) -> bool:  # pragma: no cover - compiled
     """A solve that ran over its time budget without a checked optimum: where the problem was
     feasible (the backend failed on it) the fallback motion, which meets ``J u = v`` to the

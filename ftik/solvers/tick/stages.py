@@ -92,7 +92,7 @@ def begin(out: Array, n: int, m: int) -> None:  # pragma: no cover - compiled
     put(out, Out.ITERATIONS, -1.0)
 
 
-@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def task(jac6: Array, rot: Array, trans: Array, ctrl: Array, i: int, out: Array) -> None:  # pragma: no cover
     """Stage 1 (module doc): position, task Jacobian and target velocity into ``out``.
 
@@ -147,7 +147,7 @@ def task(jac6: Array, rot: Array, trans: Array, ctrl: Array, i: int, out: Array)
             err[3 + r] = w[3 + r] * rot_err[r]
 
 
-@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def _pose_rows(
     jac6: Array, rot: Array, ctrl: Array, jac: Array, target: Array, err: Array, dt: float
 ) -> None:  # pragma: no cover - compiled
@@ -177,7 +177,7 @@ def _pose_rows(
         target[r] = w[r] * target[r]
 
 
-@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def box(q: Array, ctrl: Array, out: Array) -> None:  # pragma: no cover - compiled
     """Stage 2 (module doc): the box into ``out``'s ``LOWER``, ``UPPER``.
 
@@ -206,7 +206,7 @@ def box(q: Array, ctrl: Array, out: Array) -> None:  # pragma: no cover - compil
     put(out, Out.CLAMPED, float(clamped))
 
 
-@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def robot_window(ctrl: Array, lower: Array, upper: Array) -> int:  # pragma: no cover - compiled
     """Intersect ``[lower, upper]`` with the robot's acceleration and jerk windows around the
     previous commands; returns the joints pinned by an empty intersection."""
@@ -226,7 +226,7 @@ def robot_window(ctrl: Array, lower: Array, upper: Array) -> int:  # pragma: no 
     return clamped + accel_window(lower, upper, centre, dj)
 
 
-@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def shift(q: Array, ctrl: Array, out: Array) -> tuple[Array, Array, Array]:  # pragma: no cover
     """Stage 3 (module doc): with the repetitive-motion gain ``c`` > 0, write the problem in
     ``w = u + d`` (``d = c (q - q_rest)``, 0 on known-locked joints) into the ``SHIFTED_*``
@@ -255,7 +255,7 @@ def shift(q: Array, ctrl: Array, out: Array) -> tuple[Array, Array, Array]:  # p
     return st, sl, su
 
 
-@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def prepare(
     q: Array, jac6: Array, rot: Array, trans: Array, ctrl: Array, i: int, out: Array
 ) -> tuple[Array, Array, Array, Array, Array, Array]:  # pragma: no cover - compiled
@@ -270,7 +270,7 @@ def prepare(
     return mat(out, Out.JACOBIAN), target, lower, upper, vec(out, Out.U), vec(out, Out.DUAL)
 
 
-@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def finish(ctrl: Array, out: Array) -> int:  # pragma: no cover - compiled
     """Stage 5 (module doc): ``u = clip(w - d, lower, upper)`` when the problem was shifted,
     the previous commands kept for the windows, and the command ``u / s`` on weakened joints (0
