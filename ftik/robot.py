@@ -177,12 +177,13 @@ class Robot:
         except TypeError:
             raise InvalidInput(f"joints must be a list of joint names or 0-based indices, got {joints!r}") from None
         masks = self.__dict__.setdefault("_masks", {})
-        mask = masks.get(key) if all(type(j) is int or type(j) is str for j in key) else None
+        plain = all(type(j) is int or type(j) is str for j in key)  # cacheable (True hashes as 1)
+        mask = masks.get(key) if plain else None
         if mask is None:
             mask = np.zeros(self.nq, dtype=np.bool_)
             mask[self.joint_indices(list(key))] = True
             mask.setflags(write=False)
-            if len(masks) < MASK_CACHE and all(type(j) is int or type(j) is str for j in key):
+            if plain and len(masks) < MASK_CACHE:
                 masks[key] = mask
         return mask
 

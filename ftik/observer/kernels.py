@@ -602,13 +602,12 @@ def fit_in_box(command: Array, delta: Array, lower: Array, upper: Array, best: A
 def _abs_max(x: Array) -> float:  # pragma: no cover - compiled
     """``np.abs(x).max()`` of a 2-D array (NaN propagates)."""
     m = 0.0
-    for r in range(x.shape[0]):
-        for c in range(x.shape[1]):
-            a = abs(x[r, c])
-            if a != a:
-                return a
-            if a > m:
-                m = a
+    for c in range(x.shape[1]):
+        a = _abs_max_column(x, c)
+        if a != a:
+            return a
+        if a > m:
+            m = a
     return m
 
 

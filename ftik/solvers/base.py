@@ -105,7 +105,8 @@ class Kernel:
         options: The backend's options as stored in a state (its :class:`~ftik.solvers.tick.
             layouts.Options` layout, packed).
         warm_start: Whether solves start from the last checked optimum's multiplier.
-        extras: Reads the backend's ``Out.EXTRAS`` into :attr:`ftik.Solution.info` (optional).
+        extras: ``extras(out, idx)``: the backend's ``Out.EXTRAS`` as :attr:`ftik.Solution.info`
+            (optional; ``idx`` the shape's :class:`ftik.layout.Index`).
     """
 
     __slots__ = ("tick", "tick_ls", "solve", "run", "options", "warm_start", "extras", "_alone")
@@ -118,19 +119,20 @@ class Kernel:
         run: SolveFn,
         options: Array,
         warm_start: bool,
-        extras: Callable[[Array], dict[str, Any]] | None = None,
+        extras: Callable[[Array, Index], dict[str, Any]] | None = None,
     ) -> None:
         self.tick, self.tick_ls, self.solve, self.run = tick, tick_ls, solve, run
         self.options, self.warm_start, self.extras = options, warm_start, extras
         self._alone = States(self)
 
-    def run_alone(self, qp: FaultSetQP) -> tuple[int, Array]:
+    def run_alone(self, qp: FaultSetQP) -> tuple[int, Array, Index]:
         """``run`` on ``qp`` with the kernel's own states (the backend used without a Solver):
-        the raw code and the ``Out`` array."""
+        the raw code, the ``Out`` array and where its fields sit."""
         m, n = qp.jacobian.shape
-        state, out = self._alone.get(m, n), self._alone.out(m, n)
-        code = self.run(qp.jacobian, qp.target_velocity, qp.lower, qp.upper, state, out)
-        return int(code), out
+        slot = self._alone.slot(m, n)
+        out = np.empty(slot.out.size)
+        code = self.run(qp.jacobian, qp.target_velocity, qp.lower, qp.upper, slot.state, out)
+        return int(code), out, slot.out
 
     def reset(self) -> None:
         """Forget the warm starts of :meth:`run_alone`."""

@@ -121,9 +121,9 @@ class ExactBackend(Backend):
     def run(self, qp: FaultSetQP) -> RawResult:
         """Solve ``qp`` alone (outside a :class:`ftik.Solver`: unchecked), warm from this
         backend's last :meth:`run`."""
-        raw, out = self.kernel.run_alone(qp)
-        x = Out.U.view(out) if raw == OPTIMAL else None
-        return RawResult(x, STATUS[raw], int(Out.ITERATIONS.get(out)), Out.DUAL.view(out))
+        raw, out, idx = self.kernel.run_alone(qp)
+        x = out[idx.u] if raw == OPTIMAL else None
+        return RawResult(x, STATUS[raw], int(out[idx.iterations]), out[idx.dual])
 
     def reset(self) -> None:
         self.kernel.reset()

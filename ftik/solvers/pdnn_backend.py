@@ -11,7 +11,7 @@ import numpy as np
 
 from .._validate import positive, positive_int
 from ..exceptions import InvalidInput
-from ..layout import HEADER, constant, get, put, vec
+from ..layout import Index, constant, get, put, vec
 from ..qp import FaultSetQP
 from .base import Array, Backend, Kernel, RawResult
 from .pdnn import MAX_ITER, NEWTON_MAX_ITER, STEP, TOLERANCE, pdnn_kernel, pdnn_solve_kernel
@@ -56,10 +56,6 @@ class PdnnOptions(Options):
 #: ``Out.EXTRAS`` of ``pdnn``: polished (newton) / projection residual (euler), equality
 #: residual, fast time travelled tau, Euler step h (euler; 0 for newton).
 _POLISHED, _RESIDUAL_EQ, _TAU, _H = 0, 1, 2, 3
-#: Where the header holds the offsets of the fields :meth:`PdnnBackend.info` reads.
-_EXTRAS_AT, _ITERATIONS_AT, _WARM_AT, _DUAL_AT = (
-    HEADER * int(f) for f in (Out.EXTRAS, Out.ITERATIONS, Out.WARM_STARTED, Out.DUAL)
-)
 
 
 @nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
@@ -321,12 +317,10 @@ class PdnnBackend(Backend):
             self.kernel = Kernel(euler_tick, euler_tick_ls, euler_solve, euler_run, options, self.warm_start,
                                  self.info)
 
-    def info(self, out: Array) -> dict[str, Any]:
-        """``Solution.info`` of a solve from its ``Out`` array."""
-        o = int(out[_EXTRAS_AT])  # the fields' offsets from the array's header (a per-solve read)
-        polished, residual_eq, tau = out[o + _POLISHED : o + _TAU + 1].tolist()
-        it = int(out[int(out[_ITERATIONS_AT])])
-        d = int(out[_DUAL_AT])
+    def info(self, out: Array, idx: Index) -> dict[str, Any]:
+        """``Solution.info`` of a solve from its ``Out`` array (``idx``: where its fields sit)."""
+        polished, residual_eq, tau = out[idx.extras][_POLISHED : _TAU + 1].tolist()
+        it = int(out[idx.iterations])
         info: dict[str, Any] = {
             "method": self.method,
             "iterations": it,
@@ -335,9 +329,8 @@ class PdnnBackend(Backend):
             # newton: the mean lambda-step (exact line search); euler: the fixed step h
             "step": tau / it if it else 0.0,
             "network_time_s": self.eps * tau,
-            "warm_started": bool(out[int(out[_WARM_AT])]),
-            # the network's own lambda (the dual is lambda / k)
-            "lambda_raw": out[d : d + int(out[_DUAL_AT + 1])] * self.k,
+            "warm_started": bool(out[idx.warm_started]),
+            "lambda_raw": out[idx.dual] * self.k,  # the network's own lambda (the dual is lambda / k)
         }
         if self.method == "newton":
             info["polished"] = polished != 0.0
@@ -345,10 +338,10 @@ class PdnnBackend(Backend):
 
     def run(self, qp: FaultSetQP) -> RawResult:
         """Run (7) to its fixed point; ``x`` is the projected point (in the box exactly), unchecked."""
-        raw, out = self.kernel.run_alone(qp)
+        raw, out, idx = self.kernel.run_alone(qp)
         status = RAW_STATUS[raw]
-        x = None if raw == RAW_DIVERGED else Out.U.view(out)
-        return RawResult(x, status, int(Out.ITERATIONS.get(out)), Out.DUAL.view(out), self.info(out))
+        x = None if raw == RAW_DIVERGED else out[idx.u]
+        return RawResult(x, status, int(out[idx.iterations]), out[idx.dual], self.info(out, idx))
 
     def reset(self) -> None:
         """Forget the warm-start state."""

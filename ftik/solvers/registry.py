@@ -220,7 +220,7 @@ class Solver:
             try:
                 kernel.solve(jac, v, lo, hi, state, out)
                 t1 = clock()
-                info = {} if kernel.extras is None else kernel.extras(out)
+                info = {} if kernel.extras is None else kernel.extras(out, idx)
             except Exception as exc:  # noqa: BLE001 - no library error may reach the caller
                 t1 = clock()
                 info = self._raised(exc)
@@ -291,23 +291,26 @@ class Solver:
         self, q: Array, jac6: Array, rot: Array, trans: Array, ctrl: Array, state: Array, i: int, out: Array
     ) -> int:
         """The tick of a backend without a kernel (:meth:`tick_function`), smooth degraded mode."""
-        if not build_tick(q, jac6, rot, trans, ctrl, state, i, out):
-            return finish_tick(ctrl, out)
-        qp = FaultSetQP.trusted(*solved_views(out))
-        raw, answer = self._run_into(out, qp)
-        self._tick_info = (out, raw.info)
-        return settle_tick(ctrl, state, out, RAW_CODES.get(raw.status, RAW_FAILED), answer)
+        return self._built(build_tick, settle_tick, q, jac6, rot, trans, ctrl, state, i, out)
 
     def _built_tick_ls(
         self, q: Array, jac6: Array, rot: Array, trans: Array, ctrl: Array, state: Array, i: int, out: Array
     ) -> int:
         """:meth:`_built_tick` with the least-squares fallback."""
-        if not build_tick_ls(q, jac6, rot, trans, ctrl, state, i, out):
+        return self._built(build_tick_ls, settle_tick_ls, q, jac6, rot, trans, ctrl, state, i, out)
+
+    def _built(
+        self, build: Callable[..., bool], settle: Callable[..., int], q: Array, jac6: Array, rot: Array,
+        trans: Array, ctrl: Array, state: Array, i: int, out: Array,
+    ) -> int:  # fmt: skip
+        """A built tick: the compiled stages ``build`` (False: settled without the backend), the
+        library on the QP they built, its answer through the compiled ``settle``."""
+        if not build(q, jac6, rot, trans, ctrl, state, i, out):
             return finish_tick(ctrl, out)
         qp = FaultSetQP.trusted(*solved_views(out))
         raw, answer = self._run_into(out, qp)
         self._tick_info = (out, raw.info)
-        return settle_tick_ls(ctrl, state, out, RAW_CODES.get(raw.status, RAW_FAILED), answer)
+        return settle(ctrl, state, out, RAW_CODES.get(raw.status, RAW_FAILED), answer)
 
     def _run_into(self, out: Array, qp: FaultSetQP) -> tuple[RawResult, bool]:
         """The library backend on ``qp``, its answer written into ``out``."""
@@ -325,7 +328,7 @@ class Solver:
             last, extras = self._tick_info
             info = dict(extras) if last is out else {}
         else:
-            info = {} if self.kernel.extras is None else self.kernel.extras(out)
+            info = {} if self.kernel.extras is None else self.kernel.extras(out, idx)
         late = self.time_limit_s is not None and solve_s > self.time_limit_s
         return self._finish(out, idx, None, solve_s, solve_s, info, late)
 

@@ -33,6 +33,7 @@ from numpy.typing import NDArray
 
 from ...layout import constant, get, mat, put, vec
 from .._residuals import ACCEPT_TOLERANCE, accept, residuals
+from ..dual_newton_core import ldl_solve
 from ..exact import OPTIMAL as EXACT_OPTIMAL
 from ..exact import TOLERANCE as EXACT_TOLERANCE
 from ..exact import dual_newton_kernel
@@ -213,65 +214,59 @@ def aim(ctrl: Array, out: Array, vd: Array, jac: Array, lo: Array, hi: Array) ->
     and slowing down to stop at it within the acceleration ``a``: an unreachable target is
     neither re-demanded at ``g`` nor pushed against (which made the arm swing about the best
     reachable point). Returns whether no cap was active."""
-    m, n = jac.shape
+    m = jac.shape[0]
     w = vec(ctrl, Ctrl.ROW_WEIGHTS)
     ffw, err = vec(out, Out.FEEDFORWARD), vec(out, Out.ERROR)
     dt, kp = get(ctrl, Ctrl.DT), get(ctrl, Ctrl.KP)
     gain = kp if kp > 0.0 else 1.0 / dt
     exact = True
     for block in range(m // 3):
-        vmax = get(ctrl, Ctrl.SPEED_LIMIT) if block == 0 else get(ctrl, Ctrl.TURN_LIMIT)
-        acc = get(ctrl, Ctrl.APPROACH_ACCEL) if block == 0 else get(ctrl, Ctrl.TURN_ACCEL)
-        s = 0.0
-        for r in range(3 * block, 3 * block + 3):
-            s += (err[r] / w[r]) ** 2
-        e = math.sqrt(s)
+        vmax, acc = _caps(ctrl, block)
+        e = _block_norm(err, w, block)
         if gain * e > min(math.sqrt(2.0 * acc * e), vmax):
             exact = False
     if exact:
         for r in range(m):
             vd[r] = ffw[r] + gain * err[r]
         return True
-    # p = J_F J_F^T (J_F J_F^T + mu I)^-1 e (F: the joints free to move) by Cholesky of (m, m)
-    mu = get(ctrl, Ctrl.DAMPING)
+    # p = J_F J_F^T (J_F J_F^T + mu I)^-1 e (F: the joints free to move); mu > 0, so the (m, m)
+    # matrix is positive definite (a non-finite one leaves p = 0: the feed-forward alone)
     gram = _free_gram(jac, lo, hi)
-    chol = gram.copy()
+    damped = gram.copy()
     for a in range(m):
-        chol[a, a] += mu
-    for a in range(m):
-        for b in range(a + 1):
-            t = chol[a, b]
-            for k in range(b):
-                t -= chol[a, k] * chol[b, k]
-            chol[a, b] = math.sqrt(max(t, 1e-300)) if a == b else t / chol[b, b]
+        damped[a, a] += get(ctrl, Ctrl.DAMPING)
     y = np.empty(m)
+    if not ldl_solve(damped, err, y):
+        y[:] = 0.0
+    p = np.zeros(m)
     for a in range(m):
-        t = err[a]
-        for k in range(a):
-            t -= chol[a, k] * y[k]
-        y[a] = t / chol[a, a]
-    for a in range(m - 1, -1, -1):
-        t = y[a]
-        for k in range(a + 1, m):
-            t -= chol[k, a] * y[k]
-        y[a] = t / chol[a, a]
-    p = np.empty(m)
-    for a in range(m):
-        t = 0.0
         for b in range(m):
-            t += gram[a, b] * y[b]
-        p[a] = t
+            p[a] += gram[a, b] * y[b]
     for block in range(m // 3):
-        vmax = get(ctrl, Ctrl.SPEED_LIMIT) if block == 0 else get(ctrl, Ctrl.TURN_LIMIT)
-        acc = get(ctrl, Ctrl.APPROACH_ACCEL) if block == 0 else get(ctrl, Ctrl.TURN_ACCEL)
-        s = 0.0
-        for r in range(3 * block, 3 * block + 3):
-            s += (p[r] / w[r]) ** 2
-        e = math.sqrt(s)
+        vmax, acc = _caps(ctrl, block)
+        e = _block_norm(p, w, block)
         scale = min(gain, math.sqrt(2.0 * acc / e), vmax / e) if e > 0.0 else gain
         for r in range(3 * block, 3 * block + 3):
             vd[r] = ffw[r] + scale * p[r]
     return False
+
+
+@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
+def _caps(ctrl: Array, block: int) -> tuple[float, float]:  # pragma: no cover - compiled
+    """The degraded mode's speed [m/s or rad/s] and acceleration caps of a block of three task
+    rows: position (block 0), then orientation."""
+    if block == 0:
+        return get(ctrl, Ctrl.SPEED_LIMIT), get(ctrl, Ctrl.APPROACH_ACCEL)
+    return get(ctrl, Ctrl.TURN_LIMIT), get(ctrl, Ctrl.TURN_ACCEL)
+
+
+@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
+def _block_norm(x: Array, w: Array, block: int) -> float:  # pragma: no cover - compiled
+    """``|x / w|`` over the three task rows of ``block`` (the rows' weights undone)."""
+    s = 0.0
+    for r in range(3 * block, 3 * block + 3):
+        s += (x[r] / w[r]) ** 2
+    return math.sqrt(s)
 
 
 @nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
