@@ -9,8 +9,9 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Protocol, runtime_checkable
+from typing import NamedTuple, Protocol, runtime_checkable
 
+import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -278,3 +279,104 @@ def sample_positions(path: Path, ts: Array) -> Array:
         if out.shape == (ts.shape[0], 3) and np.isfinite(out).all():
             return out
     return np.array([path.position(float(t)) for t in ts], dtype=np.float64).reshape(ts.shape[0], 3)
+
+
+# ---------------------------------------------------------------- compiled targets
+#
+# A controller whose clock is off the tick grid t = k dt (a real-time loop's jittered clock)
+# needs a path's target at a time it cannot sample ahead. For ftik's own path types the target
+# row is one compiled call on a parameter vector written once (:func:`path_kernel`): the same
+# floating-point operations, in the same order, as the vectorised ``positions``/``velocities``
+# (the segments' norms and velocities are computed by numpy itself, once), so the row equals
+# what sampling would give, bit for bit. A user-defined path is evaluated in Python.
+
+#: ``row(params, t, out)``: the target row of the tick at ``t`` [s] into ``out`` (6,):
+#: ``r_d(t + ahead)`` [m] (or ``v_d(t + ahead)`` [m/s] when ``velocity``), then ``r_d(t)`` [m];
+#: ``params`` = ``ahead`` [s], ``velocity`` (0 or 1), then the path's (:class:`PathKernel`).
+RowFn = Callable[[NDArray[np.float64], float, NDArray[np.float64]], None]
+
+
+class PathKernel(NamedTuple):
+    """A path's compiled target row (:data:`RowFn`) and the path's parameters (flat)."""
+
+    row: RowFn
+    params: Array
+
+    def row_params(self, ahead: float, velocity: bool) -> Array:
+        """The parameters of :attr:`row` for a target ``ahead`` [s] ahead, a velocity or a
+        position."""
+        return np.concatenate([[float(ahead), float(velocity)], self.params])
+
+
+def path_kernel(path: object) -> PathKernel | None:
+    """The compiled target row of ``path`` when it is exactly a :class:`Circle` or a
+    :class:`Polyline` (``square`` included), else ``None`` (a subclass may override ``position``:
+    it is evaluated in Python)."""
+    if type(path) is Circle:
+        e1, e2 = PLANES[path.plane]
+        w = 2.0 * np.pi * path.turns / path.duration * (1.0 if path.ccw else -1.0)
+        return PathKernel(_circle_row, np.concatenate([path.centre, e1, e2, [path.radius, w, path.duration]]))
+    if type(path) is Polyline:
+        pts = path.vertices
+        d = np.diff(pts, axis=0)
+        speed = path.speed
+        per_segment = np.array([d[k] / np.linalg.norm(d[k]) * speed for k in range(d.shape[0])])
+        params = np.concatenate([[speed, path.duration, float(pts.shape[0])], path._cum, pts.ravel(),
+                                 np.linalg.norm(d, axis=1), per_segment.ravel()])  # fmt: skip
+        return PathKernel(_polyline_row, params)
+    return None
+
+
+@nb.njit(cache=True, error_model="numpy", nogil=True)
+def _circle_at(p: Array, t: float, velocity: bool, out: Array, at: int) -> None:  # pragma: no cover - compiled
+    """:meth:`Circle.positions` (or ``velocities``) at ``t`` [s] into ``out[at:at + 3]``; ``p`` =
+    centre (3), e1 (3), e2 (3), radius, angular rate w, duration."""
+    radius, w, duration = p[9], p[10], p[11]
+    phi = w * min(max(t, 0.0), duration)
+    c, s = np.cos(phi), np.sin(phi)
+    if velocity:
+        wv = w if 0.0 <= t < duration else 0.0
+        a, b = -radius * wv * s, radius * wv * c
+        for j in range(3):
+            out[at + j] = a * p[3 + j] + b * p[6 + j]
+    else:
+        a, b = radius * c, radius * s
+        for j in range(3):
+            out[at + j] = p[j] + a * p[3 + j] + b * p[6 + j]
+
+
+@nb.njit(cache=True, error_model="numpy", nogil=True)
+def _circle_row(p: Array, t: float, out: Array) -> None:  # pragma: no cover - compiled
+    """The circle's target row (:data:`RowFn`)."""
+    _circle_at(p[2:], t + p[0], p[1] != 0.0, out, 0)
+    _circle_at(p[2:], t, False, out, 3)
+
+
+@nb.njit(cache=True, error_model="numpy", nogil=True)
+def _polyline_at(p: Array, t: float, velocity: bool, out: Array, at: int) -> None:  # pragma: no cover - compiled
+    """:meth:`Polyline.positions` (or ``velocities``) at ``t`` [s] into ``out[at:at + 3]``; ``p``
+    = speed, duration, k, the cumulative lengths (k), the vertices (k, 3), the segments' norms
+    (k - 1), their velocities (k - 1, 3)."""
+    speed, duration, k = p[0], p[1], int(p[2])
+    cum, pts = 3, 3 + k
+    norms, per_segment = pts + 3 * k, pts + 4 * k - 1
+    s = speed * min(max(t, 0.0), duration)
+    i = 0  # searchsorted(cum, s, side="right") - 1, at most k - 2
+    while i < k - 2 and p[cum + i + 1] <= s:
+        i += 1
+    if velocity:
+        moving = 0.0 <= t < duration
+        for j in range(3):
+            out[at + j] = p[per_segment + 3 * i + j] if moving else 0.0
+    else:
+        f = (s - p[cum + i]) / p[norms + i]
+        for j in range(3):
+            a, b = p[pts + 3 * i + j], p[pts + 3 * (i + 1) + j]
+            out[at + j] = a + (b - a) * f
+
+
+@nb.njit(cache=True, error_model="numpy", nogil=True)
+def _polyline_row(p: Array, t: float, out: Array) -> None:  # pragma: no cover - compiled
+    """The polyline's target row (:data:`RowFn`)."""
+    _polyline_at(p[2:], t + p[0], p[1] != 0.0, out, 0)
+    _polyline_at(p[2:], t, False, out, 3)

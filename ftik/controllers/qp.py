@@ -65,6 +65,7 @@ policy (:meth:`ftik.Solver.tick_function`).
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Sequence
 from typing import Any
@@ -81,7 +82,7 @@ from ..collision.shapes import Obstacle
 from ..exceptions import InvalidInput
 from ..faults import KnownFaults
 from ..parts.base import Part, RowsPart
-from ..paths import Path, sample_positions, sample_velocities
+from ..paths import Path, RowFn, path_kernel, sample_positions, sample_velocities
 from ..qp import FaultSetQP, Solution
 from ..robot import Robot
 from ..solvers import Solver
@@ -283,6 +284,7 @@ class QPController:
         self._rd_k0 = 0  # rows of self._rd: tick k in [k0, k0 + SAMPLE_AHEAD), then a spare
         self._rd_t: list[float] = [float("nan")] * (self.SAMPLE_AHEAD + 1)  # tick times of the rows
         self._next_row, self._next_t = 0, float("nan")  # the row of the tick expected next
+        self._row_fn: RowFn | None = None  # the path's compiled target row (off the grid), if it has one
         self._known: KnownFaults | None = None
         self._bind()
 
@@ -302,12 +304,17 @@ class QPController:
         self._clearance = idx.clearance
         if self._ctrl.size:
             self._rd = Ctrl.TARGETS.view(self._ctrl)
+        self._spare = self._rd[-1]  # the row of a tick off the grid
+        kernel = None if self.path is None else path_kernel(self.path)
+        self._row_fn = None if kernel is None else kernel.row
+        self._row_params = np.zeros(0) if kernel is None else kernel.row_params(
+            self.dt if self.kp is None else self.lead_s, self.kp is not None)  # as _targets' rows
 
     def __getstate__(self) -> dict[str, Any]:
         # views into Pinocchio's data, into self._ctrl and the solver's state do not survive
         # pickling as views: they are rebuilt after unpickling (a copy would go stale)
         state = dict(self.__dict__)
-        for key in ("_views", "_model", "_data", "_rd", "_tick", "_state", "_idx", "_placements"):
+        for key in ("_views", "_model", "_data", "_rd", "_spare", "_tick", "_state", "_idx", "_placements", "_row_fn"):
             state.pop(key, None)
         return state
 
@@ -411,20 +418,26 @@ class QPController:
 
     def _target_row(self, t: float) -> int:
         """Row of the controller's targets for the tick at ``t`` [s]: samples taken ahead on the
-        tick grid ``t = k dt``; off the grid, the spare last row, freshly written. Sets the row
-        expected next (``self._next_row`` for ``t + dt == self._next_t``)."""
-        path = self.path
-        if path is None:
+        tick grid ``t = k dt``; off the grid, the spare last row, freshly written (by the path's
+        compiled row, :func:`ftik.paths.path_kernel`, else in Python). Sets the row expected next
+        (``self._next_row`` for ``t + dt == self._next_t``)."""
+        if self.path is None:
             raise InvalidInput("call reset(path, dt, q0) before step()")
         dt = self.dt
+        if not math.isfinite(t):
+            raise InvalidInput(f"t must be a finite time [s], got {t!r}")
         k = round(t / dt)
+        if float(k) * dt != t:  # off the grid t = k dt (the first of the samples below): no sampling ahead
+            row = self._row_fn
+            if row is not None:
+                row(self._row_params, float(t), self._spare)
+            else:
+                self._spare[:] = self._targets(np.array([t], dtype=np.float64))[0]
+            self._next_t = float("nan")
+            return self.SAMPLE_AHEAD
         i = k - self._rd_k0
         if not (0 <= i < self.SAMPLE_AHEAD and self._rd_t[i] == t):
             times = np.arange(k, k + self.SAMPLE_AHEAD, dtype=np.float64) * dt
-            if times[0] != t:  # off the grid t = k dt: no sampling ahead
-                self._rd[-1] = self._targets(np.array([t]))[0]
-                self._next_t = float("nan")
-                return self.SAMPLE_AHEAD
             self._rd_k0, self._rd_t = k, [*times.tolist(), float("nan")]
             self._rd[:-1] = self._targets(times)
             i = 0
