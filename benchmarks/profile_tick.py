@@ -5,6 +5,12 @@ does), then replays :meth:`ftik.QPController.step` at the recorded states with o
 backend, (1) timing each stage of the tick on its own with ``time.perf_counter_ns`` (medians over
 the ticks) and (2) under ``cProfile`` (top functions by own time).
 
+The whole step is set against its two calls: Pinocchio's ``computeJointJacobians`` and the
+compiled tick alone (on the same states, Pinocchio's data refreshed untimed before each); what
+is left is the Python between them. The step is also timed at jittered clock times (the
+recorded times plus up to a quarter tick, off the grid ``t = k dt``), and the library loop
+(``build_qp`` + ``Solver.solve``) piece by piece.
+
     python benchmarks/profile_tick.py --solver daqp-native --duration 5 --top 25
 """
 
@@ -31,6 +37,21 @@ def median_ns(fn: Callable[[int], object], n: int, passes: int = 3) -> float:
     out = np.zeros((passes, n))
     for p in range(passes + 1):
         for k in range(n):
+            t0 = clock()
+            fn(k)
+            t1 = clock()
+            if p:
+                out[p - 1, k] = t1 - t0
+    return float(np.median(out))
+
+
+def median_split_ns(before: Callable[[int], object], fn: Callable[[int], object], n: int, passes: int = 3) -> float:
+    """Median [ns] of ``fn(k)`` alone, ``before(k)`` run untimed just before each call."""
+    clock = time.perf_counter_ns
+    out = np.zeros((passes, n))
+    for p in range(passes + 1):
+        for k in range(n):
+            before(k)
             t0 = clock()
             fn(k)
             t1 = clock()
@@ -94,6 +115,68 @@ def main() -> None:
 
     def run(k: int) -> object:
         return backend.run(rec.qps[k])
+
+    jittered = [float(t) + e for t, e in zip(rec.t, np.random.default_rng(0).uniform(-0.25, 0.25, n) * rec.dt)]
+    off = QPController(robot, ftik.Solver(args.solver), dt=rec.dt)
+    off.reset(rec.path, rec.dt, rec.q[0])
+
+    def tick_off(k: int) -> object:
+        return off.step(rec.q[k], jittered[k], rec.known[k])
+
+    fid = robot.model.getFrameId(robot.ee_frame)
+    qs = [np.ascontiguousarray(q) for q in rec.q]
+
+    def floor(k: int) -> object:
+        return pin.computeFrameJacobian(robot.model, robot.data, qs[k], fid, pin.LOCAL_WORLD_ALIGNED)
+
+    def joint_jacobians(k: int) -> object:
+        return pin.computeJointJacobians(robot.model, robot.data, qs[k])
+
+    # the compiled tick alone, on the controller's own arrays (its targets' rows sampled by a step)
+    probe = QPController(robot, ftik.Solver(args.solver), dt=rec.dt)
+    probe.reset(rec.path, rec.dt, rec.q[0])
+    rows = [probe._target_row(float(t)) for t in rec.t[:1]]
+    out = np.empty(probe._out_size)
+    kernel, views, state, cdata = probe._tick, probe._views, probe._state, probe._ctrl
+
+    def compiled_tick(k: int) -> object:
+        return kernel(qs[k], views[0], views[1], cdata, state, rows[0], out)
+
+    def set_known(k: int) -> None:
+        probe._set_known(rec.known[k])
+        joint_jacobians(k)
+
+    locked = [list(kn.locked) for kn in rec.known]
+    lib = ftik.Solver(args.solver)
+    built = [ftik.build_qp(robot, qs[k], rec.qps[k].target_velocity.copy(), locked=locked[k]) for k in range(n)]
+    targets = [qp.target_velocity.copy() for qp in rec.qps]
+
+    def library(k: int) -> object:
+        return lib.solve(ftik.build_qp(robot, qs[k], targets[k], locked=locked[k]))
+
+    def build_only(k: int) -> object:
+        return ftik.build_qp(robot, qs[k], targets[k], locked=locked[k])
+
+    def solve_only(k: int) -> object:
+        return lib.solve(built[k])
+
+    total = median_ns(tick, n)
+    pin_ns = median_ns(joint_jacobians, n)
+    kernel_ns = median_split_ns(set_known, compiled_tick, n)
+    print(f"{'the step against its two calls':58s} median [µs]")
+    for name, value in (
+        ("QPController.step (on the grid)", total),
+        ("  pin.computeJointJacobians (the step's Pinocchio call)", pin_ns),
+        ("  the compiled tick alone", kernel_ns),
+        ("  the Python between (step - the two)", total - pin_ns - kernel_ns),
+        ("QPController.step at jittered clock times (off the grid)", median_ns(tick_off, n)),
+        ("pin.computeFrameJacobian (the kinematics floor)", median_ns(floor, n)),
+        ("build_qp + Solver.solve (the library loop)", median_ns(library, n)),
+        ("  build_qp", median_ns(build_only, n)),
+        ("  Solver.solve (prebuilt QP)", median_ns(solve_only, n)),
+    ):
+        print(f"{name:58s} {value / 1e3:8.2f}")
+    print()
 
     stages = [
         ("QPController.step (total)", tick),

@@ -12,6 +12,10 @@ baseline **in one process** (ratios, so that the machine's speed cancels):
 * ``FK+J`` is one ``pinocchio.computeFrameJacobian`` on the same joint angles (the floor);
 * the library loop is ``ftik.build_qp(robot, q, v, locked=...)`` + a warm ``Solver.solve`` per
   tick (v the tick's own target velocity), against ``QPController.step``;
+* a real-time loop's clock: the same recorded states stepped at jittered times ``t_k + e_k``
+  (``e_k`` uniform in +-0.25 dt, off the grid ``t = k dt``), the circle's target from its
+  compiled row; and the same with the circle given as a user path (``ftik.CallablePath``,
+  evaluated in Python every tick), against the step on the grid;
 * loop figures time whole runs per tick: the bare step loop (``step`` and ``q += dt * u``), the
   fault-aware ``simulate``, then with ``FaultObserver()`` (controller unaware), with watching
   probes, and the realistic plant with its observer and probes (the ``realistic-detection``
@@ -61,14 +65,19 @@ def stats(ns: np.ndarray) -> tuple[float, float, float]:
     return float(np.median(ns)) / 1e3, float(np.percentile(ns, 99)) / 1e3, float(ns.max()) / 1e3
 
 
-def replay(ctrl: Any, rec: Any, known: list[KnownFaults] | None = None) -> Callable[[int], object]:
-    """``k -> ctrl.step`` at the recorded state of tick k (the controller reset at k == 0)."""
+def replay(
+    ctrl: Any, rec: Any, known: list[KnownFaults] | None = None, times: np.ndarray | None = None, path: Any = None
+) -> Callable[[int], object]:
+    """``k -> ctrl.step`` at the recorded state of tick k (the controller reset at k == 0), at the
+    recorded time (or ``times[k]``), along the recorded path (or ``path``)."""
     kn = rec.known if known is None else known
+    ts = [float(t) for t in (rec.t if times is None else times)]
+    along = rec.path if path is None else path
 
     def tick(k: int) -> object:
         if k == 0:
-            ctrl.reset(rec.path, rec.dt, rec.q[0])
-        return ctrl.step(rec.q[k], float(rec.t[k]), kn[k])
+            ctrl.reset(along, rec.dt, rec.q[0])
+        return ctrl.step(rec.q[k], ts[k], kn[k])
 
     return tick
 
@@ -178,6 +187,14 @@ def main() -> None:
 
         rows.append((f"QPController.step ({name}, recorded states)", ticks))
         rows.append((f"build_qp + Solver.solve ({name})", per_tick_ns(library, n)))
+    # a real-time loop's clock: off the grid t = k dt by up to a quarter tick
+    jittered = np.asarray(rec.t, dtype=float) + np.random.default_rng(0).uniform(-0.25, 0.25, n) * rec.dt
+    jittered[0] = rec.t[0]
+    user_path = ftik.CallablePath(rec.path.position, rec.path.duration, rec.path.velocity)
+    off_grid = replay(ftik.QPController(robot, solver), rec, times=jittered)
+    in_python = replay(ftik.QPController(robot, solver), rec, times=jittered, path=user_path)
+    rows.append((f"step at jittered clock times ({solver})", per_tick_ns(off_grid, n)))
+    rows.append((f"  the same, user path (Python target, {solver})", per_tick_ns(in_python, n)))
     qp_args = [(qp.jacobian.copy(), qp.target_velocity.copy(), qp.lower.copy(), qp.upper.copy()) for qp in rec.qps]
     rows.append(("FaultSetQP(J, v, lo, hi)", per_tick_ns(lambda k: ftik.FaultSetQP(*qp_args[k]), n)))
     cold = ftik.Solver("exact", warm_start=False)
@@ -208,6 +225,11 @@ def main() -> None:
     for name in ("exact", solver):
         r = med[f"build_qp + Solver.solve ({name})"] / med[f"QPController.step ({name}, recorded states)"]
         print(f"  {'library loop / step (' + name + ')':40s} {r:6.2f}")
+    on_grid = med[f"QPController.step ({solver}, recorded states)"]
+    r = med[f"step at jittered clock times ({solver})"] / on_grid
+    print(f"  {'jittered clock / on the grid (' + solver + ')':40s} {r:6.2f}")
+    r = med[f"  the same, user path (Python target, {solver})"] / on_grid
+    print(f"  {'  user path (Python) / on the grid':40s} {r:6.2f}")
     r = med["FaultSetQP(J, v, lo, hi)"] / med["exact solve of it (cold)"]
     print(f"  {'FaultSetQP(...) / exact cold solve':40s} {r:6.2f}")
     r = med["circle-joint4-lock infeasible ticks"] / med["circle-joint4-lock feasible ticks"]

@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Any
 
 import numba as nb
 import numpy as np
+import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from ._validate import as_limits, as_matrix, as_vector, positive
@@ -120,14 +121,24 @@ class FaultSetQP:
 
     def _adopt(self, rec: Array, idx: Index) -> None:
         """Take over the record ``rec`` (checked; ``idx`` where its fields sit) as the QP's
-        frozen fields."""
+        frozen record; the fields, views of it, are made on first read (:meth:`__getattr__`: a
+        solver reads only the record)."""
         rec.setflags(write=False)
-        n, m = idx.lower.stop - idx.lower.start, idx.target.stop - idx.target.start
-        self.__dict__.update(
+        shape = (idx.target.stop - idx.target.start, idx.lower.stop - idx.lower.start, idx.bound.stop - idx.bound.start)
+        self.__dict__.update(record=rec, _idx=idx, _shape=shape)
+
+    def __getattr__(self, name: str) -> Any:
+        """The fields as views of the record, made on the first read of one (only called for an
+        attribute not yet set)."""
+        got = self.__dict__
+        if name not in _VIEWS or "_idx" not in got:
+            raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+        rec, idx, (m, n, _) = got["record"], got["_idx"], got["_shape"]
+        got.update(
             jacobian=rec[idx.jacobian].reshape(m, n), target_velocity=rec[idx.target], lower=rec[idx.lower],
             upper=rec[idx.upper], G=rec[idx.rows].reshape(-1, n), h=rec[idx.bound], weights=rec[idx.weights],
-            record=rec,
         )  # fmt: skip
+        return got[name]
 
     def _checked(
         self, jacobian: ArrayLike, target_velocity: ArrayLike, lower: ArrayLike, upper: ArrayLike,
@@ -202,17 +213,17 @@ class FaultSetQP:
     @property
     def n(self) -> int:
         """Number of joints (decision variables)."""
-        return int(self.jacobian.shape[1])
+        return int(self._shape[1])
 
     @property
     def m(self) -> int:
         """Number of task rows (equality constraints)."""
-        return int(self.jacobian.shape[0])
+        return int(self._shape[0])
 
     @property
     def p(self) -> int:
         """Number of inequality rows."""
-        return int(self.G.shape[0])
+        return int(self._shape[2])
 
     @property
     def locked(self) -> NDArray[np.bool_]:
@@ -236,8 +247,6 @@ class FaultSetQP:
         influence: float, speed: float,
     ) -> FaultSetQP:  # fmt: skip
         """This QP with the collision rows of ``robot`` at ``q`` (:func:`build_qp`)."""
-        import pinocchio as pin
-
         from .collision import build_collision_model
         from .collision.placements import placements_copy
 
@@ -256,6 +265,9 @@ class FaultSetQP:
                           G=self.G if rows else None, h=self.h if rows else None,
                           weights=self.weights if self.record[WEIGHTED_AT] else None)  # fmt: skip
 
+
+#: The fields :meth:`FaultSetQP.__getattr__` makes, as views of the record.
+_VIEWS = frozenset(("jacobian", "target_velocity", "lower", "upper", "G", "h", "weights"))
 
 #: The accepted range of a joint weight (a weight's square root scales the Jacobian's columns).
 MIN_WEIGHT = 1e-6
@@ -287,6 +299,9 @@ def _fresh(n: int, m: int, p: int) -> tuple[Array, Index]:
 
 
 _F64 = np.dtype(np.float64)
+_joint_jacobians = pin.computeJointJacobians
+_frame_jacobian = pin.getFrameJacobian
+_WORLD_ALIGNED = pin.LOCAL_WORLD_ALIGNED
 
 
 @nb.njit(cache=True, error_model="numpy", nogil=True)
@@ -587,7 +602,11 @@ def build_qp(
     mask = robot.joint_mask(locked)
     v = target_velocity
     if fast and jacobian is None and type(v) is np.ndarray and v.dtype is _F64 and v.shape == (3,):
-        jac = robot.kinematics_unchecked(q)[1]  # type: ignore[arg-type]
+        # robot.kinematics_unchecked's Jacobian (the same two Pinocchio calls, so the same bits:
+        # getFrameJacobian composes the frame's placement itself), without its position
+        model, data = robot.model, robot.data
+        _joint_jacobians(model, data, q)
+        jac = _frame_jacobian(model, data, robot.frame_id, _WORLD_ALIGNED).reshape(6, -1)[:3]
         rec, idx = _fresh(n, 3, 0)
         if _build_packed(q, b, robot.q_min, robot.q_max, robot.qd_max, mask, jac, v,  # type: ignore[arg-type]
                          rec[idx.jacobian.start :]):  # fmt: skip

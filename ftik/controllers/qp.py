@@ -67,7 +67,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -502,21 +502,8 @@ class QPController:
         if budget is not None and elapsed > budget and code != OPTIMAL:
             self.solver.over_budget_tick(self._ctrl, out)
             code = int(out[self._status])
-        st = _new_object(TickStep)
-        st.command, st.position, st.status = out[self._command], out[self._position], _STATUS[code]
-        st.fallback = code == INFEASIBLE or code == TIME_LIMIT or code == BLOCKED
-        st.solve_time_s, st.iterations = elapsed, int(out[self._iterations])
-        st._out, st._owner = out, self
-        st._qp = st._sol = _UNBUILT
-        if self.m == 6:
-            err = out[self._rot_err]
-            st.columns = {"erx": float(err[0]), "ery": float(err[1]), "erz": float(err[2])}
-        else:
-            st.columns = None
-        if self.accel_limit is not None:
-            st.columns = {**(st.columns or {}), "accel_clamped": float(out[self._clamped])}
-        if self._p:
-            st.columns = {**(st.columns or {}), "clearance": float(out[self._clearance])}
+        st = _new_object(TickStep)  # the rest of its fields read from ``out`` when first read
+        st.command, st.solve_time_s, st._code, st._out, st._owner = out[self._command], elapsed, code, out, self
         return st
 
 
@@ -568,52 +555,80 @@ def _same(a: Any, b: Any) -> bool:
     return bool(np.array_equal(np.asarray(a), np.asarray(b)))
 
 
-class TickStep(Step):
-    """A tick's :class:`Step`: views into the tick's array (:class:`~ftik.solvers.tick.layouts.
-    Out`), the :class:`ftik.FaultSetQP` and :class:`ftik.Solution` built on first read (a
-    controller at 1 kHz should not pay for objects nobody reads)."""
-
-    __slots__ = ("_out", "_owner", "_qp", "_sol")
-    _out: Array
-    _owner: QPController
-    _qp: FaultSetQP | None
-    _sol: Solution | None
-
-    @property
-    def qp(self) -> FaultSetQP | None:
-        """The task's QP (the box after the known faults and the acceleration window; without the
-        repetitive-motion shift)."""
-        qp = self._qp
-        if qp is _UNBUILT:
-            out, idx = self._out, self._owner._idx
-            qp = FaultSetQP.from_record(out[idx.problem])  # the problem as solved
-            if out[idx.shifted]:  # the task's own: target, box and row bounds before the shift
-                qp = FaultSetQP.trusted(qp.jacobian, out[idx.target], out[idx.lower], out[idx.upper],
-                                        qp.G if qp.p else None, out[idx.row_bound] if qp.p else None)  # fmt: skip
-            self._qp = qp
-        return qp
-
-    @qp.setter
-    def qp(self, value: FaultSetQP | None) -> None:
-        self._qp = value
-
-    @property
-    def solution(self) -> Solution | None:
-        """The solver's answer (of the shifted problem with the repetitive-motion objective; its
-        ``x`` the planned velocity ``u``)."""
-        sol = self._sol
-        if sol is _UNBUILT:
-            owner = self._owner
-            sol = self._sol = owner.solver.tick_solution(self._out, owner._idx, self.solve_time_s)
-        return sol
-
-    @solution.setter
-    def solution(self, value: Solution | None) -> None:
-        self._sol = value
-
-
 _STATUS = STATUS
 _new_object = object.__new__
 _joint_jacobians = pin.computeJointJacobians
 _clock = time.perf_counter
-_UNBUILT: Any = object()
+_FALLBACK = frozenset((INFEASIBLE, TIME_LIMIT, BLOCKED))
+
+
+def _lazy(name: str, make: Callable[[TickStep], Any], doc: str) -> property:
+    """A field of :class:`Step` that a :class:`TickStep` makes on its first read (``make``) and
+    keeps in the field's own slot; assignable as the field."""
+    slot = Step.__dict__[name]  # the dataclass's slot descriptor
+
+    def get(self: TickStep) -> Any:
+        try:
+            return slot.__get__(self, TickStep)
+        except AttributeError:  # not read yet
+            value = make(self)
+            slot.__set__(self, value)
+            return value
+
+    def put(self: TickStep, value: Any) -> None:
+        slot.__set__(self, value)
+
+    return property(get, put, doc=doc)
+
+
+def _columns(st: TickStep) -> dict[str, float] | None:
+    """A tick's extra columns: the pose task's rotation error, the acceleration window's clamped
+    joints, the collision rows' clearance."""
+    owner, out = st._owner, st._out
+    columns: dict[str, float] | None = None
+    if owner.m == 6:
+        err = out[owner._rot_err]
+        columns = {"erx": float(err[0]), "ery": float(err[1]), "erz": float(err[2])}
+    if owner.accel_limit is not None:
+        columns = {**(columns or {}), "accel_clamped": float(out[owner._clamped])}
+    if owner._p:
+        columns = {**(columns or {}), "clearance": float(out[owner._clearance])}
+    return columns
+
+
+def _qp(st: TickStep) -> FaultSetQP:
+    """The task's QP of a tick (:attr:`TickStep.qp`)."""
+    out, idx = st._out, st._owner._idx
+    qp = FaultSetQP.from_record(out[idx.problem])  # the problem as solved
+    if out[idx.shifted]:  # the task's own: target, box and row bounds before the shift
+        qp = FaultSetQP.trusted(qp.jacobian, out[idx.target], out[idx.lower], out[idx.upper],
+                                qp.G if qp.p else None, out[idx.row_bound] if qp.p else None)  # fmt: skip
+    return qp
+
+
+def _solution(st: TickStep) -> Solution:
+    """The solver's answer of a tick (:attr:`TickStep.solution`)."""
+    owner = st._owner
+    return owner.solver.tick_solution(st._out, owner._idx, st.solve_time_s)
+
+
+class TickStep(Step):
+    """A tick's :class:`Step`: ``command`` a view into the tick's array (:class:`~ftik.solvers.
+    tick.layouts.Out`); the other fields, the :class:`ftik.FaultSetQP` and the
+    :class:`ftik.Solution` among them, made from it on first read (a controller at 1 kHz should
+    not pay for what nobody reads)."""
+
+    __slots__ = ("_out", "_owner", "_code")
+    _out: Array
+    _owner: QPController
+    _code: int
+
+    position = _lazy("position", lambda st: st._out[st._owner._position], "End-effector position at ``q`` [m] (3,).")
+    status = _lazy("status", lambda st: _STATUS[st._code], "The tick's status (:class:`Step`).")
+    fallback = _lazy("fallback", lambda st: st._code in _FALLBACK, "Whether the task was unreachable (:class:`Step`).")
+    iterations = _lazy("iterations", lambda st: int(st._out[st._owner._iterations]), "Solver iterations.")
+    columns = _lazy("columns", _columns, "Extra per-tick values (rotation error, clamped joints, clearance).")
+    qp = _lazy("qp", _qp, "The task's QP (the box after the known faults and the acceleration window; without the "
+               "repetitive-motion shift).")  # fmt: skip
+    solution = _lazy("solution", _solution, "The solver's answer (of the shifted problem with the repetitive-motion "
+                     "objective; its ``x`` the planned velocity ``u``).")  # fmt: skip

@@ -212,8 +212,8 @@ class Solver:
         if type(qp) is not FaultSetQP and not isinstance(qp, FaultSetQP):
             raise InvalidInput(f"solve expects a FaultSetQP, got {type(qp).__name__}")
         prob = qp.record
-        m, n = qp.jacobian.shape
-        slot = self.states.slot(m, n, qp.p)
+        m, n, p = qp._shape
+        slot = self.states.slot(m, n, p)
         state, idx = slot.state, slot.out
         out = np.empty(idx.size)
         kernel = self.kernel
