@@ -61,19 +61,29 @@ its constants, what it knows of the faults, its targets sampled ahead) and the s
 The configuration is data in that array; :meth:`QPController.step` has one path. A backend
 without a compiled solve gets the QP from the same stages and its answer settled by the same
 policy (:meth:`ftik.Solver.tick_function`).
+
+**At any clock time.** On the grid ``t = k dt`` the targets come from rows sampled ahead
+(:data:`QPController.SAMPLE_AHEAD` ticks at a time). A real-time loop passes its own clock's
+reading, jittered off the grid: then the row is written for that ``t`` by the path's compiled
+target row (:func:`ftik.paths.path_kernel`: :class:`ftik.Circle`, :class:`ftik.Polyline` and
+:func:`ftik.square`, the same floating-point operations as the sampling, so the commanded target
+is exactly the path's), one more compiled call; a user's path is evaluated in Python on such a
+tick. The returned :class:`Step` holds the command; its other fields (the position, status,
+columns, the QP, the solution) are read from the tick's array when first read.
 """
 
 from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
+from .._lazy import lazy_slot
 from .._validate import as_matrix, as_vector, non_negative, positive
 from ..collision import CollisionModel, build_collision_model, check_damper
 from ..collision.placements import placements_copy, placements_view
@@ -562,25 +572,6 @@ _clock = time.perf_counter
 _FALLBACK = frozenset((INFEASIBLE, TIME_LIMIT, BLOCKED))
 
 
-def _lazy(name: str, make: Callable[[TickStep], Any], doc: str) -> property:
-    """A field of :class:`Step` that a :class:`TickStep` makes on its first read (``make``) and
-    keeps in the field's own slot; assignable as the field."""
-    slot = Step.__dict__[name]  # the dataclass's slot descriptor
-
-    def get(self: TickStep) -> Any:
-        try:
-            return slot.__get__(self, TickStep)
-        except AttributeError:  # not read yet
-            value = make(self)
-            slot.__set__(self, value)
-            return value
-
-    def put(self: TickStep, value: Any) -> None:
-        slot.__set__(self, value)
-
-    return property(get, put, doc=doc)
-
-
 def _columns(st: TickStep) -> dict[str, float] | None:
     """A tick's extra columns: the pose task's rotation error, the acceleration window's clamped
     joints, the collision rows' clearance."""
@@ -623,12 +614,14 @@ class TickStep(Step):
     _owner: QPController
     _code: int
 
-    position = _lazy("position", lambda st: st._out[st._owner._position], "End-effector position at ``q`` [m] (3,).")
-    status = _lazy("status", lambda st: _STATUS[st._code], "The tick's status (:class:`Step`).")
-    fallback = _lazy("fallback", lambda st: st._code in _FALLBACK, "Whether the task was unreachable (:class:`Step`).")
-    iterations = _lazy("iterations", lambda st: int(st._out[st._owner._iterations]), "Solver iterations.")
-    columns = _lazy("columns", _columns, "Extra per-tick values (rotation error, clamped joints, clearance).")
-    qp = _lazy("qp", _qp, "The task's QP (the box after the known faults and the acceleration window; without the "
-               "repetitive-motion shift).")  # fmt: skip
-    solution = _lazy("solution", _solution, "The solver's answer (of the shifted problem with the repetitive-motion "
-                     "objective; its ``x`` the planned velocity ``u``).")  # fmt: skip
+    position = lazy_slot(Step, "position", lambda st: st._out[st._owner._position],
+                         "End-effector position at ``q`` [m] (3,).")  # fmt: skip
+    status = lazy_slot(Step, "status", lambda st: _STATUS[st._code], "The tick's status (:class:`Step`).")
+    fallback = lazy_slot(Step, "fallback", lambda st: st._code in _FALLBACK,
+                         "Whether the task was unreachable (:class:`Step`).")  # fmt: skip
+    iterations = lazy_slot(Step, "iterations", lambda st: int(st._out[st._owner._iterations]), "Solver iterations.")
+    columns = lazy_slot(Step, "columns", _columns, "Extra per-tick values (rotation error, clamped joints, clearance).")
+    qp = lazy_slot(Step, "qp", _qp, "The task's QP (the box after the known faults and the acceleration window; "
+                   "without the repetitive-motion shift).")  # fmt: skip
+    solution = lazy_slot(Step, "solution", _solution, "The solver's answer (of the shifted problem with the "
+                         "repetitive-motion objective; its ``x`` the planned velocity ``u``).")  # fmt: skip

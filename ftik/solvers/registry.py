@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from .._lazy import lazy_slot
 from ..exceptions import InfeasibleProblem, InvalidInput, SolverFailed, SolverNotFound
 from ..layout import Index
 from ..problem import WEIGHTED_AT, unit_weights, unweigh
@@ -218,13 +219,13 @@ class Solver:
         out = np.empty(idx.size)
         kernel = self.kernel
         clock = time.perf_counter
-        info: dict[str, Any]
+        info: dict[str, Any] | None
         if kernel is not None:
             t0 = clock()
             try:
                 kernel.solve(prob, state, out)
                 t1 = clock()
-                info = {} if kernel.extras is None else kernel.extras(out, idx)
+                info = None  # the kernel's extras, read when the Solution's info is
             except Exception as exc:  # noqa: BLE001 - no library error may reach the caller
                 t1 = clock()
                 info = self._raised(exc)
@@ -328,11 +329,10 @@ class Solver:
         """The :class:`Solution` of a controller tick from its ``Out`` array (what :meth:`solve`
         returns for the problem the tick solved; ``idx`` the shape's :class:`ftik.layout.Index`);
         ``solve_s`` [s] the tick's solve."""
+        info: dict[str, Any] | None = None  # the kernel's extras, read when the Solution's info is
         if self.kernel is None:  # the library's extras, kept for the last tick only
             last, extras = self._tick_info
             info = dict(extras) if last is out else {}
-        else:
-            info = {} if self.kernel.extras is None else self.kernel.extras(out, idx)
         late = self.time_limit_s is not None and solve_s > self.time_limit_s
         return self._finish(out, idx, None, solve_s, solve_s, info, late)
 
@@ -346,36 +346,20 @@ class Solver:
 
     def _finish(
         self, out: Array, idx: Index, qp: FaultSetQP | None, solve_s: float, backend_s: float,
-        info: dict[str, Any], late: bool,
+        info: dict[str, Any] | None, late: bool,
     ) -> Solution:  # fmt: skip
-        """The :class:`Solution` in ``out``, with ``strict`` applied."""
+        """The :class:`Solution` in ``out`` (``info`` the backend's extras, ``None``: the kernel's,
+        read from ``out``), with ``strict`` applied. Its fields a loop rarely reads (residuals,
+        multipliers, iterations, info) are read from ``out`` when first read (:class:`_Answer`)."""
         code = int(out[idx.status])
-        raw = int(out[idx.raw])
-        status = STATUS[code]
-        found = code not in (FAILED, FALLBACK_FAILED)
-        feasible = code != INFEASIBLE and code != BLOCKED
-        fallback = code in (INFEASIBLE, TIME_LIMIT, BLOCKED)
-        raw_status = RAW_STATUS[raw]
-        if code == INFEASIBLE or code == BLOCKED:
-            info["shortfall"] = float(out[idx.shortfall])
-            if out[idx.degraded]:
-                info["degraded"] = True
-        elif code == FALLBACK_OPTIMAL:
-            info["via"] = "least_squares_motion"
-        elif code == TIME_LIMIT:
-            info["raw_status"], raw_status = raw_status, "time_limit"
-        if raw == RAW_OPTIMAL and code != OPTIMAL:
-            info["rejected"] = "backend said optimal but its x misses J u = v_d, the box or the rows by more than 1e-6"
-        if late and code == OPTIMAL:
-            info["over_budget"] = backend_s
-        it = int(out[idx.iterations])
-        # positional fields in Solution's order (keywords cost ~0.7 µs more per solve)
-        sol = Solution(
-            out[idx.u], found, self.name, status, solve_s, float(out[idx.equality]), float(out[idx.bound]), feasible,
-            fallback, None if it < 0 else it, out[idx.dual] if code == OPTIMAL else None, raw_status, backend_s,
-            self._tolerances, info, float(out[idx.row_violation]),
-            out[idx.dual_rows] if code == OPTIMAL and idx.dual_rows.stop > idx.dual_rows.start else None,
-        )  # fmt: skip
+        raw_status = RAW_STATUS[int(out[idx.raw])]
+        sol = _new_object(_Answer)
+        sol.x, sol.found, sol.solver, sol.status = out[idx.u], code != FAILED and code != FALLBACK_FAILED, self.name, \
+            STATUS[code]  # fmt: skip
+        sol.solve_time_s, sol.backend_time_s, sol.tolerances = solve_s, backend_s, self._tolerances
+        sol.feasible, sol.fallback = code != INFEASIBLE and code != BLOCKED, code in _FALLBACK
+        sol.raw_status = "time_limit" if code == TIME_LIMIT else raw_status
+        sol._src = (out, idx, code, info, late, self.kernel)
         if self.strict:
             self._raise(sol, code, qp)
         return sol
@@ -420,6 +404,62 @@ def _preload(what: str) -> None:
     if what == "budget":
         budget_solve(out)
     _PRELOADED.add(what)
+
+
+_FALLBACK = frozenset((INFEASIBLE, TIME_LIMIT, BLOCKED))
+_new_object = object.__new__
+
+
+def _info(sol: _Answer) -> dict[str, Any]:
+    """A solve's :attr:`ftik.Solution.info`: the backend's extras and what ftik adds."""
+    out, idx, code, info, late, kernel = sol._src
+    if info is None:
+        info = {} if kernel is None or kernel.extras is None else kernel.extras(out, idx)
+    raw = int(out[idx.raw])
+    if code == INFEASIBLE or code == BLOCKED:
+        info["shortfall"] = float(out[idx.shortfall])
+        if out[idx.degraded]:
+            info["degraded"] = True
+    elif code == FALLBACK_OPTIMAL:
+        info["via"] = "least_squares_motion"
+    elif code == TIME_LIMIT:
+        info["raw_status"] = RAW_STATUS[raw]
+    if raw == RAW_OPTIMAL and code != OPTIMAL:
+        info["rejected"] = "backend said optimal but its x misses J u = v_d, the box or the rows by more than 1e-6"
+    if late and code == OPTIMAL:
+        info["over_budget"] = sol.backend_time_s
+    return info
+
+
+def _iterations(sol: _Answer) -> int | None:
+    out, idx = sol._src[0], sol._src[1]
+    it = int(out[idx.iterations])
+    return None if it < 0 else it
+
+
+def _dual_rows(sol: _Answer) -> Array | None:
+    out, idx, code = sol._src[0], sol._src[1], sol._src[2]
+    return out[idx.dual_rows] if code == OPTIMAL and idx.dual_rows.stop > idx.dual_rows.start else None
+
+
+class _Answer(Solution):
+    """A :class:`Solution` of a solve's ``Out`` array: ``x``, the status and the timing set, the
+    other fields read from the array on first read (:func:`ftik._lazy.lazy_slot`)."""
+
+    __slots__ = ("_src",)
+    _src: tuple[Array, Index, int, dict[str, Any] | None, bool, Kernel | None]
+
+    equality_residual = lazy_slot(Solution, "equality_residual", lambda s: float(s._src[0][s._src[1].equality]),
+                                  "``max |J x - v_d|`` [m/s].")  # fmt: skip
+    bound_violation = lazy_slot(Solution, "bound_violation", lambda s: float(s._src[0][s._src[1].bound]),
+                                "``max(u_lo - x, x - u_hi, 0)`` [rad/s].")  # fmt: skip
+    row_violation = lazy_slot(Solution, "row_violation", lambda s: float(s._src[0][s._src[1].row_violation]),
+                              "``max(G x - h, 0)``.")  # fmt: skip
+    iterations = lazy_slot(Solution, "iterations", _iterations, "Iterations used, where reported.")
+    dual = lazy_slot(Solution, "dual", lambda s: s._src[0][s._src[1].dual] if s._src[2] == OPTIMAL else None,
+                     "Equality multipliers (m,), where given.")  # fmt: skip
+    dual_rows = lazy_slot(Solution, "dual_rows", _dual_rows, "The rows' multipliers (p,), where given.")
+    info = lazy_slot(Solution, "info", _info, "Backend-specific extras (:class:`Solution`).")
 
 
 #: Raw codes of the status strings a backend's ``run`` reports.
