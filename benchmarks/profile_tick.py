@@ -8,7 +8,7 @@ the ticks) and (2) under ``cProfile`` (top functions by own time).
 The whole step is set against its two calls: Pinocchio's ``computeJointJacobians`` and the
 compiled tick alone (on the same states, Pinocchio's data refreshed untimed before each); what
 is left is the Python between them. The step is also timed at jittered clock times (the
-recorded times plus up to a quarter tick, off the grid ``t = k dt``), and the library loop
+recorded times plus up to 5 µs, off the grid ``t = k dt``), and the library loop
 (``build_qp`` + ``Solver.solve``) piece by piece.
 
     python benchmarks/profile_tick.py --solver daqp-native --duration 5 --top 25
@@ -116,7 +116,7 @@ def main() -> None:
     def run(k: int) -> object:
         return backend.run(rec.qps[k])
 
-    jittered = [float(t) + e for t, e in zip(rec.t, np.random.default_rng(0).uniform(-0.25, 0.25, n) * rec.dt)]
+    jittered = [float(t + e) for t, e in zip(rec.t, np.random.default_rng(0).uniform(-5e-6, 5e-6, n))]
     off = QPController(robot, ftik.Solver(args.solver), dt=rec.dt)
     off.reset(rec.path, rec.dt, rec.q[0])
 

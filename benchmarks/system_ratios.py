@@ -13,9 +13,11 @@ baseline **in one process** (ratios, so that the machine's speed cancels):
 * the library loop is ``ftik.build_qp(robot, q, v, locked=...)`` + a warm ``Solver.solve`` per
   tick (v the tick's own target velocity), against ``QPController.step``;
 * a real-time loop's clock: the same recorded states stepped at jittered times ``t_k + e_k``
-  (``e_k`` uniform in +-0.25 dt, off the grid ``t = k dt``), the circle's target from its
-  compiled row; and the same with the circle given as a user path (``ftik.CallablePath``,
-  evaluated in Python every tick), against the step on the grid;
+  (``e_k`` uniform in +-5 µs, a real-time clock's jitter: off the grid ``t = k dt``, and small
+  enough that the recorded states stay consistent with the targets, so each tick solves the
+  same kind of QP), the circle's target from its compiled row; and the same with the circle
+  given as a user path (``ftik.CallablePath``, evaluated in Python every tick), against the step
+  on the grid;
 * loop figures time whole runs per tick: the bare step loop (``step`` and ``q += dt * u``), the
   fault-aware ``simulate``, then with ``FaultObserver()`` (controller unaware), with watching
   probes, and the realistic plant with its observer and probes (the ``realistic-detection``
@@ -44,6 +46,9 @@ from ftik.exceptions import InfeasibleTicksWarning
 from ftik.faults import KnownFaults
 from ftik.tools.bench import machine_info, machine_line, record_problems
 
+#: The clock's jitter of the off-grid rows [s].
+JITTER_S = 5e-6
+
 
 def per_tick_ns(fn: Callable[[int], object], n: int, passes: int = 3) -> np.ndarray:
     """Times [ns] of ``fn(k)`` for k in range(n), ``passes`` timed passes after an untimed one;
@@ -58,6 +63,22 @@ def per_tick_ns(fn: Callable[[int], object], n: int, passes: int = 3) -> np.ndar
             if p:
                 out[p - 1, k] = t1 - t0
     return np.median(out, axis=0)
+
+
+def interleaved_ns(fns: list[Callable[[int], object]], n: int, passes: int = 3) -> list[np.ndarray]:
+    """:func:`per_tick_ns` of each of ``fns``, called in turn at each k (so that a load drifting
+    during the run weighs on all alike); per function (n,)."""
+    clock = time.perf_counter_ns
+    out = np.zeros((passes, len(fns), n))
+    for p in range(passes + 1):
+        for k in range(n):
+            for j, fn in enumerate(fns):
+                t0 = clock()
+                fn(k)
+                t1 = clock()
+                if p:
+                    out[p - 1, j, k] = t1 - t0
+    return list(np.median(out, axis=0))
 
 
 def stats(ns: np.ndarray) -> tuple[float, float, float]:
@@ -176,8 +197,9 @@ def main() -> None:
     for label, opts, faults in configs:
         rows.append((label, closed_loop(lambda opts=opts: ftik.QPController(robot, solver, **opts), faults)[0]))
     # the library API per tick, on the recorded states (each a QP of its own: no closed loop needed)
+    # (each against the step, timed tick by tick in turn with it: a load that drifts during the
+    # run weighs on both alike)
     for name in ("exact", solver):
-        ticks = per_tick_ns(replay(ftik.QPController(robot, name), rec), n)
         lib_solver = ftik.Solver(name)
         locked = [list(kn.locked) for kn in rec.known]
         targets = [qp.target_velocity.copy() for qp in rec.qps]
@@ -185,16 +207,22 @@ def main() -> None:
         def library(k: int, s: ftik.Solver = lib_solver, v: list = targets, lk: list = locked) -> object:
             return s.solve(ftik.build_qp(robot, qs[k], v[k], locked=lk[k]))
 
+        ticks, lib = interleaved_ns([replay(ftik.QPController(robot, name), rec), library], n)
         rows.append((f"QPController.step ({name}, recorded states)", ticks))
-        rows.append((f"build_qp + Solver.solve ({name})", per_tick_ns(library, n)))
-    # a real-time loop's clock: off the grid t = k dt by up to a quarter tick
-    jittered = np.asarray(rec.t, dtype=float) + np.random.default_rng(0).uniform(-0.25, 0.25, n) * rec.dt
+        rows.append((f"build_qp + Solver.solve ({name})", lib))
+    # a real-time loop's clock: off the grid t = k dt by a few µs (a quarter tick would make the
+    # recorded states' commands jerk against the acceleration windows: other QPs, not the clock)
+    jittered = np.asarray(rec.t, dtype=float) + np.random.default_rng(0).uniform(-JITTER_S, JITTER_S, n)
     jittered[0] = rec.t[0]
     user_path = ftik.CallablePath(rec.path.position, rec.path.duration, rec.path.velocity)
-    off_grid = replay(ftik.QPController(robot, solver), rec, times=jittered)
-    in_python = replay(ftik.QPController(robot, solver), rec, times=jittered, path=user_path)
-    rows.append((f"step at jittered clock times ({solver})", per_tick_ns(off_grid, n)))
-    rows.append((f"  the same, user path (Python target, {solver})", per_tick_ns(in_python, n)))
+    on_grid, off_grid, in_python = interleaved_ns([
+        replay(ftik.QPController(robot, solver), rec),
+        replay(ftik.QPController(robot, solver), rec, times=jittered),
+        replay(ftik.QPController(robot, solver), rec, times=jittered, path=user_path),
+    ], n)  # fmt: skip
+    rows.append((f"step on the grid ({solver}, in turn with the two below)", on_grid))
+    rows.append((f"step at jittered clock times ({solver})", off_grid))
+    rows.append((f"  the same, user path (Python target, {solver})", in_python))
     qp_args = [(qp.jacobian.copy(), qp.target_velocity.copy(), qp.lower.copy(), qp.upper.copy()) for qp in rec.qps]
     rows.append(("FaultSetQP(J, v, lo, hi)", per_tick_ns(lambda k: ftik.FaultSetQP(*qp_args[k]), n)))
     cold = ftik.Solver("exact", warm_start=False)
@@ -225,7 +253,7 @@ def main() -> None:
     for name in ("exact", solver):
         r = med[f"build_qp + Solver.solve ({name})"] / med[f"QPController.step ({name}, recorded states)"]
         print(f"  {'library loop / step (' + name + ')':40s} {r:6.2f}")
-    on_grid = med[f"QPController.step ({solver}, recorded states)"]
+    on_grid = med[f"step on the grid ({solver}, in turn with the two below)"]
     r = med[f"step at jittered clock times ({solver})"] / on_grid
     print(f"  {'jittered clock / on the grid (' + solver + ')':40s} {r:6.2f}")
     r = med[f"  the same, user path (Python target, {solver})"] / on_grid

@@ -433,14 +433,18 @@ class QPController:
         (``self._next_row`` for ``t + dt == self._next_t``)."""
         if self.path is None:
             raise InvalidInput("call reset(path, dt, q0) before step()")
-        dt = self.dt
+        try:
+            t = float(t)  # (a numpy scalar's round() costs ten times a float's)
+        except (TypeError, ValueError):
+            raise InvalidInput(f"t must be a time [s], got {t!r}") from None
         if not math.isfinite(t):
             raise InvalidInput(f"t must be a finite time [s], got {t!r}")
+        dt = self.dt
         k = round(t / dt)
         if float(k) * dt != t:  # off the grid t = k dt (the first of the samples below): no sampling ahead
             row = self._row_fn
             if row is not None:
-                row(self._row_params, float(t), self._spare)
+                row(self._row_params, t, self._spare)
             else:
                 self._spare[:] = self._targets(np.array([t], dtype=np.float64))[0]
             self._next_t = float("nan")
