@@ -101,9 +101,21 @@ def test_off_grid_ticks_use_the_compiled_row_and_match_the_python_path(
     np.testing.assert_array_equal(clone.step(q, t, none).command, fast.step(q, t, none).command)
 
 
-@pytest.mark.parametrize("t", [float("nan"), float("inf"), -float("inf")])
-def test_a_non_finite_time_is_refused(iiwa: ftik.Robot, t: float) -> None:
+@pytest.mark.parametrize("t", [float("nan"), float("inf"), -float("inf"), np.float64("nan"), "0.1", None])
+def test_a_time_that_is_not_a_finite_number_is_refused(iiwa: ftik.Robot, t: object) -> None:
     ctrl = ftik.QPController(iiwa, "pdnn")
     ctrl.reset(Circle(iiwa.position(THETA0)), 1e-3, THETA0)
-    with pytest.raises(ftik.InvalidInput, match="finite time"):
-        ctrl.step(THETA0, t, known_faults(None, 7, ()))
+    with pytest.raises(ftik.InvalidInput, match="finite time" if isinstance(t, float) else "a number"):
+        ctrl.step(THETA0, t, known_faults(None, 7, ()))  # type: ignore[arg-type]
+
+
+def test_numpy_and_integer_times_tick_as_floats(iiwa: ftik.Robot) -> None:
+    """A clock read as a numpy scalar, or an integer time, gives the float time's command."""
+    none = known_faults(None, 7, ())
+    path = Circle(iiwa.position(THETA0))
+    commands = []
+    for times in ([0, 0.0015, 0.002], [np.int64(0), np.float64(0.0015), np.float32(0.002)]):
+        ctrl = ftik.QPController(iiwa, "pdnn")
+        ctrl.reset(path, 1e-3, THETA0)
+        commands.append([ctrl.step(THETA0, t, none).command.copy() for t in times])  # type: ignore[arg-type]
+    np.testing.assert_array_equal(commands[0][:2], commands[1][:2])

@@ -74,7 +74,6 @@ columns, the QP, the solution) are read from the tick's array when first read.
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Sequence
 from typing import Any
@@ -433,21 +432,22 @@ class QPController:
         (``self._next_row`` for ``t + dt == self._next_t``)."""
         if self.path is None:
             raise InvalidInput("call reset(path, dt, q0) before step()")
-        try:
-            t = float(t)  # (a numpy scalar's round() costs ten times a float's)
-        except (TypeError, ValueError):
-            raise InvalidInput(f"t must be a time [s], got {t!r}") from None
-        if not math.isfinite(t):
-            raise InvalidInput(f"t must be a finite time [s], got {t!r}")
         dt = self.dt
-        k = round(t / dt)
+        if type(t) is not float:  # (a numpy scalar's round() costs ten times a float's)
+            if not isinstance(t, (int, np.integer, np.floating)) or isinstance(t, bool):
+                raise InvalidInput(f"t must be a time [s] (a number), got {t!r}")
+            t = float(t)
+        try:
+            k = round(t / dt)
+        except (ValueError, OverflowError):  # round(nan), round(inf)
+            raise InvalidInput(f"t must be a finite time [s], got {t!r}") from None
         if float(k) * dt != t:  # off the grid t = k dt (the first of the samples below): no sampling ahead
             row = self._row_fn
             if row is not None:
                 row(self._row_params, t, self._spare)
             else:
                 self._spare[:] = self._targets(np.array([t], dtype=np.float64))[0]
-            self._next_t = float("nan")
+            self._next_t = _NAN
             return self.SAMPLE_AHEAD
         i = k - self._rd_k0
         if not (0 <= i < self.SAMPLE_AHEAD and self._rd_t[i] == t):
@@ -574,6 +574,7 @@ _new_object = object.__new__
 _joint_jacobians = pin.computeJointJacobians
 _clock = time.perf_counter
 _FALLBACK = frozenset((INFEASIBLE, TIME_LIMIT, BLOCKED))
+_NAN = float("nan")
 
 
 def _columns(st: TickStep) -> dict[str, float] | None:
