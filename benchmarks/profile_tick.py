@@ -45,6 +45,22 @@ def median_ns(fn: Callable[[int], object], n: int, passes: int = 3) -> float:
     return float(np.median(out))
 
 
+def in_turn_ns(fns: list[Callable[[int], object]], n: int, passes: int = 3) -> list[np.ndarray]:
+    """Per k the median [ns] over ``passes`` passes (the first untimed) of each of ``fns``, called
+    in turn at each k; per function (n,)."""
+    clock = time.perf_counter_ns
+    out = np.zeros((passes, len(fns), n))
+    for p in range(passes + 1):
+        for k in range(n):
+            for j, fn in enumerate(fns):
+                t0 = clock()
+                fn(k)
+                t1 = clock()
+                if p:
+                    out[p - 1, j, k] = t1 - t0
+    return list(np.median(out, axis=0))
+
+
 def median_split_ns(before: Callable[[int], object], fn: Callable[[int], object], n: int, passes: int = 3) -> float:
     """Median [ns] of ``fn(k)`` alone, ``before(k)`` run untimed just before each call."""
     clock = time.perf_counter_ns
@@ -119,9 +135,14 @@ def main() -> None:
     jittered = [float(t + e) for t, e in zip(rec.t, np.random.default_rng(0).uniform(-5e-6, 5e-6, n))]
     off = QPController(robot, ftik.Solver(args.solver), dt=rec.dt)
     off.reset(rec.path, rec.dt, rec.q[0])
+    user = QPController(robot, ftik.Solver(args.solver), dt=rec.dt)
+    user.reset(ftik.CallablePath(rec.path.position, rec.path.duration, rec.path.velocity), rec.dt, rec.q[0])
 
     def tick_off(k: int) -> object:
         return off.step(rec.q[k], jittered[k], rec.known[k])
+
+    def tick_user(k: int) -> object:
+        return user.step(rec.q[k], jittered[k], rec.known[k])
 
     fid = robot.model.getFrameId(robot.ee_frame)
     qs = [np.ascontiguousarray(q) for q in rec.q]
@@ -160,18 +181,23 @@ def main() -> None:
     def solve_only(k: int) -> object:
         return lib.solve(built[k])
 
-    total = median_ns(tick, n)
+    # timed tick by tick in turn, so that a load drifting during the run weighs on all alike
+    names = ["QPController.step (on the grid)", "QPController.step at jittered clock times (off the grid)",
+             "  the same, the path as a user path (Python target)", "build_qp + Solver.solve (the library loop)",
+             "pin.computeFrameJacobian (the kinematics floor)"]  # fmt: skip
+    times = in_turn_ns([tick, tick_off, tick_user, library, floor], n)
+    total = float(np.median(times[0]))
     pin_ns = median_ns(joint_jacobians, n)
     kernel_ns = median_split_ns(set_known, compiled_tick, n)
-    print(f"{'the step against its two calls':58s} median [µs]")
+    print(f"{'in turn, tick by tick':58s} {'median':>8s} {'p99':>8s} {'/step':>7s}  [µs]")
+    for name, ns in zip(names, times):
+        med, p99 = float(np.median(ns)), float(np.percentile(ns, 99))
+        print(f"{name:58s} {med / 1e3:8.2f} {p99 / 1e3:8.2f} {med / total:7.2f}")
+    print(f"\n{'the step against its two calls; the library loop in pieces':58s} median [µs]")
     for name, value in (
-        ("QPController.step (on the grid)", total),
         ("  pin.computeJointJacobians (the step's Pinocchio call)", pin_ns),
         ("  the compiled tick alone", kernel_ns),
         ("  the Python between (step - the two)", total - pin_ns - kernel_ns),
-        ("QPController.step at jittered clock times (off the grid)", median_ns(tick_off, n)),
-        ("pin.computeFrameJacobian (the kinematics floor)", median_ns(floor, n)),
-        ("build_qp + Solver.solve (the library loop)", median_ns(library, n)),
         ("  build_qp", median_ns(build_only, n)),
         ("  Solver.solve (prebuilt QP)", median_ns(solve_only, n)),
     ):
