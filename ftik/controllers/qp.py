@@ -63,7 +63,7 @@ without a compiled solve gets the QP from the same stages and its answer settled
 policy (:meth:`ftik.Solver.tick_function`).
 
 **At any clock time.** On the grid ``t = k dt`` the targets come from rows sampled ahead
-(:data:`QPController.SAMPLE_AHEAD` ticks at a time). A real-time loop passes its own clock's
+(:attr:`ftik.QPController.SAMPLE_AHEAD` ticks at a time). A real-time loop passes its own clock's
 reading, jittered off the grid: then the row is written for that ``t`` by the path's compiled
 target row (:func:`ftik.paths.path_kernel`: :class:`ftik.Circle`, :class:`ftik.Polyline` and
 :func:`ftik.square`, the same floating-point operations as the sampling, so the commanded target
