@@ -20,6 +20,8 @@ Run: ``python benchmarks/arms_matrix.py [--duration 2] [--markdown]``
 from __future__ import annotations
 
 import argparse
+import os
+import sys
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -30,6 +32,9 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 import ftik
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "tests"))
+from arm_models import angle_configuration  # noqa: E402 - the tests' reference, independent of ftik's conversion
 
 Array = NDArray[np.float64]
 
@@ -125,26 +130,13 @@ def reference_model(arm: Arm) -> pin.Model:
     return pin.buildModelFromUrdf(urdf_path(arm.name))
 
 
-def as_reference(model: pin.Model, angles: Array) -> Array:
-    """A configuration of the reference model from one angle per joint."""
-    q = np.empty(model.nq)
-    for jid in range(1, model.njoints):
-        j = model.joints[jid]
-        a = angles[j.idx_v]
-        if j.nq == 2:
-            q[j.idx_q], q[j.idx_q + 1] = np.cos(a), np.sin(a)
-        else:
-            q[j.idx_q] = a
-    return q
-
-
 def independent_error(model: pin.Model, frame: int, run: ArmRun) -> Array:
     """|FK(q_k) - r_d(t_k)| at every tick [m], FK on the reference model and a fresh ``pin.Data``
     (``r_d(t_k)``: the run's ``xd``, the path sampled at the tick times)."""
     data = model.createData()
     out = np.empty(len(run.traj.t))
     for k, q in enumerate(run.traj.q):
-        pin.forwardKinematics(model, data, as_reference(model, q))
+        pin.forwardKinematics(model, data, angle_configuration(model, q))
         out[k] = np.linalg.norm(pin.updateFramePlacement(model, data, frame).translation - run.traj.xd[k])
     return out
 
@@ -162,7 +154,8 @@ def jacobian_difference(model: pin.Model, robot: ftik.Robot, backend: str, sampl
     for k, q in enumerate(ftik.random_configurations(robot, samples, rng)):
         step = ctrl.step(q, k * DT, known)
         assert step.qp is not None
-        ref = pin.computeFrameJacobian(model, data, as_reference(model, q), robot.frame_id, pin.LOCAL_WORLD_ALIGNED)
+        ref = pin.computeFrameJacobian(model, data, angle_configuration(model, q), robot.frame_id,
+                                       pin.LOCAL_WORLD_ALIGNED)
         worst = max(worst, float(np.abs(step.qp.jacobian - ref[:3]).max()))
     return worst
 

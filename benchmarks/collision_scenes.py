@@ -1,12 +1,13 @@
-"""The scenes of ``ftik.collision.scenes``: their clearance without rows, and with the velocity
+"""The collision scenarios (``ftik.collision.scenes.collision_scenarios()``: those of
+``ftik.SCENARIOS`` with obstacles or self-collision pairs): their clearance without rows, and with the velocity
 damper's rows in a reference loop.
 
     python benchmarks/collision_scenes.py                 # without rows (~1 min per scene)
     python benchmarks/collision_scenes.py --with-rows     # and the reference loop (~3 min per scene)
     python benchmarks/collision_scenes.py --with-rows --scene table-joint2-lock --table 0.30 0.17
 
-For each scene (``ftik.collision.scenes.SCENES``): the path of ``paper-circle`` (0.2 m circle,
-30 s, 1 kHz) from the scene's start, its lock, run by ``ftik.simulate`` with
+For each scenario: its path (``paper-circle``'s: 0.2 m circle, 30 s, 1 kHz) from its start, its
+lock, run by ``ftik.simulate`` with
 ``QPController(robot, "exact")`` and no rows; then the clearance of every tick
 (``ftik.collision.clearance``): the smallest, when and which pair, the stretch where it is
 negative, and the smallest before the lock.
@@ -34,33 +35,42 @@ import qpsolvers
 
 import ftik
 from ftik.collision import build_collision_model, clearance, collision_rows
-from ftik.collision.scenes import SCENES, TABLE, Scene
+from ftik.collision.scenes import TABLE, collision_scenarios
+from ftik.scenarios import Scenario
 
 D_S, D_I, XI = 0.01, 0.04, 0.05
 MU = 1e-4  # [s^2]: the blocked ticks' damping of |u|^2 against the task error
 
 
-def without_rows(scene: Scene) -> tuple[np.ndarray, np.ndarray, list[str], np.ndarray]:
+def lock(scene: Scenario, robot: ftik.Robot) -> ftik.JointLock:
+    """The scenario's one lock, its joint an index of ``robot``."""
+    (fault,) = scene.chain_faults(robot)
+    assert isinstance(fault, ftik.JointLock)
+    return fault
+
+
+def without_rows(scene: Scenario) -> tuple[np.ndarray, np.ndarray, list[str], np.ndarray]:
     """Tick times [s], clearance [m] and closest pair per tick of the run without rows, and the
     clearance of the pair that comes closest over the whole run, per tick."""
     robot = ftik.load_robot(scene.robot)
-    path = ftik.Circle(robot.position(scene.q0), 0.2, 30.0, "xy")
+    path = scene.path(robot.position(scene.q0))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ftik.InfeasibleTicksWarning)
-        traj = ftik.simulate(robot, path, [ftik.JointLock(scene.joint, scene.lock_time)],
-                             ftik.QPController(robot, "exact"), dt=1e-3, q0=scene.q0)
+        traj = ftik.simulate(robot, path, [lock(scene, robot)], ftik.QPController(robot, "exact"), dt=1e-3,
+                             q0=scene.q0)
     d, who = clearance(robot, traj.q, scene.obstacles, self_collision=scene.self_collision)
     worst, _ = clearance(robot, traj.q, scene.obstacles, self_collision=scene.self_collision,
                          pairs=[who[int(np.argmin(d))]])
     return traj.t, d, who, worst
 
 
-def reference_loop(scene: Scene) -> dict[str, float]:
+def reference_loop(scene: Scenario) -> dict[str, float]:
     robot = ftik.load_robot(scene.robot)
-    path = ftik.Circle(robot.position(scene.q0), 0.2, 30.0, "xy")
+    path = scene.path(robot.position(scene.q0))
     model = build_collision_model(robot, scene.obstacles, self_collision=scene.self_collision)
     n, dt, steps = robot.nq, 1e-3, 30000
-    locked = robot.joint_index(scene.joint)
+    fault = lock(scene, robot)
+    locked, lock_time = int(fault.joint), fault.time_s
     P = model.n_pairs
     G, h, dist, witness, work = np.empty((P, n)), np.empty(P), np.empty(P), np.empty((P, 9)), model.work()
     err = np.empty(steps + 1)
@@ -80,7 +90,7 @@ def reference_loop(scene: Scene) -> dict[str, float]:
         if k == steps:
             break
         v = (path.position(t + dt) - x) / dt
-        pinned = [locked] if t >= scene.lock_time else []
+        pinned = [locked] if t >= lock_time else []
         lo, hi = ftik.velocity_bounds(q, robot.q_min, robot.q_max, robot.qd_max, pinned)
         act = h < 1.0
         Ga, ha = (G[act], h[act]) if act.any() else (None, None)
@@ -113,18 +123,18 @@ def reference_loop(scene: Scene) -> dict[str, float]:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--with-rows", action="store_true", help="also run the reference loop with rows")
-    parser.add_argument("--scene", action="append", choices=sorted(SCENES), help="default: all")
+    parser.add_argument("--scene", action="append", choices=sorted(collision_scenarios()), help="default: all")
     parser.add_argument("--table", nargs=2, type=float, metavar=("XMIN", "ZTOP"),
                         help="table-joint2-lock with another table: its front edge x and its top z [m] "
                              "(the same depth, width and thickness)")
     args = parser.parse_args(argv)
-    scenes = dict(SCENES)
+    scenes = collision_scenarios()
     if args.table:
         xmin, ztop = args.table
         half = TABLE.half_extents
         other = ftik.Box([xmin + half[0], TABLE.center[1], ztop - half[2]], half, name="table")
         scenes["table-joint2-lock"] = dataclasses.replace(scenes["table-joint2-lock"], obstacles=(other,),
-                                                          description=f"{SCENES['table-joint2-lock'].description}"
+                                                          description=f"{scenes['table-joint2-lock'].description}"
                                                           f" (x from {xmin} m, top at {ztop} m)")
     warnings.simplefilter("ignore", qpsolvers.SparseConversionWarning)  # Clarabel's dense-to-sparse note
     for name in args.scene or list(scenes):
@@ -133,7 +143,7 @@ def main(argv: list[str] | None = None) -> int:
         t, d, who, worst = without_rows(scene)
         k = int(np.argmin(d))
         inside = t[d < 0]
-        before = t < scene.lock_time
+        before = t < min(f.time_s for f in scene.faults)
         print(f"\n{name}: {scene.description}")
         print(f"  without rows: clearance min {d[k] * 1e3:.1f} mm at {t[k]:.2f} s ({who[k]}); "
               + (f"negative from {inside.min():.2f} to {inside.max():.2f} s; " if inside.size else "never negative; ")

@@ -7,7 +7,12 @@ paths and faults (``Circle``, ``Polyline``, ``square``, ``JointLock``,
 with bad arguments) and ``ftik.load_robot`` on malformed URDF files (:data:`MALFORMED_URDFS`, each
 with the words its message must hold, then random mutations of valid files: attributes deleted or
 set to garbage, elements removed or repeated, the text cut short; random ``ee_frame``, ``joints``
-and ``velocity_limits``), also through ``ftik run --robot``.
+and ``velocity_limits``), also through ``ftik run --robot``; the obstacles (``Sphere``,
+``Capsule``, ``Box``, ``HalfSpace`` with bad centres, points, radii, half extents, normals,
+rotations, names) and the scenes that take them (``QPController`` and three of its ticks,
+``build_qp``, ``ftik.collision.clearance``, ``Robot.with_capsules``: scenes that are not
+sequences of shapes, capsules on unknown frames, bad self-collision pairs, a ``self_collision``
+that is not a bool or asks a robot without pairs, bad damper distances, ``d_s >= d_i``).
 
 Outcome classes per case:
 
@@ -21,7 +26,9 @@ Outcome classes per case:
 Flags counted on top (expected 0 everywhere): ``nan`` (non-finite output), ``locked_moved`` (a
 joint with ``lower == upper`` not returned exactly at its bound, or a locked joint moving in a
 simulation), ``printed`` (anything written to file descriptors 1/2 during a library call: C
-solvers print there, not to ``sys.stdout``).
+solvers print there, not to ``sys.stdout``); for the obstacles and scenes, whose generator
+knows which fields it broke: ``accepted_bad`` (bad input answered), ``unnamed`` (an
+``InvalidInput`` that names none of the broken fields), ``refused_good`` (good input refused).
 
 Solve cases are in the documented range of ``FaultSetQP`` (0 or 1e-150 <= |x| <= 1e12):
 magnitudes log-uniform over the whole range, zero and repeated Jacobian rows, locked joints at
@@ -65,7 +72,7 @@ Array = NDArray[np.float64]
 
 #: Cases per entry point at ``scale=1`` (solve: per backend).
 FULL_COUNTS = {"FaultSetQP": 2000, "build_qp": 1000, "solve": 600, "Robot": 1200, "paths+faults": 1200,
-               "simulate": 120, "cli": 300, "urdf": 1500}
+               "simulate": 120, "cli": 300, "urdf": 1500, "shapes": 2000, "scene": 600}
 NONFINITE = (np.nan, np.inf, -np.inf)
 _LIBC = ctypes.CDLL(None)
 
@@ -643,6 +650,250 @@ def run_urdf(rng: np.random.Generator, count: int, cap: FdCapture, tally: Tally,
         tally.add("invalid" if clean else "crash", flags, time.perf_counter() - t0, f"cli {case}: {text_out[-300:]!r}")
 
 
+# --- obstacles, capsules and the collision options ---------------------------------------------
+
+
+def _pick(rng: np.random.Generator, pool: list[Any]) -> Any:
+    """One item of ``pool`` (of any types: ``rng.choice`` would make it an array first)."""
+    return pool[int(rng.integers(len(pool)))]
+
+
+def _bad_point(rng: np.random.Generator) -> Any:
+    """Not a finite (3,) point."""
+    pool: list[Any] = [np.full(3, np.nan), np.array([0.1, np.inf, 0.0]), np.array([-np.inf, 0.0, 0.0]), np.zeros(2),
+                       np.zeros(4), np.zeros((3, 1)), "origin", None, [0.1, "y", 0.2], {"x": 1}, np.zeros(3) + 1j,
+                       [object()] * 3]  # fmt: skip
+    return pool[int(rng.integers(len(pool)))]
+
+
+def _bad_length(rng: np.random.Generator) -> Any:
+    """Not a finite number > 0 [m]."""
+    pool: list[Any] = [0.0, -0.05, -1e-300, np.nan, np.inf, -np.inf, "5 cm", None, True, [0.1], 1j]
+    return pool[int(rng.integers(len(pool)))]
+
+
+def _rotation(rng: np.random.Generator) -> Array:
+    """A random rotation matrix (determinant +1)."""
+    m, r = np.linalg.qr(rng.normal(size=(3, 3)))
+    m = m * np.sign(np.diag(r))
+    return m if np.linalg.det(m) > 0 else -m
+
+
+def _bad_rotation(rng: np.random.Generator) -> Any:
+    """Not a rotation matrix: a reflection, a scaled or sheared matrix, non-finite, mis-shaped."""
+    rot = _rotation(rng)
+    pool: list[Any] = [-rot, 2.0 * rot, rot + 1e-3 * rng.normal(size=(3, 3)), np.zeros((3, 3)),
+                       np.full((3, 3), np.nan), np.eye(2), np.eye(4), rot[:2], "identity", np.eye(3).tolist()[:2],
+                       np.where(np.eye(3) > 0, np.inf, 0.0)]  # fmt: skip
+    return pool[int(rng.integers(len(pool)))]
+
+
+#: The fields of each obstacle shape: ``(field, valid value maker, bad value maker)``.
+def _shape_fields(rng: np.random.Generator, near: Array) -> dict[str, list[tuple[str, Any, Callable[[], Any]]]]:
+    c = near + rng.uniform(-0.3, 0.3, 3)
+    return {
+        "Sphere": [("center", c, partial(_bad_point, rng)), ("radius", float(rng.uniform(0.01, 0.2)),
+                                                              partial(_bad_length, rng))],
+        "Capsule": [("a", c, partial(_bad_point, rng)), ("b", c + rng.uniform(-0.2, 0.2, 3), partial(_bad_point, rng)),
+                    ("radius", float(rng.uniform(0.01, 0.1)), partial(_bad_length, rng))],
+        "Box": [("center", c, partial(_bad_point, rng)),
+                ("half_extents", rng.uniform(0.01, 0.3, 3),
+                 lambda: _pick(rng, [np.array([0.1, 0.0, 0.1]), np.array([0.1, -0.2, 0.1]), _bad_point(rng)])),
+                ("rotation", _rotation(rng) if rng.random() < 0.5 else None, partial(_bad_rotation, rng))],
+        "HalfSpace": [("normal", rng.normal(size=3),
+                       lambda: _pick(rng, [np.zeros(3), np.full(3, 1e-13), _bad_point(rng)])),
+                      ("offset", float(rng.uniform(-0.2, 0.3)),
+                       lambda: [np.nan, np.inf, "low", None, True][int(rng.integers(5))])],
+    }  # fmt: skip
+
+
+def random_obstacle(rng: np.random.Generator, near: Array, bad: float = 0.5) -> tuple[Callable[[], Any], list[str]]:
+    """A call constructing one obstacle of a random shape near ``near`` [m], and the fields
+    (``"Sphere.radius"``...) it breaks (each field broken with probability ``bad``; also a
+    non-string ``name`` or a ``frame`` on a capsule obstacle, left for the scene to refuse)."""
+    shape = str(rng.choice(["Sphere", "Capsule", "Box", "HalfSpace"]))
+    kwargs: dict[str, Any] = {}
+    broken: list[str] = []
+    for name, good, make_bad in _shape_fields(rng, near)[shape]:
+        kwargs[name] = good
+        if rng.random() < bad / 2:
+            kwargs[name] = make_bad()
+            broken.append(f"{shape}.{name}")
+    if rng.random() < 0.05:
+        kwargs["name"] = _pick(rng, [3, None, b"x"])
+        broken.append(f"{shape}.name")
+    elif rng.random() < 0.2:
+        kwargs["name"] = str(rng.choice(["", "table", "wall", "table"]))  # repeated names get #k labels
+    return partial(getattr(ftik, shape), **kwargs), broken
+
+
+def random_capsules(rng: np.random.Generator, robot: ftik.Robot) -> tuple[Any, Any, list[str]]:
+    """``robot.with_capsules`` arguments: some of its own capsules, capsules on frames it has or
+    not (unknown names, ``frame=None``), non-capsules, and self-collision pairs (valid, out of
+    range, a capsule with itself, garbage); and what is broken (``"capsules[k]"``, ``"pair"``)."""
+    own = list(robot.capsules)
+    frames = [f.name for f in robot.model.frames]
+    caps: list[Any] = []
+    broken: list[str] = []
+    for k in range(int(rng.integers(1, 6))):
+        u = rng.random()
+        if u < 0.5:
+            caps.append(own[int(rng.integers(len(own)))])
+        elif u < 0.8:
+            frame = str(rng.choice(frames))
+            a, b = rng.uniform(-0.1, 0.1, 3), rng.uniform(-0.1, 0.1, 3)
+            caps.append(ftik.Capsule(a, b, float(rng.uniform(0.01, 0.1)), frame))
+        else:
+            bad = [ftik.Capsule(np.zeros(3), np.zeros(3), 0.05, str(rng.choice(["link99", "", "wrist", "LINK1"]))),
+                   ftik.Capsule(np.zeros(3), np.zeros(3), 0.05), ftik.Sphere(np.zeros(3), 0.1), "link1", None]
+            caps.append(bad[int(rng.integers(len(bad)))])
+            broken.append(f"capsules[{k}]")
+    pairs: Any = None
+    if rng.random() < 0.5:
+        n = len(caps)
+        pool: list[Any] = [[(0, n - 1)] if n > 1 else [], [(0, n)], [(1, 1)], [(0,)], [("a", "b")], [(0.0, 1.0)],
+                           "0,1", [(-1, 0)], [(True, 0)], 7]  # fmt: skip
+        pairs = pool[int(rng.integers(len(pool)))]
+        if not (isinstance(pairs, list) and all(isinstance(p, tuple) and len(p) == 2 and p[0] != p[1] and
+                                                all(type(i) is int and 0 <= i < n for i in p) for p in pairs)):
+            broken.append("pair")
+    return caps, pairs, broken
+
+
+def random_damper(rng: np.random.Generator) -> tuple[dict[str, Any], list[str]]:
+    """The damper's options (``safety_distance``, ``influence_distance``, ``damper_speed``), some
+    left out, some bad (non-finite, negative, strings, ``d_s >= d_i``), and the fields broken."""
+    out: dict[str, Any] = {}
+    broken: list[str] = []
+    typical = {"safety_distance": 0.01, "influence_distance": 0.04, "damper_speed": 0.05}
+    for name, value in typical.items():
+        u = rng.random()
+        if u < 0.3:
+            continue
+        if u < 0.8:
+            out[name] = float(value * 10.0 ** rng.uniform(-1, 1))
+        else:
+            bad = [np.nan, np.inf, -value, "x", None, True, [value]] + ([0.0] if name != "safety_distance" else [])
+            out[name] = bad[int(rng.integers(len(bad)))]
+            broken.append(name)
+    d_s, d_i = out.get("safety_distance", 0.01), out.get("influence_distance", 0.04)
+    if not broken and rng.random() < 0.2:  # d_s >= d_i
+        out["safety_distance"], out["influence_distance"] = (d_i, d_i) if rng.random() < 0.5 else (d_i + 0.01, d_i)
+        broken.append("influence_distance")
+    elif type(d_s) is float and type(d_i) is float and np.isfinite(d_s) and np.isfinite(d_i) and d_i <= d_s:
+        broken.append("influence_distance")  # scaled past each other (or past a default)
+    return out, broken
+
+
+def _named(err: str, fields: list[str]) -> bool:
+    """Whether an InvalidInput's message names one of the broken ``fields`` (``capsules[k]`` and
+    ``pair`` by their index or word)."""
+    return any(f in err or (f == "pair" and "pair" in err) for f in fields)
+
+
+def _classify(t: Tally, cls: str, err: str, broken: list[str], printed: bool, note: str, dt: float,
+              extra: tuple[str, ...] = ()) -> None:
+    """Bad input (``broken`` non-empty) must be ``invalid`` naming a broken field; good input must
+    be answered."""
+    flags = list(extra) + (["printed"] if printed else [])
+    if broken and cls == "answered":
+        flags.append("accepted_bad")
+    elif broken and cls == "invalid" and not _named(err, broken):
+        flags.append("unnamed")
+    elif not broken and cls == "invalid":
+        flags.append("refused_good")
+    t.add(cls, tuple(flags), dt, f"{note} broken={broken}: {err}")
+
+
+def run_shapes(rng: np.random.Generator, count: int, cap: FdCapture, tally: Tally) -> None:
+    """Each obstacle shape with random, often bad, fields (module doc): bad ones refused naming the
+    field, good ones built."""
+    near = np.array([0.5, 0.0, 0.4])
+    for k in range(count):
+        make, broken = random_obstacle(rng, near)
+        cls, res, dt, err, printed = _call(make, cap)
+        _classify(tally, cls, err, broken, printed, f"shape {k}: {make}", dt)
+
+
+def run_scene(rng: np.random.Generator, count: int, cap: FdCapture, tally: Tally, robot: ftik.Robot) -> None:
+    """Scenes through the entry points that take them, each with random obstacles (some bad),
+    capsules, self-collision and damper options: ``QPController`` (then a few ticks of a circle at
+    the paper's start), ``build_qp``, ``ftik.collision.clearance`` and ``Robot.with_capsules``;
+    bad input refused naming the field, good input running with finite commands."""
+    start = robot.position(THETA0)
+    solvers = ["exact", "pdnn"]
+    path = ftik.Circle(start, 0.1, 5.0, "xy")
+    known = ftik.known_faults(None, robot.nq, ())
+    warm = (ftik.Sphere(start + np.array([0.0, 0.0, 0.15]), 0.1), ftik.HalfSpace(np.array([0.0, 0.0, 1.0]), 0.0))
+    for solver in solvers:  # compile or load every kernel once, outside the cases (their times are a call's)
+        for sc in (False, True):
+            ctrl = ftik.QPController(robot, solver, obstacles=warm, self_collision=sc)
+            ctrl.reset(path, 1e-3, THETA0)
+            ctrl.step(THETA0, 0.0, known)
+    ftik.build_qp(robot, THETA0, np.zeros(3), obstacles=warm, self_collision=True)
+    ftik.collision.clearance(robot, THETA0, warm)
+    for k in range(count):
+        broken: list[str] = []
+        obstacles: list[Any] = []
+        for _ in range(int(rng.integers(0, 4))):
+            make, bad = random_obstacle(rng, start, bad=0.15)
+            try:
+                obstacles.append(make())
+            except ftik.InvalidInput:
+                continue  # its own refusal is run_shapes'
+        u = rng.random()
+        if u < 0.05:  # not a sequence of shapes
+            obstacles_arg: Any = _pick(rng, ["table", 3, None, np.zeros(3)])
+            broken.append("obstacles")
+        elif u < 0.12:
+            obstacles_arg = [*obstacles, [None, "wall", 1.0, robot.capsules[2]][int(rng.integers(4))]]
+            broken.append(f"obstacles[{len(obstacles)}]")
+        else:
+            obstacles_arg = obstacles
+        target = robot
+        if rng.random() < 0.3:
+            caps, pairs, bad = random_capsules(rng, robot)
+            cls, res, dt, err, printed = _call(lambda caps=caps, pairs=pairs: robot.with_capsules(caps, pairs), cap)
+            _classify(tally, cls, err, bad, printed, f"scene {k}: with_capsules({caps!r}, {pairs!r})", dt)
+            if cls != "answered":
+                continue
+            target = res
+        self_collision: Any = bool(rng.random() < 0.4)
+        if rng.random() < 0.05:
+            self_collision = _pick(rng, ["yes", 1, None, np.array([True])])
+            broken.append("self_collision")
+        elif self_collision and not target.self_collision_pairs:
+            broken.append("self_collision")  # asked for pairs a robot does not have
+        damper, bad = random_damper(rng)
+        broken += bad
+        entry = int(rng.integers(3))
+        if entry == 0:
+            solver = solvers[k % len(solvers)]
+
+            def ticks(target: ftik.Robot = target, obstacles: Any = obstacles_arg, sc: Any = self_collision,
+                      damper: dict[str, Any] = damper, solver: str = solver) -> Any:  # fmt: skip
+                ctrl = ftik.QPController(target, solver, obstacles=obstacles, self_collision=sc, **damper)
+                ctrl.reset(path, 1e-3, THETA0)
+                return [ctrl.step(THETA0, 1e-3 * i, known).command for i in range(3)]
+
+            call: Callable[[], Any] = ticks
+        elif entry == 1:
+            call = partial(ftik.build_qp, target, THETA0, np.array([0.01, 0.0, -0.02]), obstacles=obstacles_arg,
+                           self_collision=self_collision, **damper)  # fmt: skip
+        else:
+            broken = [b for b in broken if b not in ("safety_distance", "influence_distance", "damper_speed")]
+            call = partial(ftik.collision.clearance, target, THETA0, obstacles_arg, self_collision=self_collision)
+        cls, res, dt, err, printed = _call(call, cap)
+        if cls != "answered":
+            flags: tuple[str, ...] = ()
+        elif entry == 2:  # the clearance: inf for a scene without pairs (documented), never NaN
+            flags = ("nan",) if np.any(np.isnan(res[0])) else ()
+        else:
+            flags = () if _finite(res if entry == 0 else (res.G, res.h, res.lower, res.upper)) else ("nan",)
+        _classify(tally, cls, err, broken, printed, f"scene {k} entry {entry}: {obstacles_arg!r} "
+                  f"self_collision={self_collision!r} {damper}", dt, flags)  # fmt: skip
+
+
 def run(scale: float = 1.0, seed: int = 0, parts: tuple[str, ...] | None = None) -> dict[str, Tally]:
     """Every entry point at ``scale`` times :data:`FULL_COUNTS` (at least 1 case each)."""
     counts = {k: max(1, round(v * scale)) for k, v in FULL_COUNTS.items()}
@@ -650,7 +901,7 @@ def run(scale: float = 1.0, seed: int = 0, parts: tuple[str, ...] | None = None)
     cap = FdCapture()
     robot = ftik.load_robot("iiwa7")
     tallies: dict[str, Tally] = {}
-    want = set(parts or ("api", "solve", "simulate", "cli", "urdf"))
+    want = set(parts or ("api", "solve", "simulate", "cli", "urdf", "collision"))
     if "api" in want:
         run_api(np.random.default_rng(rng.integers(2**32)), counts, cap, tallies, robot)
     if "solve" in want:
@@ -665,6 +916,10 @@ def run(scale: float = 1.0, seed: int = 0, parts: tuple[str, ...] | None = None)
         tallies["urdf"] = Tally()
         with tempfile.TemporaryDirectory() as tmp:
             run_urdf(np.random.default_rng(rng.integers(2**32)), counts["urdf"], cap, tallies["urdf"], Path(tmp))
+    if "collision" in want:
+        tallies["shapes"], tallies["scene"] = Tally(), Tally()
+        run_shapes(np.random.default_rng(rng.integers(2**32)), counts["shapes"], cap, tallies["shapes"])
+        run_scene(np.random.default_rng(rng.integers(2**32)), counts["scene"], cap, tallies["scene"], robot)
     return tallies
 
 
@@ -691,7 +946,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--scale", type=float, default=1.0, help="fraction of the full case counts")
     ap.add_argument("--seed", type=int, default=0, help="seed of every generator")
-    ap.add_argument("--parts", default="api,solve,simulate,cli,urdf", help="comma-separated subset")
+    ap.add_argument("--parts", default="api,solve,simulate,cli,urdf,collision", help="comma-separated subset")
     ap.add_argument("--json", default=None, help="write the tallies here")
     args = ap.parse_args()
     t0 = time.perf_counter()

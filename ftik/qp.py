@@ -574,6 +574,14 @@ def build_qp(
     Raises:
         InvalidInput: bad input (named), bad obstacles or damper parameters.
     """
+    damper = (safety_distance, influence_distance, damper_speed)
+    if type(obstacles) is not tuple or obstacles or self_collision is not False or damper != (0.01, 0.04, 0.05) \
+            or not all(type(x) is float for x in damper):  # a scene or a damper given: checked (fmt: skip)
+        from .collision import check_damper
+        from .collision.shapes import check_scene
+
+        obstacles, self_collision = check_scene(obstacles, self_collision)
+        check_damper(safety_distance, influence_distance, damper_speed)
     if obstacles or self_collision:
         base = build_qp(robot, q, target_velocity, locked, beta, jacobian)
         return base._with_rows(robot, q, obstacles, self_collision, safety_distance, influence_distance,

@@ -188,6 +188,19 @@ def fits(sc: Scenario, robot: Robot) -> bool:
     return all(int(f.joint) < int(robot.ee_chain.sum()) for f in sc.faults)
 
 
+def paper_circle(r0: Array, size: float = PAPER_PATH_SIZE, /) -> Path:
+    """The paper's circle (a :class:`PathMaker`): radius ``size`` [m] in the X-Y plane through
+    ``r0`` [m] (centre ``r0 - (size, 0, 0)``), one counter-clockwise turn in 30 s."""
+    return Circle(r0, size, 30.0, "xy")
+
+
+def joint2_lock(name: str, description: str, paper_result: str, **options: Any) -> Scenario:
+    """A collision scenario: :func:`paper_circle` with the chain's second joint locking at 5 s,
+    the controller aware; ``options`` are the :class:`Scenario`'s others (its ``obstacles``,
+    ``self_collision``, ``robot``, ``q0``)."""
+    return Scenario(name, description, paper_circle, (JointLock(1, 5.0),), paper_result=paper_result, **options)
+
+
 SCENARIOS: dict[str, Scenario] = {
     s.name: s
     for s in (
@@ -235,35 +248,28 @@ SCENARIOS: dict[str, Scenario] = {
             (JointLock(3, 1.0),),
             paper_result="beyond the paper: unreachable stretches, reported as fallback ticks",
         ),
-        Scenario(
+        joint2_lock(
             "table-joint2-lock",
             "paper circle, joint2 locks at 5 s; a table top in front of the arm (x from 0.50 m, top at z = 0.21 m) "
             "that the wrist enters after the lock without collision rows; the rows keep 10 mm of clearance",
-            lambda r0, size=PAPER_PATH_SIZE: Circle(r0, size, 30.0, "xy"),
-            (JointLock(1, 5.0),),
+            "beyond the paper: clearance >= 10 mm on every tick; with accel_limit=None the path met on every tick",
             obstacles=(TABLE,),
-            paper_result="beyond the paper: clearance >= 10 mm on every tick; with accel_limit=None the path met "
-            "on every tick",
         ),
-        Scenario(
+        joint2_lock(
             "sphere-joint2-lock",
             "paper circle, joint2 locks at 5 s; a 6 cm ball on the elbow's way after the lock: the rows keep 10 mm "
             "of clearance, and the path gives way where it cannot be met outside the ball (blocked ticks)",
-            lambda r0, size=PAPER_PATH_SIZE: Circle(r0, size, 30.0, "xy"),
-            (JointLock(1, 5.0),),
+            "beyond the paper: clearance >= 10 mm; the path blocked, then tracked again",
             obstacles=(BALL,),
-            paper_result="beyond the paper: clearance >= 10 mm; the path blocked, then tracked again",
         ),
-        Scenario(
+        joint2_lock(
             "self-panda-joint2-lock",
             "paper circle on the Franka panda from its home, panda_joint2 locks at 5 s: without rows the hand swings "
             "into the shoulder (panda_link2|panda_hand); the self-collision rows keep 10 mm apart",
-            lambda r0, size=PAPER_PATH_SIZE: Circle(r0, size, 30.0, "xy"),
-            (JointLock(1, 5.0),),
+            "beyond the paper: the path met, self-clearance >= 10 mm",
             q0=HOME["panda"].copy(),
             robot="panda",
             self_collision=True,
-            paper_result="beyond the paper: the path met, self-clearance >= 10 mm",
         ),
         Scenario(
             "circle-6d",

@@ -10,6 +10,7 @@ import pinocchio as pin
 import pytest
 
 import ftik
+from tests.arm_models import angle_configuration
 from tests.conftest import benchmark_module
 
 pytest.importorskip("example_robot_data")
@@ -52,7 +53,7 @@ def test_tick_jacobian_is_pinocchios_on_the_file(arms: Loaded, name: str) -> Non
     assert matrix.jacobian_difference(model, robot, "pdnn", samples=20, seed=1) <= 1e-12
     data = model.createData()
     q = ftik.random_configurations(robot, 1, np.random.default_rng(2))[0]
-    ref = pin.computeFrameJacobian(model, data, matrix.as_reference(model, q), robot.frame_id, pin.LOCAL_WORLD_ALIGNED)
+    ref = pin.computeFrameJacobian(model, data, angle_configuration(model, q), robot.frame_id, pin.LOCAL_WORLD_ALIGNED)
     assert np.all(ref[:3, ~robot.ee_chain] == 0.0)
 
 

@@ -8,9 +8,9 @@ file descriptors 1/2 by C solvers, CLI errors as exit code 2 with a one-line mes
 
 Two sizes, both with fixed seeds (hypothesis derandomized, numpy generators seeded):
 
-* default run: a fast slice (~1 200 cases and 40 hypothesis examples per backend, ~10 s);
-* ``FTIK_HOSTILE_FULL=1``: the full set (the benchmark's 13 020 cases plus 2 000 hypothesis
-  examples per backend, ~37 000 in all, a few minutes). ``python benchmarks/hostile_input.py``
+* default run: a fast slice (~1 330 cases and 40 hypothesis examples per backend, ~10 s);
+* ``FTIK_HOSTILE_FULL=1``: the full set (the benchmark's 15 620 cases plus 2 000 hypothesis
+  examples per backend, ~40 000 in all, a few minutes). ``python benchmarks/hostile_input.py``
   prints the same full set as a table of outcome classes and worst solve times.
 """
 
@@ -87,6 +87,21 @@ def test_malformed_urdfs_are_refused_naming_what_is_wrong() -> None:
     _clean(tally, "urdf")
     assert tally.cases >= len(hostile.MALFORMED_URDFS) + 10  # type: ignore[attr-defined]
     assert tally.outcomes.get("invalid", 0) >= len(hostile.MALFORMED_URDFS)  # type: ignore[attr-defined]
+
+
+def test_obstacles_capsules_and_collision_options() -> None:
+    """Obstacles of every shape with bad fields (non-finite or mis-shaped centres and points,
+    radii and half extents <= 0, zero normals, reflections and sheared rotations), capsules on
+    frames the robot does not have and bad self-collision pairs (``Robot.with_capsules``), scenes
+    that are not sequences of shapes, a ``self_collision`` that is not a bool or asks a robot
+    without pairs, bad damper distances (``d_s >= d_i``) through ``QPController`` (and three of its
+    ticks), ``build_qp`` and ``clearance``: every bad input an ``InvalidInput`` naming the field
+    (else ``accepted_bad`` / ``unnamed``), every good one answered (else ``refused_good``), finite."""
+    tallies = hostile.run(SCALE, seed=4, parts=("collision",))
+    for name in ("shapes", "scene"):
+        t = tallies[name]
+        _clean(t, name)
+        assert t.outcomes.get("invalid", 0) > 0 and t.outcomes.get("answered", 0) > 0, t.outcomes  # type: ignore[attr-defined]
 
 
 # --- hypothesis: in-range QPs on every backend, with shrinking --------------------------------

@@ -174,3 +174,98 @@ def test_bench_skips_mink_with_the_extra_when_missing(monkeypatch: pytest.Monkey
     result = bench.run_bench("paper-circle", ["exact", "mink"], repeat=1, duration=0.02)
     assert [r.solver for r in result.records] == ["exact"]
     assert result.skipped and 'pip install "ftik[physics]"' in result.skipped[0]["reason"]
+
+
+# --- the scene through mink's own CollisionAvoidanceLimit --------------------------------------
+
+
+def _sphere_at(robot: ftik.Robot, q: np.ndarray, centre: np.ndarray, distance: float) -> ftik.Sphere:
+    """A sphere about ``centre`` [m] whose clearance to the arm at ``q`` is ``distance`` [m]
+    (ftik's clearance of a small probe sphere, its radius then grown by the difference)."""
+    probe = 0.005
+    d0 = float(ftik.collision.clearance(robot, q, [ftik.Sphere(centre, probe)], self_collision=False)[0][0])
+    assert d0 > distance - probe, "the centre is too close to the arm for this distance"
+    return ftik.Sphere(centre, probe + d0 - distance, name="ball")
+
+
+def _mink_rows(ik: MinkIK, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """mink's collision rows at ``q`` as rows of ``G u <= h`` in u [rad/s] (mink bounds the step
+    ``Δq = u dt``: ``G Δq <= h`` is ``G u <= h / dt``); inactive pairs (``h = inf``) dropped."""
+    ik.update(q, ik.robot.position(q), locked(ik.robot.nq, []))
+    con = ik.collision_limit.compute_qp_inequalities(ik.configuration, ik.dt)
+    keep = np.isfinite(con.h)
+    return con.G[keep], con.h[keep] / ik.dt
+
+
+def test_mink_collision_rows_are_ftiks_damper_outside_the_safety_distance(robot: ftik.Robot) -> None:
+    """Random spheres near the elbow, each at a random clearance between d_s and d_i: mink's
+    CollisionAvoidanceLimit with gain xi dt^2 / (d_i - d_s) gives the velocity damper's row of
+    ftik (build_qp's rows), for random damper parameters and control periods."""
+    rng = np.random.default_rng(5)
+    for _ in range(6):
+        d_s = float(rng.uniform(0.0, 0.02))
+        d_i = d_s + float(rng.uniform(0.01, 0.05))
+        xi = float(rng.uniform(0.01, 0.2))
+        dt = float(rng.choice([1e-3, 2e-3, 1e-2]))
+        q = THETA0 + rng.uniform(-0.2, 0.2, 7)
+        centre = np.array([0.3, -0.1, 0.65]) + rng.uniform(-0.03, 0.03, 3)
+        ball = _sphere_at(robot, q, centre, float(rng.uniform(d_s + 1e-3, d_i - 1e-3)))
+        damper = {"safety_distance": d_s, "influence_distance": d_i, "damper_speed": xi}
+        ik = MinkIK(robot, dt=dt, obstacles=[ball], **damper)
+        g_mink, h_mink = _mink_rows(ik, q)
+        qp = ftik.build_qp(robot, q, np.zeros(3), obstacles=[ball], **damper)
+        active = np.flatnonzero(np.any(qp.G != 0.0, axis=1))
+        assert active.size >= 1 and g_mink.shape[0] == active.size
+        for row, h in zip(g_mink, h_mink, strict=True):
+            k = active[int(np.argmin([np.abs(row - qp.G[a]).max() for a in active]))]
+            np.testing.assert_allclose(row, qp.G[k], atol=1e-9)
+            np.testing.assert_allclose(h, qp.h[k], rtol=1e-9, atol=1e-12)
+
+
+def test_mink_differs_by_design_inside_the_safety_distance(robot: ftik.Robot) -> None:
+    """At d_s > d > 0 mink forbids approach (h = 0) where ftik's damper pushes apart (h < 0); once
+    penetrating mink flips its row (mink PR #105): the same row as ftik's with the other sign."""
+    q = THETA0.copy()
+    centre = np.array([0.3, -0.1, 0.65])
+    for distance, check in ((0.005, "inside"), (-0.01, "penetrating")):
+        ball = _sphere_at(robot, q, centre, distance)
+        ik = MinkIK(robot, obstacles=[ball])
+        g_mink, h_mink = _mink_rows(ik, q)
+        qp = ftik.build_qp(robot, q, np.zeros(3), obstacles=[ball])
+        k = int(np.flatnonzero(np.any(qp.G != 0.0, axis=1))[0])
+        assert g_mink.shape[0] == 1 and h_mink[0] == 0.0 and qp.h[k] > 0.0  # ftik: d < d_s asks d' > 0
+        sign = 1.0 if check == "inside" else -1.0
+        np.testing.assert_allclose(g_mink[0], sign * qp.G[k], atol=1e-9)
+
+
+def test_mink_watches_ftiks_pairs_minus_the_parent_child_ones(robot: ftik.Robot) -> None:
+    table = ftik.SCENARIOS["table-joint2-lock"].obstacles
+    ik = MinkIK(robot, obstacles=table)
+    names = ftik.collision.pair_names(robot, table, self_collision=False)
+    assert ik.dropped_pairs == ("link1|table",)  # link1's body is the world's child: mink drops it
+    assert ik.collision_pairs == tuple(n for n in names if n != "link1|table")
+    panda = ftik.load_robot("panda")
+    ik = MinkIK(panda, self_collision=True)
+    assert ik.collision_pairs == ftik.collision.pair_names(panda, (), self_collision=True) and not ik.dropped_pairs
+    ctrl = ftik.make_controller("mink", robot, obstacles=table)
+    assert isinstance(ctrl, MinkController) and ctrl.collision_model is not None
+    assert ctrl.collision_model.names == MinkIK(robot, obstacles=table).collision_pairs
+    assert ctrl.meta()["collision"]["dropped_pairs"] == ["link1|table"]
+    with pytest.raises(ftik.InvalidInput, match="influence_distance"):
+        MinkIK(robot, obstacles=table, safety_distance=0.05, influence_distance=0.04)
+    with pytest.raises(ftik.InvalidInput, match="self_collision"):
+        MinkIK(robot, self_collision="yes")
+
+
+def test_bench_gives_mink_and_the_backends_the_scenarios_scene() -> None:
+    sc = ftik.SCENARIOS["table-joint2-lock"]
+    assert bench.scene_options(sc, "mink") == {"obstacles": sc.obstacles, "self_collision": False}
+    assert bench.scene_options(sc, "exact") == bench.scene_options(sc, "mink")
+    assert bench.scene_options(sc, "pink") == {} and bench.scene_options(ftik.SCENARIOS["paper-circle"], "mink") == {}
+    result = bench.run_bench("table-joint2-lock", ["exact", "mink"], repeat=1, duration=0.05)
+    exact, mink = result.record("exact"), result.record("mink")
+    assert exact.collision_pairs == 7 and mink.collision_pairs == 6
+    for r in (exact, mink):
+        assert r.error is None and r.min_clearance_m is not None and r.min_clearance_m > 0.04
+        assert r.max_row_violation == 0.0 and r.active_row_ticks is not None and r.active_row_ticks.ticks == 0
+    assert "clearance" in bench.narrow_rows(result)[0][-2]

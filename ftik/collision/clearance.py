@@ -24,7 +24,7 @@ from ..exceptions import InvalidInput
 from .damper import OBSTACLE, SELF, CollisionModel, pack, pair_distances
 from .models import capsule_joint, chain_mask
 from .placements import placements_copy, placements_view
-from .shapes import Obstacle, check_obstacles, obstacle_label
+from .shapes import Obstacle, check_scene, obstacle_label
 
 if TYPE_CHECKING:
     from ..robot import Robot
@@ -67,9 +67,10 @@ def pair_names(robot: Robot, obstacles: Sequence[Obstacle] = (), *, self_collisi
     """The names of every pair of the scene, in row order (module doc).
 
     Raises:
-        InvalidInput: bad obstacles; a robot without capsules.
+        InvalidInput: bad obstacles or ``self_collision`` (:func:`build_collision_model`); a robot
+            without capsules.
     """
-    return tuple(_all_pairs(robot, check_obstacles(obstacles), bool(self_collision))[1])
+    return build_collision_model(robot, obstacles, self_collision=self_collision).names
 
 
 def build_collision_model(
@@ -90,10 +91,16 @@ def build_collision_model(
             order); default every pair.
 
     Raises:
-        InvalidInput: bad obstacles, an unknown pair name, a robot without capsules.
+        InvalidInput: bad obstacles, a ``self_collision`` that is not a bool or asks for the pairs
+            of a robot that has none (an empty :attr:`~ftik.Robot.self_collision_pairs`), an
+            unknown pair name, a robot without capsules.
     """
-    obs = check_obstacles(obstacles)
-    all_pairs, names = _all_pairs(robot, obs, bool(self_collision))
+    obs, self_collision = check_scene(obstacles, self_collision)
+    if self_collision and not robot.self_collision_pairs:
+        raise InvalidInput(f"self_collision=True, but robot {robot.name!r} has no self-collision pairs "
+                           "(robot.self_collision_pairs is empty): set some with robot.with_capsules(capsules, "
+                           "pairs), or self_collision=False")  # fmt: skip
+    all_pairs, names = _all_pairs(robot, obs, self_collision)
     if pairs is not None:
         if isinstance(pairs, str):
             pairs = (pairs,)

@@ -1,6 +1,6 @@
-"""Obstacles and self-collision runs of the fault scenarios with collision rows: the paper's
-circle (``paper-circle``'s path: 0.2 m, 30 s, in the X-Y plane, 1 kHz) with joint 2 locking
-at 5 s.
+"""The obstacles of the fault scenarios with collision rows (:func:`collision_scenarios`: those
+of :data:`ftik.scenarios.SCENARIOS` that watch collisions): the paper's circle
+(``paper-circle``'s path: 0.2 m, 30 s, in the X-Y plane, 1 kHz) with joint 2 locking at 5 s.
 
 On the iiwa7 (from :data:`ftik.scenarios.THETA0`), after the lock the arm swings: the elbow,
 which only joint 1 still moves, sweeps sideways on a horizontal circle about the base's axis,
@@ -34,12 +34,14 @@ blocked). The reference loop is plain Python, not ftik's compiled tick.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-from numpy.typing import NDArray
 
-from .shapes import Box, Obstacle, Sphere
+from .shapes import Box, Sphere
+
+if TYPE_CHECKING:
+    from ..scenarios import Scenario
 
 #: The table top (module doc): x in [0.50, 1.10] m, y in [-0.30, 0.70] m, z in [0.17, 0.21] m.
 TABLE = Box(np.array([0.80, 0.20, 0.19]), np.array([0.30, 0.50, 0.02]), name="table")
@@ -49,41 +51,9 @@ BALL = Sphere(np.array([0.31 * np.cos(np.radians(-15.0)), 0.31 * np.sin(np.radia
               name="ball")
 
 
-@dataclass(frozen=True)
-class Scene:
-    """A fault scenario's geometry: the paper's circle (0.2 m, 30 s, in the X-Y plane) from the
-    robot's start, one joint locking, and what the rows watch.
+def collision_scenarios() -> dict[str, Scenario]:
+    """The scenarios of :data:`ftik.scenarios.SCENARIOS` that watch collisions (obstacles or the
+    arm's self-collision pairs), by name, in the table's order: the three of the module doc."""
+    from ..scenarios import SCENARIOS
 
-    Attributes:
-        description: One line.
-        robot: ftik's name of the arm.
-        joint: The joint that locks (its name).
-        lock_time: [s].
-        obstacles: World-frame shapes.
-        self_collision: Whether the arm's self-collision pairs are watched.
-    """
-
-    description: str
-    robot: str
-    joint: str
-    lock_time: float
-    obstacles: tuple[Obstacle, ...]
-    self_collision: bool
-
-    @property
-    def q0(self) -> NDArray[np.float64]:
-        """The start [rad]: :data:`ftik.scenarios.HOME` of the robot (the paper's for the iiwa7)."""
-        from ..scenarios import HOME
-
-        return np.array(HOME[self.robot], dtype=float)
-
-
-#: The scenes by name (module doc).
-SCENES: dict[str, Scene] = {
-    "table-joint2-lock": Scene("paper circle, joint2 locks at 5 s, a table top in front of the arm",
-                               "iiwa7", "joint2", 5.0, (TABLE,), False),
-    "sphere-joint2-lock": Scene("paper circle, joint2 locks at 5 s, a 6 cm ball on the elbow's way",
-                                "iiwa7", "joint2", 5.0, (BALL,), False),
-    "self-panda-joint2-lock": Scene("paper circle on the panda, panda_joint2 locks at 5 s, self-collision pairs",
-                                    "panda", "panda_joint2", 5.0, (), True),
-}
+    return {name: sc for name, sc in SCENARIOS.items() if sc.watches_collisions}

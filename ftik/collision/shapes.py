@@ -262,3 +262,16 @@ def check_obstacles(obstacles: object) -> tuple[Obstacle, ...]:
                 "(frame=None); the robot's own capsules are robot.capsules"
             )
     return cast(tuple[Obstacle, ...], items)
+
+
+def check_scene(obstacles: object, self_collision: object) -> tuple[tuple[Obstacle, ...], bool]:
+    """A scene's options as given to a controller: ``obstacles`` by :func:`check_obstacles` (one
+    shape alone is a scene of one) and ``self_collision`` a bool.
+
+    Raises:
+        InvalidInput: bad obstacles (:func:`check_obstacles`), a ``self_collision`` that is not
+            ``True`` or ``False`` (named).
+    """
+    if not isinstance(self_collision, (bool, np.bool_)):
+        raise InvalidInput(f"self_collision must be True or False, got {self_collision!r}")
+    return check_obstacles(obstacles), bool(self_collision)

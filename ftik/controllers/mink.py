@@ -21,6 +21,29 @@ task is a *cost*, :math:`\tfrac12|J_e \Delta q + e|^2 + \tfrac12\mu|\Delta q|^2`
 motion up to the damping's bias and the task Jacobian's :math:`O(|e|)` difference from
 :math:`J` (mink's is :math:`-J_{\log}(T_{tb}) J_b`); where it is not, its least-squares motion.
 
+**Obstacles and self-collision** (``obstacles=``, ``self_collision=``: the scene a
+:class:`ftik.QPController` gets, so ``ftik bench`` compares like with like). The arm's capsules
+(:attr:`ftik.Robot.capsules`) and the obstacles are the MuJoCo geoms of the physics plant's model
+(:func:`ftik.physics.build_model` with ``obstacles``; for self-collision the capsules also touch
+each other), and one :class:`mink.CollisionAvoidanceLimit` watches, as geom pairs, the pairs
+ftik's rows watch (:func:`ftik.collision.pair_names`: every moving capsule against every
+obstacle, then :attr:`ftik.Robot.self_collision_pairs`), with
+``minimum_distance_from_collisions`` = ``safety_distance`` :math:`d_s` and
+``collision_detection_distance`` = ``influence_distance`` :math:`d_i`. mink bounds the step
+:math:`\Delta q`, :math:`-\Delta d \le \gamma (d - d_s)/\Delta t` (``gain`` :math:`\gamma`), so
+``gain`` = :math:`\xi \Delta t^2/(d_i - d_s)` makes its row ftik's velocity damper
+:math:`\dot d \ge -\xi (d - d_s)/(d_i - d_s)` wherever :math:`d > d_s`. Where they differ, by
+mink's design:
+
+* at :math:`d \le d_s` mink's bound is 0 (:math:`\dot d \ge 0`: no approach), ftik's pushes the
+  pair apart (:math:`\dot d \ge \xi (d_s - d)/(d_i - d_s)`);
+* once a pair penetrates (:math:`d < 0`) mink flips its row's sign (``sign = 1``), so the
+  constraint holds the shapes in instead of apart (mink PR #105); ftik keeps the separating
+  normal;
+* mink drops a pair whose bodies are parent and child, or welded together
+  (:attr:`MinkIK.dropped_pairs`: on the iiwa7, ``link1`` against an obstacle, ``link1``'s body
+  being the world's child), and measures distances with MuJoCo's ``mj_geomDistance``.
+
 **Checked answers.** mink returns whatever its QP solver says was found, and a solver can say
 so wrongly (through qpsolvers, DAQP answered ``found=True`` with a 7.5e-5 constraint residual on
 an infeasible problem, daqp issue 82). :func:`check_answer` accepts a velocity only when it is
@@ -39,6 +62,7 @@ the observer read).
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from typing import Any
 
@@ -47,6 +71,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._validate import positive
+from ..collision import CollisionModel, build_collision_model, check_damper
+from ..collision.shapes import Obstacle, check_scene, obstacle_label
 from ..exceptions import InvalidInput, SolverNotFound
 from ..faults import KnownFaults
 from ..paths import Path
@@ -105,11 +131,18 @@ class MinkIK:
         beta: Joint-position-limit gain [1/s] (``ConfigurationLimit(gain=beta * dt)``).
         qp_solver: The qpsolvers backend mink calls.
         damping: mink's damping ``μ`` on ``Δq``.
+        obstacles: World-frame shapes the arm keeps clear of, through mink's
+            ``CollisionAvoidanceLimit`` (module doc); ``()`` for none.
+        self_collision: Also keep the robot's :attr:`~ftik.Robot.self_collision_pairs` apart.
+        safety_distance, influence_distance, damper_speed: ftik's damper ``d_s`` [m], ``d_i``
+            [m] and ``xi`` [m/s] (:class:`ftik.QPController`'s), as mink's limit's minimum
+            distance, detection distance and gain (module doc).
         **solver_options: Passed to the QP solver through ``solve_ik`` (default
             :data:`MINK_SOLVER_OPTIONS` for DAQP).
 
     Raises:
         SolverNotFound: mink or MuJoCo is not installed (names ``pip install "ftik[physics]"``).
+        InvalidInput: bad obstacles or damper distances (named), a robot without capsules.
     """
 
     def __init__(
@@ -120,6 +153,11 @@ class MinkIK:
         beta: float = 2.0,
         qp_solver: str = MINK_QP_SOLVER,
         damping: float = MINK_DAMPING,
+        obstacles: Obstacle | tuple[Obstacle, ...] | list[Obstacle] = (),
+        self_collision: bool = False,
+        safety_distance: float = 0.01,
+        influence_distance: float = 0.04,
+        damper_speed: float = 0.05,
         **solver_options: Any,
     ) -> None:
         try:
@@ -144,8 +182,23 @@ class MinkIK:
             n = robot.nq
             dynamics = ArmDynamics(tuple(LinkInertia(1.0, np.zeros(3), 1e-3 * np.eye(3)) for _ in range(n)),
                                    np.zeros(n), np.zeros(n), np.zeros(n), np.ones(n), "placeholder (kinematics only)")
-        self.physics = build_model(robot, dynamics, servo=False, brakes=False)
+        self.obstacles, self.self_collision = check_scene(obstacles, self_collision)
+        self.damper = check_damper(safety_distance, influence_distance, damper_speed)
+        self.physics = build_model(robot, dynamics, servo=False, brakes=False, obstacles=self.obstacles)
+        if self.self_collision:
+            self.physics = dataclasses.replace(self.physics, model=_self_collision_model(self.physics))
         model = self.physics.model
+        #: ftik's names of the pairs mink watches, and of those it drops (module doc).
+        self.collision_pairs: tuple[str, ...] = ()
+        self.dropped_pairs: tuple[str, ...] = ()
+        self._geom_pairs: list[tuple[list[str], list[str]]] = []
+        if self.obstacles or self.self_collision:
+            self._geom_pairs, names = _geom_pairs(robot, self.obstacles, self.self_collision)
+            watched = set(mink.CollisionAvoidanceLimit(model, self._geom_pairs).geom_id_pairs)
+            keys = [tuple(sorted((_geom_id(model, a[0]), _geom_id(model, b[0])))) for a, b in self._geom_pairs]
+            self.collision_pairs = tuple(n for n, k in zip(names, keys, strict=True) if k in watched)
+            self.dropped_pairs = tuple(n for n, k in zip(names, keys, strict=True) if k not in watched)
+        self.collision_limit: Any = None
         self.configuration = mink.Configuration(model)
         self.task = mink.FrameTask(robot.ee_frame, "site", position_cost=1.0, orientation_cost=0.0, gain=1.0,
                                    lm_damping=0.0)  # fmt: skip
@@ -158,8 +211,9 @@ class MinkIK:
         numeric = {k: float(v) for k, v in solver_options.items()
                    if isinstance(v, (int, float)) and not isinstance(v, bool)}  # fmt: skip
         self.tolerances: dict[str, float] = {"damping": self.damping, **numeric}
+        rows = f" + CollisionAvoidanceLimit ({len(self.collision_pairs)} pairs)" if self.collision_pairs else ""
         self.description = (f"mink {_version('mink')} solve_ik, FrameTask(position) on the MuJoCo model, "
-                            f"ConfigurationLimit + VelocityLimit, DofFreezingTask for locks, via {qp_solver}")
+                            f"ConfigurationLimit + VelocityLimit{rows}, DofFreezingTask for locks, via {qp_solver}")
 
     def set_dt(self, dt: float) -> None:
         """Use control period ``dt`` [s] (``beta * dt`` must be <= 1: mink's limit gain)."""
@@ -168,6 +222,12 @@ class MinkIK:
         if gain > 1.0:
             raise InvalidInput(f"beta * dt = {gain:.3g} must be <= 1 (mink's ConfigurationLimit gain)")
         self.configuration_limit = self._mink.ConfigurationLimit(self.physics.model, gain=gain)
+        if self._geom_pairs:
+            d_s, d_i, xi = self.damper
+            self.collision_limit = self._mink.CollisionAvoidanceLimit(
+                self.physics.model, self._geom_pairs, gain=xi * self.dt**2 / (d_i - d_s),
+                minimum_distance_from_collisions=d_s, collision_detection_distance=d_i,
+            )
 
     def _velocity_limit(self, known: KnownFaults) -> Any:
         eff = np.ones(self.robot.nq) if known.effectiveness is None else np.where(known.mask, 1.0, known.effectiveness)
@@ -198,6 +258,8 @@ class MinkIK:
         se3 = self._mink.SE3
         self.task.set_target(se3.from_rotation_and_translation(pose.rotation(), np.asarray(target_position, float)))
         self.limits = [self.configuration_limit, self._velocity_limit(known)]
+        if self.collision_limit is not None:
+            self.limits.append(self.collision_limit)
         self.constraints = self._frozen(known)
 
     def bare(self) -> Array:
@@ -229,10 +291,17 @@ class MinkController:
     Args:
         robot: The arm.
         beta: Joint-position-limit gain [1/s] of the box.
-        **mink_options: Passed to :class:`MinkIK` (``qp_solver``, ``damping``, solver options).
+        **mink_options: Passed to :class:`MinkIK` (``qp_solver``, ``damping``, the scene:
+            ``obstacles``, ``self_collision`` and the damper's distances, solver options).
+
+    Attributes:
+        collision_model: ftik's :class:`~ftik.collision.CollisionModel` of the scene mink's
+            ``CollisionAvoidanceLimit`` watches (``None`` without one): the pairs
+            :func:`ftik.run_scenario` reports the clearance of.
 
     Raises:
         SolverNotFound: mink or MuJoCo is not installed (names ``pip install "ftik[physics]"``).
+        InvalidInput: a bad scene (see :class:`MinkIK`).
     """
 
     def __init__(self, robot: Robot, *, beta: float = 2.0, **mink_options: Any) -> None:
@@ -242,12 +311,25 @@ class MinkController:
         self.ik = MinkIK(robot, beta=self.beta, **mink_options)
         self.tolerances = {"qp_solver": self.ik.qp_solver, **self.ik.tolerances}
         self.description = self.ik.description
+        self.collision_model: CollisionModel | None = None
+        if self.ik.collision_pairs:
+            ik = self.ik
+            self.collision_model = build_collision_model(robot, ik.obstacles, self_collision=ik.self_collision,
+                                                         pairs=ik.collision_pairs)  # fmt: skip
         self._path: Path | None = None
         self._dt = self.ik.dt
 
     def meta(self) -> dict[str, Any]:
         """What a trajectory records about this controller."""
-        return {"solver": self.name, "tolerances": self.tolerances, "beta": self.beta, "task": "position"}
+        out: dict[str, Any] = {"solver": self.name, "tolerances": self.tolerances, "beta": self.beta,
+                               "task": "position"}  # fmt: skip
+        if self.ik.collision_pairs:
+            d_s, d_i, xi = self.ik.damper
+            out["collision"] = {"pairs": len(self.ik.collision_pairs), "dropped_pairs": list(self.ik.dropped_pairs),
+                                "self_collision": self.ik.self_collision,
+                                "obstacles": [type(o).__name__ for o in self.ik.obstacles], "safety_distance_m": d_s,
+                                "influence_distance_m": d_i, "damper_speed_m_s": xi}  # fmt: skip
+        return out
 
     def reset(self, path: Path, dt: float, q0: Array) -> None:
         """Start a run with control period ``dt`` [s] (mink's ``Δq = u dt``)."""
@@ -278,6 +360,48 @@ class MinkController:
         reached = float(np.abs(jac @ planned - velocity).max()) <= REACH_TOL * (1.0 + float(np.abs(velocity).max()))
         status = "optimal" if reached else "infeasible"
         return Step(command_for(planned, known), position, qp, None, status, not reached, elapsed)
+
+
+def _geom_id(model: Any, name: str) -> int:
+    import mujoco
+
+    return int(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, name))
+
+
+def _geom_pairs(
+    robot: Robot, obstacles: tuple[Obstacle, ...], self_collision: bool
+) -> tuple[list[tuple[list[str], list[str]]], tuple[str, ...]]:
+    """ftik's pairs of the scene (:func:`ftik.collision.build_collision_model`'s, in row order)
+    as mink's geom pairs (one geom on each side: the plant model's ``capsule/<k>/<label>`` and
+    ``obstacle/<label>`` geoms), and their ftik names."""
+    from ..collision.damper import OBSTACLE
+
+    scene = build_collision_model(robot, obstacles, self_collision=self_collision)
+    caps = robot.capsules
+    capsule = [f"capsule/{k}/{c.label}" for k, c in enumerate(caps)]
+    obstacle = [f"obstacle/{obstacle_label(o, k)}" for k, o in enumerate(obstacles)]
+    pairs = [([capsule[int(i)]], [obstacle[int(j)] if int(kind) == OBSTACLE else capsule[int(j)]])
+             for kind, i, j in scene.pairs]  # fmt: skip
+    return pairs, tuple(scene.names)
+
+
+def _self_collision_model(physics: Any) -> Any:
+    """``physics``'s model with the arm's capsules touching each other too (mink keeps a geom pair
+    only when ``contype`` and ``conaffinity`` match): the capsules added where the model has no
+    obstacles (and so no geometry), every capsule's ``conaffinity`` set, recompiled."""
+    import mujoco
+
+    from ..physics.model import ARM_CONTACT, _add_arm_capsules
+
+    spec, robot = physics.spec, physics.robot
+    if not physics.obstacles:
+        bodies = {0: spec.worldbody}
+        bodies.update({i + 1: spec.body(f"{name}_body") for i, name in enumerate(robot.joint_names)})
+        _add_arm_capsules(mujoco, robot, bodies)
+    for geom in spec.geoms:
+        if geom.name.startswith("capsule/"):
+            geom.conaffinity = ARM_CONTACT
+    return spec.compile()
 
 
 def _version(package: str) -> str:

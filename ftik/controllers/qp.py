@@ -77,7 +77,7 @@ from .._validate import as_matrix, as_vector, non_negative, positive
 from ..collision import CollisionModel, build_collision_model, check_damper
 from ..collision.placements import placements_copy, placements_view
 from ..collision.record import scene_record
-from ..collision.shapes import Obstacle
+from ..collision.shapes import Obstacle, check_scene
 from ..exceptions import InvalidInput
 from ..faults import KnownFaults
 from ..parts.base import Part, RowsPart
@@ -213,8 +213,7 @@ class QPController:
             raise InvalidInput(f"solver must be a backend name or a ftik.Solver, got {type(solver).__name__}")
         self.robot = robot
         self.name = self.solver.name
-        self.obstacles = tuple(obstacles) if not isinstance(obstacles, Obstacle) else (obstacles,)
-        self.self_collision = bool(self_collision)
+        self.obstacles, self.self_collision = check_scene(obstacles, self_collision)
         self.damper = check_damper(safety_distance, influence_distance, damper_speed)
         self.collision_model: CollisionModel | None = None
         if self.obstacles or self.self_collision:

@@ -13,7 +13,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
-from ..collision.shapes import Obstacle
+from ..collision.shapes import Obstacle, check_scene
 from .base import Part
 
 if TYPE_CHECKING:
@@ -35,7 +35,8 @@ class CollisionAvoidance(Part):
         self, obstacles: Sequence[Obstacle] = (), self_collision: bool = False, safety_distance: float = 0.01,
         influence_distance: float = 0.04, damper_speed: float = 0.05,
     ) -> None:  # fmt: skip
-        self.values = {"obstacles": tuple(obstacles), "self_collision": bool(self_collision),
+        obstacles, self_collision = check_scene(obstacles, self_collision)
+        self.values = {"obstacles": obstacles, "self_collision": self_collision,
                        "safety_distance": safety_distance, "influence_distance": influence_distance,
                        "damper_speed": damper_speed}  # fmt: skip
 

@@ -81,7 +81,7 @@ from numpy.typing import NDArray
 from ftik.controllers import CONTROLLERS, Controller, make_controller
 from ftik.exceptions import FtikError, InfeasibleTicksWarning, SolverNotFound
 from ftik.robot import Robot, load_robot
-from ftik.scenarios import get_scenario
+from ftik.scenarios import Scenario, get_scenario
 from ftik.solvers import available_solvers, registered_solvers
 from ftik.tools.robot_options import add_robot_arguments, robot_from_args, start_suggestion
 
@@ -109,6 +109,11 @@ from .runners import FloorRunner, Runner, bare_calls, runner_for
 #: Controllers the bench runs beside the registered backends, in table order.
 BENCH_CONTROLLERS = ("pdnn-euler", "pdnn-rest", "pdnn-accel", "pdnn-ode", "pinv", "unaware-qp", "pink", "mink",
                      "placo", "drake")  # fmt: skip
+#: Controllers besides the registered backends that take a scenario's scene (obstacles,
+#: self-collision): the ones built on :class:`ftik.QPController`, and mink (its own
+#: ``CollisionAvoidanceLimit``, :mod:`ftik.controllers.mink`). The others run without rows and
+#: report the clearance they keep.
+SCENE_CONTROLLERS = ("pdnn-euler", "pdnn-rest", "pdnn-accel", "unaware-qp", "mink")
 #: Simulated time of the default (quick) bench [s]; ``--full`` runs the whole scenario.
 QUICK_DURATION_S = 1.5
 
@@ -138,6 +143,15 @@ def command_line(
     if out is not None:
         parts += ["--out", out]
     return shlex.join(parts)
+
+
+def scene_options(scenario: Scenario, name: str) -> dict[str, Any]:
+    """The options that give controller ``name`` the scenario's obstacles and self-collision pairs
+    (a registered backend or one of :data:`SCENE_CONTROLLERS`; ``{}`` for the others or a
+    scenario without a scene)."""
+    if not scenario.watches_collisions or (name not in registered_solvers() and name not in SCENE_CONTROLLERS):
+        return {}
+    return {"obstacles": scenario.obstacles, "self_collision": scenario.self_collision}
 
 
 def check_arguments(scenario: str, solvers: list[str] | None, repeat: int, duration: float | None) -> list[str]:
@@ -209,7 +223,7 @@ def run_bench(
     setup_errors: dict[str, BaseException] = {}
     for n in names:
         try:
-            controllers.append((n, make_controller(n, robot)))
+            controllers.append((n, make_controller(n, robot, **scene_options(rec.scenario, n))))
         except SolverNotFound as exc:  # its package is missing
             skipped.append({"solver": n, "reason": str(exc)})
         except Exception as exc:  # noqa: BLE001 - a controller that cannot even start gets an error row
@@ -304,8 +318,9 @@ def _closed_loop(r: Runner, duration: float | None, qdd_max: NDArray[np.float64]
     """Run ``r``'s closed loop and fill the closed-loop columns of its record (``qdd_max``
     [rad/s²]: the robot's acceleration limits, for the smoothness ratios)."""
     try:
-        with warnings.catch_warnings():  # the table reports the fallback ticks
+        with warnings.catch_warnings():  # the table reports the fallback ticks and the rows' absence
             warnings.simplefilter("ignore", InfeasibleTicksWarning)
+            warnings.filterwarnings("ignore", ".*keeps no collision rows", UserWarning)
             traj = r.closed_loop(duration)
     except Exception as exc:  # noqa: BLE001
         r.fail(exc, "closed loop")
@@ -320,6 +335,12 @@ def _closed_loop(r: Runner, duration: float | None, qdd_max: NDArray[np.float64]
     rr.wall_s, rr.ticks = s["wall_time_s"], s["ticks"]
     rr.closed_loop_failed_ticks, rr.closed_loop_fallback_ticks = s["failed_ticks"], s["fallback_ticks"]
     rr.limit_violation = s.get("limit_violation")
+    if "min_clearance_m" in traj.meta:
+        rr.min_clearance_m, rr.closest_pair = float(traj.meta["min_clearance_m"]), str(traj.meta["closest_pair"])
+        model = getattr(getattr(r, "controller", None), "collision_model", None)
+        rr.collision_pairs = 0 if model is None else int(model.n_pairs)
+        if model is None:
+            rr.notes.append("no collision rows: the clearance it keeps without them")
     if rr.tolerances is None:
         rr.tolerances = traj.meta.get("tolerances")
 

@@ -57,6 +57,12 @@ class Recording:
     path_size: float | None = None
 
     @property
+    def row_active(self) -> NDArray[np.bool_]:
+        """Whether each recorded QP has an active collision row (a pair within the influence
+        distance: a non-zero row of ``G``), (T,); all ``False`` for a scenario without a scene."""
+        return np.array([qp.p > 0 and bool(np.any(qp.G != 0.0)) for qp in self.qps], dtype=bool)
+
+    @property
     def dt(self) -> float:
         """Control period [s]."""
         return self.scenario.dt
@@ -80,10 +86,11 @@ def record_problems(
 ) -> Recording:
     """Run ``scenario`` in closed loop with ``exact`` and record every tick's QP.
 
-    The run is :func:`ftik.simulate` with the scenario's path, faults and ``aware`` flag but no
-    observer (its verdicts would make the problems depend on the observer); its ``on_tick``
-    hook keeps each tick's QP, what the controller knew and ``exact``'s answer, so they are
-    exactly the problems that run solved.
+    The run is :func:`ftik.simulate` with the scenario's path, faults, ``aware`` flag and scene
+    (its obstacles and self-collision pairs: ``exact``'s collision rows, so each recorded QP
+    carries its rows ``G``, ``h``) but no observer (its verdicts would make the problems depend
+    on the observer); its ``on_tick`` hook keeps each tick's QP, what the controller knew and
+    ``exact``'s answer, so they are exactly the problems that run solved.
 
     Args:
         scenario: Scenario name.
@@ -119,7 +126,7 @@ def record_problems(
             robot,
             path,
             faults,
-            QPController(robot, "exact"),
+            QPController(robot, "exact", obstacles=sc.obstacles, self_collision=sc.self_collision),
             dt=sc.dt,
             duration=sc.duration if duration is None else duration,
             q0=start,

@@ -85,6 +85,11 @@ def compute_ratios(records: list[BenchRecord]) -> dict[str, Any]:
                 out["pink_tick_over_fastest_tick"] = rr.median_tick_us / fast_tick.median_tick_us
         if rr.solver == "mink" and rr.median_tick_us is not None and fast_tick.median_tick_us:
             out["mink_tick_over_fastest_tick"] = rr.median_tick_us / fast_tick.median_tick_us
+            fa, ma = fast_tick.active_row_ticks, rr.active_row_ticks
+            if fa is not None and ma is not None and fa.median_tick_us and ma.median_tick_us is not None:
+                out["mink_tick_over_fastest_tick_active_rows"] = {
+                    "ticks": ma.ticks, "median": ma.median_tick_us / fa.median_tick_us,
+                    "p99": (ma.p99_tick_us or np.nan) / (fa.p99_tick_us or np.nan)}
             if rr.median_bare_us is not None:
                 out["mink_solve_ik_over_fastest_tick"] = rr.median_bare_us / fast_tick.median_tick_us
         if rr.solver in ("placo", "drake") and rr.median_tick_us is not None and fast_tick.median_tick_us:
@@ -147,6 +152,10 @@ def table_rows(result: BenchResult) -> tuple[list[str], list[list[str]]]:
         "closed-loop limit overshoot pos [rad] / vel [rad/s]",
         "failures",
     ]
+    scene = _has_scene(result)
+    if scene:
+        header[5:5] = ["max row viol. [m/s]"]
+        header[-1:-1] = ["closed-loop min clearance [mm] (pair; rows watched)"]
     rows = []
     for r in result.records:
         dev = _fmt(r.max_deviation_from_exact)
@@ -184,7 +193,23 @@ def table_rows(result: BenchResult) -> tuple[list[str], list[list[str]]]:
                 fails,
             ]
         )
+        if scene:
+            rows[-1][5:5] = [_fmt(r.max_row_violation)]
+            rows[-1][-1:-1] = [_clearance(r, wide=True)]
     return header, rows
+
+
+def _has_scene(result: BenchResult) -> bool:
+    """Whether the bench's scenario has obstacles or self-collision (a closed loop reported a clearance)."""
+    return any(r.min_clearance_m is not None for r in result.records)
+
+
+def _clearance(r: BenchRecord, wide: bool = False) -> str:
+    """The closed loop's smallest clearance [mm] (and, ``wide``, its pair and the pairs watched)."""
+    if r.min_clearance_m is None:
+        return "N/A"
+    out = f"{r.min_clearance_m * 1e3:.2f}"
+    return f"{out} ({r.closest_pair}; {r.collision_pairs})" if wide else out
 
 
 def _split(s: TimingSplit | None, prefix: str) -> str:
@@ -372,6 +397,12 @@ def footnotes(result: BenchResult) -> list[str]:
             f"(mink solve_ik alone / fastest tick = {rt.get('mink_solve_ik_over_fastest_tick', float('nan')):.2f}×; "
             f"ftik's checked call / mink's bare solve_ik = {glue})."
         )
+    if "mink_tick_over_fastest_tick_active_rows" in rt:
+        act = rt["mink_tick_over_fastest_tick_active_rows"]
+        out.append(
+            f"On the {act['ticks']} ticks with an active collision row: mink tick / fastest ftik tick = "
+            f"{act['median']:.2f}× (median), {act['p99']:.2f}× (p99)."
+        )
     for peer, bare in (("placo", "update_kinematics + solve"), ("drake", "SetPositions + DiffIK")):
         if f"{peer}_tick_over_fastest_tick" in rt:
             out.append(
@@ -415,6 +446,9 @@ def narrow_rows(result: BenchResult) -> tuple[list[str], list[list[str]]]:
     figure in ``bench.json``)."""
     header = ["solver", "dev. exact\n[rad/s]", "solve µs\nmed/p99", "tick µs\nmed/p99", "tick\n×fastest",
               "closed-loop\nerror [m]", "fails\nQP/CL"]  # fmt: skip
+    scene = _has_scene(result)
+    if scene:
+        header[-1:-1] = ["clearance\n[mm]"]
     rows = []
     for r in result.records:
         dev = _g(r.max_deviation_from_exact) + (" ✗" if r.within_bound is False else "")
@@ -424,6 +458,8 @@ def narrow_rows(result: BenchResult) -> tuple[list[str], list[list[str]]]:
         fails = "N/A" if f1 is None and f2 is None else f"{_g(f1, 3)} / {_g(f2, 3)}"
         rows.append([r.solver + (" (error)" if r.error else ""), dev, solve, tick, _g(r.tick_ratio),
                      _g(r.max_position_error_m), fails])  # fmt: skip
+        if scene:
+            rows[-1][-1:-1] = [_clearance(r)]
     return header, rows
 
 
@@ -491,6 +527,9 @@ def rich_table(result: BenchResult, wide: bool = False) -> Any:
         "CL limit over",
         "fail",
     ]
+    if _has_scene(result):
+        short[4:4] = ["row viol."]
+        short[-1:-1] = ["CL clearance mm (pair; pairs)"]
     title = f"ftik bench {result.scenario} on {result.robot}"
     table = _table(title, short, [[row[0], *row[2:]] for row in rows], styles=styles)
     tols = _table("tolerances (published with the results)", ["solver", "tolerances"], [row[:2] for row in rows])

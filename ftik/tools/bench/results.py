@@ -142,6 +142,8 @@ class BenchRecord:
         tick_over_floor: Median tick over the median FK+J floor (same run).
         p99_tick_over_floor: p99 tick over the p99 FK+J floor.
         feasible_ticks, infeasible_ticks: Solve and tick times split by feasibility.
+        active_row_ticks: Solve and tick times over the ticks whose recorded QP has an active
+            collision row (``None``: a scenario without a scene).
         median_iterations, p99_iterations, max_iterations: Solver iterations (or ODE substeps) per
             problem, where reported.
         solve_ratio, tick_ratio: Median over the fastest registered backend's median (same run).
@@ -151,6 +153,13 @@ class BenchRecord:
         failures: Identical problems without a usable answer (``found=False`` or an exception).
         closed_loop_failed_ticks, closed_loop_fallback_ticks: From the closed-loop run.
         limit_violation: Closed loop: joint position [rad] / velocity [rad/s] limit overshoot.
+        max_row_violation: Identical problems: max ``G u - h`` over the recorded QP's collision
+            rows (ftik's velocity damper) [m/s] (``None``: a scenario without a scene).
+        min_clearance_m: Closed loop: the smallest signed distance over the scenario's pairs
+            [m] (``None``: a scenario without obstacles or self-collision).
+        closest_pair: The pair at that distance (``"capsule|obstacle"``).
+        collision_pairs: Pairs the controller's own collision rows (or limit) watch; 0 for a
+            controller without any.
         smoothness: Closed loop: peak commanded acceleration, peak jerk and acceleration sign
             flips per joint, feasible and unreachable ticks apart, with and without the lock ticks
             and the path's end, and the path's own stop apart (:class:`ftik.trajectory.Smoothness`,
@@ -194,6 +203,7 @@ class BenchRecord:
     p99_tick_over_floor: float | None = None
     feasible_ticks: TimingSplit | None = None
     infeasible_ticks: TimingSplit | None = None
+    active_row_ticks: TimingSplit | None = None
     median_iterations: float | None = None
     p99_iterations: float | None = None
     max_iterations: float | None = None
@@ -206,6 +216,10 @@ class BenchRecord:
     closed_loop_failed_ticks: int | None = None
     closed_loop_fallback_ticks: int | None = None
     limit_violation: dict[str, float] | None = None
+    max_row_violation: float | None = None
+    min_clearance_m: float | None = None
+    closest_pair: str | None = None
+    collision_pairs: int | None = None
     smoothness: Smoothness | None = None
     warmup_s: float | None = None
     notes: list[str] = field(default_factory=list)

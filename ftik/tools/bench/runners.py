@@ -57,7 +57,9 @@ NOTES = {
     "pink's Jlog6-based task Jacobian differs from J at O(|r_d - r|)",
     "mink": "soft FrameTask (cost) on the MuJoCo model, mink's ConfigurationLimit (gain beta dt) + VelocityLimit, "
     "DofFreezingTask for locks; answers checked against ftik's box (rejected: failure); "
-    "mink's jlog-based task Jacobian differs from J at O(|r_d - r|)",
+    "mink's jlog-based task Jacobian differs from J at O(|r_d - r|); with a scene, mink's CollisionAvoidanceLimit "
+    "on the same capsules and obstacles as MuJoCo geoms (gain xi dt^2/(d_i - d_s): ftik's damper where d > d_s; "
+    "no push-apart at d <= d_s, its normal flipped once penetrating, parent-child pairs dropped)",
     "placo": "hard position task, URDF joint limits (reached within one step: no beta slow-down) + velocity limits, "
     "locks masked (mask_dof); raises on an infeasible problem (tick failed, command 0); answers checked against "
     "placo's own box",
@@ -128,12 +130,13 @@ class Runner:
 
     def accuracy(self, xs: list[Array], found: list[bool]) -> None:
         """Fill the identical-problem accuracy columns from the first pass's answers."""
-        dev = res = viol = locked_v = 0.0
+        dev = res = viol = locked_v = rows = 0.0
         for qp, ref, feasible, x in zip(self.rec.qps, self.rec.reference, self.rec.feasible, xs, strict=True):
             dev = max(dev, float(np.max(np.abs(x - ref))))
             if feasible:
                 res = max(res, qp.equality_residual(x))
             viol = max(viol, qp.bound_violation(x))
+            rows = max(rows, qp.row_violation(x))
             lk = qp.locked
             if lk.any():
                 locked_v = max(locked_v, float(np.max(np.abs(x[lk]))))
@@ -141,6 +144,7 @@ class Runner:
         r.max_deviation_from_exact, r.max_equality_residual = dev, res
         r.max_bound_violation, r.max_locked_velocity = viol, locked_v
         r.within_bound = dev <= DEVIATION_BOUND
+        r.max_row_violation = rows if self.rec.scenario.watches_collisions else None
         r.failures = int(sum(not f for f in found))
 
     def finish(self, floor: Stats | None) -> None:
@@ -154,6 +158,9 @@ class Runner:
         feas = self.rec.feasible
         r.feasible_ticks = TimingSplit.of(int(feas.sum()), solve[:, feas], tick[:, feas])
         r.infeasible_ticks = TimingSplit.of(int((~feas).sum()), solve[:, ~feas], tick[:, ~feas])
+        if self.rec.scenario.watches_collisions:
+            act = self.rec.row_active
+            r.active_row_ticks = TimingSplit.of(int(act.sum()), solve[:, act], tick[:, act])
         if self.bare_ns is not None:
             bare = _us(self.bare_ns)
             r.set_stats("bare", Stats.of(bare))
