@@ -815,6 +815,74 @@ def run_shapes(rng: np.random.Generator, count: int, cap: FdCapture, tally: Tall
         _classify(tally, cls, err, broken, printed, f"shape {k}: {make}", dt)
 
 
+#: The damper's options (``clearance`` takes none).
+DAMPER_FIELDS = ("safety_distance", "influence_distance", "damper_speed")
+
+
+def fixed_scene_cases(shapes: tuple[Any, ...]) -> list[tuple[str, str, dict[str, Any], list[str]]]:
+    """Every kind of bad scene once (then :func:`run_scene`'s random ones): ``(label, robot
+    ("iiwa7" or "lone": one capsule, no self-collision pairs), options, broken fields)``."""
+    ok = {"obstacles": shapes}
+    return [
+        ("good", "iiwa7", ok, []),
+        ("good, self-collision", "iiwa7", {**ok, "self_collision": True}, []),
+        ("obstacles a number", "iiwa7", {"obstacles": 3}, ["obstacles"]),
+        ("obstacles None", "iiwa7", {"obstacles": None}, ["obstacles"]),
+        ("obstacles a string", "iiwa7", {"obstacles": "table"}, ["obstacles"]),
+        ("obstacles an array", "iiwa7", {"obstacles": np.zeros(3)}, ["obstacles"]),
+        ("obstacle None", "iiwa7", {"obstacles": [*shapes, None]}, [f"obstacles[{len(shapes)}]"]),
+        ("obstacle on a frame", "iiwa7", {"obstacles": [ftik.Capsule(np.zeros(3), np.ones(3), 0.1, "link3")]},
+         ["obstacles[0]"]),
+        ("self_collision a string", "iiwa7", {"self_collision": "yes"}, ["self_collision"]),
+        ("self_collision 1", "iiwa7", {"self_collision": 1}, ["self_collision"]),
+        ("self_collision None", "iiwa7", {"self_collision": None}, ["self_collision"]),
+        ("self_collision an array", "iiwa7", {"self_collision": np.array([True])}, ["self_collision"]),
+        ("self_collision without pairs", "lone", {**ok, "self_collision": True}, ["self_collision"]),
+        ("d_s = d_i", "iiwa7", {**ok, "safety_distance": 0.04}, ["influence_distance"]),
+        ("d_s > d_i", "iiwa7", {**ok, "safety_distance": 0.03, "influence_distance": 0.02}, ["influence_distance"]),
+        ("d_s < 0", "iiwa7", {**ok, "safety_distance": -0.01}, ["safety_distance"]),
+        ("d_i NaN", "iiwa7", {**ok, "influence_distance": np.nan}, ["influence_distance"]),
+        ("xi 0", "iiwa7", {**ok, "damper_speed": 0.0}, ["damper_speed"]),
+        ("xi a string", "iiwa7", {**ok, "damper_speed": "fast"}, ["damper_speed"]),
+        ("damper without a scene", "iiwa7", {"safety_distance": 0.05}, ["influence_distance"]),
+    ]  # fmt: skip
+
+
+def fixed_capsule_cases(robot: ftik.Robot) -> list[tuple[str, Any, Any, list[str]]]:
+    """Every kind of bad ``with_capsules`` once: ``(label, capsules, pairs, broken fields)``."""
+    own = list(robot.capsules[:3])
+    return [
+        ("good", own, [(0, 2)], []),
+        ("unknown frame", [*own, ftik.Capsule(np.zeros(3), np.zeros(3), 0.05, "link99")], None, ["capsules[3]"]),
+        ("frame None", [ftik.Capsule(np.zeros(3), np.zeros(3), 0.05)], None, ["capsules[0]"]),
+        ("not a capsule", [*own, ftik.Sphere(np.zeros(3), 0.1)], None, ["capsules[3]"]),
+        ("a string", "link1", None, ["capsules"]),
+        ("pair out of range", own, [(0, 3)], ["pair"]),
+        ("pair with itself", own, [(1, 1)], ["pair"]),
+        ("pair of floats", own, [(0.0, 1.0)], ["pair"]),
+        ("pairs a string", own, "0,1", ["pair"]),
+    ]
+
+
+def _scene_entries(robot: ftik.Robot, path: ftik.Path, known: ftik.KnownFaults) -> dict[str, Callable[..., Any]]:
+    """The entry points that take a scene: ``entry(robot, **options)``."""
+
+    def ticks(target: ftik.Robot, **options: Any) -> Any:
+        ctrl = ftik.QPController(target, "exact", **options)
+        ctrl.reset(path, 1e-3, THETA0)
+        return [ctrl.step(THETA0, 1e-3 * i, known).command for i in range(3)]
+
+    def qp(target: ftik.Robot, **options: Any) -> Any:
+        out = ftik.build_qp(target, THETA0, np.array([0.01, 0.0, -0.02]), **options)
+        return out.G, out.h, out.lower, out.upper
+
+    def clearance(target: ftik.Robot, **options: Any) -> Any:
+        return ftik.collision.clearance(target, THETA0, options.get("obstacles", ()),
+                                        self_collision=options.get("self_collision", False))[0]
+
+    return {"QPController": ticks, "build_qp": qp, "clearance": clearance}
+
+
 def run_scene(rng: np.random.Generator, count: int, cap: FdCapture, tally: Tally, robot: ftik.Robot) -> None:
     """Scenes through the entry points that take them, each with random obstacles (some bad),
     capsules, self-collision and damper options: ``QPController`` (then a few ticks of a circle at
@@ -832,6 +900,19 @@ def run_scene(rng: np.random.Generator, count: int, cap: FdCapture, tally: Tally
             ctrl.step(THETA0, 0.0, known)
     ftik.build_qp(robot, THETA0, np.zeros(3), obstacles=warm, self_collision=True)
     ftik.collision.clearance(robot, THETA0, warm)
+    lone = robot.with_capsules(robot.capsules[3:4])  # one capsule: no self-collision pairs
+    entries = _scene_entries(robot, path, known)
+    for label, make_robot, options, broken in fixed_scene_cases(warm):  # every kind of bad scene, each entry
+        target = lone if make_robot == "lone" else robot
+        for name, entry in entries.items():
+            fields = [b for b in broken if name != "clearance" or b not in DAMPER_FIELDS]
+            call = partial(entry, target, **(options if name != "clearance" else
+                                             {k: v for k, v in options.items() if k not in DAMPER_FIELDS}))
+            cls, res, dt, err, printed = _call(call, cap)
+            _classify(tally, cls, err, fields, printed, f"fixed {label} via {name}", dt)
+    for label, caps, pairs, broken in fixed_capsule_cases(robot):
+        cls, res, dt, err, printed = _call(partial(robot.with_capsules, caps, pairs), cap)
+        _classify(tally, cls, err, broken, printed, f"fixed with_capsules {label}", dt)
     for k in range(count):
         broken: list[str] = []
         obstacles: list[Any] = []
