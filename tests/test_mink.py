@@ -223,19 +223,20 @@ def test_mink_collision_rows_are_ftiks_damper_outside_the_safety_distance(robot:
 
 
 def test_mink_differs_by_design_inside_the_safety_distance(robot: ftik.Robot) -> None:
-    """At d_s > d > 0 mink forbids approach (h = 0) where ftik's damper pushes apart (h < 0); once
-    penetrating mink flips its row (mink PR #105): the same row as ftik's with the other sign."""
+    """At d_s > d > 0, and penetrating (d < 0), mink's row is ftik's (the same separating
+    direction: at d < 0 mink's sign flip undoes the flip of MuJoCo's witness points), but its
+    bound is 0 (no approach) where ftik's damper is negative (the pair must move apart)."""
     q = THETA0.copy()
     centre = np.array([0.3, -0.1, 0.65])
-    for distance, check in ((0.005, "inside"), (-0.01, "penetrating")):
+    for distance in (0.005, -0.01):
         ball = _sphere_at(robot, q, centre, distance)
         ik = MinkIK(robot, obstacles=[ball])
         g_mink, h_mink = _mink_rows(ik, q)
         qp = ftik.build_qp(robot, q, np.zeros(3), obstacles=[ball])
         k = int(np.flatnonzero(np.any(qp.G != 0.0, axis=1))[0])
-        assert g_mink.shape[0] == 1 and h_mink[0] == 0.0 and qp.h[k] > 0.0  # ftik: d < d_s asks d' > 0
-        sign = 1.0 if check == "inside" else -1.0
-        np.testing.assert_allclose(g_mink[0], sign * qp.G[k], atol=1e-9)
+        assert g_mink.shape[0] == 1 and h_mink[0] == 0.0  # mink: G u <= 0, no approach
+        assert qp.h[k] < 0.0  # ftik: -d' <= h < 0, the pair must move apart
+        np.testing.assert_allclose(g_mink[0], qp.G[k], atol=1e-9)
 
 
 def test_mink_watches_ftiks_pairs_minus_the_parent_child_ones(robot: ftik.Robot) -> None:

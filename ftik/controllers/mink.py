@@ -36,10 +36,10 @@ obstacle, then :attr:`ftik.Robot.self_collision_pairs`), with
 mink's design:
 
 * at :math:`d \le d_s` mink's bound is 0 (:math:`\dot d \ge 0`: no approach), ftik's pushes the
-  pair apart (:math:`\dot d \ge \xi (d_s - d)/(d_i - d_s)`);
-* once a pair penetrates (:math:`d < 0`) mink flips its row's sign (``sign = 1``), so the
-  constraint holds the shapes in instead of apart (mink PR #105); ftik keeps the separating
-  normal;
+  pair apart (:math:`\dot d \ge \xi (d_s - d)/(d_i - d_s)`), penetrating or not. Once a pair
+  penetrates (:math:`d < 0`) mink flips its row's sign; on mink 1.3 with MuJoCo 3 that undoes
+  the flip of ``mj_geomDistance``'s witness points, so the row keeps the separating direction
+  (``tests/test_mink.py`` checks it on a sphere; the sign was the subject of mink PR #105);
 * mink drops a pair whose bodies are parent and child, or welded together
   (:attr:`MinkIK.dropped_pairs`: on the iiwa7, ``link1`` against an obstacle, ``link1``'s body
   being the world's child), and measures distances with MuJoCo's ``mj_geomDistance``.

@@ -59,7 +59,7 @@ NOTES = {
     "DofFreezingTask for locks; answers checked against ftik's box (rejected: failure); "
     "mink's jlog-based task Jacobian differs from J at O(|r_d - r|); with a scene, mink's CollisionAvoidanceLimit "
     "on the same capsules and obstacles as MuJoCo geoms (gain xi dt^2/(d_i - d_s): ftik's damper where d > d_s; "
-    "no push-apart at d <= d_s, its normal flipped once penetrating, parent-child pairs dropped)",
+    "no push-apart at d <= d_s, parent-child pairs dropped)",
     "placo": "hard position task, URDF joint limits (reached within one step: no beta slow-down) + velocity limits, "
     "locks masked (mask_dof); raises on an infeasible problem (tick failed, command 0); answers checked against "
     "placo's own box",
