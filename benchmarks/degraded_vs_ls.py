@@ -8,9 +8,9 @@ a set of one or two joints locked at random times, run by a backend's default ``
 while. Per case and backend it prints:
 
 * the max end-effector error of each [m];
-* the return lag [s]: the longest time, from a tick where the least-squares run is within
-  ``--on-path`` (1 mm) of the path, until the smooth run is too (0 when it always is; ``inf``
-  when it never is again);
+* the return lag [s]: the longest time, from a return of the least-squares run to within 1 mm
+  of the path (for at least 0.25 s), until the smooth run is there too (0 when it already is;
+  ``inf`` when it never is again);
 * the ticks each spends degraded.
 
 A case is *worse* when the smooth mode's max error exceeds the least-squares one by more than
@@ -39,8 +39,10 @@ from ftik.tools.bench import machine_info, machine_line
 #: max error over least squares allowed [m], and the return lag allowed [s].
 ERROR_MARGIN = 5e-3
 LAG_MARGIN = 1.0
-#: "on the path": position error below this [m].
+#: "on the path": position error below this [m]; least squares is back on it when it stays
+#: there for ``HOLD`` [s].
 ON_PATH = 1e-3
+HOLD = 0.25
 
 
 @dataclass(frozen=True)
@@ -94,19 +96,20 @@ def vertical_circle_case(robot: ftik.Robot) -> Case:
 
 
 def return_lag(t: np.ndarray, ls_err: np.ndarray, smooth_err: np.ndarray, on_path: float = ON_PATH) -> float:
-    """The longest time [s] from a tick where ``ls_err < on_path`` until ``smooth_err < on_path``
-    (0 if smooth is on the path wherever least squares is; inf if it never is again)."""
-    on = smooth_err < on_path
-    nxt = np.full(len(t), np.inf)  # time of the next tick >= k where smooth is on the path
-    last = np.inf
-    for k in range(len(t) - 1, -1, -1):
-        if on[k]:
-            last = t[k]
-        nxt[k] = last
-    ls_on = ls_err < on_path
-    if not ls_on.any():
-        return 0.0
-    return float(np.max(nxt[ls_on] - t[ls_on]))
+    """The longest time [s] from a return of least squares to the path (the first tick of a stretch
+    of at least :data:`HOLD` with ``ls_err < on_path``, after ticks off it) until ``smooth_err <
+    on_path`` (0 without such a return or when smooth is already on the path; inf if it never is
+    again). Only returns count: a tick where the smooth run leaves the path a little before least
+    squares does is not a late return."""
+    ls_on, on = ls_err < on_path, smooth_err < on_path
+    hold = int(round(HOLD / (t[1] - t[0]))) if len(t) > 1 else 1
+    lag = 0.0
+    for k in np.flatnonzero(~ls_on[:-1] & ls_on[1:]) + 1:
+        if not ls_on[k : k + hold].all() or k + hold > len(t):
+            continue  # least squares only crosses the path here
+        back = np.flatnonzero(on[k:])
+        lag = max(lag, float(t[k + back[0]] - t[k]) if back.size else np.inf)
+    return lag
 
 
 def run(robot: ftik.Robot, case: Case, backend: str, dt: float, degraded: str, aware: bool = True) -> ftik.Trajectory:

@@ -44,7 +44,7 @@ __all__ = [
 
 
 @nb.njit(cache=True, error_model="numpy", nogil=True)
-def aim(ctrl: Array, out: Array, vd: Array, jac: Array, lo: Array, hi: Array, ys: Array) -> bool:  # pragma: no cover
+def aim(ctrl: Array, out: Array, vd: Array, jac: Array, lo: Array, hi: Array) -> bool:  # pragma: no cover
     r"""The degraded mode's task velocity into ``vd`` (m,): the target's feed-forward plus a
     capped correction, per block of three rows (position, then orientation). Where the whole
     error ``e`` can be closed at the target's own gain ``g`` (``1/dt``, or ``kp``) within the caps
@@ -58,10 +58,7 @@ def aim(ctrl: Array, out: Array, vd: Array, jac: Array, lo: Array, hi: Array, ys
     point, where ``e`` is orthogonal to what ``J`` reaches), approached at no more than ``v_max``
     and slowing down to stop at it within the acceleration ``a``: an unreachable target is
     neither re-demanded at ``g`` nor pushed against (which made the arm swing about the best
-    reachable point). Into ``ys`` (m,) goes the correction's multiplier: the joint motion
-    :math:`J_F^T\,ys` is the damped least-squares step that makes ``c`` (per block: exactly for
-    the position task), the centre of :func:`degraded_problem`; zeros where no cap was active.
-    Returns whether no cap was active."""
+    reachable point). Returns whether no cap was active."""
     m = jac.shape[0]
     w = vec(ctrl, Ctrl.ROW_WEIGHTS)
     ffw, err = vec(out, Out.FEEDFORWARD), vec(out, Out.ERROR)
@@ -76,7 +73,6 @@ def aim(ctrl: Array, out: Array, vd: Array, jac: Array, lo: Array, hi: Array, ys
     if exact:
         for r in range(m):
             vd[r] = ffw[r] + gain * err[r]
-            ys[r] = 0.0
         return True
     # p = J_F J_F^T (J_F J_F^T + mu I)^-1 e (F: the joints free to move); mu > 0, so the (m, m)
     # matrix is positive definite (a non-finite one leaves p = 0: the feed-forward alone)
@@ -97,7 +93,6 @@ def aim(ctrl: Array, out: Array, vd: Array, jac: Array, lo: Array, hi: Array, ys
         scale = min(gain, math.sqrt(2.0 * acc / e), vmax / e) if e > 0.0 else gain
         for r in range(3 * block, 3 * block + 3):
             vd[r] = ffw[r] + scale * p[r]
-            ys[r] = scale * y[r]
     return False
 
 
@@ -161,18 +156,11 @@ def degraded_problem(
 ) -> tuple[Array, Array, Array, Array, Array, Array, Array]:  # pragma: no cover - compiled
     r"""The smooth degraded mode's problem on an unreachable tick: the damped least-squares motion
 
-    .. math:: \min_u \|u - u_c\|^2 + \|J u - \bar v\|^2 / \mu(J) \quad \text{over the box}
+    .. math:: \min_u \|u\|^2 + \|J u - \bar v\|^2 / \mu(J) \quad \text{over the box}
 
     where the box already holds the acceleration and jerk windows around the previous commands
-    (:func:`ftik.solvers.tick.stages.box`), :math:`\bar v` is the task velocity with its
-    correction capped (:func:`aim`) and :math:`u_c = J_F^T (J_F J_F^T + \mu_0 I)^{-1} e\,k` the
-    correction's own damped least-squares motion (``J u_c`` is the capped correction ``c``; zero
-    where no cap is active). The correction is thus damped once, by :math:`\mu_0` in :func:`aim`,
-    and :math:`\mu(J)` damps what is left, the feed-forward: with :math:`u_c = 0` the correction
-    was damped twice, a direction of singular value :math:`\sigma` moving as
-    :math:`\sigma^3/(\mu_0 \mu)`, so an arm left stretched at a singular pose by an unreachable
-    stretch crawled back once the path was reachable again (issue 29).
-    Strictly convex, so its solution is unique and continuous in
+    (:func:`ftik.solvers.tick.stages.box`) and :math:`\bar v` is the task velocity with its
+    correction capped (:func:`aim`). Strictly convex, so its solution is unique and continuous in
     the data: no corner chatter. The damping grows only near a singular pose,
     :math:`\mu(J) = \mu_0 \max(0, 1 - \sigma_{min}^2 / \sigma_0^2) + \mu_{min}` with
     :math:`\sigma_{min}` the smallest singular value of ``J`` (Chiaverini's variable damping,
@@ -188,21 +176,15 @@ def degraded_problem(
     box and rows hard, the task gives way; if the two do not meet, the least violation).
 
     Returns ``(jacobian, target, lower, upper, rows, bounds)`` of that QP, (m, nx), (m,), (nx,),
-    (nx,), (p, nx), (p,) with ``nx = n + m (+ p)``, and the centre :math:`u_c` (n,) (``u`` is
-    ``u_c + x[:n]``)."""
+    (nx,), (p, nx), (p,) with ``nx = n + m (+ p)``, and the centre (zeros: ``u`` is ``x[:n]``)."""
     jac, v, lo, hi = task(prob)
     m, n = jac.shape
     mu = get(ctrl, Ctrl.DAMPING) * max(0.0, 1.0 - min_singular2(jac, lo, hi) / SINGULAR_SIGMA**2) + MIN_DAMPING
     rt = math.sqrt(mu)
     vd = np.empty(m)
-    ys = np.empty(m)
-    aim(ctrl, out, vd, jac, lo, hi, ys)
+    aim(ctrl, out, vd, jac, lo, hi)
     task_target = vec(out, Out.TARGET)
     centre = np.zeros(n)
-    for j in range(n):  # u_c = J_F^T ys: the correction's own motion, J u_c = c
-        if lo[j] < hi[j]:
-            for r in range(m):
-                centre[j] += jac[r, j] * ys[r]
     if get(ctrl, Ctrl.DEGRADED) == 0.0 and get(ctrl, Ctrl.RECOVER) == 0.0:
         # the first degraded tick: its box was built without the windows, add them (in the task's
         # coordinates, as the box stage does)
@@ -252,8 +234,8 @@ def degraded_problem(
 def degraded_answer(
     ctrl: Array, prob: Array, out: Array, raw: int, x: Array, solved: bool, centre: Array
 ) -> int:  # pragma: no cover - compiled
-    """Write the degraded tick's command ``u = u_c + x[:n]`` (``solved``: the backend's answer
-    ``x`` of :func:`degraded_problem`, whose centre is ``u_c``; else ``u_c``), clipped into the box, and
+    """Write the degraded tick's command ``u = u_prev + x[:n]`` (``solved``: the backend's
+    answer ``x`` of :func:`degraded_problem`; else ``u_prev`` held, clipped into the box) and
     its residuals on the task's own target; the status: ``INFEASIBLE`` when the backend certified
     the QP infeasible (or was not called: ``RAW_SKIPPED``), ``FAILED`` when it failed without a
     certificate."""
@@ -331,5 +313,4 @@ def shortcut(ctrl: Array, prob: Array, out: Array) -> bool:  # pragma: no cover 
     if get(ctrl, Ctrl.DEGRADED) == 0.0:
         return False
     jac = mat(prob, Problem.JACOBIAN)
-    m = jac.shape[0]
-    return not aim(ctrl, out, np.empty(m), jac, vec(out, Out.LOWER), vec(out, Out.UPPER), np.empty(m))
+    return not aim(ctrl, out, np.empty(jac.shape[0]), jac, vec(out, Out.LOWER), vec(out, Out.UPPER))
