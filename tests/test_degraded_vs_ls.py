@@ -42,8 +42,9 @@ def test_return_lag_measures_the_wait_after_least_squares_is_back(bench: ModuleT
 @pytest.mark.xfail(
     strict=True,
     raises=AssertionError,
-    reason="issue 29 item 2 is open: on the vertical circle the smooth mode returns to the path ~3 s after "
-    "least squares (the correction damped twice at the singular pose the stretch leaves the arm in)",
+    reason="issue 29 item 2 is open: on the vertical circle the smooth mode returns to the path 3.3 s after "
+    "least squares (the correction damped twice at the singular pose the stretch leaves the arm in), and on "
+    "the random cases it is up to 46 mm worse (docs/design.md, the smooth degraded mode)",
 )
 @pytest.mark.parametrize("backend", ["exact", "pdnn"])
 def test_smooth_degraded_mode_never_worse_than_least_squares(
