@@ -8,8 +8,8 @@ file descriptors 1/2 by C solvers, CLI errors as exit code 2 with a one-line mes
 
 Two sizes, both with fixed seeds (hypothesis derandomized, numpy generators seeded):
 
-* default run: a fast slice (~1 330 cases and 40 hypothesis examples per backend, ~10 s);
-* ``FTIK_HOSTILE_FULL=1``: the full set (the benchmark's 15 620 cases plus 2 000 hypothesis
+* default run: a fast slice (~1 400 cases and 40 hypothesis examples per backend, ~10 s);
+* ``FTIK_HOSTILE_FULL=1``: the full set (the benchmark's ~15 700 cases plus 2 000 hypothesis
   examples per backend, ~40 000 in all, a few minutes). ``python benchmarks/hostile_input.py``
   prints the same full set as a table of outcome classes and worst solve times.
 """
