@@ -210,12 +210,17 @@ def soak(minutes: float = 10.0, dt: float = 1e-3, seed: int = 0, observer: bool 
     path = repeated_circle(robot.position(THETA0), duration)
     faults = [] if healthy else random_schedule(seed, duration)
     # a 20-s warm-up of the same schedule first, its faults moved into those 20 s: compiled kernels
-    # load on first use (the first lock, the first degraded tick, the first probe), and that
-    # one-time memory is not what the long run keeps
+    # load on first use (the first lock, the first degraded tick, the first probe, the reports),
+    # and that one-time memory is not what the long run keeps
     early = [dataclasses.replace(f, time_s=min(float(f.time_s), 2.0 + 15.0 * k / max(len(faults), 1)))
              for k, f in enumerate(faults)]  # fmt: skip
-    ftik.simulate(robot, path, early, _controller(robot), dt=dt, duration=min(20.0, duration), q0=THETA0,
-                  aware=not observer, observer=_observer(seed) if observer else None, plant=_plant(noise, seed))
+    warm = ftik.simulate(robot, path, early, _controller(robot), dt=dt, duration=min(20.0, duration), q0=THETA0,
+                         aware=not observer, observer=_observer(seed) if observer else None,
+                         plant=_plant(noise, seed))  # fmt: skip
+    # and the same reports on it (summary, per-minute figures, drift, detection): what they load
+    # on first use is loaded before the baseline too
+    warm.summary(), per_minute(warm), joint_drift(warm), detection(warm, robot, early), trajectory_mb(warm)
+    del warm
     gc.collect()
     rss0 = rss_mb()
     peak = [rss0]
