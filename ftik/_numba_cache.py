@@ -18,9 +18,19 @@ is one, else ``P`` (``name`` is then one of ``P``'s names); importing ``a.b.c`` 
 packages ``a`` and ``a.b`` (run on import, but no kernel reaches their code through ``c``'s
 names).
 
+One compile per kernel across processes. Processes that start on an empty cache together (the
+test suite's workers, a campaign's, a docs build beside them) would each compile the same
+kernels at once, and all but one of those compiles is thrown away. So a process that misses a
+kernel in the cache takes a lock file beside the kernel's cache entry (one per kernel and
+signature, :mod:`filelock`) before it compiles, and looks in the cache again once it has the
+lock: a process that waited loads what the first one saved. The lock is held from the miss to
+the save (or to the end of a compile that failed); kernels compiled inside a compile take their
+own locks, in the call graph's order, so two processes never wait on each other. A lock not
+obtained within :data:`LOCK_TIMEOUT` seconds is given up on and the kernel compiled anyway.
+
 Installed once at ``import ftik``, before any kernel is defined; with numba versions whose
 cache internals differ, numba's default key applies (and the README's development notes say
-how to clear the cache). ``FTIK_NUMBA_DEFAULT_CACHE=1`` keeps numba's own key.
+how to clear the cache). ``FTIK_NUMBA_DEFAULT_CACHE=1`` keeps numba's own key and no locks.
 """
 
 from __future__ import annotations
@@ -32,7 +42,12 @@ from functools import cache, lru_cache
 from pathlib import Path
 from typing import Any
 
+from filelock import FileLock, Timeout
+
 _PACKAGE = Path(__file__).resolve().parent
+
+#: Seconds a process waits for another one's compile of the same kernel before compiling it too.
+LOCK_TIMEOUT = 900.0
 
 
 def _module_file(root: Path, parts: tuple[str, ...]) -> Path | None:
@@ -203,6 +218,76 @@ def keyed(base: Any, root: Path = _PACKAGE, stamp: Any = None) -> Any:
     return DependencyKeyed
 
 
+def _lock_file(cache: Any, sig: Any) -> Path:
+    """The lock file of one kernel's compile for one signature, beside its cache entry."""
+    digest = hashlib.sha256(str(sig).encode()).hexdigest()[:16]
+    return Path(cache.cache_path) / f"{cache._impl.filename_base}.{digest}.lock"
+
+
+#: The locks this process holds, by (cache object, signature), from a miss to the save.
+_HELD: dict[tuple[int, str], Any] = {}
+
+
+def _release(cache: Any, sig: Any) -> None:
+    lock = _HELD.pop((id(cache), str(sig)), None)
+    if lock is not None:
+        lock.release()
+
+
+def _locking(cache_class: Any) -> None:
+    """Wrap ``cache_class``'s load and save of an overload with the compile lock (module doc),
+    for the kernels of the packages :func:`install` serves (their locator is one of ours)."""
+    if getattr(cache_class, "_ftik_locking", False):
+        return
+    load, save = cache_class.load_overload, cache_class.save_overload
+
+    def load_overload(self: Any, sig: Any, target_context: Any) -> Any:
+        data = load(self, sig, target_context)
+        if data is not None or getattr(type(self._impl.locator), "_ftik_root", None) is None:
+            return data
+        try:
+            Path(self.cache_path).mkdir(parents=True, exist_ok=True)
+            lock = FileLock(str(_lock_file(self, sig)), timeout=LOCK_TIMEOUT)
+            lock.acquire()
+        except (OSError, Timeout):  # an unwritable cache, or a stuck process: compile unlocked
+            return None
+        try:
+            data = load(self, sig, target_context)  # saved by the process we waited for?
+        except BaseException:
+            lock.release()
+            raise
+        if data is not None:
+            lock.release()
+            return data
+        _HELD[id(self), str(sig)] = lock
+        return None
+
+    def save_overload(self: Any, sig: Any, data: Any) -> Any:
+        try:
+            return save(self, sig, data)
+        finally:
+            _release(self, sig)
+
+    cache_class.load_overload, cache_class.save_overload = load_overload, save_overload
+    cache_class._ftik_locking = True
+
+    from numba.core import event
+
+    class _Failed(event.Listener):  # a compile that raised is never saved: release its lock
+        def on_start(self, ev: Any) -> None:
+            pass
+
+        def on_end(self, ev: Any) -> None:
+            # numba's own Event.is_failed reads the other way round (numba 0.59-0.61): its field
+            if getattr(ev, "_exc_details", None) is not None:
+                disp = ev.data.get("dispatcher")
+                cache = getattr(disp, "_cache", None)
+                for key in [k for k in _HELD if k[0] == id(cache)]:
+                    _HELD.pop(key).release()
+
+    event.register("numba:compile", _Failed())
+
+
 def install(root: Path = _PACKAGE, stamp: Any = None) -> bool:
     """Put the dependency-keyed locators (:func:`keyed`) for the package at ``root`` in front of
     numba's own (once per root); whether it could."""
@@ -223,6 +308,9 @@ def install(root: Path = _PACKAGE, stamp: Any = None) -> bool:
     for cls in locators:
         cls._ftik_root = root
     impl._locator_classes[0:0] = locators
+    function_cache = getattr(caching, "FunctionCache", None)
+    if function_cache is not None and callable(getattr(function_cache, "load_overload", None)):
+        _locking(function_cache)
     return True
 
 

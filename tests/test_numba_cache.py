@@ -166,3 +166,32 @@ def test_numba_recompiles_exactly_what_depends_on_an_edit(tmp_path: Path) -> Non
     # k1 calls the edited helper: both recompile, k2 is loaded; k1 sees the new constant
     assert run_driver(tmp_path, "ftik") == {"values": [4.0, 0.0], "compiled": ["one", "scaled"]}
 
+
+
+#: Waits for a start signal (a file), then runs the kernels: two of these started together on
+#: one empty cache compile at the same moment.
+TOGETHER = DRIVER.replace(
+    "from pkg.k1 import one\n",
+    "import time\nfrom pkg.k1 import one\nwhile not (root.parent / 'go').exists():\n    time.sleep(0.005)\n",
+)
+
+
+def test_processes_on_one_empty_cache_compile_each_kernel_once(tmp_path: Path) -> None:
+    write_tree(tmp_path / "pkg", KERNELS)
+    env = {k: v for k, v in os.environ.items() if not k.startswith("NUMBA_")}
+    env["NUMBA_CACHE_DIR"] = str(tmp_path / "cache")
+    procs = [subprocess.Popen([sys.executable, "-c", TOGETHER, str(tmp_path), str(CACHE_MODULE), "ftik"],
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+             for _ in range(2)]  # fmt: skip
+    import time
+
+    time.sleep(3.0)  # both imported numba and the kernels' modules
+    (tmp_path / "go").touch()
+    results = []
+    for proc in procs:
+        out, err = proc.communicate(timeout=300)
+        assert proc.returncode == 0, err
+        results.append(json.loads(out.strip().splitlines()[-1]))
+    assert all(r["values"] == [3.0, 0.0] for r in results)
+    compiled = sorted(k for r in results for k in r["compiled"])  # type: ignore[attr-defined]
+    assert compiled == ["one", "scaled", "two"]  # each once, in one process or the other

@@ -408,6 +408,24 @@ def test_euler_and_newton_reach_the_same_fixed_point() -> None:
         assert (n.iterations or 0) <= 10 < (e.iterations or 0)
 
 
+def test_dual_is_the_multiplier_of_6_for_any_gain_and_integrator() -> None:
+    # the network runs on lambda = k * (the multiplier of (6)); what it reports is divided by k
+    # again after the settle stage: it matches exact's multiplier whatever k is
+    checked = 0
+    for qp in PROBLEMS[:40]:
+        ref = ftik.solve(qp, "exact")
+        if ref.status != "optimal" or free_sigma_min(qp, ref.x) < SIGMA_MIN:
+            continue
+        assert ref.dual is not None
+        for method in ("newton", "euler"):
+            for k in (0.25, 4.0):
+                sol = ftik.solve(qp, "pdnn", method=method, k=k)
+                assert sol.status == "optimal" and sol.dual is not None, (method, k)
+                assert np.max(np.abs(sol.dual - ref.dual)) <= 1e-6 * (1 + np.max(np.abs(ref.dual))), (method, k)
+        checked += 1
+    assert checked >= 10
+
+
 @nb.njit
 def _fused_tick(jac: np.ndarray, v: np.ndarray, lo: np.ndarray, hi: np.ndarray, u: np.ndarray,
                 lam: np.ndarray) -> tuple[int, int]:

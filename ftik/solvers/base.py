@@ -12,7 +12,7 @@ from numpy.typing import NDArray
 from ..layout import Index
 from ..qp import FaultSetQP
 from ._residuals import DESC_HEAD, pack_free
-from .tick.layouts import Out, State, out_sizes
+from .tick.layouts import NO_BACKEND, Out, State, out_sizes
 
 Array = NDArray[np.float64]
 
@@ -94,7 +94,11 @@ SolveFn = Callable[..., int]
 class Kernel:
     """A backend's compiled entry points and its options.
 
+    Every backend with a compiled solve runs the same entries (:mod:`ftik.solvers.tick.template`),
+    told apart by the backend code its states carry (``State.BACKEND``).
+
     Attributes:
+        backend: The backend's code (:mod:`ftik.solvers.tick.layouts`: ``PDNN_NEWTON``, ...).
         tick: The controller tick, ``tick(q, jac6, placements, ctrl, state, i, out) ->
             status`` (:mod:`ftik.solvers.tick.stages` around the solve, then the settle stage),
             with the smooth degraded mode.
@@ -110,19 +114,23 @@ class Kernel:
             (optional; ``idx`` the shape's :class:`ftik.layout.Index`).
     """
 
-    __slots__ = ("tick", "tick_ls", "solve", "run", "options", "warm_start", "extras", "_alone")
+    __slots__ = ("backend", "tick", "tick_ls", "solve", "run", "options", "warm_start", "extras", "_alone")
 
     def __init__(
         self,
-        tick: TickFn,
-        tick_ls: TickFn,
-        solve: SolveFn,
-        run: SolveFn,
+        backend: int,
         options: Array,
         warm_start: bool,
         extras: Callable[[Array, Index], dict[str, Any]] | None = None,
     ) -> None:
-        self.tick, self.tick_ls, self.solve, self.run = tick, tick_ls, solve, run
+        # imported here: the entries import every backend's step, and the backends import this module
+        from .tick import template
+
+        self.backend = int(backend)
+        self.tick: TickFn = template.smooth_tick
+        self.tick_ls: TickFn = template.ls_tick
+        self.solve: SolveFn = template.checked_solve
+        self.run: SolveFn = template.raw_run
         self.options, self.warm_start, self.extras = options, warm_start, extras
         self._alone = States(self)
 
@@ -168,6 +176,7 @@ class States:
             options = np.zeros(0) if self.kernel is None else self.kernel.options
             state = State.new(n=n, m=m, k=options.shape[0], p=p)
             State.OPTIONS.view(state)[:] = options
+            State.BACKEND.set(state, NO_BACKEND if self.kernel is None else self.kernel.backend)
             State.WARM.set(state, 1.0 if self.kernel is None or self.kernel.warm_start else 0.0)
             slot = self.slots[m, n, p] = Slot(state, Index(Out, **out_sizes(n, m, p)))
         return slot

@@ -15,9 +15,10 @@ hold wherever the box allows (a row multiplier ``mu_i`` costs a violation of ``n
 locked) the violation is the least one. Without rows it is the smooth degraded mode's problem of
 :func:`ftik.solvers.tick.degraded.degraded_problem`, unchanged.
 
-:func:`with_rows` adds the rows to such a problem; :func:`exact_dls` solves it with ``exact``'s
-kernel and the rows' active set (:mod:`ftik.solvers.rows`), the degraded solver of ``exact`` and
-of every backend without a compiled solve.
+:func:`with_rows` adds the rows to such a problem; :func:`damped_solve` solves it with the rows'
+active set (:mod:`ftik.solvers.rows`) around the tick's own backend: pdnn's preconditioned
+network for both pdnn integrators, ``exact``'s kernel for ``exact`` and for every backend without
+a compiled solve.
 """
 
 from __future__ import annotations
@@ -30,15 +31,20 @@ from numpy.typing import NDArray
 
 from ..layout import constant
 from .exact import TOLERANCE
-from .rows import EXACT, active_set, inner_solver
+from .pdnn import NEWTON_MAX_ITER
+from .pdnn import TOLERANCE as NETWORK_TOLERANCE
+from .rows import EXACT, NETWORK, active_set, inner_solver
 from .status import RAW_OPTIMAL
+from .tick.layouts import PDNN_EULER, PDNN_NEWTON
 
 Array = NDArray[np.float64]
 
 #: The rows' slack weight ``nu`` (module doc) [(h's unit)^2 per (rad/s)^2].
 ROW_SLACK = 1e-14
-#: Newton iteration cap of the damped problem's solves.
+#: Newton iteration cap of the damped problem's solves by ``exact``'s kernel, and by pdnn's
+#: network (numpy scalars: numba would compile the kernel once more for Python literals).
 DAMPED_MAX_ITER = constant(100)
+NETWORK_CAP = constant(NEWTON_MAX_ITER)
 
 
 
@@ -115,13 +121,19 @@ def with_rows(
 
 
 @nb.njit(cache=True, error_model="numpy", nogil=True)
-def exact_dls(
-    ja: Array, rhs: Array, la: Array, ha: Array, ga: Array, hb: Array, lam: Array, mu: Array, active: Array, x: Array
+def damped_solve(
+    backend: int, ja: Array, rhs: Array, la: Array, ha: Array, ga: Array, hb: Array, lam: Array, mu: Array,
+    active: Array, x: Array,
 ) -> bool:  # pragma: no cover - compiled
-    """A damped problem (rows optional: ``ga`` (0, nx) for none) solved by the exact kernel,
+    """A damped problem (rows optional: ``ga`` (0, nx) for none) solved by ``backend``'s own
+    kernel (a :mod:`ftik.solvers.tick.layouts` backend code: pdnn's preconditioned network,
+    k = 1 and its own tolerance, for either pdnn integrator; ``exact``'s kernel for any other),
     warm from ``lam``, ``mu``, ``active`` (in/out) with a cold retry; whether it ended optimal
     (``x`` then holds the answer)."""
-    inner = inner_solver(EXACT, TOLERANCE, DAMPED_MAX_ITER, 1.0, False)
+    if backend == PDNN_NEWTON or backend == PDNN_EULER:
+        inner = inner_solver(NETWORK, NETWORK_TOLERANCE, NETWORK_CAP, 1.0, False)
+    else:
+        inner = inner_solver(EXACT, TOLERANCE, DAMPED_MAX_ITER, 1.0, False)
     code, _ = active_set(inner, ja, rhs, la, ha, ga, hb, lam, mu, active, x)
     if code != RAW_OPTIMAL:
         lam[:] = 0.0

@@ -1,5 +1,6 @@
 """The ``exact`` backend: :func:`ftik.solvers.exact.dual_newton_kernel`, warm-started from its
-last dual (a cold retry when the warm start does not end optimal), with its compiled tick."""
+last dual (a cold retry when the warm start does not end optimal): its step for the compiled
+entries of :mod:`ftik.solvers.tick.template`."""
 
 from __future__ import annotations
 
@@ -12,10 +13,8 @@ from ..qp import FaultSetQP
 from .base import Array, Backend, Kernel, RawResult
 from .exact import OPTIMAL, STATUS, TOLERANCE, dual_newton_kernel
 from .rows import EXACT, inner_solver
-from .tick.degraded import exact_dls
-from .tick.layouts import Options, Out, State
-from .tick.settle import warm_start
-from .tick.template import checked_solve, ls_tick, nothing, raw_run, rows_step, smooth_tick
+from .tick.layouts import EXACT_BACKEND, Options, Out, State
+from .tick.settle import rows_step, warm_start
 
 
 class ExactOptions(Options):
@@ -26,7 +25,7 @@ class ExactOptions(Options):
 
 
 @nb.njit(cache=True, error_model="numpy", nogil=True)
-def _exact(prob: Array, state: Array, out: Array) -> tuple[int, bool]:  # pragma: no cover - compiled
+def exact_step(prob: Array, state: Array, out: Array) -> tuple[int, bool]:  # pragma: no cover - compiled
     """The exact solve of ``prob`` into ``out`` (its ``U`` and ``DUAL``), warm from the held
     multiplier with a cold retry when that does not end optimal. Returns the raw code (the
     kernel's codes are :mod:`ftik.solvers.status`'s) and whether ``U`` is an answer (only an
@@ -52,37 +51,6 @@ def _exact(prob: Array, state: Array, out: Array) -> tuple[int, bool]:  # pragma
     return code, code == OPTIMAL
 
 
-# The entries: the templates of ftik.solvers.tick.template with exact's pieces.
-
-
-@nb.njit(cache=True, error_model="numpy", nogil=True)
-def exact_tick(
-    q: Array, jac6: Array, placements: Array, ctrl: Array, state: Array, i: int, out: Array
-) -> int:  # pragma: no cover - compiled
-    """One controller tick of ``exact`` (smooth degraded mode, solved by the same kernel)."""
-    return smooth_tick(_exact, exact_dls, nothing, q, jac6, placements, ctrl, state, i, out)
-
-
-@nb.njit(cache=True, error_model="numpy", nogil=True)
-def exact_tick_ls(
-    q: Array, jac6: Array, placements: Array, ctrl: Array, state: Array, i: int, out: Array
-) -> int:  # pragma: no cover - compiled
-    """:func:`exact_tick` with the least-squares fallback on unreachable ticks."""
-    return ls_tick(_exact, nothing, q, jac6, placements, ctrl, state, i, out)
-
-
-@nb.njit(cache=True, error_model="numpy", nogil=True)
-def exact_solve(prob: Array, state: Array, out: Array) -> int:  # pragma: no cover - compiled
-    """One :meth:`ftik.Solver.solve` of ``exact``; the settled status code."""
-    return checked_solve(_exact, nothing, prob, state, out)
-
-
-@nb.njit(cache=True, error_model="numpy", nogil=True)
-def exact_run(prob: Array, state: Array, out: Array) -> int:  # pragma: no cover - compiled
-    """The backend's own answer, unchecked (:meth:`ExactBackend.run`); the raw code."""
-    return raw_run(_exact, nothing, prob, state, out)
-
-
 class ExactBackend(Backend):
     """Semismooth-Newton reference.
 
@@ -102,7 +70,7 @@ class ExactBackend(Backend):
         self.max_iter = positive_int(max_iter, "max_iter")
         self.warm_start = bool(warm_start)
         options = ExactOptions.pack(tol=self.tolerances["equality_tol"], max_iter=self.max_iter)
-        self.kernel = Kernel(exact_tick, exact_tick_ls, exact_solve, exact_run, options, self.warm_start)
+        self.kernel = Kernel(EXACT_BACKEND, options, self.warm_start)
 
     def run(self, qp: FaultSetQP) -> RawResult:
         """Solve ``qp`` alone (outside a :class:`ftik.Solver`: unchecked), warm from this

@@ -1,5 +1,6 @@
 """The ``pdnn`` backend: the primal-dual neural network (7) (:mod:`ftik.solvers.pdnn`) run to
-its fixed point every tick, warm-started, with its compiled ticks (one per integrator)."""
+its fixed point every tick, warm-started: its steps (one per integrator) for the compiled
+entries of :mod:`ftik.solvers.tick.template`."""
 
 from __future__ import annotations
 
@@ -11,22 +12,16 @@ import numpy as np
 
 from .._validate import positive, positive_int
 from ..exceptions import InvalidInput
-from ..layout import Index, constant, get, mat, put, vec
+from ..layout import Index, get, mat, put, vec
 from ..problem import Problem, rows, task
 from ..qp import FaultSetQP
 from .base import Array, Backend, Kernel, RawResult
 from .pdnn import MAX_ITER, NEWTON_MAX_ITER, STEP, TOLERANCE, pdnn_kernel, pdnn_solve_kernel
 from .pdnn.euler import pdnn_rows_kernel
-from .rows import NETWORK, active_set, inner_solver
+from .rows import NETWORK, inner_solver
 from .status import RAW_DIVERGED, RAW_INFEASIBLE, RAW_OPTIMAL, RAW_STATUS
-from .tick.layouts import Options, Out, State
-from .tick.settle import warm_start
-from .tick.template import checked_solve, ls_tick, raw_run, rows_step, smooth_tick
-
-#: The degraded problem's step cap and certificate flag (numpy scalars: numba would compile the
-#: kernel once more for Python literals).
-NEWTON_CAP = constant(NEWTON_MAX_ITER)
-_NO_CERTIFICATE = constant(False)
+from .tick.layouts import PDNN_EULER, PDNN_NEWTON, Options, Out, State
+from .tick.settle import rows_step, warm_start
 
 #: Names of the integrators of (7) that :class:`PdnnBackend` offers (``method=``).
 METHODS = ("newton", "euler")
@@ -48,7 +43,7 @@ _POLISHED, _RESIDUAL_EQ, _TAU, _H = 0, 1, 2, 3
 
 
 @nb.njit(cache=True, error_model="numpy", nogil=True)
-def _newton(prob: Array, state: Array, out: Array) -> tuple[int, bool]:  # pragma: no cover - compiled
+def newton_step(prob: Array, state: Array, out: Array) -> tuple[int, bool]:  # pragma: no cover - compiled
     """The preconditioned network (:func:`ftik.solvers.pdnn.pdnn_solve_kernel`) on ``prob``
     warm from the held ``lambda``; the raw code and whether ``U`` is an answer (not after
     divergence)."""
@@ -87,7 +82,7 @@ def _newton(prob: Array, state: Array, out: Array) -> tuple[int, bool]:  # pragm
 
 
 @nb.njit(cache=True, error_model="numpy", nogil=True)
-def _euler(prob: Array, state: Array, out: Array) -> tuple[int, bool]:  # pragma: no cover - compiled
+def euler_step(prob: Array, state: Array, out: Array) -> tuple[int, bool]:  # pragma: no cover - compiled
     """The paper's plain network (:func:`ftik.solvers.pdnn.pdnn_kernel`) on ``prob`` warm from
     the held ``(u, lambda)``; its projected point ``w`` is the answer. The held state is the
     network's own ``u`` (kept here on an optimum, as the multiplier is by the settle stage)."""
@@ -128,25 +123,7 @@ def _euler(prob: Array, state: Array, out: Array) -> tuple[int, bool]:  # pragma
 
 
 @nb.njit(cache=True, error_model="numpy", nogil=True)
-def pdnn_dls(
-    ja: Array, rhs: Array, la: Array, ha: Array, ga: Array, hb: Array, lam: Array, mu: Array, active: Array, x: Array
-) -> bool:  # pragma: no cover - compiled
-    """A degraded tick's problem (:func:`ftik.solvers.tick.degraded.degraded_problem`) solved by
-    the preconditioned network itself (k = 1, its own tolerance; rows by the active set of
-    :mod:`ftik.solvers.rows`), warm from ``lam``, ``mu``, ``active`` with a cold retry; whether it
-    ended optimal."""
-    inner = inner_solver(NETWORK, TOLERANCE, NEWTON_CAP, 1.0, False)
-    code, _ = active_set(inner, ja, rhs, la, ha, ga, hb, lam, mu, active, x)
-    if code != RAW_OPTIMAL:
-        lam[:] = 0.0
-        mu[:] = 0.0
-        active[:] = 0.0
-        code, _ = active_set(inner, ja, rhs, la, ha, ga, hb, lam, mu, active, x)
-    return code == RAW_OPTIMAL
-
-
-@nb.njit(cache=True, error_model="numpy", nogil=True)
-def _scale_dual(state: Array, out: Array) -> None:  # pragma: no cover - compiled
+def scale_dual(state: Array, out: Array) -> None:  # pragma: no cover - compiled
     """The dual reported is the multiplier of (6), ``lambda / k`` (the held one stays ``lambda``)."""
     k = vec(state, State.OPTIONS)[PdnnOptions.K]
     if k != 1.0:
@@ -155,66 +132,6 @@ def _scale_dual(state: Array, out: Array) -> None:  # pragma: no cover - compile
             lam[r] /= k
         for r in range(mu.shape[0]):
             mu[r] /= k
-
-
-# The entries: the templates of ftik.solvers.tick.template with each integrator's pieces (the
-# degraded problem is solved by the preconditioned network for both).
-
-
-@nb.njit(cache=True, error_model="numpy", nogil=True)
-def newton_tick(
-    q: Array, jac6: Array, placements: Array, ctrl: Array, state: Array, i: int, out: Array
-) -> int:  # pragma: no cover - compiled
-    """One controller tick of the preconditioned network (smooth degraded mode)."""
-    return smooth_tick(_newton, pdnn_dls, _scale_dual, q, jac6, placements, ctrl, state, i, out)
-
-
-@nb.njit(cache=True, error_model="numpy", nogil=True)
-def newton_tick_ls(
-    q: Array, jac6: Array, placements: Array, ctrl: Array, state: Array, i: int, out: Array
-) -> int:  # pragma: no cover - compiled
-    """:func:`newton_tick` with the least-squares fallback on unreachable ticks."""
-    return ls_tick(_newton, _scale_dual, q, jac6, placements, ctrl, state, i, out)
-
-
-@nb.njit(cache=True, error_model="numpy", nogil=True)
-def newton_solve(prob: Array, state: Array, out: Array) -> int:  # pragma: no cover - compiled
-    """One checked solve of the preconditioned network; the status code."""
-    return checked_solve(_newton, _scale_dual, prob, state, out)
-
-
-@nb.njit(cache=True, error_model="numpy", nogil=True)
-def newton_run(prob: Array, state: Array, out: Array) -> int:  # pragma: no cover - compiled
-    """The preconditioned network's own answer, unchecked; the raw code."""
-    return raw_run(_newton, _scale_dual, prob, state, out)
-
-
-@nb.njit(cache=True, error_model="numpy", nogil=True)
-def euler_tick(
-    q: Array, jac6: Array, placements: Array, ctrl: Array, state: Array, i: int, out: Array
-) -> int:  # pragma: no cover - compiled
-    """One controller tick of the plain network (``method="euler"``, smooth degraded mode)."""
-    return smooth_tick(_euler, pdnn_dls, _scale_dual, q, jac6, placements, ctrl, state, i, out)
-
-
-@nb.njit(cache=True, error_model="numpy", nogil=True)
-def euler_tick_ls(
-    q: Array, jac6: Array, placements: Array, ctrl: Array, state: Array, i: int, out: Array
-) -> int:  # pragma: no cover - compiled
-    """:func:`euler_tick` with the least-squares fallback on unreachable ticks."""
-    return ls_tick(_euler, _scale_dual, q, jac6, placements, ctrl, state, i, out)
-
-
-@nb.njit(cache=True, error_model="numpy", nogil=True)
-def euler_solve(prob: Array, state: Array, out: Array) -> int:  # pragma: no cover - compiled
-    """One checked solve of the plain network; the status code."""
-    return checked_solve(_euler, _scale_dual, prob, state, out)
-
-
-@nb.njit(cache=True, error_model="numpy", nogil=True)
-def euler_run(prob: Array, state: Array, out: Array) -> int:  # pragma: no cover - compiled
-    """The plain network's own answer, unchecked; the raw code."""
-    return raw_run(_euler, _scale_dual, prob, state, out)
 
 
 class PdnnBackend(Backend):
@@ -272,12 +189,7 @@ class PdnnBackend(Backend):
         self.tolerances = {"kkt_tol": tol_f, "max_iter": self.max_iter}
         options = PdnnOptions.pack(k=self.k, tol=tol_f, max_iter=self.max_iter, certify=self.detect_infeasible,
                                    step=self.step)  # fmt: skip
-        if method == "newton":
-            self.kernel = Kernel(newton_tick, newton_tick_ls, newton_solve, newton_run, options, self.warm_start,
-                                 self.info)
-        else:
-            self.kernel = Kernel(euler_tick, euler_tick_ls, euler_solve, euler_run, options, self.warm_start,
-                                 self.info)
+        self.kernel = Kernel(PDNN_NEWTON if method == "newton" else PDNN_EULER, options, self.warm_start, self.info)
 
     def info(self, out: Array, idx: Index) -> dict[str, Any]:
         """``Solution.info`` of a solve from its ``Out`` array (``idx``: where its fields sit)."""

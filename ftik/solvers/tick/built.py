@@ -12,8 +12,8 @@ from ...layout import put, vec
 from ...problem import shape
 from .._residuals import DESC_HEAD
 from ..status import RAW_SKIPPED
-from .degraded import SETTLED, conclude, degrade, exact_dls, shortcut
-from .layouts import Out
+from .degraded import SETTLED, conclude, degrade, shortcut
+from .layouts import EXACT_BACKEND, Out
 from .settle import over_budget, settle, settle_tick_answer, skip
 from .stages import begin, finish, prepare
 
@@ -29,7 +29,7 @@ def build_tick(
     settled without it, call :func:`finish_tick` directly)."""
     prob = prepare(q, jac6, placements, ctrl, i, out)
     if shortcut(ctrl, prob, out):
-        degrade(exact_dls, ctrl, prob, out, RAW_SKIPPED)
+        degrade(EXACT_BACKEND, ctrl, prob, out, RAW_SKIPPED)
         return False
     return True
 
@@ -41,7 +41,7 @@ def settle_tick(ctrl: Array, state: Array, out: Array, raw: int, have_x: bool) -
     prob = vec(out, Out.PROBLEM)
     raw = conclude(ctrl, state, prob, out, raw, have_x)
     if raw != SETTLED:
-        degrade(exact_dls, ctrl, prob, out, raw)
+        degrade(EXACT_BACKEND, ctrl, prob, out, raw)
     return finish(ctrl, out)
 
 

@@ -4,7 +4,7 @@ On a tick whose QP has no solution (the path left the arm's reach, or the faults
 joints it needs) the default controller neither holds the last command nor jumps to the
 least-squares motion of the paper's fallback: it solves :func:`degraded_problem`, a damped least
 squares inside the robot's acceleration and jerk windows, aimed at a capped correction
-(:func:`aim`), by the tick's own backend (:func:`degrade` takes the backend's solver of it).
+(:func:`aim`), by the tick's own backend (:func:`degrade` takes the backend's code).
 :func:`conclude` is its settle stage, :func:`shortcut` its shortcut inside a stretch; after a
 stretch the windows stay until they stop binding (:func:`ftik.solvers.tick.stages.finish`).
 """
@@ -12,7 +12,6 @@ stretch the windows stay until they stop binding (:func:`ftik.solvers.tick.stage
 from __future__ import annotations
 
 import math
-from typing import Any
 
 import numba as nb
 import numpy as np
@@ -21,7 +20,7 @@ from numpy.typing import NDArray
 from ...layout import constant, get, mat, put, vec
 from ...problem import Problem, rows, task
 from .._residuals import residuals
-from ..damped import exact_dls, with_rows
+from ..damped import damped_solve, with_rows
 from ..dual_newton_core import ldl_solve
 from ..status import BLOCKED, FAILED, INFEASIBLE, RAW_BLOCKED, RAW_INFEASIBLE, RAW_OPTIMAL, RAW_SKIPPED
 from .layouts import Ctrl, Out
@@ -39,7 +38,7 @@ SINGULAR_SIGMA = 0.07
 MIN_DAMPING = 1e-8
 __all__ = [
     "MIN_DAMPING", "SETTLED", "SINGULAR_SIGMA", "aim", "conclude", "degrade", "degraded_answer", "degraded_problem",
-    "exact_dls", "min_singular2", "shortcut",
+    "min_singular2", "shortcut",
 ]  # fmt: skip
 
 
@@ -265,17 +264,15 @@ def degraded_answer(
     return status
 
 
-# inline: a function that gets a backend's solver as an argument and hands it on to a call that
-# is not inlined cannot be cached by numba (the solver's address becomes a dynamic global)
-@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
-def degrade(dls: Any, ctrl: Array, prob: Array, out: Array, raw: int) -> int:  # pragma: no cover - compiled
-    """The degraded tick: :func:`degraded_problem` solved by ``dls`` (a backend's compiled
-    ``dls(ja, rhs, la, ha, ga, hb, lam, mu, active, x) -> solved``, e.g.
-    :func:`ftik.solvers.damped.exact_dls`), warm from the last degraded tick; the status."""
+@nb.njit(cache=True, error_model="numpy", nogil=True)
+def degrade(backend: int, ctrl: Array, prob: Array, out: Array, raw: int) -> int:  # pragma: no cover - compiled
+    """The degraded tick: :func:`degraded_problem` solved by ``backend``'s own kernel
+    (:func:`ftik.solvers.damped.damped_solve`; ``backend`` a code of
+    :mod:`ftik.solvers.tick.layouts`), warm from the last degraded tick; the status."""
     ja, rhs, la, ha, ga, hb, centre = degraded_problem(ctrl, prob, out)
     x = np.empty(ja.shape[1])
-    solved = dls(ja, rhs, la, ha, ga, hb, vec(ctrl, Ctrl.DLS_LAMBDA), vec(ctrl, Ctrl.DLS_MU),
-                 vec(ctrl, Ctrl.DLS_ACTIVE), x)  # fmt: skip
+    solved = damped_solve(backend, ja, rhs, la, ha, ga, hb, vec(ctrl, Ctrl.DLS_LAMBDA), vec(ctrl, Ctrl.DLS_MU),
+                          vec(ctrl, Ctrl.DLS_ACTIVE), x)  # fmt: skip
     return degraded_answer(ctrl, prob, out, raw, x, solved, centre)
 
 

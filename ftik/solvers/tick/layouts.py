@@ -24,8 +24,15 @@ from enum import IntEnum
 
 import numpy as np
 
-from ...layout import Array, Layout
+from ...layout import Array, Layout, constant
 from ...problem import record_size
+
+#: ``State.BACKEND``: the backends with a compiled solve. Every one of them runs the same compiled
+#: entries (:mod:`ftik.solvers.tick.template`), which branch on this code to its pieces.
+PDNN_NEWTON = constant(0)
+PDNN_EULER = constant(1)
+EXACT_BACKEND = constant(2)
+NO_BACKEND = constant(-1)
 
 
 class Ctrl(Layout):
@@ -96,6 +103,7 @@ class State(Layout):
     FB_DLS = ("m",), "", "with rows: the damped fallback's equality multiplier"
     FB_MU = ("p",), "", "with rows: the damped fallback's row multipliers"
     FB_ACTIVE = ("p",), "", "with rows: the damped fallback's active rows"
+    BACKEND = (), "", "which compiled backend this state is for (PDNN_NEWTON, PDNN_EULER, EXACT_BACKEND; -1 none)"
     OPTIONS = ("k",), "", "the backend's options, named by its Options layout"
 
 

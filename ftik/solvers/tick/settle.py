@@ -38,7 +38,7 @@ from numpy.typing import NDArray
 from ...layout import constant, get, put, vec
 from ...problem import row_violation, rows, task
 from .._residuals import ACCEPT_TOLERANCE, accept, residuals
-from ..damped import damped_problem, exact_dls, with_rows
+from ..damped import damped_problem, damped_solve, with_rows
 from ..exact import TOLERANCE as EXACT_TOLERANCE
 from ..fallback import FEASIBILITY_TOLERANCE, NONFINITE, least_squares_kernel
 from ..rows import EXACT, active_set, inner_solver
@@ -49,6 +49,7 @@ from ..status import (
     FALLBACK_OPTIMAL,
     INFEASIBLE,
     OPTIMAL,
+    RAW_BLOCKED,
     RAW_DIVERGED,
     RAW_FAILED,
     RAW_INFEASIBLE,
@@ -60,13 +61,13 @@ from ..status import (
     STATUS,
     TIME_LIMIT,
 )
-from .layouts import Out, State
+from .layouts import EXACT_BACKEND, Out, State
 
 __all__ = [
     "BLOCKED", "FAILED", "FALLBACK_FAILED", "FALLBACK_OPTIMAL", "INFEASIBLE", "LS_DAMPING", "OPTIMAL", "RAW_DIVERGED",
     "RAW_FAILED", "RAW_INFEASIBLE", "RAW_MAX_ITER", "RAW_OPTIMAL", "RAW_SKIPPED", "RAW_STATUS", "RAW_TIME_LIMIT",
     "STATUS", "TIME_LIMIT", "accept_answer", "drop_warm", "hold", "keep_warm", "over_budget", "rescue", "settle",
-    "settle_tick_answer", "skip", "warm_start", "write_residuals",
+    "rows_step", "settle_tick_answer", "skip", "warm_start", "write_residuals",
 ]  # fmt: skip
 
 Array = NDArray[np.float64]
@@ -146,11 +147,11 @@ def _fallback(state: Array, prob: Array, out: Array) -> tuple[float, float, floa
         ga = np.zeros((g.shape[0], ja.shape[1]))
         ga[:, :n] = g
         x = np.empty(ja.shape[1])
-        ok = exact_dls(ja, v, la, ha, ga, h, lam, mu, act, x)
+        ok = damped_solve(EXACT_BACKEND, ja, v, la, ha, ga, h, lam, mu, act, x)
         if not ok:
             ja2, la2, ha2, ga2, hb = with_rows(ja, la, ha, n, g, h)
             x = np.empty(ja2.shape[1])
-            ok = exact_dls(ja2, v, la2, ha2, ga2, hb, lam, mu, act, x)
+            ok = damped_solve(EXACT_BACKEND, ja2, v, la2, ha2, ga2, hb, lam, mu, act, x)
         if ok:
             u_ls[:] = x[:n]
             shortfall, _, _, _ = residuals(jac, v, lo, hi, u_ls)
@@ -303,3 +304,33 @@ def over_budget(prob: Array, out: Array) -> bool:  # pragma: no cover - compiled
     vec(out, Out.U)[:] = vec(out, Out.FALLBACK_U)
     write_residuals(out, prob, TIME_LIMIT, int(get(out, Out.RAW)))
     return True
+
+
+@nb.njit(cache=True, error_model="numpy", nogil=True)
+def rows_step(inner: Array, prob: Array, state: Array, out: Array) -> tuple[int, int, bool]:  # pragma: no cover
+    """A compiled backend's solve of a record with rows: :func:`ftik.solvers.rows.active_set`
+    around its ``inner`` solver (:func:`ftik.solvers.rows.inner_solver`), warm from the state's
+    held multipliers and active set (when a multiplier is held at all, :func:`warm_start`), with
+    a cold retry when a warm start does not end optimal. Writes ``out``'s ``U``, ``DUAL``,
+    ``DUAL_ROWS`` and, on an optimum, the state's ``LAMBDA_ROWS`` (the active set is kept in
+    place); returns ``(code, iterations, warm)``."""
+    jac, v, lo, hi = task(prob)
+    g, h = rows(prob)
+    u, lam, mu = vec(out, Out.U), vec(out, Out.DUAL), vec(out, Out.DUAL_ROWS)
+    active = vec(state, State.ACTIVE)
+    warm = warm_start(state, lam)
+    if warm:
+        mu[:] = vec(state, State.LAMBDA_ROWS)
+    else:
+        mu[:] = 0.0
+        active[:] = 0.0
+    code, it = active_set(inner, jac, v, lo, hi, g, h, lam, mu, active, u)
+    if code != RAW_OPTIMAL and code != RAW_BLOCKED and warm:  # a stale warm start must not cost a tick
+        lam[:] = 0.0
+        mu[:] = 0.0
+        active[:] = 0.0
+        code, again = active_set(inner, jac, v, lo, hi, g, h, lam, mu, active, u)
+        it += again
+    if code == RAW_OPTIMAL:
+        vec(state, State.LAMBDA_ROWS)[:] = mu
+    return code, it, warm
