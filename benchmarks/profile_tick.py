@@ -19,8 +19,10 @@ from __future__ import annotations
 import argparse
 import cProfile
 import pstats
+import sys
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -30,35 +32,8 @@ from ftik.controllers import QPController
 from ftik.qp import FaultSetQP, fault_box
 from ftik.tools.bench import machine_info, machine_line, record_problems
 
-
-def median_ns(fn: Callable[[int], object], n: int, passes: int = 3) -> float:
-    """Median [ns] of ``fn(k)`` for k in range(n), over ``passes`` passes (the first untimed)."""
-    clock = time.perf_counter_ns
-    out = np.zeros((passes, n))
-    for p in range(passes + 1):
-        for k in range(n):
-            t0 = clock()
-            fn(k)
-            t1 = clock()
-            if p:
-                out[p - 1, k] = t1 - t0
-    return float(np.median(out))
-
-
-def in_turn_ns(fns: list[Callable[[int], object]], n: int, passes: int = 3) -> list[np.ndarray]:
-    """Per k the median [ns] over ``passes`` passes (the first untimed) of each of ``fns``, called
-    in turn at each k; per function (n,)."""
-    clock = time.perf_counter_ns
-    out = np.zeros((passes, len(fns), n))
-    for p in range(passes + 1):
-        for k in range(n):
-            for j, fn in enumerate(fns):
-                t0 = clock()
-                fn(k)
-                t1 = clock()
-                if p:
-                    out[p - 1, j, k] = t1 - t0
-    return list(np.median(out, axis=0))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from system_ratios import interleaved_ns  # noqa: E402  (benchmarks/ is not a package)
 
 
 def median_split_ns(before: Callable[[int], object], fn: Callable[[int], object], n: int, passes: int = 3) -> float:
@@ -74,6 +49,15 @@ def median_split_ns(before: Callable[[int], object], fn: Callable[[int], object]
             if p:
                 out[p - 1, k] = t1 - t0
     return float(np.median(out))
+
+
+def median_ns(fn: Callable[[int], object], n: int, passes: int = 3) -> float:
+    """Median [ns] of ``fn(k)`` for k in range(n), over ``passes`` passes (the first untimed)."""
+    return median_split_ns(_nothing, fn, n, passes)
+
+
+def _nothing(k: int) -> None:
+    """No set-up before a call (:func:`median_ns`)."""
 
 
 def main() -> None:
@@ -185,7 +169,7 @@ def main() -> None:
     names = ["QPController.step (on the grid)", "QPController.step at jittered clock times (off the grid)",
              "  the same, the path as a user path (Python target)", "build_qp + Solver.solve (the library loop)",
              "pin.computeFrameJacobian (the kinematics floor)"]  # fmt: skip
-    times = in_turn_ns([tick, tick_off, tick_user, library, floor], n)
+    times = interleaved_ns([tick, tick_off, tick_user, library, floor], n)
     total = float(np.median(times[0]))
     pin_ns = median_ns(joint_jacobians, n)
     kernel_ns = median_split_ns(set_known, compiled_tick, n)
