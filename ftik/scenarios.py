@@ -29,7 +29,7 @@ from ._validate import positive
 from .collision.scenes import BALL, TABLE
 from .collision.shapes import Obstacle
 from .configurations import start_configuration
-from .controllers import CONTROLLERS, POSITION_ONLY, Controller, make_controller
+from .controllers import CONTROLLERS, POSITION_ONLY, SCENE_CONTROLLERS, Controller, make_controller
 from .exceptions import InvalidInput
 from .faults import JointFault, JointLock, LossOfEffectiveness
 from .paths import Circle, Path, square
@@ -371,6 +371,9 @@ def run_scenario(
         controller: A :class:`ftik.Controller`, or a name for
             :func:`ftik.controllers.make_controller` (a QP backend, ``"pdnn-ode"``, ``"pink"``,
             ``"pinv"``, ``"unaware-qp"``), built with the scenario's task; default ``"pdnn"``.
+            A QP backend and ``"mink"`` (:data:`ftik.controllers.SCENE_CONTROLLERS`) also get
+            the scenario's obstacles and self-collision; the other baselines have no collision
+            limits and run without them.
         dt: Control period [s]; default the scenario's.
         robot: Defaults to the iiwa7; on another arm the faults count along its end effector's
             chain (module doc).
@@ -421,6 +424,11 @@ def run_scenario(
             if callable(matched) and "kp" not in controller_options:
                 for key, value in matched(sc.dt if dt is None else dt).items():
                     controller_options.setdefault(key, value)
+        elif controller in SCENE_CONTROLLERS:  # a baseline with collision limits of its own: the same scene
+            if sc.obstacles:
+                controller_options.setdefault("obstacles", sc.obstacles)
+            if sc.self_collision:
+                controller_options.setdefault("self_collision", True)
         if sc.task != "position":
             if controller in POSITION_ONLY:
                 raise InvalidInput(

@@ -35,6 +35,10 @@ CONTROLLERS = ("pdnn-ode", "pink", "pinv", "unaware-qp", "pdnn-euler", "pdnn-res
                "drake")  # fmt: skip
 #: Of those, the ones that track position only (no ``task="pose"``).
 POSITION_ONLY = ("pdnn-ode", "pink", "mink", "placo", "drake")
+#: Of those, the ones that take a collision scene of their own (``obstacles=``,
+#: ``self_collision=``: mink's ``CollisionAvoidanceLimit``, :mod:`ftik.controllers.mink`);
+#: :func:`ftik.run_scenario` gives them the scenario's, as it does a QP backend.
+SCENE_CONTROLLERS = ("mink",)
 
 
 def make_controller(name: str, robot: Robot, **options: Any) -> Controller:
@@ -91,6 +95,7 @@ __all__ = [
     "CONTROLLERS",
     "PDNN_ODE_GAIN",
     "POSITION_ONLY",
+    "SCENE_CONTROLLERS",
     "ClosedLoopPDNN",
     "Controller",
     "QPController",

@@ -3,22 +3,21 @@ r"""Damped least squares inside the box and the rows, as a QP ftik's solvers sol
 When ``J u = v`` cannot be met, ftik commands the motion that comes closest, inside the box
 and the inequality rows:
 
-.. math:: \min_u \|u\|^2 + \|J u - v\|^2 / \mu + \|r\|^2 / \nu \quad \text{s.t.} \quad
-          u_{lo} \le u \le u_{hi}, \quad G u - r \le h, \quad r \ge 0
+.. math:: \min_u \|u\|^2 + \|J u - v\|^2 / \mu \quad \text{s.t.} \quad
+          u_{lo} \le u \le u_{hi}, \quad G u \le h
 
-written, with :math:`s = (J u - v)/\sqrt\mu` and :math:`r = \sqrt\nu\,\tilde r`, as a problem of
-the same family in :math:`x = (u, s, \tilde r)`: :math:`J u - \sqrt\mu s = v` (always feasible),
-:math:`G u - \sqrt\nu \tilde r \le h`, :math:`\tilde r \ge 0`. The slack ``r`` is the rows'
-violation, weighted by ``1 / nu`` with :data:`ROW_SLACK` far below any damping ``mu``: the rows
-hold wherever the box allows (a row multiplier ``mu_i`` costs a violation of ``nu mu_i``,
-~1e-14), and when the box and the rows do not meet (an arm inside an obstacle with a joint
-locked) the violation is the least one. Without rows it is the smooth degraded mode's problem of
-:func:`ftik.solvers.tick.degraded.degraded_problem`, unchanged.
+written, with :math:`s = (J u - v)/\sqrt\mu`, as a problem of the same family in
+:math:`x = (u, s)`: :math:`J u - \sqrt\mu s = v` (always feasible), the rows on ``u`` alone.
+Box and rows are hard, the task gives way. Where the box and the rows themselves do not meet (an
+arm inside an obstacle, a joint locked) the callers first relax the rows by their least
+violation (:mod:`ftik.solvers.violation`), so the problem solved always has a solution. Without
+rows it is the smooth degraded mode's problem of
+:func:`ftik.solvers.tick.degraded.degraded_problem`.
 
-:func:`with_rows` adds the rows to such a problem; :func:`damped_solve` solves it with the rows'
-active set (:mod:`ftik.solvers.rows`) around the tick's own backend: pdnn's preconditioned
-network for both pdnn integrators, ``exact``'s kernel for ``exact`` and for every backend without
-a compiled solve.
+:func:`damped_problem` builds it; :func:`damped_solve` solves it with the rows' active set
+(:mod:`ftik.solvers.rows`) around the tick's own backend: pdnn's preconditioned network for both
+pdnn integrators, ``exact``'s kernel for ``exact`` and for every backend without a compiled
+solve.
 """
 
 from __future__ import annotations
@@ -39,8 +38,6 @@ from .tick.layouts import PDNN_EULER, PDNN_NEWTON
 
 Array = NDArray[np.float64]
 
-#: The rows' slack weight ``nu`` (module doc) [(h's unit)^2 per (rad/s)^2].
-ROW_SLACK = 1e-14
 #: Newton iteration cap of the damped problem's solves by ``exact``'s kernel, and by pdnn's
 #: network (numpy scalars: numba would compile the kernel once more for Python literals).
 DAMPED_MAX_ITER = constant(100)
@@ -79,65 +76,24 @@ def damped_problem(
 
 
 @nb.njit(cache=True, error_model="numpy", nogil=True)
-def with_rows(
-    ja: Array, la: Array, ha: Array, n: int, g: Array, h: Array
-) -> tuple[Array, Array, Array, Array, Array]:  # pragma: no cover - compiled
-    r"""A damped problem in ``x = (u, s)`` (``ja`` (m, n + m), box ``la``, ``ha``, ``u = x[:n]``)
-    extended by the rows ``g`` (p, n), ``h`` (p,) and their slacks (module doc): returns
-    ``(ja, la, ha, ga, hb)`` of the problem in ``x = (u, s, r~)``, (m, n + m + p), (n + m + p,)
-    twice, (p, n + m + p), (p,). The slacks' bound (and the new bound of ``s``) is twice the
-    square root of the objective at ``u = clip(0)`` with the slacks that make it feasible, plus 1:
-    no optimum reaches it."""
-    m, nx = ja.shape
-    p = g.shape[0]
-    ja2 = np.zeros((m, nx + p))
-    ja2[:, :nx] = ja
-    la2, ha2 = np.empty(nx + p), np.empty(nx + p)
-    la2[:nx] = la
-    ha2[:nx] = ha
-    ga = np.zeros((p, nx + p))
-    hb = h.copy()
-    rt = math.sqrt(ROW_SLACK)
-    obj = 0.0
-    for j in range(n):
-        w0 = min(max(0.0, la[j]), ha[j])
-        obj += w0 * w0
-    for j in range(n, nx):  # the s bound was 2 sqrt(objective) + 1 at (clip(0), s0)
-        obj += ha[j] * ha[j]
-    for i in range(p):
-        acc = -h[i]
-        for j in range(n):
-            ga[i, j] = g[i, j]
-            acc += g[i, j] * min(max(0.0, la[j]), ha[j])
-        ga[i, nx + i] = -rt
-        if acc > 0.0:
-            obj += (acc / rt) ** 2
-    bound = 2.0 * math.sqrt(obj) + 1.0
-    for j in range(n, nx):
-        la2[j], ha2[j] = -bound, bound
-    for i in range(p):
-        la2[nx + i], ha2[nx + i] = 0.0, bound
-    return ja2, la2, ha2, ga, hb
-
-
-@nb.njit(cache=True, error_model="numpy", nogil=True)
 def damped_solve(
     backend: int, ja: Array, rhs: Array, la: Array, ha: Array, ga: Array, hb: Array, lam: Array, mu: Array,
     active: Array, x: Array,
-) -> bool:  # pragma: no cover - compiled
+) -> tuple[bool, int]:  # pragma: no cover - compiled
     """A damped problem (rows optional: ``ga`` (0, nx) for none) solved by ``backend``'s own
     kernel (a :mod:`ftik.solvers.tick.layouts` backend code: pdnn's preconditioned network,
     k = 1 and its own tolerance, for either pdnn integrator; ``exact``'s kernel for any other),
     warm from ``lam``, ``mu``, ``active`` (in/out) with a cold retry; whether it ended optimal
-    (``x`` then holds the answer)."""
+    (``x`` then holds the answer) and the inner iterations in all."""
     if backend == PDNN_NEWTON or backend == PDNN_EULER:
         inner = inner_solver(NETWORK, NETWORK_TOLERANCE, NETWORK_CAP, 1.0, False)
     else:
         inner = inner_solver(EXACT, TOLERANCE, DAMPED_MAX_ITER, 1.0, False)
-    code, _ = active_set(inner, ja, rhs, la, ha, ga, hb, lam, mu, active, x)
+    code, its = active_set(inner, ja, rhs, la, ha, ga, hb, lam, mu, active, x)
     if code != RAW_OPTIMAL:
         lam[:] = 0.0
         mu[:] = 0.0
         active[:] = 0.0
-        code, _ = active_set(inner, ja, rhs, la, ha, ga, hb, lam, mu, active, x)
-    return code == RAW_OPTIMAL
+        code, again = active_set(inner, ja, rhs, la, ha, ga, hb, lam, mu, active, x)
+        its += again
+    return code == RAW_OPTIMAL, its

@@ -20,9 +20,11 @@ from numpy.typing import NDArray
 from ...layout import constant, get, mat, put, vec
 from ...problem import Problem, rows, task
 from .._residuals import residuals
-from ..damped import damped_solve, with_rows
+from ..damped import damped_solve
 from ..dual_newton_core import ldl_solve
 from ..status import BLOCKED, FAILED, INFEASIBLE, RAW_BLOCKED, RAW_INFEASIBLE, RAW_OPTIMAL, RAW_SKIPPED
+from ..violation import MAX_ITER as VIOLATION_MAX_ITER
+from ..violation import TASK_WEIGHT, apart_by, least_violation
 from .layouts import Ctrl, Out
 from .settle import accept_answer, drop_warm, keep_warm, rescue, write_residuals
 from .stages import robot_window
@@ -171,8 +173,9 @@ def degraded_problem(
     (shifted by the repetitive-motion objective if on; the cap's change of the task velocity is
     applied to it).
 
-    With inequality rows the problem also has their slacks (:func:`ftik.solvers.damped.with_rows`:
-    box and rows hard, the task gives way; if the two do not meet, the least violation).
+    With inequality rows ``G u <= h`` they are hard, as the box: the task gives way (through
+    ``s``). Where the box and the rows do not meet (an arm inside an obstacle) :func:`degrade`
+    relaxes them to their least violation first (:mod:`ftik.solvers.violation`).
 
     Returns ``(jacobian, target, lower, upper, rows, bounds)`` of that QP, (m, nx), (m,), (nx,),
     (nx,), (p, nx), (p,) with ``nx = n + m (+ p)``, and the centre (zeros: ``u`` is ``x[:n]``)."""
@@ -223,10 +226,9 @@ def degraded_problem(
     for i in range(m):
         la[n + i], ha[n + i] = -bound, bound
     g, h = rows(prob)
-    if g.shape[0] == 0:
-        return ja, rhs, la, ha, np.zeros((0, n + m)), np.zeros(0), centre
-    ja, la, ha, ga, hb = with_rows(ja, la, ha, n, g, h)  # the rows hold, the task gives way
-    return ja, rhs, la, ha, ga, hb, centre
+    ga = np.zeros((g.shape[0], n + m))
+    ga[:, :n] = g
+    return ja, rhs, la, ha, ga, h.copy(), centre
 
 
 @nb.njit(cache=True, error_model="numpy", nogil=True)
@@ -268,11 +270,51 @@ def degraded_answer(
 def degrade(backend: int, ctrl: Array, prob: Array, out: Array, raw: int) -> int:  # pragma: no cover - compiled
     """The degraded tick: :func:`degraded_problem` solved by ``backend``'s own kernel
     (:func:`ftik.solvers.damped.damped_solve`; ``backend`` a code of
-    :mod:`ftik.solvers.tick.layouts`), warm from the last degraded tick; the status."""
+    :mod:`ftik.solvers.tick.layouts`), warm from the last degraded tick; the status.
+
+    With rows, whether they meet the degraded box at all first (their least violation,
+    :func:`ftik.solvers.violation.least_violation`, warm from the last command). Where they do
+    not (an arm inside an obstacle) the rows give way by as little as they can and the task
+    decides among those commands (the same solver with the task term, module
+    :mod:`ftik.solvers.violation`): no active set runs, and the tick is blocked (or
+    infeasible, if the backend found the task out of the box's reach). With rows
+    ``Out.ITERATIONS`` is the tick's work in all: the backend's iterations, the Newton steps and
+    the damped solve's inner iterations. Should the damped solve end without an answer, the
+    least-violation point is the command (it meets the rows and the box there)."""
     ja, rhs, la, ha, ga, hb, centre = degraded_problem(ctrl, prob, out)
-    x = np.empty(ja.shape[1])
-    solved = damped_solve(backend, ja, rhs, la, ha, ga, hb, vec(ctrl, Ctrl.DLS_LAMBDA), vec(ctrl, Ctrl.DLS_MU),
-                          vec(ctrl, Ctrl.DLS_ACTIVE), x)  # fmt: skip
+    m = rhs.shape[0]
+    n = ja.shape[1] - m
+    x = np.zeros(ja.shape[1])
+    work = 0
+    solved = False
+    u0 = vec(ctrl, Ctrl.U_PREV).copy()
+    if get(out, Out.SHIFTED) != 0.0:  # the problem's u is the command plus the shift
+        u0 += vec(out, Out.SHIFT)
+    if ga.shape[0]:
+        g = ga[:, :n].copy()
+        f, steps, _ = least_violation(g, hb, la[:n], ha[:n], u0, VIOLATION_MAX_ITER, np.zeros((0, n)), np.zeros(0),
+                                      0.0, 0.0)  # fmt: skip
+        work += steps
+        if f > 0.0:  # the rows give way, the task decides among their least-violation points
+            if apart_by(g, hb, u0) and raw != RAW_INFEASIBLE:
+                raw = RAW_BLOCKED
+            mu = ja[0, n] * ja[0, n]  # the damping: ja = [J, -sqrt(mu) I]
+            _, steps, _ = least_violation(g, hb, la[:n], ha[:n], u0, VIOLATION_MAX_ITER, ja[:, :n].copy(), rhs,
+                                          TASK_WEIGHT * mu, TASK_WEIGHT)  # fmt: skip
+            work += steps
+            x[:n] = u0
+            solved = True
+    if not solved:
+        solved, its = damped_solve(backend, ja, rhs, la, ha, ga, hb, vec(ctrl, Ctrl.DLS_LAMBDA),
+                                   vec(ctrl, Ctrl.DLS_MU), vec(ctrl, Ctrl.DLS_ACTIVE), x)  # fmt: skip
+        work += its
+        if not solved and ga.shape[0]:  # the least-violation point meets the rows and the box
+            x[:] = 0.0
+            x[:n] = u0
+            solved = True
+    if ga.shape[0]:
+        it = get(out, Out.ITERATIONS)
+        put(out, Out.ITERATIONS, float(work) + (it if it > 0.0 else 0.0))
     return degraded_answer(ctrl, prob, out, raw, x, solved, centre)
 
 

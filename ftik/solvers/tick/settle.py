@@ -38,7 +38,7 @@ from numpy.typing import NDArray
 from ...layout import constant, get, put, vec
 from ...problem import row_violation, rows, task
 from .._residuals import ACCEPT_TOLERANCE, accept, residuals
-from ..damped import damped_problem, damped_solve, with_rows
+from ..damped import damped_problem, damped_solve
 from ..exact import TOLERANCE as EXACT_TOLERANCE
 from ..fallback import FEASIBILITY_TOLERANCE, NONFINITE, least_squares_kernel
 from ..rows import EXACT, active_set, inner_solver
@@ -61,6 +61,8 @@ from ..status import (
     STATUS,
     TIME_LIMIT,
 )
+from ..violation import MAX_ITER as VIOLATION_MAX_ITER
+from ..violation import TASK_WEIGHT, apart_by, least_violation
 from .layouts import EXACT_BACKEND, Out, State
 
 __all__ = [
@@ -125,8 +127,9 @@ def _fallback(state: Array, prob: Array, out: Array) -> tuple[float, float, floa
     itself failed). Without rows the lexicographic least squares of
     :func:`ftik.solvers.fallback.least_squares_kernel`; with rows the damped least squares inside
     the box and the rows (:mod:`ftik.solvers.damped`, damping :data:`LS_DAMPING`), the rows hard
-    (their slacks only when the box and the rows have no common point), and the box alone's
-    shortfall tells a blocked problem from an unreachable one."""
+    (where the box and the rows have no common point, their least violation, the task deciding
+    among those points: :mod:`ftik.solvers.violation`), and the box alone's shortfall tells a
+    blocked problem from an unreachable one."""
     jac, v, lo, hi = task(prob)
     m, n = jac.shape
     u_ls = vec(out, Out.FALLBACK_U)
@@ -142,21 +145,21 @@ def _fallback(state: Array, prob: Array, out: Array) -> tuple[float, float, floa
     if g.shape[0] and shortfall == shortfall:
         ja, la, ha = damped_problem(jac, v, lo, hi, LS_DAMPING)
         lam, mu, act = vec(state, State.FB_DLS), vec(state, State.FB_MU), vec(state, State.FB_ACTIVE)
-        # Lexicographic: the rows hard first (the task alone gives way); only when the box and
-        # the rows have no common point, the rows' slacks too (each row gives way as the task).
+        # Lexicographic: the rows hard (the task alone gives way); where the box and the rows
+        # have no common point the rows give way by their least violation, the task deciding
+        # among those points (ftik.solvers.violation)
         ga = np.zeros((g.shape[0], ja.shape[1]))
         ga[:, :n] = g
         x = np.empty(ja.shape[1])
-        ok = damped_solve(EXACT_BACKEND, ja, v, la, ha, ga, h, lam, mu, act, x)
-        if not ok:
-            ja2, la2, ha2, ga2, hb = with_rows(ja, la, ha, n, g, h)
-            x = np.empty(ja2.shape[1])
-            ok = damped_solve(EXACT_BACKEND, ja2, v, la2, ha2, ga2, hb, lam, mu, act, x)
-        if ok:
-            u_ls[:] = x[:n]
-            shortfall, _, _, _ = residuals(jac, v, lo, hi, u_ls)
+        w = u_ls.copy()
+        f, _, _ = least_violation(g, h, lo, hi, w, VIOLATION_MAX_ITER, np.zeros((0, n)), np.zeros(0), 0.0, 0.0)
+        if f > 0.0:
+            least_violation(g, h, lo, hi, w, VIOLATION_MAX_ITER, jac, v, TASK_WEIGHT * LS_DAMPING, TASK_WEIGHT)
+            u_ls[:] = w
         else:
-            shortfall = np.nan
+            ok, _ = damped_solve(EXACT_BACKEND, ja, v, la, ha, ga, h, lam, mu, act, x)
+            u_ls[:] = x[:n] if ok else w  # (w meets the rows and the box)
+        shortfall, _, _, _ = residuals(jac, v, lo, hi, u_ls)
     put(out, Out.SHORTFALL, shortfall)
     _, _, vmax, _ = residuals(jac, v, lo, hi, u_ls)
     return shortfall, vmax, box_shortfall
@@ -311,24 +314,38 @@ def rows_step(inner: Array, prob: Array, state: Array, out: Array) -> tuple[int,
     """A compiled backend's solve of a record with rows: :func:`ftik.solvers.rows.active_set`
     around its ``inner`` solver (:func:`ftik.solvers.rows.inner_solver`), warm from the state's
     held multipliers and active set (when a multiplier is held at all, :func:`warm_start`), with
-    a cold retry when a warm start does not end optimal. Writes ``out``'s ``U``, ``DUAL``,
+    a cold retry when a warm start does not end optimal. A cold solve first checks that the box
+    and the rows meet at all (:func:`ftik.solvers.violation.least_violation` from 0, its Newton
+    steps counted as iterations): where they certainly do not (an arm inside an obstacle) it
+    returns ``RAW_BLOCKED`` (``RAW_INFEASIBLE`` if the box alone cannot meet the task either)
+    without running the active set. Writes ``out``'s ``U``, ``DUAL``,
     ``DUAL_ROWS`` and, on an optimum, the state's ``LAMBDA_ROWS`` (the active set is kept in
     place); returns ``(code, iterations, warm)``."""
     jac, v, lo, hi = task(prob)
     g, h = rows(prob)
+    n = jac.shape[1]
     u, lam, mu = vec(out, Out.U), vec(out, Out.DUAL), vec(out, Out.DUAL_ROWS)
     active = vec(state, State.ACTIVE)
     warm = warm_start(state, lam)
+    code, it = RAW_FAILED, 0
     if warm:
         mu[:] = vec(state, State.LAMBDA_ROWS)
-    else:
-        mu[:] = 0.0
-        active[:] = 0.0
-    code, it = active_set(inner, jac, v, lo, hi, g, h, lam, mu, active, u)
-    if code != RAW_OPTIMAL and code != RAW_BLOCKED and warm:  # a stale warm start must not cost a tick
+        code, it = active_set(inner, jac, v, lo, hi, g, h, lam, mu, active, u)
+    if not warm or (code != RAW_OPTIMAL and code != RAW_BLOCKED):
+        # cold (a first tick, one after a degraded tick, or a stale warm start): first whether
+        # the box and the rows meet at all (an arm inside an obstacle); where they certainly do
+        # not, no active set can solve the problem, and the box alone tells blocked from
+        # unreachable
         lam[:] = 0.0
         mu[:] = 0.0
         active[:] = 0.0
+        w = np.zeros(n)
+        f, steps, converged = least_violation(g, h, lo, hi, w, VIOLATION_MAX_ITER, np.zeros((0, n)), np.zeros(0), 0.0,
+                                              0.0)  # fmt: skip
+        it += steps
+        if f > 0.0 and converged and apart_by(g, h, w):
+            code, again = active_set(inner, jac, v, lo, hi, g[:0], h[:0], lam, mu[:0], active[:0], u)
+            return (RAW_BLOCKED if code == RAW_OPTIMAL else RAW_INFEASIBLE), it + again, warm
         code, again = active_set(inner, jac, v, lo, hi, g, h, lam, mu, active, u)
         it += again
     if code == RAW_OPTIMAL:
