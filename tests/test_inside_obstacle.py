@@ -101,5 +101,4 @@ def test_a_tick_inside_an_obstacle_is_bounded(iiwa: ftik.Robot, solver: str, deg
         # the least violation, up to the task's pull on it (TASK_WEIGHT 1e-8, ftik.solvers.violation)
         assert 0.5 * violation @ violation <= reference + 1e-8 * (1.0 + np.sqrt(reference)), (where, reference)
         statuses.append(step.status)
-        print("CASE", solver, degraded, case, step.status, step.iterations, reference, 0.5 * violation @ violation - reference)
     assert "blocked" in statuses  # the draw does put the arm where the rows cannot hold

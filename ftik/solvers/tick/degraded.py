@@ -20,9 +20,11 @@ from numpy.typing import NDArray
 from ...layout import constant, get, mat, put, vec
 from ...problem import Problem, rows, task
 from .._residuals import residuals
-from ..damped import damped_solve
+from ..damped import DAMPED_MAX_ITER, damped_solve
 from ..dual_newton_core import ldl_solve
-from ..status import BLOCKED, FAILED, INFEASIBLE, RAW_BLOCKED, RAW_INFEASIBLE, RAW_OPTIMAL, RAW_SKIPPED
+from ..exact import TOLERANCE as EXACT_TOLERANCE
+from ..exact import dual_newton_kernel
+from ..status import BLOCKED, FAILED, INFEASIBLE, RAW_BLOCKED, RAW_INFEASIBLE, RAW_MAX_ITER, RAW_OPTIMAL, RAW_SKIPPED
 from ..violation import MAX_ITER as VIOLATION_MAX_ITER
 from ..violation import TASK_WEIGHT, apart_by, least_violation
 from .layouts import Ctrl, Out
@@ -272,50 +274,47 @@ def degrade(backend: int, ctrl: Array, prob: Array, out: Array, raw: int) -> int
     (:func:`ftik.solvers.damped.damped_solve`; ``backend`` a code of
     :mod:`ftik.solvers.tick.layouts`), warm from the last degraded tick; the status.
 
-    With rows, whether they meet the degraded box at all first (their least violation,
-    :func:`ftik.solvers.violation.least_violation`, warm from the last command). Where they do
-    not (an arm inside an obstacle) the rows give way by as little as they can and the task
-    decides among those commands (the same solver with the task term, module
-    :mod:`ftik.solvers.violation`): no active set runs, and the tick is blocked (or
-    infeasible, if the backend found the task out of the box's reach). With rows
-    ``Out.ITERATIONS`` is the tick's work in all: the backend's iterations, the Newton steps and
-    the damped solve's inner iterations. Should the damped solve end without an answer, the
-    least-violation point is the command (it meets the rows and the box there)."""
+    With rows the problem is solved in the joint velocities alone, by the projected Newton method
+    of :func:`ftik.solvers.violation.least_violation`, warm from the last command: first whether
+    the rows meet the degraded box at all (their least violation), then the rows' violation plus
+    the task term (weight :data:`ftik.solvers.violation.TASK_WEIGHT`), which keeps the rows to
+    ~1e-9 m/s where the box allows and, where it does not (an arm inside an obstacle), lets them
+    give way by as little as they can. No active set runs, so the tick's work is bounded (the
+    active set's slack form of this problem, on nearly degenerate rows, took hundreds of inner
+    iterations and a cold retry). A tick whose box and rows do not meet is blocked (infeasible,
+    if the backend found the task out of the box's reach); so is one where the backend and its
+    exact rescue failed on the rows and the box alone meets the task (exact's row-free solve
+    tells), never failed. With rows ``Out.ITERATIONS`` is the tick's work in all: the backend's
+    iterations and the Newton steps."""
     ja, rhs, la, ha, ga, hb, centre = degraded_problem(ctrl, prob, out)
     m = rhs.shape[0]
     n = ja.shape[1] - m
     x = np.zeros(ja.shape[1])
-    work = 0
-    solved = False
-    u0 = vec(ctrl, Ctrl.U_PREV).copy()
+    if ga.shape[0] == 0:
+        solved, _ = damped_solve(backend, ja, rhs, la, ha, ga, hb, vec(ctrl, Ctrl.DLS_LAMBDA), vec(ctrl, Ctrl.DLS_MU),
+                                 vec(ctrl, Ctrl.DLS_ACTIVE), x)  # fmt: skip
+        return degraded_answer(ctrl, prob, out, raw, x, solved, centre)
+    u = vec(ctrl, Ctrl.U_PREV).copy()
     if get(out, Out.SHIFTED) != 0.0:  # the problem's u is the command plus the shift
-        u0 += vec(out, Out.SHIFT)
-    if ga.shape[0]:
-        g = ga[:, :n].copy()
-        f, steps, _ = least_violation(g, hb, la[:n], ha[:n], u0, VIOLATION_MAX_ITER, np.zeros((0, n)), np.zeros(0),
-                                      0.0, 0.0)  # fmt: skip
-        work += steps
-        if f > 0.0:  # the rows give way, the task decides among their least-violation points
-            if apart_by(g, hb, u0) and raw != RAW_INFEASIBLE:
-                raw = RAW_BLOCKED
-            mu = ja[0, n] * ja[0, n]  # the damping: ja = [J, -sqrt(mu) I]
-            _, steps, _ = least_violation(g, hb, la[:n], ha[:n], u0, VIOLATION_MAX_ITER, ja[:, :n].copy(), rhs,
-                                          TASK_WEIGHT * mu, TASK_WEIGHT)  # fmt: skip
-            work += steps
-            x[:n] = u0
-            solved = True
-    if not solved:
-        solved, its = damped_solve(backend, ja, rhs, la, ha, ga, hb, vec(ctrl, Ctrl.DLS_LAMBDA),
-                                   vec(ctrl, Ctrl.DLS_MU), vec(ctrl, Ctrl.DLS_ACTIVE), x)  # fmt: skip
+        u += vec(out, Out.SHIFT)
+    g = ga[:, :n].copy()
+    f, work, _ = least_violation(g, hb, la[:n], ha[:n], u, VIOLATION_MAX_ITER, np.zeros((0, n)), np.zeros(0), 0.0, 0.0)
+    if f > 0.0 and apart_by(g, hb, u) and raw != RAW_INFEASIBLE:
+        raw = RAW_BLOCKED
+    elif raw != RAW_INFEASIBLE and raw != RAW_BLOCKED and raw != RAW_SKIPPED:
+        # the backend (and the exact rescue) failed on the rows, not the degraded mode: whether
+        # the box alone meets the task tells blocked from unreachable (exact's row-free solve)
+        jac, v, lo, hi = task(prob)
+        code, its = dual_newton_kernel(jac, v, lo, hi, np.zeros(m), np.empty(n), EXACT_TOLERANCE, DAMPED_MAX_ITER)
         work += its
-        if not solved and ga.shape[0]:  # the least-violation point meets the rows and the box
-            x[:] = 0.0
-            x[:n] = u0
-            solved = True
-    if ga.shape[0]:
-        it = get(out, Out.ITERATIONS)
-        put(out, Out.ITERATIONS, float(work) + (it if it > 0.0 else 0.0))
-    return degraded_answer(ctrl, prob, out, raw, x, solved, centre)
+        raw = RAW_BLOCKED if code == RAW_OPTIMAL else RAW_INFEASIBLE
+    mu = ja[0, n] * ja[0, n]  # the damping: ja = [J, -sqrt(mu) I]
+    _, steps, _ = least_violation(g, hb, la[:n], ha[:n], u, VIOLATION_MAX_ITER, ja[:, :n].copy(), rhs, TASK_WEIGHT * mu,
+                                  TASK_WEIGHT)  # fmt: skip
+    x[:n] = u
+    it = get(out, Out.ITERATIONS)
+    put(out, Out.ITERATIONS, float(work + steps) + (it if it > 0.0 else 0.0))
+    return degraded_answer(ctrl, prob, out, raw, x, True, centre)
 
 
 @nb.njit(cache=True, error_model="numpy", nogil=True)
@@ -325,12 +324,17 @@ def conclude(ctrl: Array, state: Array, prob: Array, out: Array, raw: int, have_
     and ends a degraded stretch: returns :data:`SETTLED`. A backend that failed without a
     certificate (an iteration cap, a numerical failure, a rejected "optimal") is rescued by
     ``exact`` (:func:`ftik.solvers.tick.settle.rescue`): its checked optimum is kept the same
-    way (status ``FALLBACK_OPTIMAL``), else its verdict is returned. Anything else returns the
+    way (status ``FALLBACK_OPTIMAL``), else its verdict is returned; with rows, an iteration cap
+    goes to the degraded mode instead (its solve is bounded, a cold active set is not). Anything else returns the
     raw code the tick is degraded with (:func:`degraded_problem`); the warm start is dropped."""
     answered = raw == RAW_OPTIMAL and have_x and accept_answer(prob, out)
     if not answered:
         drop_warm(state)
         if raw == RAW_INFEASIBLE or raw == RAW_BLOCKED:
+            return raw
+        if raw == RAW_MAX_ITER and rows(prob)[0].shape[0]:
+            # with rows a capped active set is a nearly degenerate problem, not a slip: the
+            # degraded mode's bounded solve answers it, not a cold exact active set (ms)
             return raw
         raw = rescue(prob, out, raw)
         if raw != RAW_OPTIMAL:

@@ -41,7 +41,7 @@ from .._residuals import ACCEPT_TOLERANCE, accept, residuals
 from ..damped import damped_problem, damped_solve
 from ..exact import TOLERANCE as EXACT_TOLERANCE
 from ..fallback import FEASIBILITY_TOLERANCE, NONFINITE, least_squares_kernel
-from ..rows import EXACT, active_set, inner_solver
+from ..rows import EXACT, MAX_ITER, active_set, inner_solver
 from ..status import (
     BLOCKED,
     FAILED,
@@ -331,7 +331,8 @@ def rows_step(inner: Array, prob: Array, state: Array, out: Array) -> tuple[int,
     if warm:
         mu[:] = vec(state, State.LAMBDA_ROWS)
         code, it = active_set(inner, jac, v, lo, hi, g, h, lam, mu, active, u)
-    if not warm or (code != RAW_OPTIMAL and code != RAW_BLOCKED):
+    capped = warm and it >= int(inner[MAX_ITER])  # a hard problem, not a stale start: no cold retry
+    if not warm or (code != RAW_OPTIMAL and code != RAW_BLOCKED and not capped):
         # cold (a first tick, one after a degraded tick, or a stale warm start): first whether
         # the box and the rows meet at all (an arm inside an obstacle); where they certainly do
         # not, no active set can solve the problem, and the box alone tells blocked from
