@@ -26,8 +26,14 @@ cheapest first:
 3. a few passes that drop the active row with the most negative multiplier or add the most
    violated one, should (2) be off by a row.
 
-Infeasibility. The slack form is an exact reformulation (its box holds every feasible slack),
-so the inner solver's certificate of it is the problem's. When the box alone meets ``J u = v``
+Infeasibility. Before way 2, whether the task, the rows and the box have a common point at all:
+the least violation of rows and task together, :math:`\min_u \tfrac12\|(G u - h)_+\|^2 +
+\tfrac12\|J u - v\|^2` over the box (:func:`ftik.solvers.violation.least_violation`, a few
+projected Newton steps in ``u`` alone), certifies it when its minimum leaves a residual
+beyond :data:`~ftik.solvers.violation.APART`: no inner solve runs on a problem without a
+solution (on one, a network's slack form could run to its step cap before certifying it, ~0.3
+ms a step with 14 rows). The slack form is an exact reformulation (its box holds every feasible
+slack), so the inner solver's certificate of it is the problem's too. When the box alone meets ``J u = v``
 (the row-free problem solves) but not inside the rows, the task is **blocked** by them
 (:data:`~ftik.solvers.status.RAW_BLOCKED`), otherwise infeasible.
 """
@@ -43,6 +49,8 @@ from numpy.typing import NDArray
 from .exact import dual_newton_kernel
 from .pdnn.newton import pdnn_solve_kernel
 from .status import RAW_BLOCKED, RAW_INFEASIBLE, RAW_MAX_ITER, RAW_OPTIMAL
+from .violation import APART, least_violation
+from .violation import MAX_ITER as VIOLATION_MAX_ITER
 
 Array = NDArray[np.float64]
 
@@ -202,6 +210,32 @@ def _slacks(
 
 
 @nb.njit(cache=True, error_model="numpy", nogil=True)
+def _apart(jac: Array, v: Array, lo: Array, hi: Array, g: Array, h: Array) -> bool:  # pragma: no cover
+    """Whether the task, the rows and the box certainly have no common point (module doc): the
+    least violation of both converged with a residual beyond ``APART (1 + max(|v|, |h|))``."""
+    m, n = jac.shape
+    p = g.shape[0]
+    u = np.zeros(n)
+    f, _, converged = least_violation(g, h, lo, hi, u, VIOLATION_MAX_ITER, jac, v, 0.0, 1.0)
+    if not converged or f == 0.0:
+        return False
+    top, worst = 0.0, 0.0
+    for i in range(p):
+        top = max(top, abs(h[i]))
+        r = -h[i]
+        for j in range(n):
+            r += g[i, j] * u[j]
+        worst = max(worst, r)
+    for i in range(m):
+        top = max(top, abs(v[i]))
+        r = -v[i]
+        for j in range(n):
+            r += jac[i, j] * u[j]
+        worst = max(worst, abs(r))
+    return worst > APART * (1.0 + top)
+
+
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def active_set(
     inner: Array, jac: Array, v: Array, lo: Array, hi: Array, g: Array, h: Array, lam: Array, mu: Array,
     active: Array, u: Array,
@@ -238,7 +272,9 @@ def active_set(
         add, drop = _check(g, h, u, mu, active)
         if add < 0 and drop < 0:
             return RAW_OPTIMAL, total
-    code, its = _slacks(inner, jac, v, lo, hi, g, h, lam, mu, active, u)  # 2. identified by slacks
+    code, its = RAW_INFEASIBLE, 0
+    if not _apart(jac, v, lo, hi, g, h):
+        code, its = _slacks(inner, jac, v, lo, hi, g, h, lam, mu, active, u)  # 2. identified by slacks
     total += its
     if code == RAW_INFEASIBLE:  # certified for the rows: blocked, or out of the box's reach?
         free = np.zeros(p)
