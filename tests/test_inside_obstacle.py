@@ -17,9 +17,11 @@ from ftik.collision.shapes import Sphere
 from ftik.scenarios import get_scenario
 
 DT = 0.02  # a long period, so that the degraded mode's acceleration window leaves room to move [s]
-#: The work of one tick: the QP's inner iterations, the least violation's Newton steps and the
-#: degraded solve's inner iterations, added (``Step.iterations``).
-WORK_BOUND = 250
+#: The work of one tick: the QP's inner iterations and the least violation's Newton steps, added
+#: (``Step.iterations`` with rows). Measured: at most 17 here, 39 on the 30 001 ticks of
+#: benchmarks/collision_tick.py's replay inside the ball; one capped inner solve alone is 100
+#: (exact) or 200 (pdnn).
+WORK_BOUND = 60
 CASES = 10
 
 

@@ -4,6 +4,8 @@ reason, without the physics extra."""
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -270,3 +272,20 @@ def test_bench_gives_mink_and_the_backends_the_scenarios_scene() -> None:
         assert r.error is None and r.min_clearance_m is not None and r.min_clearance_m > 0.04
         assert r.max_row_violation == 0.0 and r.active_row_ticks is not None and r.active_row_ticks.ticks == 0
     assert "clearance" in bench.narrow_rows(result)[0][-2]
+
+
+def test_run_scenario_gives_mink_the_scenarios_scene() -> None:
+    """``ftik run table-joint2-lock --solver mink`` runs mink with the table (its own
+    CollisionAvoidanceLimit): the swung arm, which without rows enters the table by then, keeps
+    d_s. A 5 ms period keeps the 22 s run short; the run without rows is pdnn's, at the same
+    period."""
+    name, dt, duration = "table-joint2-lock", 0.005, 22.0
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", UserWarning)  # "this controller keeps no collision rows"
+        traj = ftik.run_scenario(name, "mink", dt=dt, duration=duration)
+    assert traj.meta["collision"]["pairs"] == 6  # ftik's 7 minus link1|table (mink's parent-child rule)
+    assert traj.clearance is not None and traj.clearance.min() >= 0.01 - 1e-4, traj.clearance.min()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ftik.InfeasibleTicksWarning)
+        without = ftik.run_scenario(name, "pdnn", dt=dt, duration=duration, obstacles=())
+    assert without.clearance is not None and without.clearance.min() < 0.0  # the table would be entered

@@ -9,10 +9,11 @@ and the inequality rows:
 written, with :math:`s = (J u - v)/\sqrt\mu`, as a problem of the same family in
 :math:`x = (u, s)`: :math:`J u - \sqrt\mu s = v` (always feasible), the rows on ``u`` alone.
 Box and rows are hard, the task gives way. Where the box and the rows themselves do not meet (an
-arm inside an obstacle, a joint locked) the callers first relax the rows by their least
-violation (:mod:`ftik.solvers.violation`), so the problem solved always has a solution. Without
-rows it is the smooth degraded mode's problem of
-:func:`ftik.solvers.tick.degraded.degraded_problem`.
+arm inside an obstacle, a joint locked) the problem has no solution, and the callers minimise
+the rows' violation instead, the task deciding among the least-violation points
+(:mod:`ftik.solvers.violation`). Without rows it is the smooth degraded mode's problem of
+:func:`ftik.solvers.tick.degraded.degraded_problem`; with rows the degraded mode solves it by
+:mod:`ftik.solvers.violation` too, and the least-squares fallback here.
 
 :func:`damped_problem` builds it; :func:`damped_solve` solves it with the rows' active set
 (:mod:`ftik.solvers.rows`) around the tick's own backend: pdnn's preconditioned network for both

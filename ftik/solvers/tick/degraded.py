@@ -176,8 +176,8 @@ def degraded_problem(
     applied to it).
 
     With inequality rows ``G u <= h`` they are hard, as the box: the task gives way (through
-    ``s``). Where the box and the rows do not meet (an arm inside an obstacle) :func:`degrade`
-    relaxes them to their least violation first (:mod:`ftik.solvers.violation`).
+    ``s``). :func:`degrade` solves that problem with rows in ``u`` alone
+    (:mod:`ftik.solvers.violation`), which also covers a box and rows that do not meet.
 
     Returns ``(jacobian, target, lower, upper, rows, bounds)`` of that QP, (m, nx), (m,), (nx,),
     (nx,), (p, nx), (p,) with ``nx = n + m (+ p)``, and the centre (zeros: ``u`` is ``x[:n]``)."""
