@@ -314,7 +314,9 @@ def rows_step(inner: Array, prob: Array, state: Array, out: Array) -> tuple[int,
     """A compiled backend's solve of a record with rows: :func:`ftik.solvers.rows.active_set`
     around its ``inner`` solver (:func:`ftik.solvers.rows.inner_solver`), warm from the state's
     held multipliers and active set (when a multiplier is held at all, :func:`warm_start`), with
-    a cold retry when a warm start does not end optimal. A cold solve first checks that the box
+    a cold retry when a warm start does not end optimal (not after one that used the inner
+    solver's whole iteration cap: a hard problem, which the degraded mode answers). A cold solve
+    first checks that the box
     and the rows meet at all (:func:`ftik.solvers.violation.least_violation` from 0, its Newton
     steps counted as iterations): where they certainly do not (an arm inside an obstacle) it
     returns ``RAW_BLOCKED`` (``RAW_INFEASIBLE`` if the box alone cannot meet the task either)
