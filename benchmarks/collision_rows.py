@@ -70,14 +70,14 @@ def main(argv: list[str] | None = None) -> int:
     print(f"replaying {args.states} states of paper-circle with joint2 locked at 5 s (exact, no rows) ...")
     qs = states(robot, args.states)
     view = robot.joint_placements()
-    jacs = np.empty((len(qs), 6, robot.nq))
+    jacs = np.empty((len(qs), robot.nq, 6))  # data.J transposed, as collision_rows takes it
     placements = np.empty((len(qs),) + view.shape)
     base = []
     for k, q in enumerate(qs):
         t0 = time.perf_counter()
         pin.computeJointJacobians(robot.model, robot.data, q)
         base.append(time.perf_counter() - t0)
-        jacs[k], placements[k] = robot.data.J, view
+        jacs[k], placements[k] = robot.data.J.T, view
     for _ in range(args.repeat - 1):
         for q in qs:
             t0 = time.perf_counter()

@@ -85,7 +85,7 @@ def reference_loop(scene: Scenario) -> dict[str, float]:
         x = robot.data.oMf[fid].translation.copy()
         J = pin.getFrameJacobian(robot.model, robot.data, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
         err[k] = np.linalg.norm(x - path.position(t))
-        collision_rows(robot.data.J, robot.joint_placements(), *model.arrays, D_S, D_I, XI, G, h, dist, witness, work)
+        collision_rows(robot.data.J.T, robot.joint_placements(), *model.arrays, D_S, D_I, XI, G, h, dist, witness, work)
         clr[k] = dist.min()
         if k == steps:
             break

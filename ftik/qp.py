@@ -253,7 +253,7 @@ class FaultSetQP:
         model = build_collision_model(robot, obstacles, self_collision=self_collision)
         qv = as_vector(q, robot.nq, "q")
         pin.computeJointJacobians(robot.model, robot.data, qv)
-        jac6 = np.array(robot.data.J).reshape(6, -1)  # (6,) from Pinocchio when nv = 1
+        jac6 = np.asarray(robot.data.J).reshape(6, -1)  # (6,) from Pinocchio when nv = 1
         g, h, _, _ = model.rows(jac6, placements_copy(robot.data), safety, influence, speed)
         return FaultSetQP(self.jacobian, self.target_velocity, self.lower, self.upper, G=g, h=h,
                           weights=self.weights if self.record[WEIGHTED_AT] else None)  # fmt: skip

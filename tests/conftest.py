@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib.util
+import os
 import sys
 from pathlib import Path
 from types import ModuleType
@@ -13,6 +14,21 @@ import pytest
 import ftik
 
 THETA0 = 1.5 * np.array([np.pi / 8, np.pi / 6, 0.0, -np.pi / 3, 0.0, -np.pi / 8, np.pi / 6])
+
+
+def pytest_sessionstart(session: pytest.Session) -> None:
+    """On the second of the suite's workers (``-n 2``), one checked pdnn solve before any test.
+
+    On an empty kernel cache every worker's first tests need the controller tick, whose entry
+    compiles the stages before the solve (Pinocchio's arrays, box, rows) first and the backends'
+    solves after; with numba's compile lock (:mod:`ftik._numba_cache`) a second worker that needs
+    the same entry would wait for all of it. A solve's entry compiles the backends' solves first:
+    started here, it compiles them while the first worker compiles the stages, and each loads
+    what the other saved. On a filled cache this loads a few kernels (well under a second)."""
+    if os.environ.get("PYTEST_XDIST_WORKER") != "gw1":
+        return
+    robot = ftik.load_robot("iiwa7")
+    ftik.solve(ftik.build_qp(robot, THETA0, target_velocity=[0.0, 0.04, 0.0], locked=["joint3"]), "pdnn")
 
 
 @pytest.fixture(scope="session")

@@ -31,6 +31,6 @@ def test_run_floor_runs() -> None:
     out = subprocess.run(
         [sys.executable, str(root / "benchmarks" / "run_floor.py"), "--controllers", "pdnn", "--repeat", "1",
          "--scenario", "paper-circle"],
-        capture_output=True, text=True, timeout=300, cwd=root, check=True,
+        capture_output=True, text=True, timeout=900, cwd=root, check=True,  # a hang guard (cold: it compiles)
     ).stdout  # fmt: skip
     assert "run/floor" in out and "pdnn" in out

@@ -96,7 +96,7 @@ def test_the_compiled_interface_writes_into_the_callers_arrays(iiwa: ftik.Robot)
     pin.computeJointJacobians(iiwa.model, iiwa.data, q)
     P, n = model.n_pairs, iiwa.nq
     G, h, dist, witness = np.full((P, n), np.nan), np.full(P, np.nan), np.full(P, np.nan), np.full((P, 9), np.nan)
-    count = collision_rows(iiwa.data.J, iiwa.joint_placements(), *model.arrays, 0.01, 0.04, 0.05, G, h, dist,
+    count = collision_rows(iiwa.data.J.T, iiwa.joint_placements(), *model.arrays, 0.01, 0.04, 0.05, G, h, dist,
                            witness, model.work())
     ref = model.rows(iiwa.data.J, iiwa.joint_placements(), 0.01, 0.04, 0.05)
     near = dist < 0.04

@@ -117,16 +117,18 @@ def test_infeasible_problems_are_reported_infeasible() -> None:
 
 @nb.njit(cache=False)
 def _call_from_njit(
-    jac: np.ndarray, v: np.ndarray, lo: np.ndarray, hi: np.ndarray, lam: np.ndarray, u: np.ndarray
+    jac: np.ndarray, v: np.ndarray, lo: np.ndarray, hi: np.ndarray, lam: np.ndarray, u: np.ndarray, max_iter: int
 ) -> tuple[int, int]:
-    return ex.dual_newton_kernel(jac, v, lo, hi, lam, u, ex.TOLERANCE, 100)
+    # max_iter an argument, not the literal 100 here: numba would compile a specialisation of the
+    # kernel for that literal, where this one is the read-only specialisation the Python call below uses
+    return ex.dual_newton_kernel(jac, v, lo, hi, lam, u, ex.TOLERANCE, max_iter)
 
 
 def test_kernel_callable_from_njit_with_read_only_inputs() -> None:
     qp = random_iiwa_qps(1, 5)[0]
     assert not qp.jacobian.flags.writeable
     lam, u = np.zeros(3), np.empty(7)
-    code, it = _call_from_njit(qp.jacobian, qp.target_velocity, qp.lower, qp.upper, lam, u)
+    code, it = _call_from_njit(qp.jacobian, qp.target_velocity, qp.lower, qp.upper, lam, u, 100)
     assert code == ex.OPTIMAL and ex.STATUS[code] == "optimal" and it >= 1
     ref = ftik.solve(qp, "quadprog").x
     np.testing.assert_allclose(u, ref, atol=1e-10)

@@ -234,9 +234,10 @@ def test_iteration_cap_on_a_feasible_problem_is_not_optimal(method: str, index: 
 def test_kernel_reports_divergence_beyond_the_stability_bound() -> None:
     qp = PROBLEMS[0]
     # a step of 3x the bound is unstable: the state blows up and must not be called optimal
+    # writable copies and every argument given: the specialisation the compiled tick uses
     *_, code, _ = pdnn_kernel(
-        qp.jacobian, qp.target_velocity, qp.lower * 1e300, qp.upper * 1e300,
-        np.zeros(7), np.zeros(3), 1.0, 3.0, 1e-10, 100_000,
+        np.array(qp.jacobian), np.array(qp.target_velocity), qp.lower * 1e300, qp.upper * 1e300,
+        np.zeros(7), np.zeros(3), 1.0, 3.0, 1e-10, 100_000, True,
     )
     assert code == RAW_DIVERGED
 
@@ -444,13 +445,13 @@ def test_kernel_is_callable_from_njit_with_read_only_inputs_and_warm_state() -> 
     # warm: the same problem again needs no step, a slightly changed one at most two
     assert _fused_tick(qp.jacobian, qp.target_velocity, qp.lower, qp.upper, u, lam) == (0, 0)
     v2 = qp.target_velocity * 1.01
+    v2.flags.writeable = False  # read-only like the rest (one compiled specialisation for the test)
     code, steps = _fused_tick(qp.jacobian, v2, qp.lower, qp.upper, u, lam)
     assert code == 0 and steps <= 2
     assert np.max(np.abs(qp.jacobian @ u - v2)) <= 1e-10
-    # and from Python with every option given
-    code, steps, res, tau, polished = pdnn_solve_kernel(
-        qp.jacobian, qp.target_velocity, qp.lower, qp.upper, u, lam, 1.0, 1e-10, 200, True
-    )
+    # and from Python with every option given (writable copies: the tick's own specialisation)
+    jac, v, lo, hi = (np.array(a) for a in (qp.jacobian, qp.target_velocity, qp.lower, qp.upper))
+    code, steps, res, tau, polished = pdnn_solve_kernel(jac, v, lo, hi, u, lam, 1.0, 1e-10, 200, True)
     assert code == 0 and res <= 1e-10 and not polished and tau >= 0.0
 
 

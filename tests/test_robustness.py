@@ -352,10 +352,13 @@ def test_proxqp_does_not_hang_on_tiny_jacobian(exponent: int) -> None:
         pytest.skip("proxsuite not installed")
     code = (f"import numpy as np, ftik; ftik.solve(ftik.FaultSetQP(np.array([[-6.036405203728781e-{exponent}]]), "
             "[1e-18], [-1.14], [1.31]), 'proxqp')")
+    # the settle stage's kernels compiled here first (the child then loads them), so the limit
+    # bounds ProxQP's call and ftik's import, not a first compile on a cold cache
+    ftik.solve(ftik.FaultSetQP(np.ones((1, 1)), [0.5], [-1.0], [1.0]), "proxqp")
     try:
-        subprocess.run([sys.executable, "-c", code], timeout=8, check=True, capture_output=True)
+        subprocess.run([sys.executable, "-c", code], timeout=30, check=True, capture_output=True)
     except subprocess.TimeoutExpired:
-        pytest.fail("proxqp took more than 8 s (ftik import included) on a 1x1 QP")
+        pytest.fail("proxqp took more than 30 s (ftik import included) on a 1x1 QP")
 
 
 # --- absurd dt / duration, random fault schedules ---------------------------------------------

@@ -576,7 +576,7 @@ def test_page_renders_arm_paths_and_locked_joints_in_chromium(replay: viewer.Rep
     before = _settled(browser, ARTIFACTS / "viewer-before-lock.png", lambda p: p["drawn"] > 20_000)
 
     replay.show(120)  # t = 12 s: joint7, joint3 and joint6 locked; pushed to the open page
-    _wait_for_text(browser, "t = 12.00 s", 15.0)
+    _wait_for_text(browser, "t = 12.00 s", 60.0)  # seconds; longer with software WebGL on a loaded machine
     after = _settled(browser, ARTIFACTS / "viewer.png", lambda p: p["red"] > before["red"] + 300 and p["purple"] > 150)
 
     assert before["drawn"] > 20_000, f"3-D area looks blank: {before}"

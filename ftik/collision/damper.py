@@ -197,7 +197,7 @@ def pair_distances(
 
 @nb.njit(cache=True, error_model="numpy", nogil=True)
 def collision_rows(
-    jac6: Array,
+    jac6t: Array,
     placements: Array,
     cap_joint: NDArray[Any],
     cap_local: Array,
@@ -218,11 +218,11 @@ def collision_rows(
     """The damper's rows ``G`` (P, n), ``h`` (P,) of every pair, its signed distance ``dist``
     (P,) and ``witness`` (P, 9) (module doc); the number of active rows.
 
-    ``jac6`` is Pinocchio's ``data.J`` (6, n) and ``placements`` its ``data.oMi`` as (njoints,
-    12), both after ``pin.computeJointJacobians``; ``d_s < d_i`` [m] and ``xi > 0`` [m/s] are
-    not checked here (:func:`check_damper`).
+    ``jac6t`` is Pinocchio's ``data.J`` transposed, (n, 6) (why: :mod:`ftik.solvers.tick.stages`),
+    and ``placements`` its ``data.oMi`` as (njoints, 12), both after ``pin.computeJointJacobians``;
+    ``d_s < d_i`` [m] and ``xi > 0`` [m/s] are not checked here (:func:`check_damper`).
     """
-    n = jac6.shape[1]
+    n = jac6t.shape[0]
     world_capsules(placements, cap_joint, cap_local, work)
     scale = xi / (d_i - d_s)
     active = 0
@@ -250,8 +250,8 @@ def collision_rows(
         j = int(pairs[p, 2])
         self_pair = int(pairs[p, 0]) == SELF
         for col in range(n):
-            lin = nx * jac6[0, col] + ny * jac6[1, col] + nz * jac6[2, col]
-            wx, wy, wz = jac6[3, col], jac6[4, col], jac6[5, col]
+            lin = nx * jac6t[col, 0] + ny * jac6t[col, 1] + nz * jac6t[col, 2]
+            wx, wy, wz = jac6t[col, 3], jac6t[col, 4], jac6t[col, 5]
             g = 0.0
             if cap_chain[i, col] != 0:
                 g += lin - (m1x * wx + m1y * wy + m1z * wz)
@@ -347,11 +347,14 @@ class CollisionModel:
         return int(self.pairs.shape[0])
 
     @property
-    def arrays(self) -> tuple[NDArray[np.int64], Array, Array, Array, NDArray[np.bool_], Array, NDArray[np.int64]]:
+    def arrays(self) -> tuple[Array, Array, Array, Array, Array, Array, Array]:
         """``(cap_joint, cap_local, cap_radius, cap_reach, cap_chain, obstacles, pairs)``, in the
-        order of :func:`collision_rows`' model arguments."""
-        return (self.cap_joint, self.cap_local, self.cap_radius, self.cap_reach, self.cap_chain, self.obstacles,
-                self.pairs)
+        order of :func:`collision_rows`' model arguments, as the compiled tick's scene record
+        holds them: fresh writable float64 arrays (indices and flags as floats holding integers),
+        so a call with them runs the tick's own compiled specialisation."""
+        parts = (self.cap_joint, self.cap_local, self.cap_radius, self.cap_reach, self.cap_chain, self.obstacles,
+                 self.pairs)
+        return tuple(np.array(a, dtype=np.float64) for a in parts)  # type: ignore[return-value]
 
     def work(self) -> Array:
         """A fresh scratch array (C, 9) for :func:`collision_rows`."""
@@ -374,16 +377,23 @@ class CollisionModel:
         influence_distance: float = 0.04,
         damper_speed: float = 0.05,
     ) -> tuple[Array, Array, Array, Array]:
-        """``G`` (P, n), ``h`` (P,), ``dist`` (P,), ``witness`` (P, 9) of :func:`collision_rows`,
-        with its parameters checked (:func:`check_damper`); for tests and Python-level use (the
-        compiled tick calls :func:`collision_rows` on arrays it keeps)."""
+        """``G`` (P, n), ``h`` (P,), ``dist`` (P,), ``witness`` (P, 9) of :func:`collision_rows`
+        for Pinocchio's joint Jacobians ``jac6`` (``data.J``, (6, n)) and the joint placements
+        (njoints, 12), with the parameters checked (:func:`check_damper`); for tests and
+        Python-level use. It runs the compiled tick's own collision stage on this model's
+        record (:func:`ftik.collision.record.scene_rows`, the same arguments' types: one
+        compiled specialisation serves both)."""
+        from .record import Scene, scene_record, scene_rows
+
         d_s, d_i, xi = check_damper(safety_distance, influence_distance, damper_speed)
+        rec = scene_record(self, d_s, d_i, xi)
+        jac6t = np.ascontiguousarray(np.asarray(jac6, dtype=np.float64).reshape(6, -1).T)
+        seen = np.array(placements, dtype=np.float64, order="C")
+        seen.flags.writeable = False  # as the tick's view of Pinocchio's placements
         G = np.empty((self.n_pairs, self.nv))
         h = np.empty(self.n_pairs)
-        dist = np.empty(self.n_pairs)
-        witness = np.empty((self.n_pairs, 9))
-        collision_rows(jac6, placements, *self.arrays, d_s, d_i, xi, G, h, dist, witness, self.work())
-        return G, h, dist, witness
+        scene_rows(jac6t, seen, rec, G, h)
+        return G, h, Scene.DIST.view(rec).copy(), Scene.WITNESS.view(rec).copy()
 
 
 def pack(

@@ -51,11 +51,11 @@ def scene_record(model: CollisionModel, safety: float, influence: float, speed: 
 
 
 @nb.njit(cache=True, error_model="numpy", nogil=True)
-def scene_rows(jac6: Array, placements: Array, scene: Array, g: Array, h: Array) -> int:  # pragma: no cover
+def scene_rows(jac6t: Array, placements: Array, scene: Array, g: Array, h: Array) -> int:  # pragma: no cover
     """The damper's rows of the scene record into ``g`` (p, n), ``h`` (p,), its distances into the
     record's ``DIST``; the number of active rows (:func:`ftik.collision.damper.collision_rows`)."""
     return collision_rows(
-        jac6, placements, vec(scene, Scene.CAP_JOINT), mat(scene, Scene.CAP_LOCAL), vec(scene, Scene.CAP_RADIUS),
+        jac6t, placements, vec(scene, Scene.CAP_JOINT), mat(scene, Scene.CAP_LOCAL), vec(scene, Scene.CAP_RADIUS),
         vec(scene, Scene.CAP_REACH), mat(scene, Scene.CAP_CHAIN), mat(scene, Scene.OBSTACLES),
         mat(scene, Scene.PAIRS), get(scene, Scene.SAFETY), get(scene, Scene.INFLUENCE), get(scene, Scene.SPEED), g, h,
         vec(scene, Scene.DIST), mat(scene, Scene.WITNESS), mat(scene, Scene.WORK),

@@ -304,7 +304,12 @@ class QPController:
         live = placements_view(robot.model, robot.data)
         self._placements = live if live is not None else placements_copy(robot.data)
         self._live = live is not None  # else a copy, refreshed every tick
-        self._views = (robot.data.J.reshape(6, -1), self._placements)  # (6,) when nv = 1: the same memory
+        # the tick reads it read-only either way (one compiled type): a read-only view of the copy
+        seen = self._placements.view()
+        seen.flags.writeable = False
+        # data.J transposed, (nv, 6), one C-ordered type for every nv (ftik.solvers.tick.stages);
+        # a view of the same memory ((6,) when nv = 1)
+        self._views = (robot.data.J.reshape(6, -1).T, seen)
         self._tick, self._state, idx = self.solver.tick_function(self.m, self._n, self.degraded == "smooth", self._p)
         self._idx, self._out_size = idx, idx.size
         self._command, self._position, self._iterations = idx.command, idx.position, idx.iterations
@@ -506,7 +511,7 @@ class QPController:
         views = self._views
         _joint_jacobians(self._model, self._data, q)
         if not self._live:
-            views[1][...] = placements_copy(self._data)
+            self._placements[...] = placements_copy(self._data)
         out = np.empty(self._out_size)
         t0 = _clock()
         code = self._tick(q, views[0], views[1], self._ctrl, self._state, i, out)

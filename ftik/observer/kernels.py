@@ -37,6 +37,7 @@ import numba as nb
 import numpy as np
 from numpy.typing import NDArray
 
+from ..layout import constant
 from .layout import NO_READING, Code, Column, Count, Event, EventField, Int, Real
 
 Array = NDArray[np.float64]
@@ -45,8 +46,12 @@ IntArray = NDArray[np.int64]
 NEWTON_TOL = 1e-14
 """Newton stopping tolerance of the paper's step (on the update of ``w`` relative to ``1 + |w|``
 and of ``sigma``)."""
-NEWTON_MAX_ITER = 50
-"""Newton iteration cap of the paper's step."""
+NEWTON_MAX_ITER = constant(50)
+"""Newton iteration cap of the paper's step (an ``int64``, so the compiled callers and the
+Python entry share one specialisation of :func:`paper_step_into`)."""
+#: ``False`` typed as a plain ``bool`` in compiled calls (a literal ``False`` compiles its own
+#: specialisation of the callee).
+NO = constant(False)
 TOLD_STEP = 1e-3
 """The effectiveness told to the controller follows its estimate in steps larger than this [-]:
 what the controller plans with (and the loop's record of what it knows) changes only then, not
@@ -718,7 +723,7 @@ def start_stage(
         elif status[j] == Code.FAULTY or (watched[j] == watched[j] and t - watched[j] < p.probe_watch_s - 1e-12):
             continue
         zero = _abs_max_column(jac, j) <= 1e-12 * scale
-        if not zero and (busy or not direction(jac, j, lower, upper, False, status, reals[Real.TOLD], d)):
+        if not zero and (busy or not direction(jac, j, lower, upper, NO, status, reals[Real.TOLD], d)):
             continue  # one null-space probe at a time, and only where the EE can stay put
         sign = reals[Real.PROBE_NEXT_SIGN, j]
         reals[Real.PROBE_NEXT_SIGN, j] = -sign  # alternate: successive probes do not make the joint drift

@@ -85,7 +85,7 @@ class Backend:
         """Use this budget per solve [s] where the library has its own limit."""
 
 
-#: ``kernel.tick(q, jac6, placements, ctrl, state, i, out) -> status``: a controller tick.
+#: ``kernel.tick(q, jac6t, placements, ctrl, state, i, out) -> status``: a controller tick.
 TickFn = Callable[..., int]
 #: ``kernel.solve(prob, state, out) -> status``: one checked solve of a problem record.
 SolveFn = Callable[..., int]
@@ -99,7 +99,7 @@ class Kernel:
 
     Attributes:
         backend: The backend's code (:mod:`ftik.solvers.tick.layouts`: ``PDNN_NEWTON``, ...).
-        tick: The controller tick, ``tick(q, jac6, placements, ctrl, state, i, out) ->
+        tick: The controller tick, ``tick(q, jac6t, placements, ctrl, state, i, out) ->
             status`` (:mod:`ftik.solvers.tick.stages` around the solve, then the settle stage),
             with the smooth degraded mode.
         tick_ls: The same with the least-squares fallback (each compiles only its own mode).

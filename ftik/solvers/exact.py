@@ -195,10 +195,14 @@ def dual_newton_kernel(
 
 
 def as_kernel_array(a: Array) -> Array:
-    """``a`` as C-contiguous float64 (no copy when it already is; read-only arrays are fine)."""
-    if a.dtype == np.float64 and a.flags.c_contiguous:
+    """``a`` as a writable C-contiguous float64 array (no copy when it already is). A read-only
+    array (a :class:`~ftik.FaultSetQP`'s) is copied: the kernels never write their problem
+    arrays, but numba compiles a kernel once per argument type, read-only included, and the
+    compiled tick passes writable views; so a Python call loads the tick's specialisation instead
+    of compiling its own."""
+    if a.dtype == np.float64 and a.flags.c_contiguous and a.flags.writeable:
         return a
-    return np.ascontiguousarray(a, dtype=np.float64)
+    return np.array(a, dtype=np.float64, order="C")
 
 
 def dual_newton(

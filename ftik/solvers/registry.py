@@ -275,7 +275,7 @@ class Solver:
 
     def tick_function(self, m: int, n: int, smooth: bool = True, p: int = 0) -> tuple[TickFn, Array, Index]:
         """The controller tick of this solver for ``m`` task rows and ``n`` joints, and the state
-        it runs on: ``(tick, state)`` with ``tick(q, jac6, placements, ctrl, state, i, out) ->
+        it runs on: ``(tick, state)`` with ``tick(q, jac6t, placements, ctrl, state, i, out) ->
         status code`` (:mod:`ftik.solvers.tick`). A backend with a kernel gives its compiled
         tick itself; any other gets :meth:`_built_tick` (the QP built by the same compiled
         stages, the library called, its answer settled by the same policy). Also where the fields
@@ -288,24 +288,24 @@ class Solver:
         return (self._built_tick if smooth else self._built_tick_ls), slot.state, slot.out
 
     def _built_tick(
-        self, q: Array, jac6: Array, placements: Array, ctrl: Array, state: Array, i: int, out: Array
+        self, q: Array, jac6t: Array, placements: Array, ctrl: Array, state: Array, i: int, out: Array
     ) -> int:
         """The tick of a backend without a kernel (:meth:`tick_function`), smooth degraded mode."""
-        return self._built(build_tick, settle_tick, q, jac6, placements, ctrl, state, i, out)
+        return self._built(build_tick, settle_tick, q, jac6t, placements, ctrl, state, i, out)
 
     def _built_tick_ls(
-        self, q: Array, jac6: Array, placements: Array, ctrl: Array, state: Array, i: int, out: Array
+        self, q: Array, jac6t: Array, placements: Array, ctrl: Array, state: Array, i: int, out: Array
     ) -> int:
         """:meth:`_built_tick` with the least-squares fallback."""
-        return self._built(build_tick_ls, settle_tick_ls, q, jac6, placements, ctrl, state, i, out)
+        return self._built(build_tick_ls, settle_tick_ls, q, jac6t, placements, ctrl, state, i, out)
 
     def _built(
-        self, build: Callable[..., bool], settle: Callable[..., int], q: Array, jac6: Array, placements: Array,
+        self, build: Callable[..., bool], settle: Callable[..., int], q: Array, jac6t: Array, placements: Array,
         ctrl: Array, state: Array, i: int, out: Array,
     ) -> int:  # fmt: skip
         """A built tick: the compiled stages ``build`` (False: settled without the backend), the
         library on the QP they built, its answer through the compiled ``settle``."""
-        if not build(q, jac6, placements, ctrl, state, i, out):
+        if not build(q, jac6t, placements, ctrl, state, i, out):
             return finish_tick(ctrl, out)
         qp = FaultSetQP.from_record(Out.PROBLEM.view(out))
         raw, answer = self._run_into(out, qp)

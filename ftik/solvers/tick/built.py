@@ -22,12 +22,12 @@ Array = NDArray[np.float64]
 
 @nb.njit(cache=True, error_model="numpy", nogil=True)
 def build_tick(
-    q: Array, jac6: Array, placements: Array, ctrl: Array, state: Array, i: int, out: Array
+    q: Array, jac6t: Array, placements: Array, ctrl: Array, state: Array, i: int, out: Array
 ) -> bool:  # pragma: no cover - compiled
     """Stages 1-3 of :mod:`ftik.solvers.tick.stages` into ``out``; whether the backend must
     solve its problem record ``Out.PROBLEM`` (``False``: inside a degraded stretch the tick was
     settled without it, call :func:`finish_tick` directly)."""
-    prob = prepare(q, jac6, placements, ctrl, i, out)
+    prob = prepare(q, jac6t, placements, ctrl, i, out)
     if shortcut(ctrl, prob, out):
         degrade(EXACT_BACKEND, ctrl, prob, out, RAW_SKIPPED)
         return False
@@ -47,10 +47,10 @@ def settle_tick(ctrl: Array, state: Array, out: Array, raw: int, have_x: bool) -
 
 @nb.njit(cache=True, error_model="numpy", nogil=True)
 def build_tick_ls(
-    q: Array, jac6: Array, placements: Array, ctrl: Array, state: Array, i: int, out: Array
+    q: Array, jac6t: Array, placements: Array, ctrl: Array, state: Array, i: int, out: Array
 ) -> bool:  # pragma: no cover - compiled
     """:func:`build_tick` of the least-squares mode (its infeasible-stretch shortcut)."""
-    prob = prepare(q, jac6, placements, ctrl, i, out)
+    prob = prepare(q, jac6t, placements, ctrl, i, out)
     return not skip(state, prob, out)
 
 

@@ -24,6 +24,11 @@ compiled call composing, on the arrays of :mod:`ftik.solvers.tick.layouts` (and 
 5. :func:`finish` — ``u`` back from ``w``, the command for weakened joints (``u / s``), and the
    state the next tick's stages read (previous command).
 
+Pinocchio's joint Jacobians reach the tick transposed, ``jac6t = data.J.T`` (n, 6): a view, the
+same memory, typed by numba as one C-ordered array for every robot. ``data.J`` itself (6, n) is
+F-ordered for n > 1 but, like any (6, 1) array, also C-ordered for a one-joint robot, and numba
+would compile every kernel that takes it a second time for that one case.
+
 Each stage reads its switches from the controller's array, so a configuration is data, not a
 code path: adding an objective term or a limit is one more stage function here and one field
 in :class:`~ftik.solvers.tick.layouts.Ctrl`.
@@ -103,18 +108,19 @@ def begin(out: Array, n: int, m: int, p: int) -> Array:  # pragma: no cover - co
 
 
 @nb.njit(cache=True, error_model="numpy", nogil=True)
-def task(jac6: Array, placements: Array, ctrl: Array, i: int, out: Array, prob: Array) -> None:  # pragma: no cover
+def task(jac6t: Array, placements: Array, ctrl: Array, i: int, out: Array, prob: Array) -> None:  # pragma: no cover
     """Stage 1 (module doc): position into ``out``, task Jacobian and target velocity into the
     record ``prob``.
 
-    ``jac6`` is Pinocchio's ``data.J`` (6, n) after ``computeJointJacobians`` (world frame,
-    linear rows then angular; its columns off the end effector's chain are zeroed, as
-    ``getFrameJacobian`` does), ``placements`` its ``data.oMi`` (njoints, 12) (each joint's
+    ``jac6t`` is Pinocchio's ``data.J`` after ``computeJointJacobians``, transposed: (n, 6), row
+    ``j`` joint ``j``'s motion (world frame, linear then angular; the rows of joints off the end
+    effector's chain are zeroed below, as ``getFrameJacobian`` does; why transposed: the
+    module doc), ``placements`` its ``data.oMi`` (njoints, 12) (each joint's
     rotation column by column, then its translation [m]; :meth:`ftik.Robot.joint_placements`),
     of which the end effector's parent joint's is read, ``i`` the row of the controller's targets
     for this tick.
     """
-    n = jac6.shape[1]
+    n = jac6t.shape[0]
     ee = int(get(ctrl, Ctrl.EE_JOINT))
     rot = placements[ee, :9].reshape((3, 3)).T  # stored column by column
     trans = placements[ee, 9:]
@@ -129,10 +135,10 @@ def task(jac6: Array, placements: Array, ctrl: Array, i: int, out: Array, prob: 
     for r in range(3):
         pos[r] = trans[r] + (rot[r, 0] * off[0] + rot[r, 1] * off[1] + rot[r, 2] * off[2])
     for j in range(n):
-        wx, wy, wz = jac6[3, j], jac6[4, j], jac6[5, j]
-        jac[0, j] = jac6[0, j] - (pos[1] * wz - pos[2] * wy)
-        jac[1, j] = jac6[1, j] - (pos[2] * wx - pos[0] * wz)
-        jac[2, j] = jac6[2, j] - (pos[0] * wy - pos[1] * wx)
+        wx, wy, wz = jac6t[j, 3], jac6t[j, 4], jac6t[j, 5]
+        jac[0, j] = jac6t[j, 0] - (pos[1] * wz - pos[2] * wy)
+        jac[1, j] = jac6t[j, 1] - (pos[2] * wx - pos[0] * wz)
+        jac[2, j] = jac6t[j, 2] - (pos[0] * wy - pos[1] * wx)
     kp = get(ctrl, Ctrl.KP)
     ffw, err = vec(out, Out.FEEDFORWARD), vec(out, Out.ERROR)
     if kp == 0.0:  # the secant aim at the next target, r_d(t + dt)
@@ -154,7 +160,7 @@ def task(jac6: Array, placements: Array, ctrl: Array, i: int, out: Array, prob: 
             ffw[r] = ff
             err[r] = row[3 + r] - pos[r]
     if get(ctrl, Ctrl.POSE) != 0.0:
-        _pose_rows(jac6, rot, ctrl, jac, target, vec(out, Out.ROTATION_ERROR), dt)
+        _pose_rows(jac6t, rot, ctrl, jac, target, vec(out, Out.ROTATION_ERROR), dt)
         w = vec(ctrl, Ctrl.ROW_WEIGHTS)
         rot_err = vec(out, Out.ROTATION_ERROR)
         for r in range(3):
@@ -173,11 +179,11 @@ def task(jac6: Array, placements: Array, ctrl: Array, i: int, out: Array, prob: 
 
 @nb.njit(cache=True, error_model="numpy", nogil=True)
 def _pose_rows(
-    jac6: Array, rot: Array, ctrl: Array, jac: Array, target: Array, err: Array, dt: float
+    jac6t: Array, rot: Array, ctrl: Array, jac: Array, target: Array, err: Array, dt: float
 ) -> None:  # pragma: no cover - compiled
     """The pose task's angular rows (``J_ang``, target ``log3(R_d R^T) / dt``, or times ``kp``
     with the feedback law) and the row weights on all six rows."""
-    n = jac6.shape[1]
+    n = jac6t.shape[0]
     rp = mat(ctrl, Ctrl.EE_ROTATION)
     rd = mat(ctrl, Ctrl.ORIENTATION)
     w = vec(ctrl, Ctrl.ROW_WEIGHTS)
@@ -194,7 +200,7 @@ def _pose_rows(
     for r in range(3):  # the orientation error fed back at 1/dt (the secant aim) or at kp
         target[3 + r] = err[r] / dt if kp == 0.0 else kp * err[r]
         for j in range(n):
-            jac[3 + r, j] = jac6[3 + r, j]
+            jac[3 + r, j] = jac6t[j, 3 + r]
     for r in range(6):
         for j in range(n):
             jac[r, j] = w[r] * jac[r, j]
@@ -303,7 +309,7 @@ def shift(q: Array, ctrl: Array, out: Array, prob: Array) -> None:  # pragma: no
 
 
 @nb.njit(cache=True, error_model="numpy", nogil=True)
-def collision(jac6: Array, placements: Array, ctrl: Array, out: Array, prob: Array) -> None:  # pragma: no cover
+def collision(jac6t: Array, placements: Array, ctrl: Array, out: Array, prob: Array) -> None:  # pragma: no cover
     """Stage 2b (module doc): the record's rows ``ROWS``, ``BOUND``: first the collision scene's
     velocity-damper rows (one per watched pair, :mod:`ftik.collision.damper`), then the rows the
     controller's Python parts wrote (:class:`ftik.parts.RowsPart`); the scene's clearance and
@@ -318,7 +324,7 @@ def collision(jac6: Array, placements: Array, ctrl: Array, out: Array, prob: Arr
     if scene.shape[0]:
         pairs = mat(scene, Scene.PAIRS).shape[0]
     if pairs:
-        scene_rows(jac6, placements, scene, g[:pairs], h[:pairs])
+        scene_rows(jac6t, placements, scene, g[:pairs], h[:pairs])
         dist = vec(scene, Scene.DIST)
         closest = 0
         for k in range(1, pairs):
@@ -334,7 +340,7 @@ def collision(jac6: Array, placements: Array, ctrl: Array, out: Array, prob: Arr
 
 
 @nb.njit(cache=True, error_model="numpy", nogil=True)
-def prepare(q: Array, jac6: Array, placements: Array, ctrl: Array, i: int, out: Array) -> Array:  # pragma: no cover
+def prepare(q: Array, jac6t: Array, placements: Array, ctrl: Array, i: int, out: Array) -> Array:  # pragma: no cover
     """Stages 1-3 on a fresh ``out``; returns the problem record the backend solves
     (``Out.PROBLEM``)."""
     n = q.shape[0]
@@ -343,9 +349,9 @@ def prepare(q: Array, jac6: Array, placements: Array, ctrl: Array, i: int, out: 
     if get(ctrl, Ctrl.WEIGHTED) != 0.0:
         vec(prob, Problem.WEIGHTS)[:] = vec(ctrl, Ctrl.WEIGHTS)
         put(prob, Problem.WEIGHTED, 1.0)
-    task(jac6, placements, ctrl, i, out, prob)
+    task(jac6t, placements, ctrl, i, out, prob)
     box(q, ctrl, out, prob)
-    collision(jac6, placements, ctrl, out, prob)
+    collision(jac6t, placements, ctrl, out, prob)
     shift(q, ctrl, out, prob)
     return prob
 

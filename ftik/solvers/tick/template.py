@@ -75,13 +75,13 @@ def post(state: Array, out: Array) -> None:  # pragma: no cover - compiled
 
 @nb.njit(cache=True, error_model="numpy", nogil=True)
 def smooth_tick(
-    q: Array, jac6: Array, placements: Array, ctrl: Array, state: Array, i: int, out: Array
+    q: Array, jac6t: Array, placements: Array, ctrl: Array, state: Array, i: int, out: Array
 ) -> int:  # pragma: no cover - compiled
     """A controller tick with the smooth degraded mode: the stages before the solve
     (:func:`ftik.solvers.tick.stages.prepare`), the backend's step, its settle stage
     (:func:`ftik.solvers.tick.degraded.conclude`) or the degraded tick, the stage after; the
     status code."""
-    prob = prepare(q, jac6, placements, ctrl, i, out)
+    prob = prepare(q, jac6t, placements, ctrl, i, out)
     raw = RAW_SKIPPED
     if not shortcut(ctrl, prob, out):
         raw, answer = solve_step(prob, state, out)
@@ -95,11 +95,11 @@ def smooth_tick(
 
 @nb.njit(cache=True, error_model="numpy", nogil=True)
 def ls_tick(
-    q: Array, jac6: Array, placements: Array, ctrl: Array, state: Array, i: int, out: Array
+    q: Array, jac6t: Array, placements: Array, ctrl: Array, state: Array, i: int, out: Array
 ) -> int:  # pragma: no cover - compiled
     """A controller tick with the least-squares fallback on unreachable ticks
     (``degraded="least-squares"``)."""
-    prob = prepare(q, jac6, placements, ctrl, i, out)
+    prob = prepare(q, jac6t, placements, ctrl, i, out)
     if not skip(state, prob, out):
         raw, answer = solve_step(prob, state, out)
         settle_tick_answer(state, prob, out, raw, answer)
