@@ -224,3 +224,11 @@ def test_a_one_joint_robot_has_matrix_jacobians(tmp_path) -> None:
         warnings.simplefilter("ignore", ftik.InfeasibleTicksWarning)  # one joint cannot follow a circle
         traj = ftik.simulate(robot, ftik.Circle(robot.position(q), 0.01, 1.0), [], "exact", q0=q, duration=0.01)
     assert np.all(np.isfinite(traj.q))
+    # and on the same compiled tick as a 7-joint arm (one specialisation: a (6, 1) data.J is typed
+    # C-ordered where a (6, 7) one is F-ordered, so the tick takes it transposed)
+    from ftik.solvers.tick.template import smooth_tick
+
+    iiwa = ftik.load_robot("iiwa7")
+    ftik.simulate(iiwa, ftik.Circle(iiwa.position(ftik.scenarios.THETA0), 0.01, 1.0), [], "exact",
+                  q0=ftik.scenarios.THETA0, duration=0.003)  # fmt: skip
+    assert len(smooth_tick.signatures) == 1, smooth_tick.signatures
