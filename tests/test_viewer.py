@@ -572,8 +572,9 @@ def test_page_renders_arm_paths_and_locked_joints_in_chromium(replay: viewer.Rep
     assert replay.wait_for_client(30.0), "the page never opened the viewer's websocket"
     text = _wait_for_text(browser, "t = 2.00 s", 30.0)
     assert "paper-experiment" in text and "faulty: none" in text
-    # let the software renderer draw (3 s, longer on a loaded machine: up to 60 s until drawn)
-    before = _settled(browser, ARTIFACTS / "viewer-before-lock.png", lambda p: p["drawn"] > 20_000)
+    # let the software renderer draw the arm and the desired path (3 s, longer on a loaded machine:
+    # up to 60 s until drawn; once under load 5 the arm was drawn before the path)
+    before = _settled(browser, ARTIFACTS / "viewer-before-lock.png", lambda p: p["drawn"] > 20_000 and p["green"] > 150)
 
     replay.show(120)  # t = 12 s: joint7, joint3 and joint6 locked; pushed to the open page
     _wait_for_text(browser, "t = 12.00 s", 60.0)  # seconds; longer with software WebGL on a loaded machine
