@@ -8,12 +8,28 @@
   ``d = max_u (min_{x in A} u.x - max_{y in B} u.y)`` over unit directions ``u``, searched by a
   dense Fibonacci sphere then refined by Nelder-Mead on the two angles.
 * Samples of the shapes' surfaces, for brute-force distances.
+* A robot's capsules in the world frame from Pinocchio's frame placements (not ftik's damper).
 """
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
+import pinocchio as pin
 from scipy.optimize import minimize
+
+
+def world_capsules(robot: Any, q: np.ndarray) -> list[tuple[np.ndarray, np.ndarray, float]]:
+    """Each of ``robot.capsules`` (an :class:`ftik.Robot`'s) at ``q`` as ``(a, b, radius)`` in the
+    world frame [m], from Pinocchio's frame placements on a fresh ``data``."""
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, q)
+    out = []
+    for cap in robot.capsules:
+        m = data.oMf[robot.model.getFrameId(cap.frame)]
+        out.append((m.rotation @ cap.a + m.translation, m.rotation @ cap.b + m.translation, float(cap.radius)))
+    return out
 
 # ----------------------------------------------------------------------------- exact, separated
 

@@ -9,7 +9,6 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
-import pinocchio as pin
 import pytest
 
 import ftik
@@ -27,20 +26,10 @@ def run(name: str, solver: str = "pdnn", **options: object) -> ftik.Trajectory:
         return ftik.run_scenario(name, solver, **options)  # type: ignore[arg-type]
 
 
-def world_capsules(robot: ftik.Robot, q: np.ndarray) -> list[tuple[np.ndarray, np.ndarray, float]]:
-    data = robot.model.createData()
-    pin.framesForwardKinematics(robot.model, data, q)
-    out = []
-    for cap in robot.capsules:
-        m = data.oMf[robot.model.getFrameId(cap.frame)]
-        out.append((m.rotation @ cap.a + m.translation, m.rotation @ cap.b + m.translation, float(cap.radius)))
-    return out
-
-
 def reference_clearance(robot: ftik.Robot, q: np.ndarray, name: str) -> float:
     """The smallest distance over the scenario's pairs at ``q``, by the numpy reference."""
     sc = get_scenario(name)
-    caps = world_capsules(robot, q)
+    caps = ref.world_capsules(robot, q)
     best = np.inf
     for a, b, r in caps:
         for obs in sc.obstacles:

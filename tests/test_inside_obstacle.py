@@ -8,13 +8,13 @@ iterations the tick reports, not a time)."""
 from __future__ import annotations
 
 import numpy as np
-import pinocchio as pin
 import pytest
 from scipy.optimize import minimize
 
 import ftik
 from ftik.collision.shapes import Sphere
 from ftik.scenarios import get_scenario
+from tests import collision_reference as ref
 
 DT = 0.02  # a long period, so that the degraded mode's acceleration window leaves room to move [s]
 #: The work of one tick: the QP's inner iterations and the least violation's Newton steps, added
@@ -25,21 +25,11 @@ WORK_BOUND = 60
 CASES = 10
 
 
-def world_segments(robot: ftik.Robot, q: np.ndarray) -> list[tuple[np.ndarray, np.ndarray, float]]:
-    data = robot.model.createData()
-    pin.framesForwardKinematics(robot.model, data, q)
-    out = []
-    for cap in robot.capsules:
-        m = data.oMf[robot.model.getFrameId(cap.frame)]
-        out.append((m.rotation @ cap.a + m.translation, m.rotation @ cap.b + m.translation, float(cap.radius)))
-    return out
-
-
 def penetrating_scene(robot: ftik.Robot, rng: np.random.Generator) -> tuple[np.ndarray, list[Sphere], float]:
     """A random configuration and 1-3 balls, each centred inside one of the arm's moving capsules
     (so each is entered by 5-100 % of its radius): ``(q, balls, deepest signed distance [m])``."""
     q = rng.uniform(robot.q_min + 0.3, robot.q_max - 0.3)
-    segs = world_segments(robot, q)
+    segs = ref.world_capsules(robot, q)
     balls, deepest = [], 0.0
     for k in rng.choice(np.arange(1, len(segs)), size=rng.integers(1, 4), replace=False):
         a, b, r_cap = segs[k]
