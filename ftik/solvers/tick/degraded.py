@@ -21,7 +21,6 @@ from ...layout import constant, get, mat, put, vec
 from ...problem import Problem, rows, task
 from .._residuals import residuals
 from ..damped import DAMPED_MAX_ITER, damped_solve
-from ..dual_newton_core import ldl_solve
 from ..exact import TOLERANCE as EXACT_TOLERANCE
 from ..exact import dual_newton_kernel
 from ..status import BLOCKED, FAILED, INFEASIBLE, RAW_BLOCKED, RAW_INFEASIBLE, RAW_MAX_ITER, RAW_OPTIMAL, RAW_SKIPPED
@@ -35,6 +34,8 @@ Array = NDArray[np.float64]
 
 #: :func:`conclude`'s "the tick is settled" (any other value is the raw code to degrade with).
 SETTLED = constant(-1)
+#: ``True`` as an argument of compiled calls (a literal ``True`` compiles the callee once more).
+_YES = constant(True)
 
 #: The degraded mode's damping grows below this smallest singular value of ``J`` [m/rad]
 #: (:func:`degraded_problem`), and never falls below ``MIN_DAMPING`` [m^2/rad^2].
@@ -77,19 +78,7 @@ def aim(ctrl: Array, out: Array, vd: Array, jac: Array, lo: Array, hi: Array) ->
         for r in range(m):
             vd[r] = ffw[r] + gain * err[r]
         return True
-    # p = J_F J_F^T (J_F J_F^T + mu I)^-1 e (F: the joints free to move); mu > 0, so the (m, m)
-    # matrix is positive definite (a non-finite one leaves p = 0: the feed-forward alone)
-    gram = _free_gram(jac, lo, hi)
-    damped = gram.copy()
-    for a in range(m):
-        damped[a, a] += get(ctrl, Ctrl.DAMPING)
-    y = np.empty(m)
-    if not ldl_solve(damped, err, y):
-        y[:] = 0.0
-    p = np.zeros(m)
-    for a in range(m):
-        for b in range(m):
-            p[a] += gram[a, b] * y[b]
+    p = reach(ctrl, out, jac, lo, hi, err)
     for block in range(m // 3):
         vmax, acc = _caps(ctrl, block)
         e = _block_norm(p, w, block)
@@ -97,6 +86,156 @@ def aim(ctrl: Array, out: Array, vd: Array, jac: Array, lo: Array, hi: Array) ->
         for r in range(3 * block, 3 * block + 3):
             vd[r] = ffw[r] + scale * p[r]
     return False
+
+
+@nb.njit(cache=True, error_model="numpy", nogil=True)
+def reach(ctrl: Array, out: Array, jac: Array, lo: Array, hi: Array, err: Array) -> Array:  # pragma: no cover
+    r"""The part ``p`` (m,) of the error ``err`` the arm can act on at this pose (:func:`aim`).
+
+    In the eigenbasis of :math:`J_F J_F^T` (``F``: the joints free to move; eigenvalues
+    :math:`\sigma_i^2`, vectors :math:`w_i`) each component of the error keeps the fraction
+
+    .. math:: f_i = \frac{\sigma_i^2}{\sigma_i^2 + \mu}
+
+    (``mu`` = ``Ctrl.DAMPING``: :math:`p = J_F J_F^T (J_F J_F^T + \mu I)^{-1} e`), except near a
+    singular pose (:math:`\sigma_i < \sigma_0` = :data:`SINGULAR_SIGMA`, where the degraded
+    problem's own damping grows too) along a direction where moving towards the error takes the
+    arm *away* from it (:math:`\sigma_i` grows): there the damping is
+    :math:`\mu (\sigma_i / \sigma_0)^4`, the same at :math:`\sigma_0` and none at the singular
+    pose (:math:`f_i \to 1`). The fraction is what
+    keeps an unreachable target from being pushed against: at the best reachable point the error
+    lies along a singular direction, and pushing along it runs the arm through the singular pose
+    onto another branch. But the same direction is also the one an arm left at that pose by an
+    unreachable stretch must take when the path comes back within reach: a stretched arm reaches
+    inward by bending, which raises :math:`\sigma_i`. To first order the two cases are the same
+    (the Jacobian maps both directions alike); :func:`leaves_singularity` tells them apart by the
+    singular value's derivative along the motion, from the joint axes (second order). A damped
+    aim there, damped again by the degraded problem's own damping, had the arm crawl (its speed
+    along that direction falling as :math:`\sigma^3`) while the path moved on."""
+    m = jac.shape[0]
+    gram = _free_gram(jac, lo, hi)
+    mu = get(ctrl, Ctrl.DAMPING)
+    p = np.zeros(m)
+    for a in range(m):
+        for b in range(m):
+            if not math.isfinite(gram[a, b]):
+                return p  # a non-finite Jacobian leaves p = 0: the feed-forward alone
+    lam, w = np.linalg.eigh(gram)
+    for i in range(m):
+        ei = 0.0
+        for a in range(m):
+            ei += w[a, i] * err[a]
+        li = max(lam[i], 0.0)
+        damp = mu
+        if ei != 0.0 and 0.0 < li < SINGULAR_SIGMA**2 and leaves_singularity(ctrl, out, jac, lo, hi, w[:, i], ei):
+            damp = mu * (li / SINGULAR_SIGMA**2) ** 2  # fades to none at the singular pose
+        f = li / (li + damp) if li > 0.0 else 0.0
+        for a in range(m):
+            p[a] += f * ei * w[a, i]
+    return p
+
+
+@nb.njit(cache=True, error_model="numpy", nogil=True)
+def undamp_leaving(
+    ctrl: Array, out: Array, jac: Array, lo: Array, hi: Array, rhs: Array, mu: float
+) -> None:  # pragma: no cover - compiled
+    r"""Undo the degraded problem's damping along the directions whose demand leads away from a
+    singular pose: ``rhs`` (m,) is scaled, in the eigenbasis of :math:`J_F J_F^T`, by
+    :math:`(\sigma_i^2 + \mu) / \sigma_i^2` along each direction ``i`` where moving towards
+    its demand raises :math:`\sigma_i` (:func:`leaves_singularity`), so that the damped least
+    squares moves the joints as the undamped one, :math:`\sigma_i^{-1}` per unit of task
+    velocity (inside the box and its acceleration windows, which bound the motion).
+
+    The damping keeps the joint velocities bounded where the arm would otherwise swing *through*
+    a singular pose; an arm leaving one (a stretched arm that must bend to reach inward again)
+    needs the opposite: its task motion per joint motion is ~σ, and damped it crept out as σ².
+    Directions with :math:`\sigma_i = 0` are left as they are."""
+    m = jac.shape[0]
+    gram = _free_gram(jac, lo, hi)
+    for a in range(m):
+        for b in range(m):
+            if not math.isfinite(gram[a, b]):
+                return
+    lam, w = np.linalg.eigh(gram)
+    comp = np.zeros(m)
+    for i in range(m):
+        d = 0.0
+        for a in range(m):
+            d += w[a, i] * rhs[a]
+        if d != 0.0 and lam[i] > 0.0 and leaves_singularity(ctrl, out, jac, lo, hi, w[:, i], d):
+            for a in range(m):
+                comp[a] += (mu / lam[i]) * d * w[a, i]
+    for a in range(m):
+        rhs[a] += comp[a]
+
+
+@nb.njit(cache=True, error_model="numpy", nogil=True)
+def leaves_singularity(
+    ctrl: Array, out: Array, jac: Array, lo: Array, hi: Array, w: Array, e: float
+) -> bool:  # pragma: no cover - compiled
+    r"""Whether moving the end effector along ``sign(e) w`` (``w`` (m,) a unit left singular
+    vector of :math:`J_F`, ``F`` the joints with ``lo < hi``) raises its singular value
+    :math:`\sigma`: the joints move along :math:`y = J_F^T w` (the direction a damped
+    least-squares step takes for that task direction), and :math:`\dot\sigma = w^T \dot J(y)\,
+    y / \sigma` (:func:`jacobian_rate`)."""
+    m, n = jac.shape
+    y = np.zeros(n)
+    for j in range(n):
+        if lo[j] < hi[j]:
+            for a in range(m):
+                y[j] += jac[a, j] * w[a]
+    dz = jacobian_rate(ctrl, out, jac, y)
+    s = 0.0
+    for a in range(m):
+        s += w[a] * dz[a]
+    return s * e > 0.0
+
+
+@nb.njit(cache=True, error_model="numpy", nogil=True)
+def jacobian_rate(ctrl: Array, out: Array, jac: Array, y: Array) -> Array:  # pragma: no cover - compiled
+    r""":math:`\dot J(y)\, y` (m,): the task Jacobian's derivative along the joint velocity ``y``
+    (n,) [rad/s], applied to ``y`` (the end effector's acceleration at ``y`` with no joint
+    acceleration) [m/s^2, rad/s^2], in the task's rows (weighted for the pose task).
+
+    For a chain of revolute and prismatic joints (axes :math:`\omega_j` in the world frame, 0 for
+    a prismatic one: ``Out.AXES``, from Pinocchio's joint Jacobians; position columns
+    :math:`J_j`), column ``j`` of :math:`\dot J` is
+
+    .. math:: \dot J_j = \Big(\sum_{k \le j} y_k \omega_k\Big) \times J_j
+              + \omega_j \times \sum_{k > j} y_k J_k, \qquad
+              \dot\omega_j = \Big(\sum_{k < j} y_k \omega_k\Big) \times \omega_j
+
+    (a joint turns the columns of the joints after it on the chain as a rigid body, and moving the
+    end effector turns a column's lever arm; the pose task's angular rows are the axes). A joint
+    off the end effector's chain has a zero axis and column, and a smaller index than every joint
+    after it on the chain (Pinocchio numbers a parent before its children)."""
+    m, n = jac.shape
+    rw = vec(ctrl, Ctrl.ROW_WEIGHTS) if m == 6 else np.ones(3)  # the position task's rows: unweighted
+    axes = mat(out, Out.AXES)
+    ang = np.zeros((n, 3))  # ang[j]: sum over k <= j of y_k omega_k
+    acc = np.zeros(3)
+    for j in range(n):
+        for r in range(3):
+            acc[r] += y[j] * axes[j, r]
+            ang[j, r] = acc[r]
+    lin = np.zeros(3)  # sum over k > j of y_k J_k (unweighted position columns), from the tip
+    dz = np.zeros(m)
+    col = np.empty(3)
+    for j in range(n - 1, -1, -1):
+        for r in range(3):
+            col[r] = jac[r, j] / rw[r] if m == 6 else jac[r, j]
+        if y[j] != 0.0:
+            a, wj = ang[j], axes[j]
+            dz[0] += rw[0] * (a[1] * col[2] - a[2] * col[1] + wj[1] * lin[2] - wj[2] * lin[1]) * y[j]
+            dz[1] += rw[1] * (a[2] * col[0] - a[0] * col[2] + wj[2] * lin[0] - wj[0] * lin[2]) * y[j]
+            dz[2] += rw[2] * (a[0] * col[1] - a[1] * col[0] + wj[0] * lin[1] - wj[1] * lin[0]) * y[j]
+            if m == 6:
+                dz[3] += rw[3] * (a[1] * wj[2] - a[2] * wj[1]) * y[j]
+                dz[4] += rw[4] * (a[2] * wj[0] - a[0] * wj[2]) * y[j]
+                dz[5] += rw[5] * (a[0] * wj[1] - a[1] * wj[0]) * y[j]
+            for r in range(3):
+                lin[r] += y[j] * col[r]
+    return dz
 
 
 @nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
@@ -219,11 +358,13 @@ def degraded_problem(
             ja[i, j] = jac[i, j]
             acc -= jac[i, j] * centre[j]
         rhs[i] = acc
-        res = -acc
+        ja[i, n + i] = -rt
+    undamp_leaving(ctrl, out, jac, la[:n], ha[:n], rhs, mu)
+    for i in range(m):
+        res = -rhs[i]
         for j in range(n):
             res += jac[i, j] * w0[j]
         bound += res * res / mu
-        ja[i, n + i] = -rt
     bound = 2.0 * math.sqrt(bound) + 1.0
     for i in range(m):
         la[n + i], ha[n + i] = -bound, bound
@@ -314,7 +455,7 @@ def degrade(backend: int, ctrl: Array, prob: Array, out: Array, raw: int) -> int
     x[:n] = u
     it = get(out, Out.ITERATIONS)
     put(out, Out.ITERATIONS, float(work + steps) + (it if it > 0.0 else 0.0))
-    return degraded_answer(ctrl, prob, out, raw, x, True, centre)
+    return degraded_answer(ctrl, prob, out, raw, x, _YES, centre)
 
 
 @nb.njit(cache=True, error_model="numpy", nogil=True)

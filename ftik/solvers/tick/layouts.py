@@ -127,6 +127,7 @@ class Out(Layout):
     SHIFT = ("n",), "rad/s", "repetitive-motion shift d = c (q - q_rest) (0 where locked)"
     FALLBACK_U = ("n",), "rad/s", "least-squares fallback motion, when computed (FALLBACK_RAN)"
     POSITION = (3,), "m", "end-effector position"
+    AXES = ("n", 3), "", "joint axes in the world frame (Pinocchio's angular columns; 0 off the end effector's chain)"
     ROTATION_ERROR = (3,), "rad", "log3(R_d R^T), pose task"
     FEEDFORWARD = ("m",), "m/s", "the target's feed-forward part (the path's own velocity; 0 for the orientation)"
     ERROR = ("m",), "m", "the target's error part: r_d(t) - r, then the orientation error (weighted rows)"

@@ -171,7 +171,10 @@ def task(jac6t: Array, placements: Array, ctrl: Array, i: int, out: Array, prob:
     # joints off the end effector's chain (fingers, a head, a second arm) do not move it: their
     # columns of Pinocchio's joint Jacobians are their own motion, zero in the frame's Jacobian
     chain = vec(ctrl, Ctrl.CHAIN)
+    axes = mat(out, Out.AXES)
     for j in range(n):
+        for r in range(3):
+            axes[j, r] = jac6t[j, 3 + r] if chain[j] != 0.0 else 0.0
         if chain[j] == 0.0:
             for r in range(jac.shape[0]):
                 jac[r, j] = 0.0
