@@ -174,7 +174,7 @@ MUTANTS = [
       """f"{s['failed_ticks']} of {s['ticks']} ({unreachable}{blocked})\"""", ("tests/test_cli.py::test_run_writes_what_the_library_computes",),
       "the infeasible-ticks row counts the failed ticks"),
     M("cli-compact", "ftik/tools/cli.py", "    if 1e-2 <= abs(value) < 1e3:\n        return f\"{value:.3g}\"",
-      "    if 1e-2 <= abs(value) < 1e3:\n        return f\"{value:.2g}\"", ("tests/test_cli.py", "tests/test_smoothness.py"),
+      "    if 1e-2 <= abs(value) < 1e3:\n        return f\"{value:.2g}\"", ("tests/test_cli.py::test_compact_figures_of_the_per_joint_table",),
       "per-joint figures printed with two digits, not three"),
 ]
 

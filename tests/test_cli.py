@@ -201,6 +201,18 @@ def test_run_writes_what_the_library_computes(tmp_path: Path, capsys: pytest.Cap
     assert table_cell(text, "solver / dt").startswith(f"{summary['solver']} / {summary['dt']} s")
 
 
+@pytest.mark.parametrize(("value", "printed"), [
+    (1.23456, "1.23"), (-0.012345, "-0.0123"), (0.5, "0.5"), (123.456, "123"), (-2.25, "-2.25"),  # 3 digits
+    (1234.6, "1235"), (-9999.4, "-9999"),  # the integer to 9999
+    (12345.0, "1.2e4"), (110000.0, "1.1e5"), (0.00123, "1.2e-3"), (-1.4e-11, "-1.4e-11"),  # else 2 digits
+    (0.0, "0"), (None, "-"), (float("nan"), "-"), (float("inf"), "-"),
+])  # fmt: skip
+def test_compact_figures_of_the_per_joint_table(value: float | None, printed: str) -> None:
+    """The per-joint table's figures: 3 significant digits from 0.01 to 1000, the integer to 9999,
+    else 2 (expected strings written out by hand)."""
+    assert cli.compact(value) == printed
+
+
 def table_cell(text: str, label: str) -> str:
     """The value beside ``label`` in a printed rich table (its first line)."""
     import re
