@@ -14,7 +14,7 @@ from ftik.faults import known_faults
 from ftik.layout import mat
 from ftik.problem import Problem
 from ftik.robot import Robot
-from ftik.solvers.tick.degraded import jacobian_rate, leaves_singularity
+from ftik.solvers.tick.degraded import jacobian_rate, leaves_singularity, undamp_leaving
 from ftik.solvers.tick.layouts import Out
 from tests.arm_models import chain, write
 from tests.test_branches import random_tree
@@ -101,3 +101,43 @@ def test_a_stretched_arm_leaves_its_singular_pose_inward_only(iiwa: ftik.Robot, 
         plus = np.linalg.svd(iiwa.jacobian(q + h * sign * y)[:3], compute_uv=False)[-1]
         minus = np.linalg.svd(iiwa.jacobian(q - h * sign * y)[:3], compute_uv=False)[-1]
         assert (plus > minus) == leaves_singularity(ctrl._ctrl, out, jac, lo, hi, w, sign)
+
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_undamping_scales_the_leaving_directions_only(iiwa: ftik.Robot, seed: int) -> None:
+    """``undamp_leaving`` on random demands, at a stretched pose and at random ones: in the
+    eigenbasis of ``J J^T`` (numpy's), each component whose direction raises its singular value
+    (central differences of the singular values, independently of :func:`leaves_singularity`)
+    is scaled by ``(sigma_i^2 + mu) / sigma_i^2``, each one that lowers it is left as it was (a
+    direction along which the singular value is stationary, by symmetry, may go either way)."""
+    rng = np.random.default_rng(seed)
+    q = np.zeros(iiwa.nq)
+    q[3] = 0.03 if seed == 0 else 0.0
+    if seed:
+        q = rng.uniform(-1.0, 1.0, iiwa.nq)
+    ctrl, out, jac = _tick(iiwa, q)
+    lo, hi = np.full(iiwa.nq, -1.0), np.full(iiwa.nq, 1.0)
+    lam, vecs = np.linalg.eigh(jac @ jac.T)
+
+    def sigma(qq: np.ndarray, i: int) -> float:
+        jj = iiwa.jacobian(qq)[:3]
+        return float(np.sqrt(np.linalg.eigvalsh(jj @ jj.T))[i])
+
+    for mu in (1e-3, 1e-2):
+        for _ in range(3):
+            c = rng.normal(size=3)
+            rhs = vecs @ c
+            undamp_leaving(ctrl._ctrl, out, jac, lo, hi, rhs, mu)
+            got = vecs.T @ rhs
+            for i in range(3):
+                y = np.sign(c[i]) * (jac.T @ vecs[:, i])
+                h = 1e-5
+                rate = (sigma(q + h * y, i) - sigma(q - h * y, i)) / (2 * h)
+                scaled = c[i] * (lam[i] + mu) / lam[i]
+                if rate > 1e-7:
+                    assert got[i] == pytest.approx(scaled, rel=1e-9), (i, rate)
+                elif rate < -1e-7:
+                    assert got[i] == pytest.approx(c[i], rel=1e-9), (i, rate)
+                else:
+                    assert got[i] == pytest.approx(c[i], rel=1e-9) or got[i] == pytest.approx(scaled, rel=1e-9)
