@@ -14,7 +14,7 @@ from ftik.faults import known_faults
 from ftik.layout import mat
 from ftik.problem import Problem
 from ftik.robot import Robot
-from ftik.solvers.tick.degraded import jacobian_rate, leaves_singularity
+from ftik.solvers.tick.degraded import jacobian_rate, leaves_singularity, symmetric_eigen
 from ftik.solvers.tick.layouts import Out
 from tests.arm_models import chain, write
 from tests.test_branches import random_tree
@@ -101,3 +101,21 @@ def test_a_stretched_arm_leaves_its_singular_pose_inward_only(iiwa: ftik.Robot, 
         plus = np.linalg.svd(iiwa.jacobian(q + h * sign * y)[:3], compute_uv=False)[-1]
         minus = np.linalg.svd(iiwa.jacobian(q - h * sign * y)[:3], compute_uv=False)[-1]
         assert (plus > minus) == leaves_singularity(ctrl._ctrl, out, jac, lo, hi, w, sign)
+
+
+def test_symmetric_eigen_is_numpys() -> None:
+    """The degraded mode's small symmetric eigensolver (Jacobi rotations) against LAPACK's, on
+    random Gram matrices of 3 and 6 rows, some nearly singular."""
+    rng = np.random.default_rng(3)
+    for m in (3, 6):
+        for k in range(100):
+            a = rng.normal(size=(m, m + 4)) * rng.uniform(1e-4, 1.0, size=(m, 1))
+            g = a @ a.T
+            if k % 3 == 0:  # one direction ~1e-6 of the others
+                g[0] *= 1e-3
+                g[:, 0] *= 1e-3
+            lam, vecs = symmetric_eigen(g)
+            scale = np.abs(g).max()
+            np.testing.assert_allclose(lam, np.linalg.eigvalsh(g), rtol=0, atol=1e-13 * scale)
+            np.testing.assert_allclose(vecs @ np.diag(lam) @ vecs.T, g, rtol=0, atol=1e-13 * scale)
+            np.testing.assert_allclose(vecs.T @ vecs, np.eye(m), rtol=0, atol=1e-13)

@@ -21,6 +21,7 @@ from ...layout import constant, get, mat, put, vec
 from ...problem import Problem, rows, task
 from .._residuals import residuals
 from ..damped import DAMPED_MAX_ITER, damped_solve
+from ..dual_newton_core import ldl_solve
 from ..exact import TOLERANCE as EXACT_TOLERANCE
 from ..exact import dual_newton_kernel
 from ..status import BLOCKED, FAILED, INFEASIBLE, RAW_BLOCKED, RAW_INFEASIBLE, RAW_MAX_ITER, RAW_OPTIMAL, RAW_SKIPPED
@@ -68,13 +69,7 @@ def aim(ctrl: Array, out: Array, vd: Array, jac: Array, lo: Array, hi: Array) ->
     ffw, err = vec(out, Out.FEEDFORWARD), vec(out, Out.ERROR)
     dt, kp = get(ctrl, Ctrl.DT), get(ctrl, Ctrl.KP)
     gain = kp if kp > 0.0 else 1.0 / dt
-    exact = True
-    for block in range(m // 3):
-        vmax, acc = _caps(ctrl, block)
-        e = _block_norm(err, w, block)
-        if gain * e > min(math.sqrt(2.0 * acc * e), vmax):
-            exact = False
-    if exact:
+    if uncapped(ctrl, out, m):
         for r in range(m):
             vd[r] = ffw[r] + gain * err[r]
         return True
@@ -86,6 +81,23 @@ def aim(ctrl: Array, out: Array, vd: Array, jac: Array, lo: Array, hi: Array) ->
         for r in range(3 * block, 3 * block + 3):
             vd[r] = ffw[r] + scale * p[r]
     return False
+
+
+@nb.njit(cache=True, error_model="numpy", nogil=True)
+def uncapped(ctrl: Array, out: Array, m: int) -> bool:  # pragma: no cover - compiled
+    """Whether :func:`aim` keeps the target as it is: the whole error can be closed at the
+    target's own gain within the caps, in every block of three task rows (``m`` rows)."""
+    w = vec(ctrl, Ctrl.ROW_WEIGHTS)
+    err = vec(out, Out.ERROR)
+    dt, kp = get(ctrl, Ctrl.DT), get(ctrl, Ctrl.KP)
+    gain = kp if kp > 0.0 else 1.0 / dt
+    exact = True
+    for block in range(m // 3):
+        vmax, acc = _caps(ctrl, block)
+        e = _block_norm(err, w, block)
+        if gain * e > min(math.sqrt(2.0 * acc * e), vmax):
+            exact = False
+    return exact
 
 
 @nb.njit(cache=True, error_model="numpy", nogil=True)
@@ -120,7 +132,19 @@ def reach(ctrl: Array, out: Array, jac: Array, lo: Array, hi: Array, err: Array)
         for b in range(m):
             if not math.isfinite(gram[a, b]):
                 return p  # a non-finite Jacobian leaves p = 0: the feed-forward alone
-    lam, w = np.linalg.eigh(gram)
+    if _smallest_eigenvalue(gram) >= SINGULAR_SIGMA**2:
+        # away from singular poses: p = G (G + mu I)^-1 e, G positive semidefinite and mu > 0
+        damped = gram.copy()
+        for a in range(m):
+            damped[a, a] += mu
+        y = np.empty(m)
+        if not ldl_solve(damped, err, y):
+            y[:] = 0.0
+        for a in range(m):
+            for b in range(m):
+                p[a] += gram[a, b] * y[b]
+        return p
+    lam, w = symmetric_eigen(gram)
     for i in range(m):
         ei = 0.0
         for a in range(m):
@@ -156,13 +180,15 @@ def undamp_leaving(
         for b in range(m):
             if not math.isfinite(gram[a, b]):
                 return
-    lam, w = np.linalg.eigh(gram)
+    if _smallest_eigenvalue(gram) >= SINGULAR_SIGMA**2:
+        return  # no singular pose near: mu is MIN_DAMPING
+    lam, w = symmetric_eigen(gram)
     comp = np.zeros(m)
     for i in range(m):
         d = 0.0
         for a in range(m):
             d += w[a, i] * rhs[a]
-        if d != 0.0 and lam[i] > 0.0 and leaves_singularity(ctrl, out, jac, lo, hi, w[:, i], d):
+        if d != 0.0 and 0.0 < lam[i] < SINGULAR_SIGMA**2 and leaves_singularity(ctrl, out, jac, lo, hi, w[:, i], d):
             for a in range(m):
                 comp[a] += (mu / lam[i]) * d * w[a, i]
     for a in range(m):
@@ -210,32 +236,101 @@ def jacobian_rate(ctrl: Array, out: Array, jac: Array, y: Array) -> Array:  # pr
     off the end effector's chain has a zero axis and column, and a smaller index than every joint
     after it on the chain (Pinocchio numbers a parent before its children)."""
     m, n = jac.shape
-    rw = vec(ctrl, Ctrl.ROW_WEIGHTS) if m == 6 else np.ones(3)  # the position task's rows: unweighted
+    pose = m == 6
+    rw = vec(ctrl, Ctrl.ROW_WEIGHTS)
     axes = mat(out, Out.AXES)
-    ang = np.zeros((n, 3))  # ang[j]: sum over k <= j of y_k omega_k
-    acc = np.zeros(3)
+    # a: sum over k <= j of y_k omega_k, from the total down; l: sum over k > j of y_k J_k
+    ax = ay = az = 0.0
     for j in range(n):
-        for r in range(3):
-            acc[r] += y[j] * axes[j, r]
-            ang[j, r] = acc[r]
-    lin = np.zeros(3)  # sum over k > j of y_k J_k (unweighted position columns), from the tip
+        ax += y[j] * axes[j, 0]
+        ay += y[j] * axes[j, 1]
+        az += y[j] * axes[j, 2]
+    lx = ly = lz = 0.0
     dz = np.zeros(m)
-    col = np.empty(3)
     for j in range(n - 1, -1, -1):
-        for r in range(3):
-            col[r] = jac[r, j] / rw[r] if m == 6 else jac[r, j]
-        if y[j] != 0.0:
-            a, wj = ang[j], axes[j]
-            dz[0] += rw[0] * (a[1] * col[2] - a[2] * col[1] + wj[1] * lin[2] - wj[2] * lin[1]) * y[j]
-            dz[1] += rw[1] * (a[2] * col[0] - a[0] * col[2] + wj[2] * lin[0] - wj[0] * lin[2]) * y[j]
-            dz[2] += rw[2] * (a[0] * col[1] - a[1] * col[0] + wj[0] * lin[1] - wj[1] * lin[0]) * y[j]
-            if m == 6:
-                dz[3] += rw[3] * (a[1] * wj[2] - a[2] * wj[1]) * y[j]
-                dz[4] += rw[4] * (a[2] * wj[0] - a[0] * wj[2]) * y[j]
-                dz[5] += rw[5] * (a[0] * wj[1] - a[1] * wj[0]) * y[j]
-            for r in range(3):
-                lin[r] += y[j] * col[r]
+        yj = y[j]
+        if yj != 0.0:
+            # the unweighted position column (the position task's rows are unweighted)
+            cx, cy, cz = jac[0, j], jac[1, j], jac[2, j]
+            if pose:
+                cx, cy, cz = cx / rw[0], cy / rw[1], cz / rw[2]
+            wx, wy, wz = axes[j, 0], axes[j, 1], axes[j, 2]
+            gx = ay * cz - az * cy + wy * lz - wz * ly
+            gy = az * cx - ax * cz + wz * lx - wx * lz
+            gz = ax * cy - ay * cx + wx * ly - wy * lx
+            if pose:
+                dz[0] += rw[0] * gx * yj
+                dz[1] += rw[1] * gy * yj
+                dz[2] += rw[2] * gz * yj
+                dz[3] += rw[3] * (ay * wz - az * wy) * yj
+                dz[4] += rw[4] * (az * wx - ax * wz) * yj
+                dz[5] += rw[5] * (ax * wy - ay * wx) * yj
+            else:
+                dz[0] += gx * yj
+                dz[1] += gy * yj
+                dz[2] += gz * yj
+            lx += yj * cx
+            ly += yj * cy
+            lz += yj * cz
+            ax -= yj * wx
+            ay -= yj * wy
+            az -= yj * wz
     return dz
+
+
+@nb.njit(cache=True, error_model="numpy", nogil=True)
+def symmetric_eigen(a: Array) -> tuple[Array, Array]:  # pragma: no cover - compiled
+    """Eigenvalues (m,), ascending, and unit eigenvectors (m, m), one per column, of the small
+    symmetric ``a`` (m, m), by cyclic Jacobi rotations (to rounding: a task's 3 or 6 rows; no
+    LAPACK call, whose set-up costs more than the rotations at this size)."""
+    m = a.shape[0]
+    d = a.copy()
+    v = np.zeros((m, m))
+    for k in range(m):
+        v[k, k] = 1.0
+    for _ in range(50):
+        off = 0.0
+        for p in range(m):
+            for q in range(p + 1, m):
+                off += d[p, q] * d[p, q]
+        if off <= (1e-15 * _trace_abs(d)) ** 2:
+            break
+        for p in range(m):
+            for q in range(p + 1, m):
+                if d[p, q] == 0.0:
+                    continue
+                theta = (d[q, q] - d[p, p]) / (2.0 * d[p, q])
+                t = (1.0 if theta >= 0.0 else -1.0) / (abs(theta) + math.sqrt(theta * theta + 1.0))
+                c = 1.0 / math.sqrt(t * t + 1.0)
+                s = t * c
+                for k in range(m):  # d <- d J (columns p, q)
+                    dkp, dkq = d[k, p], d[k, q]
+                    d[k, p], d[k, q] = c * dkp - s * dkq, s * dkp + c * dkq
+                for k in range(m):  # d <- J^T d (rows p, q)
+                    dpk, dqk = d[p, k], d[q, k]
+                    d[p, k], d[q, k] = c * dpk - s * dqk, s * dpk + c * dqk
+                for k in range(m):
+                    vkp, vkq = v[k, p], v[k, q]
+                    v[k, p], v[k, q] = c * vkp - s * vkq, s * vkp + c * vkq
+    lam = np.empty(m)
+    for k in range(m):
+        lam[k] = d[k, k]
+    for k in range(1, m):  # insertion sort, ascending, the columns of v along
+        j = k
+        while j > 0 and lam[j - 1] > lam[j]:
+            lam[j - 1], lam[j] = lam[j], lam[j - 1]
+            for r in range(m):
+                v[r, j - 1], v[r, j] = v[r, j], v[r, j - 1]
+            j -= 1
+    return lam, v
+
+
+@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
+def _trace_abs(d: Array) -> float:  # pragma: no cover - compiled
+    s = 0.0
+    for k in range(d.shape[0]):
+        s += abs(d[k, k])
+    return s
 
 
 @nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
@@ -274,7 +369,13 @@ def min_singular2(jac: Array, lo: Array, hi: Array) -> float:  # pragma: no cove
     """The smallest eigenvalue of ``J_F J_F^T`` (m, m), ``F`` the joints the box lets move
     (``lo < hi``; a locked joint's column does not count): the square of the free Jacobian's
     smallest singular value [m^2/rad^2] (closed form for three rows, LAPACK otherwise)."""
-    g = _free_gram(jac, lo, hi)
+    return _smallest_eigenvalue(_free_gram(jac, lo, hi))
+
+
+@nb.njit(cache=True, error_model="numpy", nogil=True)
+def _smallest_eigenvalue(g: Array) -> float:  # pragma: no cover - compiled
+    """The smallest eigenvalue of the symmetric positive semidefinite ``g`` (m, m), clipped at 0
+    (closed form for three rows, LAPACK otherwise)."""
     m = g.shape[0]
     if m != 3:
         return max(0.0, np.linalg.eigvalsh(g)[0])
@@ -496,5 +597,4 @@ def shortcut(ctrl: Array, prob: Array, out: Array) -> bool:  # pragma: no cover 
     ``J u = v`` would re-demand the whole error in one tick)."""
     if get(ctrl, Ctrl.DEGRADED) == 0.0:
         return False
-    jac = mat(prob, Problem.JACOBIAN)
-    return not aim(ctrl, out, np.empty(jac.shape[0]), jac, vec(out, Out.LOWER), vec(out, Out.UPPER))
+    return not uncapped(ctrl, out, mat(prob, Problem.JACOBIAN).shape[0])
