@@ -14,7 +14,13 @@ from ftik.faults import known_faults
 from ftik.layout import mat
 from ftik.problem import Problem
 from ftik.robot import Robot
-from ftik.solvers.tick.degraded import jacobian_rate, leaves_singularity, undamp_leaving
+from ftik.solvers.tick.degraded import (
+    SINGULAR_SIGMA,
+    jacobian_rate,
+    leaves_singularity,
+    symmetric_eigen,
+    undamp_leaving,
+)
 from ftik.solvers.tick.layouts import Out
 from tests.arm_models import chain, write
 from tests.test_branches import random_tree
@@ -103,41 +109,60 @@ def test_a_stretched_arm_leaves_its_singular_pose_inward_only(iiwa: ftik.Robot, 
         assert (plus > minus) == leaves_singularity(ctrl._ctrl, out, jac, lo, hi, w, sign)
 
 
+def test_symmetric_eigen_is_numpys() -> None:
+    """The degraded mode's small symmetric eigensolver (Jacobi rotations) against LAPACK's, on
+    random Gram matrices of 3 and 6 rows, some nearly singular."""
+    rng = np.random.default_rng(3)
+    for m in (3, 6):
+        for k in range(100):
+            a = rng.normal(size=(m, m + 4)) * rng.uniform(1e-4, 1.0, size=(m, 1))
+            g = a @ a.T
+            if k % 3 == 0:  # one direction ~1e-6 of the others
+                g[0] *= 1e-3
+                g[:, 0] *= 1e-3
+            lam, vecs = symmetric_eigen(g)
+            scale = np.abs(g).max()
+            np.testing.assert_allclose(lam, np.linalg.eigvalsh(g), rtol=0, atol=1e-13 * scale)
+            np.testing.assert_allclose(vecs @ np.diag(lam) @ vecs.T, g, rtol=0, atol=1e-13 * scale)
+            np.testing.assert_allclose(vecs.T @ vecs, np.eye(m), rtol=0, atol=1e-13)
+
 
 @pytest.mark.parametrize("seed", range(3))
 def test_undamping_scales_the_leaving_directions_only(iiwa: ftik.Robot, seed: int) -> None:
-    """``undamp_leaving`` on random demands, at a stretched pose and at random ones: in the
-    eigenbasis of ``J J^T`` (numpy's), each component whose direction raises its singular value
-    (central differences of the singular values, independently of :func:`leaves_singularity`)
-    is scaled by ``(sigma_i^2 + mu) / sigma_i^2``, each one that lowers it is left as it was (a
-    direction along which the singular value is stationary, by symmetry, may go either way)."""
+    """``undamp_leaving`` on random demands at nearly stretched iiwa poses: in the eigenbasis of
+    ``J J^T`` (numpy's), each component below the singular threshold (``sigma_i < sigma_0``)
+    whose direction raises its singular value (central differences of the singular values,
+    independently of :func:`leaves_singularity`) is scaled by ``(sigma_i^2 + mu) / sigma_i^2``,
+    every other one is left as it was (a direction along which the singular value is
+    stationary may go either way)."""
     rng = np.random.default_rng(seed)
-    q = np.zeros(iiwa.nq)
-    q[3] = 0.03 if seed == 0 else 0.0
-    if seed:
-        q = rng.uniform(-1.0, 1.0, iiwa.nq)
+    q = rng.normal(scale=0.05, size=iiwa.nq)  # near the upright, stretched arm
     ctrl, out, jac = _tick(iiwa, q)
     lo, hi = np.full(iiwa.nq, -1.0), np.full(iiwa.nq, 1.0)
     lam, vecs = np.linalg.eigh(jac @ jac.T)
+    assert lam[0] < SINGULAR_SIGMA**2
 
     def sigma(qq: np.ndarray, i: int) -> float:
         jj = iiwa.jacobian(qq)[:3]
         return float(np.sqrt(np.linalg.eigvalsh(jj @ jj.T))[i])
 
+    seen = 0
     for mu in (1e-3, 1e-2):
-        for _ in range(3):
+        for _ in range(4):
             c = rng.normal(size=3)
             rhs = vecs @ c
             undamp_leaving(ctrl._ctrl, out, jac, lo, hi, rhs, mu)
             got = vecs.T @ rhs
             for i in range(3):
                 y = np.sign(c[i]) * (jac.T @ vecs[:, i])
-                h = 1e-5
+                h = 1e-6
                 rate = (sigma(q + h * y, i) - sigma(q - h * y, i)) / (2 * h)
                 scaled = c[i] * (lam[i] + mu) / lam[i]
-                if rate > 1e-7:
-                    assert got[i] == pytest.approx(scaled, rel=1e-9), (i, rate)
-                elif rate < -1e-7:
+                if lam[i] >= SINGULAR_SIGMA**2 or rate < -1e-7:
                     assert got[i] == pytest.approx(c[i], rel=1e-9), (i, rate)
+                elif rate > 1e-7:
+                    assert got[i] == pytest.approx(scaled, rel=1e-9), (i, rate)
+                    seen += 1
                 else:
                     assert got[i] == pytest.approx(c[i], rel=1e-9) or got[i] == pytest.approx(scaled, rel=1e-9)
+    assert seen  # the scaling itself was checked
