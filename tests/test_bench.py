@@ -297,6 +297,16 @@ def test_feasible_and_infeasible_ticks_are_split(unreachable: bench.BenchResult)
         assert r.closed_loop_fallback_ticks is not None and r.closed_loop_fallback_ticks > 0
 
 
+def test_deviation_from_exact_on_unreachable_problems(unreachable: bench.BenchResult) -> None:
+    """On the unreachable problems too, every backend's solve is compared with exact's solve of
+    the same QP (its least-squares fallback), not with the closed loop's degraded-mode command
+    (1.6e-2 rad/s away, which flagged exact itself as off)."""
+    res = unreachable
+    for r in res.records:
+        assert r.max_deviation_from_exact is not None and r.within_bound, (r.solver, r.max_deviation_from_exact)
+    assert res.record("exact").max_deviation_from_exact <= 1e-12
+
+
 def test_tails_floor_and_iterations_are_consistent(unreachable: bench.BenchResult) -> None:
     res = unreachable
     floor = res.floor

@@ -17,6 +17,7 @@ from ftik.qp import FaultSetQP
 from ftik.robot import Robot, load_robot
 from ftik.scenarios import Scenario, get_scenario, run_scenario, scenario_start
 from ftik.simulation import simulate
+from ftik.solvers import Solver
 from ftik.trajectory import Trajectory
 
 Array = NDArray[np.float64]
@@ -36,7 +37,10 @@ class Recording:
         known: What the controller knew about the faults at each tick.
         targets: ``r_d(t + dt)`` [m], (T, 3), the position each tick aims at.
         qps: The tick's :class:`FaultSetQP`.
-        reference: ``exact``'s solution of each [rad/s], (T, n).
+        reference: ``exact``'s solution of each [rad/s], (T, n): the closed-loop tick's on a
+            feasible problem (its unique optimum), ``Solver("exact").solve``'s on an infeasible
+            one (the least-squares fallback, what every backend's solve of that QP returns; the
+            tick itself answered with the degraded mode, which depends on the ticks before).
         feasible: Whether each problem is feasible (``exact`` needed no fallback), (T,).
         q0: The start configuration [rad], (n,).
         path_size: The path's size [m] given (``None``: the scenario's).
@@ -133,6 +137,13 @@ def record_problems(
             aware=sc.aware,
             on_tick=keep,
         )
+    # an unreachable tick's controller answer is its degraded mode's (it depends on the ticks
+    # before); what every backend's Solver.solve returns on that QP alone is the least-squares
+    # fallback: the reference there is exact's
+    solver = Solver("exact")
+    for k, feasible in enumerate(feas):
+        if not feasible:
+            ref[k] = solver.solve(qps[k]).x
     schedule = FaultSchedule.of(faults, robot)
     targets = np.array([path.position(float(t) + sc.dt) for t in traj.t])
     return Recording(
