@@ -318,8 +318,8 @@ def check_ticks(duration: float, dt: float) -> int:
 
 
 def compact(value: float | None) -> str:
-    """A figure in at most 7 characters: 3 significant digits from 0.01 to 1000, the integer to
-    9999, else 2 (``1.1e5``, ``-1.4e-11``); ``-`` for none."""
+    """A figure in at most 8 characters (``-1.4e-11``): 3 significant digits from 0.01 to 1000,
+    the integer to 9999, else 2 (``1.1e5``); ``-`` for none."""
     if value is None or not math.isfinite(value):
         return "-"
     if value == 0.0:
