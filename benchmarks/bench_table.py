@@ -16,7 +16,9 @@ command and the notes. With ``--json`` it only renders an earlier ``bench.json``
 
 ``--headline`` prints the README's small table instead (accuracy and tick time, one row per
 controller, the command and the machine under it); ``--readme FILE`` also writes it into FILE
-between the lines ``<!-- bench-headline -->`` and ``<!-- /bench-headline -->``.
+between the lines ``<!-- figures: bench-headline -->`` and ``<!-- /figures: bench-headline -->``
+(``python benchmarks/regenerate.py --only bench-headline`` writes it into the README and the
+benchmark page from one run).
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ from pathlib import Path
 
 from ftik.tools.bench import BenchResult, machine_line, markdown_table, plot_bench, run_bench, write_json
 
-START, END = "<!-- bench-headline -->", "<!-- /bench-headline -->"
+START, END = "<!-- figures: bench-headline -->", "<!-- /figures: bench-headline -->"
 
 
 def _e(value: float | None) -> str:

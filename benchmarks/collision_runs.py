@@ -37,26 +37,38 @@ def row(name: str, label: str, traj: ftik.Trajectory) -> list[str]:
             f"{s['median_solve_us']:.1f} / {s['p99_solve_us']:.1f}"]  # fmt: skip
 
 
+HEADER = ["scenario", "run", "min clearance [mm]", "closest pair", "max error [m]", "last 1 s [m]", "blocked",
+          "unreachable", "solve median / p99 [µs]"]  # fmt: skip
+
+
+def rows(solver: str = "pdnn", duration: float | None = None, echo: bool = False) -> list[list[str]]:
+    """Every scenario run every way (module doc), ``duration`` [s] (``None``: the scenario's)."""
+    out = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ftik.InfeasibleTicksWarning)
+        for name in SCENARIOS:
+            for label, options in WAYS:
+                traj = ftik.run_scenario(name, solver, duration=duration, **options)  # type: ignore[arg-type]
+                out.append(row(name, label, traj))
+                if echo:
+                    print(" | ".join(out[-1]), flush=True)
+    return out
+
+
+def markdown(table: list[list[str]]) -> list[str]:
+    """The rows as the how-to page's Markdown table."""
+    lines = ["| " + " | ".join(HEADER) + " |", "|" + "---|" * len(HEADER)]
+    return lines + ["| " + " | ".join(c.replace("|", "\\|") for c in r) + " |" for r in table]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--solver", default="pdnn")
     parser.add_argument("--markdown", action="store_true", help="print a Markdown table")
     args = parser.parse_args()
-    header = ["scenario", "run", "min clearance [mm]", "closest pair", "max error [m]", "last 1 s [m]", "blocked",
-              "unreachable", "solve median / p99 [µs]"]  # fmt: skip
-    rows = []
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", ftik.InfeasibleTicksWarning)
-        for name in SCENARIOS:
-            for label, options in WAYS:
-                rows.append(row(name, label, ftik.run_scenario(name, args.solver, **options)))  # type: ignore[arg-type]
-                print(" | ".join(rows[-1]) if not args.markdown else "", end="\n" if not args.markdown else "",
-                      flush=True)  # fmt: skip
+    table = rows(args.solver, echo=not args.markdown)
     if args.markdown:
-        print("| " + " | ".join(header) + " |")
-        print("|" + "---|" * len(header))
-        for r in rows:
-            print("| " + " | ".join(c.replace("|", "\\|") for c in r) + " |")
+        print("\n".join(markdown(table)))
     print(f"solver {args.solver}; numpy {np.__version__}")
 
 

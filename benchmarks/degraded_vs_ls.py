@@ -139,6 +139,50 @@ def compare(robot: ftik.Robot, case: Case, backend: str, dt: float, aware: bool 
     }
 
 
+def table(robot: ftik.Robot, cases: int = 40, seed: int = 0, dt: float = 1e-2, backends: str = "pdnn,exact",
+          blind: bool = False, echo: bool = False) -> list[dict[str, Any]]:
+    """Every case (the vertical circle, then ``cases`` random ones) by every backend: its
+    :func:`compare` row, with its ``index``."""
+    rows: list[dict[str, Any]] = []
+    all_cases = [vertical_circle_case(robot), *draw_cases(robot, cases, seed)]
+    for i, case in enumerate(all_cases):
+        for backend in backends.split(","):
+            r = compare(robot, case, backend, dt, aware=not blind)
+            r["index"] = i
+            rows.append(r)
+            if echo:
+                flag = "  WORSE" if r["worse"] else ""
+                print(f"{i:3d} {backend:7s} {r['smooth_max_m']:14.4f} {r['ls_max_m']:10.4f} {r['lag_s']:7.2f} "
+                      f"{r['smooth_degraded']:10d} {r['ls_degraded']:7d}  {case.label}{flag}", flush=True)  # fmt: skip
+    return rows
+
+
+def summary(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per backend: cases, worse cases (module doc), cases with degraded ticks, the largest
+    excess over least squares [m] and the largest return lag [s]."""
+    out = []
+    for backend in dict.fromkeys(r["backend"] for r in rows):
+        mine = [r for r in rows if r["backend"] == backend]
+        out.append({"backend": backend, "cases": len(mine), "worse": sum(r["worse"] for r in mine),
+                    "unreachable": sum(r["ls_degraded"] > 0 for r in mine),
+                    "worse_cases": [r["index"] for r in mine if r["worse"]],
+                    "max_excess_m": max(r["smooth_max_m"] - r["ls_max_m"] for r in mine),
+                    "max_lag_s": max(r["lag_s"] for r in mine)})  # fmt: skip
+    return out
+
+
+def markdown(rows: list[dict[str, Any]]) -> list[str]:
+    """The summary as a Markdown table (the limitations page's)."""
+    lines = ["| backend | cases | worse (cases #) | with degraded ticks | largest excess over LS [mm] | "
+             "largest return lag [s] |", "|---|---|---|---|---|---|"]  # fmt: skip
+    for s in summary(rows):
+        lag = "inf" if math.isinf(s["max_lag_s"]) else f"{s['max_lag_s']:.2f}"
+        which = ", ".join(str(i) for i in s["worse_cases"]) or "-"
+        lines.append(f"| {s['backend']} | {s['cases']} | {s['worse']} ({which}) | {s['unreachable']} | "
+                     f"{s['max_excess_m'] * 1e3:.1f} | {lag} |")  # fmt: skip
+    return lines
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", type=int, default=40)
@@ -147,32 +191,23 @@ def main() -> None:
     ap.add_argument("--backends", default="pdnn,exact")
     ap.add_argument("--blind", action="store_true", help="the controller is not told the locks (aware=False)")
     ap.add_argument("--json", default=None, help="also write the rows here")
+    ap.add_argument("--markdown", action="store_true", help="print only the summary, as a Markdown table")
     args = ap.parse_args()
     robot = ftik.load_robot("iiwa7")
-    print(f"machine: {machine_line(machine_info())}")
-    print(f"command: python benchmarks/degraded_vs_ls.py --cases {args.cases} --seed {args.seed} --dt {args.dt} "
-          f"--backends {args.backends}" + (" --blind" if args.blind else ""))  # fmt: skip
-    print(f"{'#':>3s} {'backend':7s} {'smooth max [m]':>14s} {'LS max [m]':>10s} {'lag [s]':>7s} "
-          f"{'deg. ticks':>10s} {'LS deg.':>7s}  case")  # fmt: skip
-    rows: list[dict[str, Any]] = []
-    cases = [vertical_circle_case(robot), *draw_cases(robot, args.cases, args.seed)]
-    for i, case in enumerate(cases):
-        for backend in args.backends.split(","):
-            r = compare(robot, case, backend, args.dt, aware=not args.blind)
-            r["index"] = i
-            rows.append(r)
-            flag = "  WORSE" if r["worse"] else ""
-            print(f"{i:3d} {backend:7s} {r['smooth_max_m']:14.4f} {r['ls_max_m']:10.4f} {r['lag_s']:7.2f} "
-                  f"{r['smooth_degraded']:10d} {r['ls_degraded']:7d}  {case.label}{flag}", flush=True)  # fmt: skip
-    for backend in args.backends.split(","):
-        mine = [r for r in rows if r["backend"] == backend]
-        excess = max(r["smooth_max_m"] - r["ls_max_m"] for r in mine)
-        lag = max(r["lag_s"] for r in mine)
-        worse = sum(r["worse"] for r in mine)
-        unreach = sum(r["ls_degraded"] > 0 for r in mine)
-        lag_s = "inf" if math.isinf(lag) else f"{lag:.2f}"
-        print(f"{backend}: {worse} of {len(mine)} cases worse ({unreach} with degraded ticks); "
-              f"largest excess over LS {excess * 1e3:.1f} mm, largest lag {lag_s} s")
+    if not args.markdown:
+        print(f"machine: {machine_line(machine_info())}")
+        print(f"command: python benchmarks/degraded_vs_ls.py --cases {args.cases} --seed {args.seed} --dt {args.dt} "
+              f"--backends {args.backends}" + (" --blind" if args.blind else ""))  # fmt: skip
+        print(f"{'#':>3s} {'backend':7s} {'smooth max [m]':>14s} {'LS max [m]':>10s} {'lag [s]':>7s} "
+              f"{'deg. ticks':>10s} {'LS deg.':>7s}  case")  # fmt: skip
+    rows = table(robot, args.cases, args.seed, args.dt, args.backends, args.blind, echo=not args.markdown)
+    if args.markdown:
+        print("\n".join(markdown(rows)))
+    else:
+        for s in summary(rows):
+            lag_s = "inf" if math.isinf(s["max_lag_s"]) else f"{s['max_lag_s']:.2f}"
+            print(f"{s['backend']}: {s['worse']} of {s['cases']} cases worse ({s['unreachable']} with degraded ticks); "
+                  f"largest excess over LS {s['max_excess_m'] * 1e3:.1f} mm, largest lag {lag_s} s")
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(rows, fh, indent=1)

@@ -87,6 +87,7 @@ class Tally:
     max_time_s: float = 0.0
     examples: list[str] = field(default_factory=list)  # first few crashes / flags, for debugging
     slowest: str = ""  # the case that took max_time_s
+    failures: list[str] = field(default_factory=list)  # the first few ``failed`` cases, to say what they are
 
     def add(self, outcome: str, flags: tuple[str, ...] = (), seconds: float = 0.0, note: str = "") -> None:
         self.cases += 1
@@ -97,10 +98,13 @@ class Tally:
             self.max_time_s, self.slowest = seconds, note[:400]
         if (outcome == "crash" or flags) and len(self.examples) < 5:
             self.examples.append(f"{outcome} {flags}: {note}"[:400])
+        if outcome == "failed" and len(self.failures) < 5:
+            self.failures.append(note[:400])
 
     def as_dict(self) -> dict[str, Any]:
         return {"cases": self.cases, "outcomes": dict(self.outcomes), "flags": dict(self.flags),
-                "max_time_s": self.max_time_s, "examples": self.examples, "slowest": self.slowest}
+                "max_time_s": self.max_time_s, "examples": self.examples, "slowest": self.slowest,
+                "failures": self.failures}
 
 
 class FdCapture:
@@ -407,6 +411,9 @@ def run_simulate(rng: np.random.Generator, count: int, cap: FdCapture, tally: Ta
         if cls == "answered":
             s = traj.summary()
             cls = "failed" if s["failed_ticks"] else ("infeasible+fallback" if s["fallback_ticks"] else "optimal")
+            err = (f"{s['failed_ticks']} failed / {s['fallback_ticks']} fallback of {s['ticks']} ticks, dt {dt:.3g} s, "
+                   f"radius {radius} m, {len(faults)} faults, observer {observer is not None}, "
+                   f"noise {plant is not None}")  # fmt: skip
             if not all(np.all(np.isfinite(a)) for a in (traj.q, traj.qd, traj.x)):
                 flags.append("nan")
             for f in faults:
@@ -1023,20 +1030,49 @@ def report(tallies: dict[str, Tally]) -> str:
     return "\n".join(rows)
 
 
+#: The outcome classes, in the tables' order.
+CLASSES = ("optimal", "infeasible+fallback", "time_limit+fallback", "failed", "answered", "invalid", "crash")
+
+
+def markdown(tallies: dict[str, Tally]) -> list[str]:
+    """:func:`report` as a Markdown table (the results page's), one row per entry point; the
+    flags (expected none) in the last column."""
+    heads = ["optimal", "infeasible + fallback", "time limit + fallback", "failed", "answered", "invalid input",
+             "crash"]  # fmt: skip
+    lines = ["| entry point | cases | " + " | ".join(heads) + " | flags | max [ms] |",
+             "|---" * (len(heads) + 4) + "|"]  # fmt: skip
+    totals: Counter[str] = Counter()
+    flags: Counter[str] = Counter()
+    n = 0
+    for name, t in tallies.items():
+        n += t.cases
+        totals.update(t.outcomes)
+        flags.update(t.flags)
+        shown = ", ".join(f"{k} {v}" for k, v in sorted(t.flags.items())) or "-"
+        lines.append(f"| {name} | {t.cases} | " + " | ".join(str(t.outcomes.get(c, 0)) for c in CLASSES)
+                     + f" | {shown} | {1e3 * t.max_time_s:.2f} |")  # fmt: skip
+    shown = ", ".join(f"{k} {v}" for k, v in sorted(flags.items())) or "none"
+    lines.append(f"| **total** | {n} | " + " | ".join(str(totals.get(c, 0)) for c in CLASSES) + f" | {shown} |  |")
+    return lines
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--scale", type=float, default=1.0, help="fraction of the full case counts")
     ap.add_argument("--seed", type=int, default=0, help="seed of every generator")
     ap.add_argument("--parts", default="api,solve,simulate,cli,urdf,collision", help="comma-separated subset")
     ap.add_argument("--json", default=None, help="write the tallies here")
+    ap.add_argument("--markdown", action="store_true", help="print the table as Markdown (the results page's)")
     args = ap.parse_args()
     t0 = time.perf_counter()
     tallies = run(args.scale, args.seed, tuple(args.parts.split(",")))
-    print(report(tallies))
+    print("\n".join(markdown(tallies)) if args.markdown else report(tallies))
     print(f"wall {time.perf_counter() - t0:.1f} s, seed {args.seed}, scale {args.scale:g}")
     for name, t in tallies.items():
         for ex in t.examples:
             print(f"  {name}: {ex}")
+        for ex in t.failures:
+            print(f"  {name} failed: {ex}")
     if args.json:
         Path(args.json).write_text(json.dumps({k: t.as_dict() for k, t in tallies.items()}, indent=2) + "\n")
 

@@ -66,6 +66,11 @@ NOTES = {
     "drake": "DoDifferentialInverseKinematics on a MultibodyPlant, translational velocity only, URDF position limits "
     "(reached within one step), locks as velocity bounds [0, 0], OSQP eps 1e-10; out of reach it scales the "
     "motion down (kStuck under 1 %) instead of a least-squares motion; answers checked against Drake's own box",
+    "pdnn-rest": "identical problems: the recorded QPs hold no repetitive-motion shift, so the solve and deviation "
+    "columns are the pdnn backend's; the tick and the closed loop are this controller's",
+    "pdnn-accel": "identical problems: the recorded QPs hold the recording's acceleration windows, not this "
+    "controller's, so the solve and deviation columns are the pdnn backend's; the tick and the closed loop are "
+    "this controller's",
     "pdnn-ode": "closed loop only: no per-problem answer, deviation from exact N/A; "
     "tick = ClosedLoopPDNN.advance timed by ftik.simulate",
 }
