@@ -144,7 +144,7 @@ def hostile_check() -> list[dict[str, Any]]:
             for k, t in tallies.items()]  # fmt: skip
 
 
-def _bench(solvers: list[str], duration: float | None, command: str) -> Any:
+def _bench(solvers: list[str] | None, duration: float | None, command: str) -> Any:
     from ftik.tools.bench import run_bench
 
     return run_bench("paper-circle", solvers, 3, duration, None, command)
@@ -172,6 +172,13 @@ def integrators_check() -> list[dict[str, Any]]:
     keys = ("solver", "max_deviation_from_exact", "max_equality_residual", "max_bound_violation",
             "max_position_error_m", "median_iterations", "max_iterations", "failures")  # fmt: skip
     return [{k: getattr(r, k) for k in keys} for r in result.records]
+
+
+def full_block() -> list[str]:
+    """``bench_table.py``: every installed backend and the baselines on the whole paper circle."""
+    from ftik.tools.bench import markdown_table
+
+    return markdown_table(_bench(None, None, "python benchmarks/bench_table.py")).splitlines()
 
 
 def headline_block() -> list[str]:
@@ -318,6 +325,8 @@ FIGURES = [
            hostile_check, "max [ms] and the wall time"),
     Figure("integrators", ("docs/results/benchmark.md",), FIGURE_COMMANDS["integrators"], integrators_block,
            integrators_check, "solve, bare-call and tick times (ratios to the fastest beside them)"),
+    Figure("bench-full", ("docs/results/benchmark.md",), "python benchmarks/bench_table.py", full_block, None,
+           "solve, bare-call and tick times (ratios to the fastest beside them)"),
     Figure("soak", ("docs/results/limitations.md",),
            "python benchmarks/soak.py --minutes 10 --observer --probe --noise 1e-3", soak_block, None,
            "µs a tick and wall time"),
@@ -333,8 +342,6 @@ FIGURES = [
 #: The figures the pages quote that are not under markers yet: ``(page, what, command)``; a
 #: command of ``None`` means no script prints that figure yet.
 NOT_REGENERATED = [
-    ("docs/results/benchmark.md", "the full table and the worst ticks (all backends, 30 s; ~20 min)",
-     "python benchmarks/bench_table.py --out ftik-out/bench-paper-circle"),
     ("docs/results/benchmark.md", "placo and Drake as peers (needs the placo venv)",
      "python benchmarks/bench_table.py --scenario paper-circle --solvers pdnn,exact,placo,drake,pink,mink "
      "--duration 12 --repeat 3 --headline"),
@@ -346,7 +353,8 @@ NOT_REGENERATED = [
      "python benchmarks/pdnn_methods.py"),
     ("docs/results/beyond.md", "repeatable motion over 120 turns (~8 min)",
      "python benchmarks/beyond_paper.py --parts repeatable"),
-    ("docs/results/beyond.md", "the smooth degraded mode's table", "python benchmarks/beyond_paper.py --parts degraded"),
+    ("docs/results/beyond.md", "the smooth degraded mode's table",
+     "python benchmarks/beyond_paper.py --parts degraded"),
     ("docs/results/detection.md", "detection delays per joint, the paper's observer against least squares",
      "python benchmarks/observer_study.py"),
     ("docs/results/detection.md, docs/design.md", "the weakened-joint study (table 7, z and m)",
@@ -430,7 +438,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--check-only", action="store_true", help="only refresh benchmarks/figures.json")
     p.add_argument("--list", action="store_true", help="list the figures, their pages and commands")
     p.add_argument("--from-json", action="append", default=[], metavar="NAME=PATH",
-                   help=f"write a figure from the --json file(s) its script wrote, comma-separated ({', '.join(FROM_JSON)})")
+                   help="write a figure from the --json file(s) its script wrote, comma-separated "
+                        f"({', '.join(FROM_JSON)})")
     args = p.parse_args(argv)
     if args.from_json:
         for item in args.from_json:

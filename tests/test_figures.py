@@ -50,3 +50,26 @@ def test_every_figure_has_its_block_and_command() -> None:
             assert f"<!-- figures: {figure.name} -->" in text and f"<!-- /figures: {figure.name} -->" in text, page
             block = text.split(f"<!-- figures: {figure.name} -->")[1].split("<!-- /figures")[0]
             assert f"From `{figure.command}`" in block, page
+
+
+def test_every_unregenerated_figure_names_its_page_and_script() -> None:
+    for pages, what, command in regenerate.NOT_REGENERATED:
+        for page in pages.split(", "):
+            assert (ROOT / page).is_file(), (page, what)
+        if command is not None:
+            assert (ROOT / command.split()[1]).is_file(), (what, command)
+
+
+def test_hostile_markdown_counts_every_case_once() -> None:
+    hostile = benchmark_module("hostile_input")
+    a, b = hostile.Tally(), hostile.Tally()
+    for outcome, flags, seconds in [("optimal", (), 1e-3), ("failed", (), 2e-3), ("invalid", ("unnamed",), 5e-4)]:
+        a.add(outcome, flags, seconds, "note")
+    b.add("crash", ("nan", "printed"), 4e-3)
+    lines = hostile.markdown({"a": a, "b": b})
+    cells = [[c.strip() for c in line.strip("|").split("|")] for line in lines[2:]]
+    assert cells[0] == ["a", "3", "1", "0", "0", "1", "0", "1", "0", "unnamed 1", "2.00"]
+    assert cells[1] == ["b", "1", "0", "0", "0", "0", "0", "0", "1", "nan 1, printed 1", "4.00"]
+    assert cells[2][:9] == ["**total**", "4", "1", "0", "0", "1", "0", "1", "1"]
+    assert cells[2][9] == "nan 1, printed 1, unnamed 1"
+    assert a.failures == ["note"]
