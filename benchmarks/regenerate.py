@@ -42,6 +42,8 @@ from typing import Any
 
 ROOT = Path(__file__).resolve().parent.parent
 CHECKS = ROOT / "benchmarks" / "figures.json"
+#: Where the long scripts' own JSON goes (``--from-json`` rewrites a table from it).
+OUT = ROOT / "ftik-out" / "figures"
 #: Ticks of each scenario in the short runs of the exact check.
 CHECK_TICKS = 20
 
@@ -160,7 +162,12 @@ def integrators_block() -> list[str]:
     from ftik.tools.bench import markdown_table
 
     result = _bench(INTEGRATORS, 1.5, FIGURE_COMMANDS["integrators"])
-    return markdown_table(result).splitlines()
+    return _bulleted(markdown_table(result).splitlines())
+
+
+def _bulleted(lines: list[str]) -> list[str]:
+    """The bench's notes under its tables as a Markdown list (one item each, not one paragraph)."""
+    return [line if not line or line.startswith("|") else f"- {line}" for line in lines]
 
 
 def integrators_check() -> list[dict[str, Any]]:
@@ -178,7 +185,7 @@ def full_block() -> list[str]:
     """``bench_table.py``: every installed backend and the baselines on the whole paper circle."""
     from ftik.tools.bench import markdown_table
 
-    return markdown_table(_bench(None, None, "python benchmarks/bench_table.py")).splitlines()
+    return _bulleted(markdown_table(_bench(None, None, "python benchmarks/bench_table.py")).splitlines())
 
 
 def headline_block() -> list[str]:
@@ -191,13 +198,11 @@ def headline_block() -> list[str]:
 
 def soak_block() -> list[str]:
     """The 10-minute observed soak (``soak.py --minutes 10 --observer --probe --noise 1e-3``)."""
-    import tempfile
-
-    with tempfile.TemporaryDirectory() as tmp:
-        cmd = [sys.executable, "benchmarks/soak.py", "--minutes", "10", "--observer", "--probe", "--noise", "1e-3",
-               "--out", f"{tmp}/soak.json"]  # fmt: skip
-        subprocess.run(cmd, cwd=ROOT, check=True, stdout=subprocess.DEVNULL)
-        return soak_lines(json.loads(Path(f"{tmp}/soak.json").read_text()), os.getloadavg()[0])
+    OUT.mkdir(parents=True, exist_ok=True)
+    cmd = [sys.executable, "benchmarks/soak.py", "--minutes", "10", "--observer", "--probe", "--noise", "1e-3",
+           "--out", str(OUT / "soak.json")]  # fmt: skip
+    subprocess.run(cmd, cwd=ROOT, check=True, stdout=subprocess.DEVNULL)
+    return soak_lines(json.loads((OUT / "soak.json").read_text()), os.getloadavg()[0])
 
 
 def soak_lines(res: dict[str, Any], load: float) -> list[str]:
@@ -206,7 +211,15 @@ def soak_lines(res: dict[str, Any], load: float) -> list[str]:
     d = s["detection"] or {}
     faults = ", ".join(f"{f['joint']} {f['kind']} at {f['time_s']:.1f} s" for f in s["faults"])
     mins = s["per_minute"]
-    lines = [f"- seed {s['seed']}, faults: {faults};",
+    lines = [f"- seed {s['seed']}, faults: {faults};"]
+    for name, w in d.get("losses", {}).items():
+        delay = w["first_verdict_delay_s"]
+        est = w["estimate_final"]
+        lines.append(f"- the loss of {name} to {w['factor']:.3f} at {w['onset_s']:.1f} s: first verdict "
+                     f"{w['first_verdict'] or 'none'}" + ("" if delay is None else f" after {1e3 * delay:.0f} ms")
+                     + f", final status {w['final_status']}, estimate "
+                     + ("-" if est is None else f"{est:.4f} (off by {w['estimate_error']:.1e})") + ";")
+    lines += [
              f"- non-finite values: {'none' if s['finite'] else 'SOME'}; fallback ticks {s['fallback_ticks']}, "
              f"failed {s['failed_ticks']}; false alarms {d.get('n_false_alarms', '-')}, false `weakened` "
              f"{d.get('n_false_weakened', '-')}; judged faulty at some tick: {', '.join(d.get('flagged', [])) or '-'};",
@@ -224,14 +237,11 @@ def soak_lines(res: dict[str, Any], load: float) -> list[str]:
 
 def physics_soak_block() -> list[str]:
     """The MuJoCo plant's 10-minute fault-free soak (``physics_soak.py``), seeds 0 and 1."""
-    import tempfile
-
     mod = _module("physics_soak")
     runs = []
-    with tempfile.TemporaryDirectory() as tmp:
-        for seed in (0, 1):
-            mod.main(["--minutes", "10", "--seed", str(seed), "--out", f"{tmp}/{seed}"])
-            runs.append(json.loads(Path(f"{tmp}/{seed}/physics_soak.json").read_text()))
+    for seed in (0, 1):
+        mod.main(["--minutes", "10", "--seed", str(seed), "--out", str(OUT / f"physics-soak-{seed}")])
+        runs.append(json.loads((OUT / f"physics-soak-{seed}" / "physics_soak.json").read_text()))
     return physics_soak_lines(runs)
 
 
