@@ -343,7 +343,10 @@ class Solution:
 
     Attributes:
         x: Joint velocity ``u`` [rad/s], shape (n,). Always inside the box up to the
-            backend's tolerance; on an infeasible problem, the least-squares-feasible motion.
+            backend's tolerance; on an infeasible problem, the least-squares-feasible motion;
+            where the backend failed on a feasible problem (``found`` ``False``), that motion
+            too: it meets ``J u = v_d`` to the feasibility tolerance (1e-9 (1 + max|v_d|) m/s),
+            though it is not certified the minimum norm.
         found: ``True`` when ``x`` solves the QP (feasible, optimal to the tolerance) or is the
             fallback of an infeasible problem; ``False`` when the backend failed.
         solver: Backend name.

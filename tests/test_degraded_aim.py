@@ -13,7 +13,7 @@ from ftik.faults import known_faults
 from ftik.layout import mat
 from ftik.problem import Problem
 from ftik.solvers.fallback import FEASIBILITY_TOLERANCE
-from ftik.solvers.tick.degraded import aim
+from ftik.solvers.tick.degraded import aim, free_spectrum
 from ftik.solvers.tick.layouts import Out
 
 DT = 1e-3
@@ -42,11 +42,11 @@ def test_aim_keeps_a_target_within_the_caps_and_caps_one_beyond(iiwa: ftik.Robot
     small = 0.5 * 2.0 * ctrl.approach_accel * DT**2 * d  # inside the caps
     Out.ERROR.view(out)[:] = small
     vd = np.empty(3)
-    assert aim(ctrl._ctrl, out, vd, jac, lo, hi)
+    assert aim(ctrl._ctrl, out, vd, free_spectrum(ctrl._ctrl, out, jac, lo, hi))
     np.testing.assert_array_equal(vd, ff + small / DT)
     for size in (1e-3, 5e-2, 0.3):
         Out.ERROR.view(out)[:] = size * d
-        assert not aim(ctrl._ctrl, out, vd, jac, lo, hi)
+        assert not aim(ctrl._ctrl, out, vd, free_spectrum(ctrl._ctrl, out, jac, lo, hi))
         c = vd - ff
         assert c @ d > 0.0  # towards the target (the arm can act on it at this pose)
         assert np.linalg.norm(c) <= ctrl.speed_limit * (1 + 1e-12)

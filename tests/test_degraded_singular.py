@@ -16,6 +16,7 @@ from ftik.problem import Problem
 from ftik.robot import Robot
 from ftik.solvers.tick.degraded import (
     SINGULAR_SIGMA,
+    free_spectrum,
     jacobian_rate,
     leaves_singularity,
     symmetric_eigen,
@@ -151,7 +152,7 @@ def test_undamping_scales_the_leaving_directions_only(iiwa: ftik.Robot, seed: in
         for _ in range(4):
             c = rng.normal(size=3)
             rhs = vecs @ c
-            undamp_leaving(ctrl._ctrl, out, jac, lo, hi, rhs, mu)
+            undamp_leaving(rhs, mu, free_spectrum(ctrl._ctrl, out, jac, lo, hi))
             got = vecs.T @ rhs
             for i in range(3):
                 y = np.sign(c[i]) * (jac.T @ vecs[:, i])

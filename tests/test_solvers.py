@@ -82,6 +82,47 @@ def test_exact_on_targets_near_the_edge_of_the_box() -> None:
             np.testing.assert_allclose(ex.x, ref.x, atol=1e-6, rtol=0)
 
 
+def _vertex_problem(rng: np.random.Generator, delta: float) -> tuple[ftik.FaultSetQP, np.ndarray, float]:
+    """A target at a vertex of what the box can reach, pushed out by ``delta (1 + max|v|)``
+    along the face's normal: ``u* = argmax c^T J u`` over the box, ``v = J u* + t c / |c|``.
+    Within the feasibility tolerance its one (nearly) feasible point is ``u*``; the multipliers
+    are unbounded there (the constraint qualification fails at a vertex)."""
+    jac = rng.normal(size=(3, 7)) * 0.5
+    lo, hi = -rng.uniform(0.05, 1, 7), rng.uniform(0.05, 1, 7)
+    locked = rng.choice(7, size=rng.integers(0, 3), replace=False)
+    lo[locked] = hi[locked] = 0.0
+    c = rng.normal(size=3)
+    u_star = np.where(jac.T @ c > 0.0, hi, lo)
+    v = jac @ u_star
+    shift = delta * (1.0 + np.abs(v).max())
+    return ftik.FaultSetQP(jac, v + shift * c / np.linalg.norm(c), lo, hi), u_star, shift
+
+
+@pytest.mark.parametrize("name", ftik.available_solvers())
+def test_every_backend_at_a_vertex_of_what_the_box_reaches(name: str) -> None:
+    """Targets at a vertex of the reachable set, exactly or out of reach by less than the
+    feasibility tolerance (1e-9 (1 + max|v|)): no backend's answer is "infeasible", an
+    "optimal" meets the task to its acceptance tolerance, and one that failed still gets a usable
+    ``x``: inside the box, meeting ``J u = v`` to the feasibility tolerance (the fallback motion;
+    before, a failed backend's answer clipped into the box, ``x = 0`` for quadprog)."""
+    from ftik.solvers.fallback import FEASIBILITY_TOLERANCE
+
+    rng = np.random.default_rng(3)
+    solver = ftik.Solver(name)
+    for k in range(120):
+        qp, u_star, shift = _vertex_problem(rng, (0.0, 1e-13, 1e-11, 1e-10)[k % 4])
+        sol = solver.solve(qp)
+        tol = 1.0 + np.abs(qp.target_velocity).max()
+        assert sol.status in ("optimal", "failed"), (name, k, sol.status, sol.info)
+        optimal = sol.status == "optimal"
+        box = np.maximum(qp.lower - sol.x, sol.x - qp.upper).max()
+        assert box <= (1e-6 * tol if optimal else 0.0), (name, k, sol.status, box)
+        residual = np.abs(qp.jacobian @ sol.x - qp.target_velocity).max()
+        bound = (1e-6 if optimal else FEASIBILITY_TOLERANCE) * tol
+        assert residual <= bound + shift, (name, k, sol.status, residual)
+        assert np.abs(sol.x - u_star).max() < 1e-3, (name, k, sol.status)
+
+
 def test_exact_locks_are_exactly_zero() -> None:
     for qp in PROBLEMS:
         np.testing.assert_array_equal(ftik.solve(qp, "exact").x[qp.locked], 0.0)

@@ -43,13 +43,60 @@ _YES = constant(True)
 SINGULAR_SIGMA = 0.07
 MIN_DAMPING = 1e-8
 __all__ = [
-    "MIN_DAMPING", "SETTLED", "SINGULAR_SIGMA", "aim", "conclude", "degrade", "degraded_answer", "degraded_problem",
-    "min_singular2", "shortcut",
+    "FAR", "MIN_DAMPING", "NEAR", "NONFINITE", "SETTLED", "SINGULAR_SIGMA", "Spectrum", "aim", "conclude", "degrade",
+    "degraded_answer", "degraded_problem", "free_spectrum", "shortcut",
 ]  # fmt: skip
 
 
+#: :func:`free_spectrum`'s kinds: a non-finite Jacobian, no singular pose near, near one.
+NONFINITE = constant(0)
+FAR = constant(1)
+NEAR = constant(2)
+#: :func:`free_spectrum`'s result: ``(gram, smallest eigenvalue, kind, eigenvalues,
+#: eigenvectors, rates)``.
+Spectrum = tuple[Array, float, int, Array, Array, Array]
+
+
 @nb.njit(cache=True, error_model="numpy", nogil=True)
-def aim(ctrl: Array, out: Array, vd: Array, jac: Array, lo: Array, hi: Array) -> bool:  # pragma: no cover
+def free_spectrum(ctrl: Array, out: Array, jac: Array, lo: Array, hi: Array) -> Spectrum:  # pragma: no cover
+    r"""What the degraded mode needs of the free Jacobian :math:`J_F` (``F``: the joints with
+    ``lo < hi``; ``jac`` (m, n)) at this pose, computed once per tick: ``(G, s2, kind, lam, w,
+    rate)`` with :math:`G = J_F J_F^T` (m, m), ``s2`` its smallest eigenvalue
+    :math:`\sigma_{min}^2` [m^2/rad^2] (clipped at 0), and ``kind`` :data:`NONFINITE`,
+    :data:`FAR` (:math:`\sigma_{min} \ge \sigma_0` = :data:`SINGULAR_SIGMA`) or :data:`NEAR`.
+    Near a singular pose also its eigenvalues :math:`\sigma_i^2` ``lam`` (m,), ascending, unit
+    eigenvectors ``w`` (m, m), one per column, and for each direction below :math:`\sigma_0`
+    the rate ``rate[i]`` :math:`= w_i^T \dot J(y_i)\, y_i`, :math:`y_i = J_F^T w_i`
+    (:func:`singular_rate`: the end effector moving along :math:`\mathrm{sign}(e) w_i` raises
+    :math:`\sigma_i` iff ``rate[i] * e > 0``; 0 for the other directions); else those three are
+    empty."""
+    m = jac.shape[0]
+    gram = _free_gram(jac, lo, hi)
+    s2 = _smallest_eigenvalue(gram)
+    none = np.zeros(0)
+    for a in range(m):
+        for b in range(m):
+            if not math.isfinite(gram[a, b]):
+                return gram, s2, NONFINITE, none, np.zeros((0, 0)), none
+    if s2 >= SINGULAR_SIGMA**2:
+        return gram, s2, FAR, none, np.zeros((0, 0)), none
+    lam, w = symmetric_eigen(gram)
+    rate = np.zeros(m)
+    for i in range(m):
+        if 0.0 < lam[i] < SINGULAR_SIGMA**2:
+            rate[i] = singular_rate(ctrl, out, jac, lo, hi, w[:, i])
+    return gram, s2, NEAR, lam, w, rate
+
+
+@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
+def _gain(ctrl: Array) -> float:  # pragma: no cover - compiled
+    """The target's own correction gain [1/s]: ``kp``, or ``1/dt`` (the secant) when it is 0."""
+    kp = get(ctrl, Ctrl.KP)
+    return kp if kp > 0.0 else 1.0 / get(ctrl, Ctrl.DT)
+
+
+@nb.njit(cache=True, error_model="numpy", nogil=True)
+def aim(ctrl: Array, out: Array, vd: Array, spec: Spectrum) -> bool:  # pragma: no cover - compiled
     r"""The degraded mode's task velocity into ``vd`` (m,): the target's feed-forward plus a
     capped correction, per block of three rows (position, then orientation). Where the whole
     error ``e`` can be closed at the target's own gain ``g`` (``1/dt``, or ``kp``) within the caps
@@ -63,17 +110,17 @@ def aim(ctrl: Array, out: Array, vd: Array, jac: Array, lo: Array, hi: Array) ->
     point, where ``e`` is orthogonal to what ``J`` reaches), approached at no more than ``v_max``
     and slowing down to stop at it within the acceleration ``a``: an unreachable target is
     neither re-demanded at ``g`` nor pushed against (which made the arm swing about the best
-    reachable point). Returns whether no cap was active."""
-    m = jac.shape[0]
+    reachable point). ``spec``: :func:`free_spectrum` of the task's box. Returns whether no cap
+    was active."""
+    m = vd.shape[0]
     w = vec(ctrl, Ctrl.ROW_WEIGHTS)
     ffw, err = vec(out, Out.FEEDFORWARD), vec(out, Out.ERROR)
-    dt, kp = get(ctrl, Ctrl.DT), get(ctrl, Ctrl.KP)
-    gain = kp if kp > 0.0 else 1.0 / dt
+    gain = _gain(ctrl)
     if uncapped(ctrl, out, m):
         for r in range(m):
             vd[r] = ffw[r] + gain * err[r]
         return True
-    p = reach(ctrl, out, jac, lo, hi, err)
+    p = reach(ctrl, err, spec)
     for block in range(m // 3):
         vmax, acc = _caps(ctrl, block)
         e = _block_norm(p, w, block)
@@ -89,8 +136,7 @@ def uncapped(ctrl: Array, out: Array, m: int) -> bool:  # pragma: no cover - com
     target's own gain within the caps, in every block of three task rows (``m`` rows)."""
     w = vec(ctrl, Ctrl.ROW_WEIGHTS)
     err = vec(out, Out.ERROR)
-    dt, kp = get(ctrl, Ctrl.DT), get(ctrl, Ctrl.KP)
-    gain = kp if kp > 0.0 else 1.0 / dt
+    gain = _gain(ctrl)
     exact = True
     for block in range(m // 3):
         vmax, acc = _caps(ctrl, block)
@@ -101,7 +147,7 @@ def uncapped(ctrl: Array, out: Array, m: int) -> bool:  # pragma: no cover - com
 
 
 @nb.njit(cache=True, error_model="numpy", nogil=True)
-def reach(ctrl: Array, out: Array, jac: Array, lo: Array, hi: Array, err: Array) -> Array:  # pragma: no cover
+def reach(ctrl: Array, err: Array, spec: Spectrum) -> Array:  # pragma: no cover - compiled
     r"""The part ``p`` (m,) of the error ``err`` the arm can act on at this pose (:func:`aim`).
 
     In the eigenbasis of :math:`J_F J_F^T` (``F``: the joints free to move; eigenvalues
@@ -123,16 +169,15 @@ def reach(ctrl: Array, out: Array, jac: Array, lo: Array, hi: Array, err: Array)
     (the Jacobian maps both directions alike); :func:`leaves_singularity` tells them apart by the
     singular value's derivative along the motion, from the joint axes (second order). A damped
     aim there, damped again by the degraded problem's own damping, had the arm crawl (its speed
-    along that direction falling as :math:`\sigma^3`) while the path moved on."""
-    m = jac.shape[0]
-    gram = _free_gram(jac, lo, hi)
+    along that direction falling as :math:`\sigma^3`) while the path moved on. ``spec``:
+    :func:`free_spectrum`."""
+    gram, _, kind, lam, w, rate = spec
+    m = gram.shape[0]
     mu = get(ctrl, Ctrl.DAMPING)
     p = np.zeros(m)
-    for a in range(m):
-        for b in range(m):
-            if not math.isfinite(gram[a, b]):
-                return p  # a non-finite Jacobian leaves p = 0: the feed-forward alone
-    if _smallest_eigenvalue(gram) >= SINGULAR_SIGMA**2:
+    if kind == NONFINITE:
+        return p  # a non-finite Jacobian leaves p = 0: the feed-forward alone
+    if kind == FAR:
         # away from singular poses: p = G (G + mu I)^-1 e, G positive semidefinite and mu > 0
         damped = gram.copy()
         for a in range(m):
@@ -144,14 +189,13 @@ def reach(ctrl: Array, out: Array, jac: Array, lo: Array, hi: Array, err: Array)
             for b in range(m):
                 p[a] += gram[a, b] * y[b]
         return p
-    lam, w = symmetric_eigen(gram)
     for i in range(m):
         ei = 0.0
         for a in range(m):
             ei += w[a, i] * err[a]
         li = max(lam[i], 0.0)
         damp = mu
-        if ei != 0.0 and 0.0 < li < SINGULAR_SIGMA**2 and leaves_singularity(ctrl, out, jac, lo, hi, w[:, i], ei):
+        if ei != 0.0 and 0.0 < li < SINGULAR_SIGMA**2 and rate[i] * ei > 0.0:
             damp = mu * (li / SINGULAR_SIGMA**2) ** 2  # fades to none at the singular pose
         f = li / (li + damp) if li > 0.0 else 0.0
         for a in range(m):
@@ -160,9 +204,7 @@ def reach(ctrl: Array, out: Array, jac: Array, lo: Array, hi: Array, err: Array)
 
 
 @nb.njit(cache=True, error_model="numpy", nogil=True)
-def undamp_leaving(
-    ctrl: Array, out: Array, jac: Array, lo: Array, hi: Array, rhs: Array, mu: float
-) -> None:  # pragma: no cover - compiled
+def undamp_leaving(rhs: Array, mu: float, spec: Spectrum) -> None:  # pragma: no cover - compiled
     r"""Undo the degraded problem's damping along the directions whose demand leads away from a
     singular pose: ``rhs`` (m,) is scaled, in the eigenbasis of :math:`J_F J_F^T`, by
     :math:`(\sigma_i^2 + \mu) / \sigma_i^2` along each direction ``i`` where moving towards
@@ -173,22 +215,18 @@ def undamp_leaving(
     The damping keeps the joint velocities bounded where the arm would otherwise swing *through*
     a singular pose; an arm leaving one (a stretched arm that must bend to reach inward again)
     needs the opposite: its task motion per joint motion is ~σ, and damped it crept out as σ².
-    Directions with :math:`\sigma_i = 0` are left as they are."""
-    m = jac.shape[0]
-    gram = _free_gram(jac, lo, hi)
-    for a in range(m):
-        for b in range(m):
-            if not math.isfinite(gram[a, b]):
-                return
-    if _smallest_eigenvalue(gram) >= SINGULAR_SIGMA**2:
-        return  # no singular pose near: mu is MIN_DAMPING
-    lam, w = symmetric_eigen(gram)
+    Directions with :math:`\sigma_i = 0` are left as they are. ``spec``: :func:`free_spectrum`
+    of the box the problem is solved in."""
+    _, _, kind, lam, w, rate = spec
+    if kind != NEAR:
+        return  # no singular pose near (mu is MIN_DAMPING), or a non-finite Jacobian
+    m = rhs.shape[0]
     comp = np.zeros(m)
     for i in range(m):
         d = 0.0
         for a in range(m):
             d += w[a, i] * rhs[a]
-        if d != 0.0 and 0.0 < lam[i] < SINGULAR_SIGMA**2 and leaves_singularity(ctrl, out, jac, lo, hi, w[:, i], d):
+        if d != 0.0 and 0.0 < lam[i] < SINGULAR_SIGMA**2 and rate[i] * d > 0.0:
             for a in range(m):
                 comp[a] += (mu / lam[i]) * d * w[a, i]
     for a in range(m):
@@ -196,14 +234,12 @@ def undamp_leaving(
 
 
 @nb.njit(cache=True, error_model="numpy", nogil=True)
-def leaves_singularity(
-    ctrl: Array, out: Array, jac: Array, lo: Array, hi: Array, w: Array, e: float
-) -> bool:  # pragma: no cover - compiled
-    r"""Whether moving the end effector along ``sign(e) w`` (``w`` (m,) a unit left singular
-    vector of :math:`J_F`, ``F`` the joints with ``lo < hi``) raises its singular value
-    :math:`\sigma`: the joints move along :math:`y = J_F^T w` (the direction a damped
-    least-squares step takes for that task direction), and :math:`\dot\sigma = w^T \dot J(y)\,
-    y / \sigma` (:func:`jacobian_rate`)."""
+def singular_rate(ctrl: Array, out: Array, jac: Array, lo: Array, hi: Array, w: Array) -> float:  # pragma: no cover
+    r""":math:`w^T \dot J(y)\, y` for the joint motion :math:`y = J_F^T w` (``w`` (m,) a unit left
+    singular vector of :math:`J_F`, ``F`` the joints with ``lo < hi``; the direction a damped
+    least-squares step takes for that task direction): :math:`\sigma \dot\sigma` along ``y``
+    (:func:`jacobian_rate`), whose sign tells whether moving the end effector along ``w`` raises
+    the singular value :math:`\sigma`."""
     m, n = jac.shape
     y = np.zeros(n)
     for j in range(n):
@@ -214,7 +250,16 @@ def leaves_singularity(
     s = 0.0
     for a in range(m):
         s += w[a] * dz[a]
-    return s * e > 0.0
+    return s
+
+
+@nb.njit(cache=True, error_model="numpy", nogil=True)
+def leaves_singularity(
+    ctrl: Array, out: Array, jac: Array, lo: Array, hi: Array, w: Array, e: float
+) -> bool:  # pragma: no cover - compiled
+    r"""Whether moving the end effector along ``sign(e) w`` raises its singular value
+    :math:`\sigma` (:func:`singular_rate`: :math:`\dot\sigma = w^T \dot J(y)\, y / \sigma`)."""
+    return singular_rate(ctrl, out, jac, lo, hi, w) * e > 0.0
 
 
 @nb.njit(cache=True, error_model="numpy", nogil=True)
@@ -365,14 +410,6 @@ def _free_gram(jac: Array, lo: Array, hi: Array) -> Array:  # pragma: no cover -
 
 
 @nb.njit(cache=True, error_model="numpy", nogil=True)
-def min_singular2(jac: Array, lo: Array, hi: Array) -> float:  # pragma: no cover - compiled
-    """The smallest eigenvalue of ``J_F J_F^T`` (m, m), ``F`` the joints the box lets move
-    (``lo < hi``; a locked joint's column does not count): the square of the free Jacobian's
-    smallest singular value [m^2/rad^2] (closed form for three rows, LAPACK otherwise)."""
-    return _smallest_eigenvalue(_free_gram(jac, lo, hi))
-
-
-@nb.njit(cache=True, error_model="numpy", nogil=True)
 def _smallest_eigenvalue(g: Array) -> float:  # pragma: no cover - compiled
     """The smallest eigenvalue of the symmetric positive semidefinite ``g`` (m, m), clipped at 0
     (closed form for three rows, LAPACK otherwise)."""
@@ -423,10 +460,11 @@ def degraded_problem(
     (nx,), (p, nx), (p,) with ``nx = n + m (+ p)``, and the centre (zeros: ``u`` is ``x[:n]``)."""
     jac, v, lo, hi = task(prob)
     m, n = jac.shape
-    mu = get(ctrl, Ctrl.DAMPING) * max(0.0, 1.0 - min_singular2(jac, lo, hi) / SINGULAR_SIGMA**2) + MIN_DAMPING
+    spec = free_spectrum(ctrl, out, jac, lo, hi)
+    mu = get(ctrl, Ctrl.DAMPING) * max(0.0, 1.0 - spec[1] / SINGULAR_SIGMA**2) + MIN_DAMPING
     rt = math.sqrt(mu)
     vd = np.empty(m)
-    aim(ctrl, out, vd, jac, lo, hi)
+    aim(ctrl, out, vd, spec)
     task_target = vec(out, Out.TARGET)
     centre = np.zeros(n)
     if get(ctrl, Ctrl.DEGRADED) == 0.0 and get(ctrl, Ctrl.RECOVER) == 0.0:
@@ -460,7 +498,12 @@ def degraded_problem(
             acc -= jac[i, j] * centre[j]
         rhs[i] = acc
         ja[i, n + i] = -rt
-    undamp_leaving(ctrl, out, jac, la[:n], ha[:n], rhs, mu)
+    lo0, hi0 = task(prob)[2:]
+    for j in range(n):  # the windows rarely pin a joint: the spectrum is the task box's
+        if (la[j] < ha[j]) != (lo0[j] < hi0[j]):
+            spec = free_spectrum(ctrl, out, jac, la[:n], ha[:n])
+            break
+    undamp_leaving(rhs, mu, spec)
     for i in range(m):
         res = -rhs[i]
         for j in range(n):

@@ -14,7 +14,11 @@ array (:class:`~ftik.solvers.tick.layouts.Out`) and its raw code:
    problem is infeasible and the fallback motion is the answer (:data:`INFEASIBLE`); within
    it, a backend that claimed "infeasible" was wrong by its own tighter tolerance and the
    fallback motion is the optimum (:data:`FALLBACK_OPTIMAL`); a backend that failed on a
-   feasible problem gives :data:`FAILED` (its answer clipped into the box, or ``clip(0)``).
+   feasible problem gives :data:`FAILED`, with the fallback motion as its ``u`` (in the box and
+   the rows, meeting ``J u = v`` to the feasibility tolerance, though not certified as the
+   minimum norm: a controller tick then asks :func:`rescue` for the optimum). Only where the
+   fallback failed too (non-finite data) is ``u`` the backend's answer clipped into the box, or
+   ``clip(0)``.
 3. **Infeasible stretches.** After an infeasible tick the next tick tries the fallback first
    (:func:`skip`): if its shortfall certifies the problem infeasible, the backend is not called
    (raw code :data:`RAW_SKIPPED`); else the stretch has ended and the backend solves as usual.
@@ -244,11 +248,9 @@ def settle(state: Array, prob: Array, out: Array, raw: int, have_x: bool) -> int
         status = FALLBACK_OPTIMAL if raw == RAW_INFEASIBLE else FAILED  # (its tolerance is tighter)
     put(state, State.STRETCH, 1.0 if status == INFEASIBLE or status == BLOCKED else 0.0)
     lo, hi = task(prob)[2:]
-    if status == INFEASIBLE or status == BLOCKED or status == FALLBACK_OPTIMAL or (
-        status == FAILED and rows(prob)[0].shape[0]
-    ):  # (with rows a failed answer clipped into the box may cross a row: the fallback's holds)
-        u[:] = vec(out, Out.FALLBACK_U)
-    else:  # the backend's answer (or nothing) clipped into the box
+    if status != FALLBACK_FAILED:  # (a failed backend's answer clipped into the box misses the
+        u[:] = vec(out, Out.FALLBACK_U)  # task and may cross a row: the fallback meets both)
+    else:  # the fallback failed too (non-finite data): the backend's answer (or nothing) clipped
         for j in range(u.shape[0]):
             x = u[j] if have_x and np.isfinite(u[j]) else 0.0
             u[j] = min(max(x, lo[j]), hi[j])
