@@ -198,16 +198,17 @@ def simulate(
         step = ctrl.step(q_read, t, known)
         elapsed = clock() - t0
         # the EE where the arm truly is (the step's is at the reading); q is finite (n,) by construction
-        pos = step.position if step.position is not None and exact_sensing else robot.position_unchecked(q)
         command = step.command
         if on_tick is not None:
             on_tick(k, t, q, known, step)
-        if step.columns:
-            for name, value in step.columns.items():
+        pos, status[k], fallback[k], iters[k], columns = step.recorded()
+        if pos is None or not exact_sensing:
+            pos = robot.position_unchecked(q)
+        if columns:
+            for name, value in columns.items():
                 record(name, k, value)
         if k == 0 and block is not None:  # the observer's columns after the step's of the first tick
             cols.update(zip(block.names, block.values, strict=True))
-        status[k], fallback[k], iters[k] = step.status, step.fallback, step.iterations
         solve_time = step.solve_time_s
         solve_t[k] = solve_time if solve_time == solve_time else elapsed
         qp: FaultSetQP | None = None

@@ -82,6 +82,42 @@ def test_fused_step_results_are_fresh_and_replaceable(iiwa: ftik.Robot) -> None:
     )
 
 
+@pytest.mark.parametrize("options", [{}, {"task": "pose"}, {"accel_limit": None}])
+def test_a_step_records_what_its_fields_read(iiwa: ftik.Robot, options: dict[str, object]) -> None:
+    """``Step.recorded()`` (what ftik.simulate keeps of each tick, read in one call) is the
+    step's fields; a field assigned first is the value assigned; a pickled or copied step or
+    solution is the plain dataclass with the same fields."""
+    import copy
+    import pickle
+
+    path = ftik.Circle(iiwa.position(THETA0), radius=0.2, duration=30.0)
+    ctrl = ftik.QPController(iiwa, "pdnn", **options)  # type: ignore[arg-type]
+    ctrl.reset(path, 1e-3, THETA0)
+    none, locked = known_faults(None, 7, ()), known_faults(None, 7, (0, 1, 2, 3, 4, 5))
+    for k, known in enumerate([none, none, locked, locked]):
+        fresh, read = ctrl.step(THETA0, k * 1e-3, known), None
+        got = fresh.recorded()
+        fields = (fresh.position, fresh.status, fresh.fallback, fresh.iterations, fresh.columns)
+        np.testing.assert_array_equal(got[0], fields[0])
+        assert got[1:] == fields[1:] and fresh.recorded()[1:] == fields[1:]
+        assert got[2] == (got[1] == "infeasible") and (known is none or got[1] == "infeasible")
+        assert (got[4] is not None) == (options.get("accel_limit", "robot") is not None or "task" in options)
+        read = ctrl.step(THETA0, k * 1e-3, known)
+        read.status, read.columns = "mine", {"x": 1.0}
+        assert read.recorded()[1] == "mine" and read.recorded()[4] == {"x": 1.0}
+        for clone in (pickle.loads(pickle.dumps(fresh)), copy.copy(fresh)):
+            assert type(clone) is ftik.Step and not isinstance(clone, TickStep)
+            np.testing.assert_array_equal(clone.command, fresh.command)
+            assert (clone.status, clone.fallback, clone.iterations, clone.columns) == fields[1:]
+        sol = fresh.solution
+        assert sol is not None
+        plain = pickle.loads(pickle.dumps(sol))
+        assert type(plain) is ftik.Solution
+        assert (plain.status, plain.equality_residual, plain.iterations, sorted(plain.info)) == (
+            sol.status, sol.equality_residual, sol.iterations, sorted(sol.info))
+        np.testing.assert_array_equal(plain.x, sol.x)
+
+
 def test_fused_infeasible_tick_goes_to_the_fallback(iiwa: ftik.Robot) -> None:
     path = ftik.Circle(iiwa.position(THETA0), radius=0.2, duration=30.0)
     ctrl = ftik.QPController(iiwa, "pdnn", degraded="least-squares", accel_limit=None)  # the box alone

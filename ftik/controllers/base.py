@@ -59,6 +59,11 @@ class Step:
     iterations: int = -1
     columns: dict[str, float] | None = None
 
+    def recorded(self) -> tuple[Array | None, str, bool, int, dict[str, float] | None]:
+        """``(position, status, fallback, iterations, columns)``: what :func:`ftik.simulate`
+        records of every tick, in one call (a subclass may make them faster together)."""
+        return self.position, self.status, self.fallback, self.iterations, self.columns
+
 
 @runtime_checkable
 class Controller(Protocol):

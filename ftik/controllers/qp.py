@@ -82,7 +82,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
-from .._lazy import lazy_slot
+from .._lazy import lazy_slot, plain
 from .._validate import as_matrix, as_vector, non_negative, positive
 from ..collision import CollisionModel, build_collision_model, check_damper
 from ..collision.placements import placements_copy, placements_view
@@ -315,6 +315,7 @@ class QPController:
         self._command, self._position, self._iterations = idx.command, idx.position, idx.iterations
         self._status, self._clamped, self._rot_err = idx.status, idx.clamped, idx.rotation_error
         self._clearance = idx.clearance
+        self._has_columns = self.m == 6 or self.accel_limit is not None or bool(self._p)  # (_columns)
         if self._ctrl.size:
             self._rd = Ctrl.TARGETS.view(self._ctrl)
         self._spare = self._rd[-1]  # the row of a tick off the grid
@@ -521,7 +522,8 @@ class QPController:
             self.solver.over_budget_tick(self._ctrl, out)
             code = int(out[self._status])
         st = _new_object(TickStep)  # the rest of its fields read from ``out`` when first read
-        st.command, st.solve_time_s, st._code, st._out, st._owner = out[self._command], elapsed, code, out, self
+        st.command, st.solve_time_s, st._code, st._out, st._owner, st._made = out[self._command], elapsed, code, out, \
+            self, 0  # fmt: skip
         return st
 
 
@@ -581,10 +583,11 @@ _FALLBACK = frozenset((INFEASIBLE, TIME_LIMIT, BLOCKED))
 _NAN = float("nan")
 
 
-def _columns(st: TickStep) -> dict[str, float] | None:
-    """A tick's extra columns: the pose task's rotation error, the acceleration window's clamped
-    joints, the collision rows' clearance."""
-    owner, out = st._owner, st._out
+def _columns(owner: QPController, out: Array) -> dict[str, float] | None:
+    """A tick's extra columns (``out`` its array): the pose task's rotation error, the acceleration
+    window's clamped joints, the collision rows' clearance."""
+    if not owner._has_columns:
+        return None
     columns: dict[str, float] | None = None
     if owner.m == 6:
         err = out[owner._rot_err]
@@ -618,19 +621,36 @@ class TickStep(Step):
     :class:`ftik.Solution` among them, made from it on first read (a controller at 1 kHz should
     not pay for what nobody reads)."""
 
-    __slots__ = ("_out", "_owner", "_code")
+    __slots__ = ("_out", "_owner", "_code", "_made")
     _out: Array
     _owner: QPController
     _code: int
+    _made: int
 
-    position = lazy_slot(Step, "position", lambda st: st._out[st._owner._position],
+    position = lazy_slot(Step, "position", 1, lambda st: st._out[st._owner._position],
                          "End-effector position at ``q`` [m] (3,).")  # fmt: skip
-    status = lazy_slot(Step, "status", lambda st: _STATUS[st._code], "The tick's status (:class:`Step`).")
-    fallback = lazy_slot(Step, "fallback", lambda st: st._code in _FALLBACK,
+    status = lazy_slot(Step, "status", 2, lambda st: _STATUS[st._code], "The tick's status (:class:`Step`).")
+    fallback = lazy_slot(Step, "fallback", 4, lambda st: st._code in _FALLBACK,
                          "Whether the task was unreachable (:class:`Step`).")  # fmt: skip
-    iterations = lazy_slot(Step, "iterations", lambda st: int(st._out[st._owner._iterations]), "Solver iterations.")
-    columns = lazy_slot(Step, "columns", _columns, "Extra per-tick values (rotation error, clamped joints, clearance).")
-    qp = lazy_slot(Step, "qp", _qp, "The task's QP (the box after the known faults and the acceleration window; "
+    iterations = lazy_slot(Step, "iterations", 8, lambda st: int(st._out[st._owner._iterations]),
+                           "Solver iterations.")  # fmt: skip
+    columns = lazy_slot(Step, "columns", 16, lambda st: _columns(st._owner, st._out),
+                        "Extra per-tick values (rotation error, clamped joints, clearance).")  # fmt: skip
+    qp = lazy_slot(Step, "qp", 32, _qp, "The task's QP (the box after the known faults and the acceleration window; "
                    "without the repetitive-motion shift).")  # fmt: skip
-    solution = lazy_slot(Step, "solution", _solution, "The solver's answer (of the shifted problem with the "
+    solution = lazy_slot(Step, "solution", 64, _solution, "The solver's answer (of the shifted problem with the "
                          "repetitive-motion objective; its ``x`` the planned velocity ``u``).")  # fmt: skip
+
+    def recorded(self) -> tuple[Array | None, str, bool, int, dict[str, float] | None]:
+        """:meth:`ftik.Step.recorded` read from the tick's array in one call (a field assigned
+        before is the value assigned)."""
+        if self._made & 31:  # a field read or assigned before: through the fields
+            return self.position, self.status, self.fallback, self.iterations, self.columns
+        out, owner, code = self._out, self._owner, self._code
+        return out[owner._position], _STATUS[code], code in _FALLBACK, int(out[owner._iterations]), \
+            _columns(owner, out)  # fmt: skip
+
+    def __reduce__(self) -> tuple[type, tuple[Any, ...]]:
+        return plain(self, Step)
+
+

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from .._lazy import lazy_slot
+from .._lazy import lazy_slot, plain
 from ..exceptions import InfeasibleProblem, InvalidInput, SolverFailed, SolverNotFound
 from ..layout import Index
 from ..problem import WEIGHTED_AT, unit_weights, unweigh
@@ -359,7 +359,7 @@ class Solver:
         sol.solve_time_s, sol.backend_time_s, sol.tolerances = solve_s, backend_s, self._tolerances
         sol.feasible, sol.fallback = code != INFEASIBLE and code != BLOCKED, code in _FALLBACK
         sol.raw_status = "time_limit" if code == TIME_LIMIT else raw_status
-        sol._src = (out, idx, code, info, late, self.kernel)
+        sol._src, sol._made = (out, idx, code, info, late, self.kernel), 0
         if self.strict:
             self._raise(sol, code, qp)
         return sol
@@ -446,20 +446,24 @@ class _Answer(Solution):
     """A :class:`Solution` of a solve's ``Out`` array: ``x``, the status and the timing set, the
     other fields read from the array on first read (:func:`ftik._lazy.lazy_slot`)."""
 
-    __slots__ = ("_src",)
+    __slots__ = ("_src", "_made")
     _src: tuple[Array, Index, int, dict[str, Any] | None, bool, Kernel | None]
+    _made: int
 
-    equality_residual = lazy_slot(Solution, "equality_residual", lambda s: float(s._src[0][s._src[1].equality]),
+    equality_residual = lazy_slot(Solution, "equality_residual", 1, lambda s: float(s._src[0][s._src[1].equality]),
                                   "``max |J x - v_d|`` [m/s].")  # fmt: skip
-    bound_violation = lazy_slot(Solution, "bound_violation", lambda s: float(s._src[0][s._src[1].bound]),
+    bound_violation = lazy_slot(Solution, "bound_violation", 2, lambda s: float(s._src[0][s._src[1].bound]),
                                 "``max(u_lo - x, x - u_hi, 0)`` [rad/s].")  # fmt: skip
-    row_violation = lazy_slot(Solution, "row_violation", lambda s: float(s._src[0][s._src[1].row_violation]),
+    row_violation = lazy_slot(Solution, "row_violation", 4, lambda s: float(s._src[0][s._src[1].row_violation]),
                               "``max(G x - h, 0)``.")  # fmt: skip
-    iterations = lazy_slot(Solution, "iterations", _iterations, "Iterations used, where reported.")
-    dual = lazy_slot(Solution, "dual", lambda s: s._src[0][s._src[1].dual] if s._src[2] == OPTIMAL else None,
+    iterations = lazy_slot(Solution, "iterations", 8, _iterations, "Iterations used, where reported.")
+    dual = lazy_slot(Solution, "dual", 16, lambda s: s._src[0][s._src[1].dual] if s._src[2] == OPTIMAL else None,
                      "Equality multipliers (m,), where given.")  # fmt: skip
-    dual_rows = lazy_slot(Solution, "dual_rows", _dual_rows, "The rows' multipliers (p,), where given.")
-    info = lazy_slot(Solution, "info", _info, "Backend-specific extras (:class:`Solution`).")
+    dual_rows = lazy_slot(Solution, "dual_rows", 32, _dual_rows, "The rows' multipliers (p,), where given.")
+    info = lazy_slot(Solution, "info", 64, _info, "Backend-specific extras (:class:`Solution`).")
+
+    def __reduce__(self) -> tuple[type, tuple[Any, ...]]:
+        return plain(self, Solution)
 
 
 #: Raw codes of the status strings a backend's ``run`` reports.
