@@ -178,14 +178,17 @@ class FaultSetQP:
         self._adopt(rec, idx)
 
     @classmethod
-    def from_record(cls, record: Array) -> FaultSetQP:
+    def from_record(cls, record: Array, index: Index | None = None) -> FaultSetQP:
         """The QP of a problem record (:mod:`ftik.problem`), taken over without validation or a
         copy and made read-only, for ftik's own loops whose records are valid by construction (a
-        tick's ``Out.PROBLEM``). Public callers use the normal constructor."""
+        tick's ``Out.PROBLEM``; ``index``: its shape's :func:`record_index`, when the caller knows
+        it, else read from the record's header). Public callers use the normal constructor."""
         qp = object.__new__(cls)
-        head = record[: HEADER * len(Problem)].reshape(len(Problem), HEADER)
-        n, m, p = int(head[Problem.JACOBIAN, 2]), int(head[Problem.JACOBIAN, 1]), int(head[Problem.ROWS, 1])
-        qp._adopt(record, _index(n, m, p))
+        if index is None:
+            head = record[: HEADER * len(Problem)].reshape(len(Problem), HEADER)
+            n, m, p = int(head[Problem.JACOBIAN, 2]), int(head[Problem.JACOBIAN, 1]), int(head[Problem.ROWS, 1])
+            index = record_index(n, m, p)
+        qp._adopt(record, index)
         return qp
 
     @classmethod
@@ -276,9 +279,11 @@ MAX_WEIGHT = 1e6
 _HEADERS: dict[tuple[int, int, int], tuple[Array, Index]] = {}
 
 
-def _index(n: int, m: int, p: int) -> Index:
-    """Where the fields of a record of these sizes sit (computed once per shape)."""
+def record_index(n: int, m: int, p: int) -> Index:
+    """Where the fields of a problem record of ``n`` joints, ``m`` task rows and ``p`` inequality
+    rows sit (computed once per shape)."""
     return _header(n, m, p)[1]
+
 
 
 def _header(n: int, m: int, p: int) -> tuple[Array, Index]:

@@ -92,7 +92,7 @@ from ..exceptions import InvalidInput
 from ..faults import KnownFaults
 from ..parts.base import Part, RowsPart
 from ..paths import Path, RowFn, path_kernel, sample_positions, sample_velocities
-from ..qp import FaultSetQP, Solution
+from ..qp import FaultSetQP, Solution, record_index
 from ..robot import Robot
 from ..solvers import Solver
 from ..solvers.status import BLOCKED, INFEASIBLE, OPTIMAL, STATUS, TIME_LIMIT
@@ -316,6 +316,7 @@ class QPController:
         self._status, self._clamped, self._rot_err = idx.status, idx.clamped, idx.rotation_error
         self._clearance = idx.clearance
         self._has_columns = self.m == 6 or self.accel_limit is not None or bool(self._p)  # (_columns)
+        self._problem_idx = record_index(self._n, self.m, self._p)  # the tick's problem record (_qp)
         if self._ctrl.size:
             self._rd = Ctrl.TARGETS.view(self._ctrl)
         self._spare = self._rd[-1]  # the row of a tick off the grid
@@ -602,7 +603,7 @@ def _columns(owner: QPController, out: Array) -> dict[str, float] | None:
 def _qp(st: TickStep) -> FaultSetQP:
     """The task's QP of a tick (:attr:`TickStep.qp`)."""
     out, idx = st._out, st._owner._idx
-    qp = FaultSetQP.from_record(out[idx.problem])  # the problem as solved
+    qp = FaultSetQP.from_record(out[idx.problem], st._owner._problem_idx)  # the problem as solved
     if out[idx.shifted]:  # the task's own: target, box and row bounds before the shift
         qp = FaultSetQP.trusted(qp.jacobian, out[idx.target], out[idx.lower], out[idx.upper],
                                 qp.G if qp.p else None, out[idx.row_bound] if qp.p else None)  # fmt: skip
