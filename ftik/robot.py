@@ -136,6 +136,7 @@ class Robot:
             raise InvalidInput(f"robot {self.name!r}: model must be a pinocchio.Model, got {type(self.model).__name__}")
         check_joints(self.model, self.name)
         self._fid = frame_id(self.model, self.ee_frame, self.name)
+        self._nq = int(self.model.nq)  # (a Pinocchio attribute read costs ~1 us; nq is read per tick)
         self.data = self.model.createData()
         self.ee_chain = _chain_mask(self.model, self._fid)
         if not self.ee_chain.any():
@@ -231,7 +232,7 @@ class Robot:
     @property
     def nq(self) -> int:
         """Number of joints."""
-        return int(self.model.nq)
+        return self._nq
 
     def joint_index(self, joint: int | str) -> int:
         """0-based index of a joint given by name (``"joint3"``) or 0-based index.
@@ -409,6 +410,8 @@ class Robot:
 
     def __setstate__(self, state: dict[str, object]) -> None:
         self.__dict__.update(state)
+        if "_nq" not in state:  # pickled before nq was kept
+            self._nq = int(self.model.nq)
 
     def pose_kinematics(self, q: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         """Position (3,) [m], rotation (3, 3) and 6×nq frame Jacobian (linear rows [m/rad] then
