@@ -347,6 +347,22 @@ def scenario_start(sc: Scenario, robot: Robot) -> tuple[Array, str]:
     return start_configuration(robot, seed=0, task=task), f"ftik.start_configuration(robot, seed=0, task={task!r})"
 
 
+def scenario_options(scenario: Scenario, controller: str) -> dict[str, Any]:
+    """The options the named ``controller`` gets from ``scenario`` (:func:`run_scenario` gives
+    them before a plant's own): a QP backend (``QPController``) the scenario's
+    ``controller_options`` (the paper's box on a ``paper-*`` scenario) and its scene, a baseline
+    with collision limits of its own (:data:`ftik.controllers.SCENE_CONTROLLERS`) the scene, any
+    other controller none."""
+    options: dict[str, Any] = {}
+    if controller not in CONTROLLERS:
+        options.update(scenario.controller_options)
+    elif controller not in SCENE_CONTROLLERS:
+        return options
+    if scenario.obstacles or scenario.self_collision:
+        options.update(obstacles=scenario.obstacles, self_collision=scenario.self_collision)
+    return options
+
+
 def run_scenario(
     name: str,
     controller: Controller | str = "pdnn",
@@ -413,22 +429,13 @@ def run_scenario(
         set_obstacles(sc.obstacles)
     probe = probe or sc.probe
     if isinstance(controller, str):
-        if controller not in CONTROLLERS:  # a QP backend: QPController takes the scenario's options
-            for key, value in sc.controller_options:
-                controller_options.setdefault(key, value)
-            if sc.obstacles:
-                controller_options.setdefault("obstacles", sc.obstacles)
-            if sc.self_collision:
-                controller_options.setdefault("self_collision", True)
+        for key, value in scenario_options(sc, controller).items():
+            controller_options.setdefault(key, value)
+        if controller not in CONTROLLERS:
             matched = getattr(plant, "controller_options", None)  # then the plant's (the MuJoCo plant)
             if callable(matched) and "kp" not in controller_options:
                 for key, value in matched(sc.dt if dt is None else dt).items():
                     controller_options.setdefault(key, value)
-        elif controller in SCENE_CONTROLLERS:  # a baseline with collision limits of its own: the same scene
-            if sc.obstacles:
-                controller_options.setdefault("obstacles", sc.obstacles)
-            if sc.self_collision:
-                controller_options.setdefault("self_collision", True)
         if sc.task != "position":
             if controller in POSITION_ONLY:
                 raise InvalidInput(

@@ -232,11 +232,20 @@ def test_bench_skips_pink_with_install_hint_when_missing(monkeypatch: pytest.Mon
 
 
 def test_recorded_problems_are_the_ones_the_closed_loop_solved(iiwa: ftik.Robot) -> None:
-    rec = bench.record_problems("paper-circle", 0.2, iiwa)
-    traj = run_scenario("paper-circle", "exact", duration=0.2, robot=iiwa)
+    """The scenario's own run (the paper's box on a paper scenario: no acceleration window, so the
+    replan at joint 3's lock at 5 s is the paper's, and every recorded box is the fault box)."""
+    from ftik.qp import fault_box
+
+    rec = bench.record_problems("paper-circle", 5.1, iiwa)
+    traj = run_scenario("paper-circle", "exact", duration=5.1, robot=iiwa)
     np.testing.assert_array_equal(rec.q, traj.q)
     np.testing.assert_array_equal(rec.reference, traj.qd_cmd)  # same QPs, same exact answers, bit for bit
     assert all(qp.locked[6] for qp in rec.qps)  # joint 7 locked from t = 0
+    assert rec.qps[-1].locked[2] and rec.feasible.all()
+    for k in range(0, len(rec.qps), 7):
+        lower, upper = fault_box(iiwa, rec.q[k], rec.known[k], 2.0)
+        np.testing.assert_array_equal(rec.qps[k].lower, lower)
+        np.testing.assert_array_equal(rec.qps[k].upper, upper)
 
 
 # ---------------------------------------------------------------------------------------------

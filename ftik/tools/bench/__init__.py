@@ -81,7 +81,7 @@ from numpy.typing import NDArray
 from ftik.controllers import CONTROLLERS, Controller, make_controller
 from ftik.exceptions import FtikError, InfeasibleTicksWarning, SolverNotFound
 from ftik.robot import Robot, load_robot
-from ftik.scenarios import Scenario, get_scenario
+from ftik.scenarios import Scenario, get_scenario, scenario_options
 from ftik.solvers import available_solvers, registered_solvers
 from ftik.tools.robot_options import add_robot_arguments, robot_from_args, start_suggestion
 
@@ -146,12 +146,16 @@ def command_line(
 
 
 def scene_options(scenario: Scenario, name: str) -> dict[str, Any]:
-    """The options that give controller ``name`` the scenario's obstacles and self-collision pairs
-    (a registered backend or one of :data:`SCENE_CONTROLLERS`; ``{}`` for the others or a
-    scenario without a scene)."""
-    if not scenario.watches_collisions or (name not in registered_solvers() and name not in SCENE_CONTROLLERS):
-        return {}
-    return {"obstacles": scenario.obstacles, "self_collision": scenario.self_collision}
+    """The options controller ``name`` gets from the scenario, as :func:`ftik.run_scenario` gives
+    them (:func:`ftik.scenarios.scenario_options`): a registered backend the scenario's own (the
+    paper's box on a ``paper-*`` scenario, the problems :func:`record_problems` records) and its
+    obstacles and self-collision pairs, one of :data:`SCENE_CONTROLLERS` the scene (``{}`` for
+    the others)."""
+    if name in registered_solvers():
+        return scenario_options(scenario, name)
+    if name in SCENE_CONTROLLERS and scenario.watches_collisions:
+        return {"obstacles": scenario.obstacles, "self_collision": scenario.self_collision}
+    return {}
 
 
 def check_arguments(scenario: str, solvers: list[str] | None, repeat: int, duration: float | None) -> list[str]:

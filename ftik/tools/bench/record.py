@@ -15,7 +15,7 @@ from ftik.faults import FaultSchedule, KnownFaults
 from ftik.paths import Path
 from ftik.qp import FaultSetQP
 from ftik.robot import Robot, load_robot
-from ftik.scenarios import Scenario, get_scenario, run_scenario, scenario_start
+from ftik.scenarios import Scenario, get_scenario, run_scenario, scenario_options, scenario_start
 from ftik.simulation import simulate
 from ftik.solvers import Solver
 from ftik.trajectory import Trajectory
@@ -90,11 +90,13 @@ def record_problems(
 ) -> Recording:
     """Run ``scenario`` in closed loop with ``exact`` and record every tick's QP.
 
-    The run is :func:`ftik.simulate` with the scenario's path, faults, ``aware`` flag and scene
-    (its obstacles and self-collision pairs: ``exact``'s collision rows, so each recorded QP
-    carries its rows ``G``, ``h``) but no observer (its verdicts would make the problems depend
-    on the observer); its ``on_tick`` hook keeps each tick's QP, what the controller knew and
-    ``exact``'s answer, so they are exactly the problems that run solved.
+    The run is :func:`ftik.simulate` with the scenario's path, faults, ``aware`` flag, controller
+    options (the paper's box, without the arm's acceleration windows, on a ``paper-*`` scenario,
+    as :func:`ftik.run_scenario` runs it) and scene (its obstacles and self-collision pairs:
+    ``exact``'s collision rows, so each recorded QP carries its rows ``G``, ``h``) but no
+    observer (its verdicts would make the problems depend on the observer); its ``on_tick`` hook
+    keeps each tick's QP, what the controller knew and ``exact``'s answer, so they are exactly
+    the problems that run solved.
 
     Args:
         scenario: Scenario name.
@@ -130,7 +132,7 @@ def record_problems(
             robot,
             path,
             faults,
-            QPController(robot, "exact", obstacles=sc.obstacles, self_collision=sc.self_collision),
+            QPController(robot, "exact", **scenario_options(sc, "exact")),
             dt=sc.dt,
             duration=sc.duration if duration is None else duration,
             q0=start,
