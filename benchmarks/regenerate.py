@@ -138,7 +138,11 @@ def hostile_block() -> list[str]:
 def hostile_check() -> list[dict[str, Any]]:
     """The hostile-input outcome counts and flags (no times) of a small slice (scale 0.02, seed
     0, the entry points without closed loops)."""
-    tallies = _module("hostile_input").run(0.02, 0, ("api", "solve", "urdf", "collision"))
+    run = _module("hostile_input").run
+    # a first pass compiles what the slice needs: on a cold kernel cache a compile inside a timed
+    # solve runs into its time limit and changes the outcome counts
+    run(0.02, 0, ("api", "solve", "urdf", "collision"))
+    tallies = run(0.02, 0, ("api", "solve", "urdf", "collision"))
     # (not the "printed" flag: on a cold kernel cache the library's one compile line lands on
     # file descriptor 2 during build_qp's first call; tests/test_hostile.py checks the flags)
     return [{"entry": k, "cases": t.cases, "outcomes": dict(sorted(t.outcomes.items())),

@@ -22,7 +22,7 @@ observer with the plant's actuator model and watch probing (``FaultObserver.for_
 ``--healthy`` runs without faults (a healthy noisy run must never report ``weakened``).
 
 Figures: per-minute max / RMS EE error [m] and fallback ticks; wall time; RSS [MB] before the
-run (after a 20-s warm-up run of the same schedule), its peak during the run (sampled ~100 times
+run (after a warm-up: the same run once before), its peak during the run (sampled ~100 times
 through ``progress``), after the trajectory is dropped, and the bytes the trajectory itself
 holds. A separate leak check repeats a shorter run ``--leak-runs`` times under ``tracemalloc``
 and reports the Python-heap growth from the second run to the last (the first run warms
@@ -36,7 +36,6 @@ Run: ``python benchmarks/soak.py [--minutes 10] [--dt 1e-3] [--seed 0] [--observ
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import gc
 import json
 import os
@@ -209,17 +208,17 @@ def soak(minutes: float = 10.0, dt: float = 1e-3, seed: int = 0, observer: bool 
     duration = 60.0 * minutes
     path = repeated_circle(robot.position(THETA0), duration)
     faults = [] if healthy else random_schedule(seed, duration)
-    # a 20-s warm-up of the same schedule first, its faults moved into those 20 s: compiled kernels
-    # load on first use (the first lock, the first degraded tick, the first probe, the reports),
-    # and that one-time memory is not what the long run keeps
-    early = [dataclasses.replace(f, time_s=min(float(f.time_s), 2.0 + 15.0 * k / max(len(faults), 1)))
-             for k, f in enumerate(faults)]  # fmt: skip
-    warm = ftik.simulate(robot, path, early, _controller(robot), dt=dt, duration=min(20.0, duration), q0=THETA0,
+    # the same run first, as a warm-up: compiled kernels load (or, on a cold cache, compile) on
+    # first use (the first lock, the first degraded tick, the first probe, the reports), and that
+    # one-time memory is not what the long run keeps (a 20-s warm-up with the faults moved into it
+    # met most of them, but not every path the long run meets: on a cold cache the run then grew
+    # the process by more than the bound while compiling)
+    warm = ftik.simulate(robot, path, faults, _controller(robot), dt=dt, duration=duration, q0=THETA0,
                          aware=not observer, observer=_observer(seed) if observer else None,
                          plant=_plant(noise, seed))  # fmt: skip
     # and the same reports on it (summary, per-minute figures, drift, detection): what they load
     # on first use is loaded before the baseline too
-    warm.summary(), per_minute(warm), joint_drift(warm), detection(warm, robot, early), trajectory_mb(warm)
+    warm.summary(), per_minute(warm), joint_drift(warm), detection(warm, robot, faults), trajectory_mb(warm)
     del warm
     gc.collect()
     rss0 = rss_mb()
