@@ -335,8 +335,11 @@ FIGURES = [
     Figure("first-use", ("README.md", "docs/installation.md"), "python benchmarks/compile_profile.py --commands",
            first_use_block, None, "every time"),
     Figure("mutants", ("docs/results/index.md",), "python benchmarks/mutants.py", mutants_block, None),
+    # (its short run, hostile_check, is not reproducible across kernel caches: on a cold cache
+    # the counts moved even after a first pass, in a fresh clone's suite; not yet understood, so
+    # tests/test_figures.py does not run it; tests/test_hostile.py checks the behaviour)
     Figure("hostile", ("docs/results/hostile.md",), "python benchmarks/hostile_input.py --markdown", hostile_block,
-           hostile_check, "max [ms] and the wall time"),
+           None, "max [ms] and the wall time"),
     Figure("integrators", ("docs/results/benchmark.md",), FIGURE_COMMANDS["integrators"], integrators_block,
            integrators_check, "solve, bare-call and tick times (ratios to the fastest beside them)"),
     Figure("bench-full", ("docs/results/benchmark.md",), "python benchmarks/bench_table.py", full_block, None,
