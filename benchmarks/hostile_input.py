@@ -1011,18 +1011,27 @@ def run(scale: float = 1.0, seed: int = 0, parts: tuple[str, ...] | None = None)
     return tallies
 
 
-def report(tallies: dict[str, Tally]) -> str:
-    """A table: cases, outcome classes, flags and max time per entry point / backend."""
-    classes = ["optimal", "infeasible+fallback", "time_limit+fallback", "failed", "answered", "invalid", "crash"]
-    head = f"{'entry point':26s} {'cases':>6s} " + " ".join(f"{c[:12]:>12s}" for c in classes) + "   max [ms]  flags"
-    rows = [head]
+#: The outcome classes, in the tables' order.
+CLASSES = ("optimal", "infeasible+fallback", "time_limit+fallback", "failed", "answered", "invalid", "crash")
+
+
+def _totals(tallies: dict[str, Tally]) -> tuple[int, Counter[str], Counter[str]]:
+    """Cases, outcome classes and flags summed over every entry point."""
     totals: Counter[str] = Counter()
     flags: Counter[str] = Counter()
-    n = 0
-    for name, t in tallies.items():
-        n += t.cases
+    for t in tallies.values():
         totals.update(t.outcomes)
         flags.update(t.flags)
+    return sum(t.cases for t in tallies.values()), totals, flags
+
+
+def report(tallies: dict[str, Tally]) -> str:
+    """A table: cases, outcome classes, flags and max time per entry point / backend."""
+    classes = CLASSES
+    head = f"{'entry point':26s} {'cases':>6s} " + " ".join(f"{c[:12]:>12s}" for c in classes) + "   max [ms]  flags"
+    rows = [head]
+    n, totals, flags = _totals(tallies)
+    for name, t in tallies.items():
         rows.append(f"{name:26s} {t.cases:6d} " + " ".join(f"{t.outcomes.get(c, 0):12d}" for c in classes)
                     + f"   {1e3 * t.max_time_s:8.2f}  {dict(t.flags) or ''}")
     rows.append(f"{'total':26s} {n:6d} " + " ".join(f"{totals.get(c, 0):12d}" for c in classes)
@@ -1030,8 +1039,6 @@ def report(tallies: dict[str, Tally]) -> str:
     return "\n".join(rows)
 
 
-#: The outcome classes, in the tables' order.
-CLASSES = ("optimal", "infeasible+fallback", "time_limit+fallback", "failed", "answered", "invalid", "crash")
 
 
 def markdown(tallies: dict[str, Tally]) -> list[str]:
@@ -1041,13 +1048,8 @@ def markdown(tallies: dict[str, Tally]) -> list[str]:
              "crash"]  # fmt: skip
     lines = ["| entry point | cases | " + " | ".join(heads) + " | flags | max [ms] |",
              "|---" * (len(heads) + 4) + "|"]  # fmt: skip
-    totals: Counter[str] = Counter()
-    flags: Counter[str] = Counter()
-    n = 0
+    n, totals, flags = _totals(tallies)
     for name, t in tallies.items():
-        n += t.cases
-        totals.update(t.outcomes)
-        flags.update(t.flags)
         shown = ", ".join(f"{k} {v}" for k, v in sorted(t.flags.items())) or "-"
         lines.append(f"| {name} | {t.cases} | " + " | ".join(str(t.outcomes.get(c, 0)) for c in CLASSES)
                      + f" | {shown} | {1e3 * t.max_time_s:.2f} |")  # fmt: skip
