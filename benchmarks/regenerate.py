@@ -138,11 +138,7 @@ def hostile_block() -> list[str]:
 def hostile_check() -> list[dict[str, Any]]:
     """The hostile-input outcome counts and flags (no times) of a small slice (scale 0.02, seed
     0, the entry points without closed loops)."""
-    run = _module("hostile_input").run
-    # a first pass compiles what the slice needs: on a cold kernel cache a compile inside a timed
-    # solve runs into its time limit and changes the outcome counts
-    run(0.02, 0, ("api", "solve", "urdf", "collision"))
-    tallies = run(0.02, 0, ("api", "solve", "urdf", "collision"))
+    tallies = _module("hostile_input").run(0.02, 0, ("api", "solve", "urdf", "collision"))
     # (not the "printed" flag: on a cold kernel cache the library's one compile line lands on
     # file descriptor 2 during build_qp's first call; tests/test_hostile.py checks the flags)
     return [{"entry": k, "cases": t.cases, "outcomes": dict(sorted(t.outcomes.items())),
@@ -335,11 +331,8 @@ FIGURES = [
     Figure("first-use", ("README.md", "docs/installation.md"), "python benchmarks/compile_profile.py --commands",
            first_use_block, None, "every time"),
     Figure("mutants", ("docs/results/index.md",), "python benchmarks/mutants.py", mutants_block, None),
-    # (its short run, hostile_check, is not reproducible across kernel caches: on a cold cache
-    # the counts moved even after a first pass, in a fresh clone's suite; not yet understood, so
-    # tests/test_figures.py does not run it; tests/test_hostile.py checks the behaviour)
     Figure("hostile", ("docs/results/hostile.md",), "python benchmarks/hostile_input.py --markdown", hostile_block,
-           None, "max [ms] and the wall time"),
+           hostile_check, "max [ms] and the wall time"),
     Figure("integrators", ("docs/results/benchmark.md",), FIGURE_COMMANDS["integrators"], integrators_block,
            integrators_check, "solve, bare-call and tick times (ratios to the fastest beside them)"),
     Figure("bench-full", ("docs/results/benchmark.md",), "python benchmarks/bench_table.py", full_block, None,

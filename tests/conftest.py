@@ -5,6 +5,7 @@ from __future__ import annotations
 import importlib.util
 import os
 import sys
+from collections.abc import Iterator
 from pathlib import Path
 from types import ModuleType
 
@@ -12,6 +13,7 @@ import numpy as np
 import pytest
 
 import ftik
+from ftik.solvers.registry import _REGISTRY
 
 THETA0 = 1.5 * np.array([np.pi / 8, np.pi / 6, 0.0, -np.pi / 3, 0.0, -np.pi / 8, np.pi / 6])
 
@@ -29,6 +31,17 @@ def pytest_sessionstart(session: pytest.Session) -> None:
         return
     robot = ftik.load_robot("iiwa7")
     ftik.solve(ftik.build_qp(robot, THETA0, target_velocity=[0.0, 0.04, 0.0], locked=["joint3"]), "pdnn")
+
+
+@pytest.fixture(autouse=True)
+def _registry_unchanged() -> Iterator[None]:
+    """Each test leaves the backend registry as it found it: a test or a docs page that registers
+    a backend (``ftik.solvers.register``) would otherwise add it to every later test of that
+    worker (``ftik.available_solvers()``, the backends a figure's short run iterates over)."""
+    before = dict(_REGISTRY)
+    yield
+    _REGISTRY.clear()
+    _REGISTRY.update(before)
 
 
 @pytest.fixture(scope="session")
