@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from . import (  # noqa: I001  (so ftik.observer.FaultObserver works after `import ftik`)
     _numba_cache,  # noqa: F401, I001  (first: every kernel's cache is keyed by its module's dependencies)
+    _numba_link,  # noqa: F401  (a kernel's callees are optimised inside it, not once more on their own)
     compiling,  # noqa: F401  (says so when a call compiles kernels)
     observer,
     parts,
