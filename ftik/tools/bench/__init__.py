@@ -58,7 +58,8 @@ Accuracy (:ref:`design-metrics`): ``max_deviation_from_exact`` = max over ticks 
 [rad/s]; ``max_equality_residual`` = max ``|J u - v_d|`` [m/s] over the ticks whose problem is
 feasible; ``max_bound_violation`` [rad/s]; ``max_position_error_m`` of the closed loop [m].
 
-By default the bench runs :data:`QUICK_DURATION_S` of the scenario (under a minute);
+By default the bench runs :data:`QUICK_DURATION_S` of the scenario (how long that takes, cold and
+warm: the first-use table of the installation page);
 ``duration=None`` (``ftik bench --full``) runs all of it.
 """
 
