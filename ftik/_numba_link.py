@@ -9,19 +9,22 @@ time re-optimising the same callees (``python benchmarks/compile_profile.py``, e
 own LLVM time).
 
 Here a library finalised while another of ftik's kernels is being compiled skips that module
-optimisation, unless it is the outermost kernel of the compile (the one Python called, or
-compiled explicitly): its functions keep the per-function optimisation numba runs when the
-code is added, and the kernel that links them in optimises them with its own code (inlined,
-across calls), as before. So an entry's machine code is optimised over the same whole closure
-as before; what changes is that the callees' own, intermediate libraries are not optimised on
+optimisation if it links in the library of another ftik kernel compiled in this process (a
+leaf's module is its own code, cheap to optimise, and stays optimised for a call from Python),
+unless it is the outermost kernel of the compile (the one Python called, or compiled
+explicitly): its functions keep the per-function optimisation numba runs when the code is
+added, and the kernel that links them in optimises them with its own code (inlined, across
+calls), as before. So an entry's machine code is optimised over the same whole closure as
+before; what changes is that the callees' own, intermediate libraries are not optimised on
 their own. LLVM does not change floating-point results without fast-math (which ftik never
-enables), so the entries compute bit for bit what they did. A kernel that was first compiled as
-a callee and is later called from Python runs its per-function-optimised code (slower, never
-different); the kernels Python calls on a hot path (the controller ticks, the checked solves,
-the observer's, ``build_qp``'s) are entries, compiled by Python's call.
+enables), so the entries compute bit for bit what they did. A kernel that calls other kernels,
+was first compiled as a callee and is later called from Python runs its per-function-optimised
+code (slower, never different); the kernels Python calls on a hot path (the controller ticks,
+the checked solves, the observer's update, ``build_qp``'s) are entries, compiled by Python's
+call.
 
-Only ftik's kernels and the helpers numba compiles for them are affected: a library finalised
-while a kernel of another package is the innermost compile is optimised as numba does. With a
+Only ftik's kernels are affected: a library finalised while a kernel of another package is the
+innermost compile, or a helper numba compiles for a kernel, is optimised as numba does. With a
 numba version whose internals differ nothing is installed (numba's own behaviour);
 ``FTIK_NUMBA_FULL_OPT=1`` turns it off.
 """
@@ -76,8 +79,11 @@ def install() -> bool:
     def _optimize_final_module(self: Any) -> None:
         if _COMPILING:
             name, ours = _COMPILING[-1]
-            outermost = len(_COMPILING) == 1 and self.name == name
-            if ours and not outermost:
+            own = ours and self.name == name
+            if own:
+                self._ftik_kernel = True
+            calls = any(getattr(lib, "_ftik_kernel", False) for lib in getattr(self, "_linking_libraries", ()))
+            if ours and calls and not (own and len(_COMPILING) == 1):
                 return  # linked into the kernel that calls it, and optimised there
         _optimize(self)
 

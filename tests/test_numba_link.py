@@ -64,10 +64,11 @@ def _reference(x: float) -> float:
     return sum(inner(x + k) for k in range(4)) - inner(2.0 * x)
 
 
-def test_an_ftik_kernel_called_from_python_is_optimised_once_with_its_callees(optimised: list[str]) -> None:
+def test_an_ftik_kernel_is_optimised_with_its_callees_and_they_not_again(optimised: list[str]) -> None:
     outer, middle, inner = _chain("ftik.toy_chain")
     assert outer(0.7) == _reference(0.7)
-    assert "outer" in optimised and "middle" not in optimised and "inner" not in optimised, optimised
+    # the middle one links the inner one in: optimised inside outer only; the leaf on its own too
+    assert "outer" in optimised and "middle" not in optimised and "inner" in optimised, optimised
     # a callee compiled first inside another kernel and then called from Python still answers
     assert middle(0.7) == sum(math.sqrt((0.7 + k) ** 2 + 1.0) / (0.7 + k + 3.0) for k in range(4))
     assert inner(0.25) == math.sqrt(0.25 * 0.25 + 1.0) / 3.25
