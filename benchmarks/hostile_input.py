@@ -1027,18 +1027,15 @@ def _totals(tallies: dict[str, Tally]) -> tuple[int, Counter[str], Counter[str]]
 
 def report(tallies: dict[str, Tally]) -> str:
     """A table: cases, outcome classes, flags and max time per entry point / backend."""
-    classes = CLASSES
-    head = f"{'entry point':26s} {'cases':>6s} " + " ".join(f"{c[:12]:>12s}" for c in classes) + "   max [ms]  flags"
+    head = f"{'entry point':26s} {'cases':>6s} " + " ".join(f"{c[:12]:>12s}" for c in CLASSES) + "   max [ms]  flags"
     rows = [head]
     n, totals, flags = _totals(tallies)
     for name, t in tallies.items():
-        rows.append(f"{name:26s} {t.cases:6d} " + " ".join(f"{t.outcomes.get(c, 0):12d}" for c in classes)
+        rows.append(f"{name:26s} {t.cases:6d} " + " ".join(f"{t.outcomes.get(c, 0):12d}" for c in CLASSES)
                     + f"   {1e3 * t.max_time_s:8.2f}  {dict(t.flags) or ''}")
-    rows.append(f"{'total':26s} {n:6d} " + " ".join(f"{totals.get(c, 0):12d}" for c in classes)
+    rows.append(f"{'total':26s} {n:6d} " + " ".join(f"{totals.get(c, 0):12d}" for c in CLASSES)
                 + f"              {dict(flags) or 'no flags'}")
     return "\n".join(rows)
-
-
 
 
 def markdown(tallies: dict[str, Tally]) -> list[str]:

@@ -82,9 +82,12 @@ def install() -> bool:
             own = ours and self.name == name
             if own:
                 self._ftik_kernel = True
-            calls = any(getattr(lib, "_ftik_kernel", False) for lib in getattr(self, "_linking_libraries", ()))
-            if ours and calls and not (own and len(_COMPILING) == 1):
-                return  # linked into the kernel that calls it, and optimised there
+            if (
+                ours
+                and not (own and len(_COMPILING) == 1)
+                and any(getattr(lib, "_ftik_kernel", False) for lib in getattr(self, "_linking_libraries", ()))
+            ):
+                return  # it calls kernels: linked into the kernel that calls it, and optimised there
         _optimize(self)
 
     compile.__wrapped__ = compile_  # type: ignore[attr-defined]

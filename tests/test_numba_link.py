@@ -59,9 +59,17 @@ def optimised(monkeypatch: pytest.MonkeyPatch) -> list[str]:
     return names
 
 
+def _inner(y: float) -> float:
+    """The inner kernel's formula in Python."""
+    return math.sqrt(y * y + 1.0) / (y + 3.0)
+
+
+def _middle(x: float) -> float:
+    return sum(_inner(x + k) for k in range(4))
+
+
 def _reference(x: float) -> float:
-    inner = lambda y: math.sqrt(y * y + 1.0) / (y + 3.0)  # noqa: E731
-    return sum(inner(x + k) for k in range(4)) - inner(2.0 * x)
+    return _middle(x) - _inner(2.0 * x)
 
 
 def test_an_ftik_kernel_is_optimised_with_its_callees_and_they_not_again(optimised: list[str]) -> None:
@@ -70,8 +78,8 @@ def test_an_ftik_kernel_is_optimised_with_its_callees_and_they_not_again(optimis
     # the middle one links the inner one in: optimised inside outer only; the leaf on its own too
     assert "outer" in optimised and "middle" not in optimised and "inner" in optimised, optimised
     # a callee compiled first inside another kernel and then called from Python still answers
-    assert middle(0.7) == sum(math.sqrt((0.7 + k) ** 2 + 1.0) / (0.7 + k + 3.0) for k in range(4))
-    assert inner(0.25) == math.sqrt(0.25 * 0.25 + 1.0) / 3.25
+    assert middle(0.7) == _middle(0.7)
+    assert inner(0.25) == _inner(0.25)
 
 
 def test_kernels_of_other_packages_keep_numbas_own_optimisation(optimised: list[str]) -> None:
