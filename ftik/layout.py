@@ -176,7 +176,11 @@ class Index:
         raise AttributeError(name)
 
 
-@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
+# The four accessors below are ordinary kernels, not numba-inlined ones (inline="always"): numba
+# re-reads and re-types an inlined function at every call site (343 inlinings in the kernels of
+# `ftik run paper-circle`; as ordinary kernels their cold compile is about a sixth shorter), while
+# LLVM inlines calls this small in the entry's own optimisation anyway (docs/installation.md).
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def vec(buf: Array, field: int) -> Array:  # pragma: no cover - compiled
     """Field ``field`` of ``buf`` as a flat view (a matrix row-major)."""
     k = HEADER * field
@@ -184,7 +188,7 @@ def vec(buf: Array, field: int) -> Array:  # pragma: no cover - compiled
     return buf[o : o + int(buf[k + 1]) * int(buf[k + 2])]
 
 
-@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def mat(buf: Array, field: int) -> Array:  # pragma: no cover - compiled
     """Field ``field`` of ``buf`` as a (rows, columns) view."""
     k = HEADER * field
@@ -194,13 +198,13 @@ def mat(buf: Array, field: int) -> Array:  # pragma: no cover - compiled
     return buf[o : o + rows * cols].reshape((rows, cols))
 
 
-@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def get(buf: Array, field: int) -> float:  # pragma: no cover - compiled
     """Scalar field ``field`` of ``buf``."""
     return buf[int(buf[HEADER * field])]
 
 
-@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def put(buf: Array, field: int, value: float) -> None:  # pragma: no cover - compiled
     """Write scalar field ``field`` of ``buf``."""
     buf[int(buf[HEADER * field])] = value

@@ -309,7 +309,7 @@ _frame_jacobian = pin.getFrameJacobian
 _WORLD_ALIGNED = pin.LOCAL_WORLD_ALIGNED
 
 
-@nb.njit(cache=True, error_model="numpy", nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
 def _in_range(x: float) -> bool:  # pragma: no cover - compiled
     a = abs(x)
     return a == 0.0 or (MIN_MAGNITUDE <= a <= MAX_MAGNITUDE)  # False for NaN and inf
