@@ -176,10 +176,12 @@ class Index:
         raise AttributeError(name)
 
 
-# The four accessors below are ordinary kernels, not numba-inlined ones (inline="always"): numba
-# re-reads and re-types an inlined function at every call site (343 inlinings in the kernels of
-# `ftik run paper-circle`; as ordinary kernels their cold compile is about a sixth shorter), while
-# LLVM inlines calls this small in the entry's own optimisation anyway (docs/installation.md).
+# vec, get and put are ordinary kernels, not numba-inlined ones (inline="always"): numba re-reads
+# and re-types an inlined function at every call site (343 inlinings of the four accessors in the
+# kernels of `ftik run paper-circle`; without them the cold compile is about a sixth shorter),
+# while LLVM inlines calls this small in the entry's own optimisation anyway (docs/installation.md).
+# mat stays inlined: its reshape (numba's runtime helper and the error path) makes it too big for
+# LLVM to inline, and 37 calls to it remained in the tick's machine code (objdump -dr).
 @nb.njit(cache=True, error_model="numpy", nogil=True)
 def vec(buf: Array, field: int) -> Array:  # pragma: no cover - compiled
     """Field ``field`` of ``buf`` as a flat view (a matrix row-major)."""
@@ -188,7 +190,7 @@ def vec(buf: Array, field: int) -> Array:  # pragma: no cover - compiled
     return buf[o : o + int(buf[k + 1]) * int(buf[k + 2])]
 
 
-@nb.njit(cache=True, error_model="numpy", nogil=True)
+@nb.njit(cache=True, error_model="numpy", nogil=True, inline="always")
 def mat(buf: Array, field: int) -> Array:  # pragma: no cover - compiled
     """Field ``field`` of ``buf`` as a (rows, columns) view."""
     k = HEADER * field
